@@ -11,7 +11,7 @@ use clap::{Parser, Subcommand};
 
 use biplane::cli::kinematics::{KinematicsOptions, Pair};
 use biplane::cli::multict::MultiCtOptions;
-use biplane::cli::{bench, demo, drr, info, kinematics, multict, track, validate};
+use biplane::cli::{bench, capture, demo, drr, info, kinematics, multict, track, validate};
 use biplane::drr::{Backend, create_renderer};
 use biplane::io::pose_csv::{PoseTable, read_pose_csv};
 use biplane::io::study_file::load_study;
@@ -102,6 +102,10 @@ enum Command {
         /// DRR backend.
         #[arg(long, value_enum, default_value_t = Backend::Auto)]
         backend: Backend,
+        /// Registration settings (JSON; fields left out keep their defaults). Default: the
+        /// defaults for the study's image width.
+        #[arg(long)]
+        settings: Option<PathBuf>,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -131,6 +135,10 @@ enum Command {
         /// DRR backend.
         #[arg(long, value_enum, default_value_t = Backend::Auto)]
         backend: Backend,
+        /// Registration settings (JSON; fields left out keep their defaults). Default: the
+        /// defaults for the study's image width.
+        #[arg(long)]
+        settings: Option<PathBuf>,
     },
     /// Compare two pose files bone by bone (accuracy table).
     Validate {
@@ -220,6 +228,34 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Capture range of single-frame registration: success rate from seeded starts moved by
+    /// each size (deg and mm) away from the demo truth.
+    Capture {
+        /// A demo study (it needs `truth.csv` beside it).
+        study: PathBuf,
+        /// Bone to register.
+        #[arg(long, default_value = "radius")]
+        bone: String,
+        /// Frame to register.
+        #[arg(long, default_value_t = 0)]
+        frame: usize,
+        /// Start perturbations, deg and mm alike, comma-separated.
+        #[arg(long, default_value = "2,4,6,8,10", value_delimiter = ',')]
+        sizes: Vec<f64>,
+        /// Trials per size.
+        #[arg(long, default_value_t = 20)]
+        trials: usize,
+        /// DRR backend.
+        #[arg(long, value_enum, default_value_t = Backend::Auto)]
+        backend: Backend,
+        /// Registration settings (JSON; fields left out keep their defaults). Default: the
+        /// defaults for the study's image width.
+        #[arg(long)]
+        settings: Option<PathBuf>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// A one-line terminal progress bar for tracking: bone-frames done, seconds per bone-frame, ETA.
@@ -280,6 +316,29 @@ fn landmarks_for(study: &Study, path: Option<&Path>) -> anyhow::Result<LandmarkS
         Some(p) => read_landmarks(p)?,
         None => kinematics::study_landmarks(study, Side::Right)?,
     })
+}
+
+/// The registration settings of `file` (JSON) if given, else the defaults for the image width
+/// of the study at `study`.
+fn registration_settings(
+    study: &Path,
+    file: Option<&Path>,
+) -> anyhow::Result<RegistrationSettings> {
+    match file {
+        Some(f) => {
+            let text = std::fs::read_to_string(f)
+                .with_context(|| format!("cannot read {}", f.display()))?;
+            serde_json::from_str(&text)
+                .with_context(|| format!("{}: not valid registration settings", f.display()))
+        }
+        None => {
+            let width = load_study(study)?
+                .views
+                .first()
+                .map_or(1024, |v| v.camera.width);
+            Ok(RegistrationSettings::for_image_width(width))
+        }
+    }
 }
 
 fn print_json(value: &impl serde::Serialize) -> anyhow::Result<()> {
@@ -371,6 +430,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Register {
             study,
+            settings,
             bone,
             frame,
             init,
@@ -380,11 +440,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         } => {
             let renderer = create_renderer(backend)?;
             let init = track::Init::parse(&init).map_err(anyhow::Error::msg)?;
-            let width = load_study(&study)?
-                .views
-                .first()
-                .map_or(1024, |v| v.camera.width);
-            let settings = RegistrationSettings::for_image_width(width);
+            let settings = registration_settings(&study, settings.as_deref())?;
             let r = track::run_register(
                 &study,
                 &bone,
@@ -417,6 +473,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Track {
             study,
+            settings,
             bones,
             from,
             to,
@@ -426,11 +483,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             backend,
         } => {
             let renderer = create_renderer(backend)?;
-            let width = load_study(&study)?
-                .views
-                .first()
-                .map_or(1024, |v| v.camera.width);
-            let settings = RegistrationSettings::for_image_width(width);
+            let settings = registration_settings(&study, settings.as_deref())?;
             let args = track::TrackArgs {
                 study,
                 bones: track::parse_bones(&bones),
@@ -483,6 +536,37 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             } else {
                 print!("{}", bench::format_bench(&result, &gpu));
             }
+        }
+        Command::Bench {
+            what:
+                BenchCommand::Capture {
+                    study,
+                    bone,
+                    frame,
+                    sizes,
+                    trials,
+                    backend,
+                    settings,
+                    json,
+                },
+        } => {
+            let renderer = create_renderer(backend)?;
+            let settings = registration_settings(&study, settings.as_deref())?;
+            let config = capture::CaptureConfig {
+                bone,
+                frame,
+                sizes,
+                trials,
+            };
+            let rows = capture::run_capture(
+                &study,
+                &config,
+                &settings,
+                renderer.as_ref(),
+                &mut |done, total| eprint!("\rtrial {done}/{total}"),
+            )?;
+            eprintln!();
+            print_report(&rows, json, |r| capture::format_capture(r))?;
         }
         Command::Kinematics {
             study,

@@ -23,10 +23,13 @@ pub struct ViewFrame<'a> {
     /// Lab-frame motion from the reference time to this view's exposure: the view sees the
     /// bone at `lag * pose`. Identity when the views are simultaneous or no motion is known.
     pub lag: Pose,
+    /// Other bones in the view with their poses as this view sees them: their DRRs are added
+    /// to every candidate's, so overlapping bones are modelled instead of read as mismatch.
+    pub others: &'a [(&'a BoneModel, Pose)],
 }
 
 /// Views of one frame that see the bone at the same pose (no exposure delay): `cameras[i]`
-/// with `images[i]`.
+/// with `images[i]`, no other bones modelled.
 pub fn simultaneous_views<'a>(
     cameras: impl IntoIterator<Item = &'a Camera>,
     images: &'a [Preprocessed],
@@ -38,6 +41,7 @@ pub fn simultaneous_views<'a>(
             camera,
             image,
             lag: Pose::IDENTITY,
+            others: &[],
         })
         .collect()
 }
@@ -48,6 +52,8 @@ struct ScoredView {
     lag: Pose,
     roi: Roi,
     fixed: PreparedFixed,
+    /// The other bones' DRR over the ROI, when there are any.
+    background: Option<Vec<f32>>,
 }
 
 /// Scores candidate poses of one bone in one frame at one resolution level.
@@ -60,6 +66,7 @@ pub struct Objective<'a> {
     views: Vec<ScoredView>,
     batch: DrrBatch,
     requests: Vec<DrrRequest>,
+    scratch: Vec<f32>,
 }
 
 impl<'a> Objective<'a> {
@@ -98,11 +105,13 @@ impl<'a> Objective<'a> {
                 values: &values,
                 mask: &mask,
             });
+            let background = background(renderer, view, roi, level)?;
             scored.push(ScoredView {
                 camera: *view.camera,
                 lag: view.lag,
                 roi,
                 fixed,
+                background,
             });
         }
         if scored.is_empty() {
@@ -117,6 +126,7 @@ impl<'a> Objective<'a> {
             views: scored,
             batch: DrrBatch::default(),
             requests: Vec::new(),
+            scratch: Vec::new(),
         })
     }
 
@@ -156,14 +166,47 @@ impl<'a> Objective<'a> {
         self.renderer
             .render_into(self.model, &self.requests, &mut self.batch)?;
         let n = self.views.len();
-        Ok((0..self.requests.len())
-            .map(|i| {
-                self.views[i % n]
-                    .fixed
-                    .score(self.batch.image(i), self.similarity)
-            })
-            .collect())
+        let mut out = Vec::with_capacity(self.requests.len());
+        for i in 0..self.requests.len() {
+            let view = &self.views[i % n];
+            let image = self.batch.image(i);
+            let moving = match &view.background {
+                Some(bg) => {
+                    self.scratch.clear();
+                    self.scratch
+                        .extend(image.iter().zip(bg).map(|(a, b)| a + b));
+                    &self.scratch
+                }
+                None => image,
+            };
+            out.push(view.fixed.score(moving, self.similarity));
+        }
+        Ok(out)
     }
+}
+
+/// The summed DRR of `view`'s other bones over `roi`; `None` when it has none.
+fn background(
+    renderer: &dyn DrrRenderer,
+    view: &ViewFrame<'_>,
+    roi: Roi,
+    level: u32,
+) -> Result<Option<Vec<f32>>, TrackError> {
+    let mut sum: Option<Vec<f32>> = None;
+    for (model, pose) in view.others {
+        let request = DrrRequest {
+            pose: *pose,
+            camera: *view.camera,
+            roi,
+            level,
+        };
+        let batch = renderer.render(model, &[request])?;
+        match &mut sum {
+            Some(s) => s.iter_mut().zip(&batch.values).for_each(|(a, b)| *a += b),
+            None => sum = Some(batch.values),
+        }
+    }
+    Ok(sum)
 }
 
 /// The values and mask of `roi` cut out of a pyramid level.

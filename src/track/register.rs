@@ -15,7 +15,7 @@ use super::objective::{Objective, ViewFrame};
 
 /// Settings of one registration (stored with the study/project; all angles deg, lengths mm).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct RegistrationSettings {
     /// Similarity measure.
     pub similarity: Similarity,
@@ -34,6 +34,8 @@ pub struct RegistrationSettings {
     /// Stop the finest level when the search spread falls below this (deg / mm); each coarser
     /// level stops at twice the spread of the next finer one.
     pub tol_x: f64,
+    /// Stop a level when the best cost of the last ten generations varies less than this.
+    pub tol_fun: f64,
     /// ROI margin around the projected bone box (full-resolution px).
     pub roi_margin_px: f64,
     /// Extra runs of the first level from the start with other seeds (the best is kept).
@@ -53,6 +55,7 @@ impl Default for RegistrationSettings {
             population: None,
             max_generations: 60,
             tol_x: 0.005,
+            tol_fun: 1e-7,
             roi_margin_px: 24.0,
             restarts: 0,
             seed: 1,
@@ -150,7 +153,7 @@ pub fn register(
             let stop = StopCriteria {
                 max_generations: settings.max_generations,
                 tol_x: settings.tol_x * 2f64.powi(coarser),
-                tol_fun: 1e-7,
+                tol_fun: settings.tol_fun,
             };
             let mut failure = None;
             let mut best_so_far = f64::INFINITY;

@@ -271,3 +271,81 @@ fn tracker_follows_motion_with_a_delayed_lat_view() {
         assert_eq!(r.status, FrameStatus::Converged, "{r:?}");
     }
 }
+
+/// Two overlapping bones in the X-rays: scored alone, the first bone's DRR explains only part
+/// of the image; with the second bone's DRR as the background the truth matches almost
+/// exactly, and still better than a pose 1 mm away.
+#[test]
+fn other_bones_in_the_background_explain_the_overlap() {
+    let model = bone();
+    let cams = cameras();
+    let a = truth();
+    // The same shape again, turned and shifted so that it crosses the first in both views.
+    let b = Pose::new(
+        DMat3::from_euler(glam::EulerRot::XYZ, -0.4, 0.3, 1.2),
+        DVec3::new(-4.0, 5.0, 3.0),
+    )
+    .unwrap();
+    let images: Vec<Preprocessed> = cams
+        .iter()
+        .map(|cam| {
+            let both: Vec<f32> = [a, b]
+                .iter()
+                .map(|p| {
+                    CpuRenderer::new()
+                        .render_one(&model, p, cam, Some(Roi::full(cam, 0)))
+                        .unwrap()
+                        .values
+                })
+                .reduce(|x, y| x.iter().zip(&y).map(|(p, q)| p + q).collect())
+                .unwrap();
+            let frame = XrayFrame {
+                width: 256,
+                height: 256,
+                max_value: 4095.0,
+                data: both.iter().map(|p| 3000.0 * (-(p + 0.3)).exp()).collect(),
+            };
+            Preprocessed::new(&frame, 1, &PreprocessOptions::default())
+        })
+        .collect();
+    let others = [(&model, b)];
+    let renderer = CpuRenderer::new();
+    let cost_at = |with_others: bool, pose: Pose| {
+        let views: Vec<ViewFrame<'_>> = cams
+            .iter()
+            .zip(&images)
+            .map(|(camera, image)| ViewFrame {
+                camera,
+                image,
+                lag: Pose::IDENTITY,
+                others: if with_others { &others[..] } else { &[] },
+            })
+            .collect();
+        let params = crate::optim::PoseParameters::new(a, model.centroid_ct());
+        let mut objective = Objective::new(
+            &model,
+            &renderer,
+            &views,
+            params,
+            0,
+            crate::metric::Similarity::GradientCorrelation,
+            24.0,
+        )
+        .unwrap();
+        objective
+            .costs(&[params.parameters(&pose).to_vec()])
+            .unwrap()[0]
+    };
+    let alone = cost_at(false, a);
+    let modelled = cost_at(true, a);
+    let off = cost_at(
+        true,
+        Pose::from_translation(DVec3::new(1.0, 0.0, 0.0)).then_after(&a),
+    );
+    assert!(modelled < 0.05, "cost with the other bone {modelled}");
+    assert!(
+        alone > modelled + 0.1,
+        "alone {alone} vs modelled {modelled}"
+    );
+    assert!(off > modelled + 0.02, "1 mm off {off} vs truth {modelled}");
+}

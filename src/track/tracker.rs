@@ -15,6 +15,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use crate::drr::{BoneModel, BoneModelOptions, DrrRenderer};
+use glam::DVec3;
+
 use crate::model::{BoneData, Pose, Study};
 
 use super::motion::{fraction_of_motion, motion_between, motion_size};
@@ -139,7 +141,6 @@ pub fn track(
                 return Ok(out);
             }
             let model = &ctx.models[bone];
-            let history = histories.entry(bone.as_str()).or_default();
             let started = Instant::now();
             let keyframe = job.keyframes.get(bone).and_then(|k| k.get(&frame));
             let result = match keyframe {
@@ -160,10 +161,13 @@ pub fn track(
                             best_cost,
                         })
                     };
+                    let others = other_bones(ctx, job, bone, frame, &histories);
+                    let history = histories.entry(bone.as_str()).or_default();
                     let r = track_one(
                         ctx,
                         model,
                         &images,
+                        &others,
                         frame,
                         history,
                         start,
@@ -181,7 +185,7 @@ pub fn track(
                     r
                 }
             };
-            history.push(result);
+            histories.entry(bone.as_str()).or_default().push(result);
             out.push((bone.clone(), result));
             on_event(TrackEvent::FrameDone {
                 bone: bone.clone(),
@@ -196,12 +200,130 @@ pub fn track(
     Ok(out)
 }
 
-/// Registers one bone in one frame; `None` when cancelled.
+/// Where a bone is expected in a frame, from its history (constant velocity) or its start.
+struct Prediction {
+    /// Expected pose at the frame's reference time.
+    pose: Pose,
+    /// Forward-time motion per frame from the last two good results, when known.
+    velocity: Option<Pose>,
+    /// Whether there is no history yet (the first frame of the run).
+    first: bool,
+}
+
+impl Prediction {
+    /// The prediction for `frame` from `history` (its good results) or `start`; `None` when
+    /// there is neither.
+    fn new(
+        history: &[FrameResult],
+        start: Option<Pose>,
+        frame: usize,
+        pivot_ct: DVec3,
+    ) -> Option<Self> {
+        let good: Vec<&FrameResult> = history
+            .iter()
+            .filter(|r| r.status != FrameStatus::Failed)
+            .collect();
+        let velocity = match good.as_slice() {
+            [.., a, b] if a.frame != b.frame => {
+                let d = motion_between(&a.pose, &b.pose);
+                let frames = b.frame as f64 - a.frame as f64;
+                Some(fraction_of_motion(&d, 1.0 / frames, a.pose.apply(pivot_ct)))
+            }
+            _ => None,
+        };
+        match good.last() {
+            Some(last) => {
+                let steps = frame as f64 - last.frame as f64;
+                let pose = velocity.map_or(last.pose, |v| {
+                    fraction_of_motion(&v, steps, last.pose.apply(pivot_ct)).then_after(&last.pose)
+                });
+                Some(Self {
+                    pose,
+                    velocity,
+                    first: false,
+                })
+            }
+            None => start.map(|pose| Self {
+                pose,
+                velocity: None,
+                first: true,
+            }),
+        }
+    }
+
+    /// Per view of `study`, the bone's motion from the frame's reference time to that view's
+    /// exposure (identity without a known velocity).
+    fn lags(&self, study: &Study, pivot_ct: DVec3) -> Vec<Pose> {
+        let t0 = study.views.first().map_or(0.0, |v| v.time_offset_s);
+        study
+            .views
+            .iter()
+            .map(|v| {
+                self.velocity.map_or(Pose::IDENTITY, |vel| {
+                    let frames = (v.time_offset_s - t0) * study.frame_rate_hz;
+                    fraction_of_motion(&vel, frames, self.pose.apply(pivot_ct))
+                })
+            })
+            .collect()
+    }
+}
+
+/// The other tracked bones as each view sees them while `bone` is registered in `frame`: at
+/// their result in this frame when already registered, else at their prediction, moved by
+/// their own exposure lag. Their DRRs become the fixed background of the objective, so that
+/// where bones overlap the candidate is judged against both.
+fn other_bones<'m>(
+    ctx: &TrackContext<'m>,
+    job: &TrackJob,
+    bone: &str,
+    frame: usize,
+    histories: &BTreeMap<&str, Vec<FrameResult>>,
+) -> Vec<Vec<(&'m BoneModel, Pose)>> {
+    let mut per_view = vec![Vec::new(); ctx.study.views.len()];
+    for other in job.bones.iter().filter(|o| o.as_str() != bone) {
+        let model = &ctx.models[other];
+        let pivot = model.centroid_ct();
+        let history = histories.get(other.as_str()).map_or(&[][..], Vec::as_slice);
+        let done = history.last().filter(|r| r.frame == frame);
+        let (pose, lags) = match done {
+            Some(r) if r.status == FrameStatus::Failed => continue,
+            Some(r) => {
+                // Its lag comes from the history before this frame.
+                let before = &history[..history.len() - 1];
+                let lags = Prediction::new(before, Some(r.pose), frame, pivot).map_or_else(
+                    || vec![Pose::IDENTITY; per_view.len()],
+                    |p| Prediction { pose: r.pose, ..p }.lags(ctx.study, pivot),
+                );
+                (r.pose, lags)
+            }
+            None => {
+                let start = job
+                    .keyframes
+                    .get(other)
+                    .and_then(|k| k.get(&frame))
+                    .or(job.start_poses.get(other))
+                    .copied();
+                let Some(p) = Prediction::new(history, start, frame, pivot) else {
+                    continue;
+                };
+                (p.pose, p.lags(ctx.study, pivot))
+            }
+        };
+        for (view, lag) in per_view.iter_mut().zip(lags) {
+            view.push((model, lag.then_after(&pose)));
+        }
+    }
+    per_view
+}
+
+/// Registers one bone in one frame; `None` when cancelled. `others` holds, per view, the
+/// other bones' models and poses as that view sees them.
 #[allow(clippy::too_many_arguments)]
 fn track_one(
     ctx: &TrackContext<'_>,
     model: &BoneModel,
     images: &[Preprocessed],
+    others: &[Vec<(&BoneModel, Pose)>],
     frame: usize,
     history: &[FrameResult],
     start: Option<Pose>,
@@ -213,45 +335,22 @@ fn track_one(
         .filter(|r| r.status != FrameStatus::Failed)
         .collect();
     let pivot_ct = model.centroid_ct();
-    // Forward-time motion per frame, from the last two good results.
-    let velocity = match good.as_slice() {
-        [.., a, b] if a.frame != b.frame => {
-            let d = motion_between(&a.pose, &b.pose);
-            let frames = b.frame as f64 - a.frame as f64;
-            Some(fraction_of_motion(&d, 1.0 / frames, a.pose.apply(pivot_ct)))
-        }
-        _ => None,
+    let Some(predicted) = Prediction::new(history, start, frame, pivot_ct) else {
+        return Err(TrackError::Setup(format!("no start pose at frame {frame}")));
     };
-    let (prediction, first) = match good.last() {
-        Some(last) => {
-            let steps = frame as f64 - last.frame as f64;
-            let pred = velocity.map_or(last.pose, |v| {
-                fraction_of_motion(&v, steps, last.pose.apply(pivot_ct)).then_after(&last.pose)
-            });
-            (pred, false)
-        }
-        None => match start {
-            Some(s) => (s, true),
-            None => return Err(TrackError::Setup(format!("no start pose at frame {frame}"))),
-        },
-    };
-    let rate = ctx.study.frame_rate_hz;
-    let t0 = ctx.study.views.first().map_or(0.0, |v| v.time_offset_s);
+    let (prediction, first) = (predicted.pose, predicted.first);
     let views: Vec<ViewFrame<'_>> = ctx
         .study
         .views
         .iter()
         .zip(images)
-        .map(|(v, image)| {
-            let lag = velocity.map_or(Pose::IDENTITY, |vel| {
-                let frames = (v.time_offset_s - t0) * rate;
-                fraction_of_motion(&vel, frames, prediction.apply(pivot_ct))
-            });
-            ViewFrame {
-                camera: &v.camera,
-                image,
-                lag,
-            }
+        .zip(predicted.lags(ctx.study, pivot_ct))
+        .zip(others)
+        .map(|(((v, image), lag), others)| ViewFrame {
+            camera: &v.camera,
+            image,
+            lag,
+            others,
         })
         .collect();
     let settings = if first {
@@ -336,7 +435,7 @@ fn judge(
     views: usize,
     prediction: &Pose,
     good: &[&FrameResult],
-    pivot_ct: glam::DVec3,
+    pivot_ct: DVec3,
 ) -> FrameStatus {
     if cost.is_nan() || cost > FAIL_COST_PER_VIEW * views as f64 {
         return FrameStatus::Failed;
@@ -373,7 +472,11 @@ fn judge(
     FrameStatus::Converged
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+/// The median of `v` (the upper one for an even count); NaN when empty.
+pub(crate) fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
 }

@@ -1,0 +1,179 @@
+//! `biplane bench capture`: the capture range of single-frame registration on a demo study.
+//! For each perturbation size, seeded starts are drawn around the true pose (a random rotation
+//! of that many degrees about the centroid plus a random translation of that many mm), the
+//! frame is registered with the first-frame (wide) settings, and a trial counts as captured
+//! when it ends within 0.5 deg and 0.5 mm of the truth.
+//!
+//! The LAT view of a moving demo trial sees the bone 40 ms after the AP view. A tracker knows
+//! that motion from the neighbouring frames; here it is taken from the truth of the next frame
+//! (the last frame uses the previous one), so that the figure measures the optimiser's reach
+//! and not the lag model.
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+use crate::drr::{BoneModelOptions, DrrRenderer};
+use crate::io::pose_csv::read_pose_csv;
+use crate::io::study_file::load_study;
+use crate::track::motion::{fraction_of_motion, motion_between, motion_size};
+use crate::track::preprocess::PreprocessOptions;
+use crate::track::tracker::load_frame;
+use crate::track::tracker::median;
+use crate::track::{
+    RegistrationSettings, TrackContext, TrackError, ViewFrame, bone_models, register,
+};
+
+use super::track::{perturb, truth_path};
+
+/// Error below which a trial counts as captured (deg and mm alike).
+pub const CAPTURE_TOLERANCE: f64 = 0.5;
+
+/// What to measure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaptureConfig {
+    /// Bone to register.
+    pub bone: String,
+    /// Frame to register.
+    pub frame: usize,
+    /// Perturbation sizes (each is degrees and mm at once).
+    pub sizes: Vec<f64>,
+    /// Trials per size; trial `k` uses seed `k + 1`.
+    pub trials: usize,
+}
+
+/// The outcome of one perturbation size.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct CaptureRow {
+    /// Perturbation (deg and mm).
+    pub size: f64,
+    /// Trials run.
+    pub trials: usize,
+    /// Trials that ended within [`CAPTURE_TOLERANCE`] of the truth.
+    pub captured: usize,
+    /// Median final rotation error (deg).
+    pub median_deg: f64,
+    /// Median final translation error at the centroid (mm).
+    pub median_mm: f64,
+    /// Mean wall time per trial (s).
+    pub seconds: f64,
+    /// Mean objective evaluations per trial.
+    pub evaluations: f64,
+}
+
+/// Runs the capture-range experiment; `progress` gets (trials done, trials in all).
+pub fn run_capture(
+    study_path: &Path,
+    config: &CaptureConfig,
+    settings: &RegistrationSettings,
+    renderer: &dyn DrrRenderer,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Vec<CaptureRow>, TrackError> {
+    let study = load_study(study_path)?;
+    let bone = config.bone.as_str();
+    let models = bone_models(&study, &[bone.to_string()], &BoneModelOptions::default())?;
+    let model = &models[bone];
+    let truth_file = truth_path(study_path);
+    let truth = read_pose_csv(&truth_file)?;
+    let pose_at = |frame: usize| {
+        truth.pose(bone, frame).map(|r| r.pose).ok_or_else(|| {
+            TrackError::Setup(format!(
+                "{} has no pose of {bone} at frame {frame}",
+                truth_file.display()
+            ))
+        })
+    };
+    let frame = config.frame;
+    let truth_pose = pose_at(frame)?;
+    let pivot = model.centroid_ct();
+    // Per-frame motion of the bone at this frame, from the neighbouring truth.
+    let velocity = match pose_at(frame + 1) {
+        Ok(next) => motion_between(&truth_pose, &next),
+        Err(_) if frame > 0 => motion_between(&pose_at(frame - 1)?, &truth_pose),
+        Err(e) => return Err(e),
+    };
+    let ctx = TrackContext {
+        study: &study,
+        models: &models,
+        renderer,
+        settings,
+        preprocess: PreprocessOptions::default(),
+    };
+    let images = load_frame(&ctx, frame)?;
+    let t0 = study.views.first().map_or(0.0, |v| v.time_offset_s);
+    let views: Vec<ViewFrame<'_>> = study
+        .views
+        .iter()
+        .zip(&images)
+        .map(|(v, image)| ViewFrame {
+            camera: &v.camera,
+            image,
+            lag: fraction_of_motion(
+                &velocity,
+                (v.time_offset_s - t0) * study.frame_rate_hz,
+                truth_pose.apply(pivot),
+            ),
+            others: &[],
+        })
+        .collect();
+    let total = config.sizes.len() * config.trials;
+    let mut rows = Vec::new();
+    for (si, &size) in config.sizes.iter().enumerate() {
+        let mut errors = Vec::new();
+        let mut seconds = 0.0;
+        let mut evaluations = 0;
+        for k in 0..config.trials {
+            let seed = k as u64 + 1;
+            let start = perturb(&truth_pose, pivot, size, size, seed);
+            let wide = RegistrationSettings {
+                seed,
+                ..settings.wide()
+            };
+            let started = Instant::now();
+            let reg = register(model, renderer, &views, start, &wide, None, &mut |_| {})?;
+            seconds += started.elapsed().as_secs_f64();
+            evaluations += reg.evaluations;
+            errors.push(motion_size(
+                &motion_between(&truth_pose, &reg.pose),
+                truth_pose.apply(pivot),
+            ));
+            progress(si * config.trials + k + 1, total);
+        }
+        let n = errors.len().max(1) as f64;
+        rows.push(CaptureRow {
+            size,
+            trials: errors.len(),
+            captured: errors
+                .iter()
+                .filter(|(d, m)| *d < CAPTURE_TOLERANCE && *m < CAPTURE_TOLERANCE)
+                .count(),
+            median_deg: median(errors.iter().map(|e| e.0).collect()),
+            median_mm: median(errors.iter().map(|e| e.1).collect()),
+            seconds: seconds / n,
+            evaluations: evaluations as f64 / n,
+        });
+    }
+    Ok(rows)
+}
+
+/// The capture curve as a text table.
+pub fn format_capture(rows: &[CaptureRow]) -> String {
+    let mut out = format!(
+        "{:>10} {:>7} {:>9} {:>11} {:>10} {:>9} {:>8}\n",
+        "start off", "trials", "captured", "median deg", "median mm", "s/trial", "evals"
+    );
+    for r in rows {
+        let _ = writeln!(
+            out,
+            "{:>5.1} deg/mm {:>3} {:>8.0}% {:>11.3} {:>10.3} {:>9.2} {:>8.0}",
+            r.size,
+            r.trials,
+            100.0 * r.captured as f64 / r.trials.max(1) as f64,
+            r.median_deg,
+            r.median_mm,
+            r.seconds,
+            r.evaluations
+        );
+    }
+    out
+}
