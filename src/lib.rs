@@ -15,4 +15,5 @@ pub mod metric;
 pub mod model;
 pub mod optim;
 pub mod phantom;
+pub mod rsa;
 pub mod track;

@@ -11,7 +11,7 @@ use clap::{Parser, Subcommand};
 
 use biplane::cli::kinematics::{KinematicsOptions, Pair};
 use biplane::cli::multict::MultiCtOptions;
-use biplane::cli::{bench, demo, drr, info, kinematics, multict, track, validate};
+use biplane::cli::{bench, demo, drr, info, kinematics, multict, rsa, track, validate};
 use biplane::drr::{Backend, create_renderer};
 use biplane::io::pose_csv::{PoseTable, read_pose_csv};
 use biplane::io::study_file::load_study;
@@ -131,6 +131,32 @@ enum Command {
         /// DRR backend.
         #[arg(long, value_enum, default_value_t = Backend::Auto)]
         backend: Backend,
+    },
+    /// Radiostereometric analysis: bone poses from the beads seen in both views.
+    Rsa {
+        /// The study file (study.json or Autoscoper .cfg).
+        study: PathBuf,
+        /// Bones, comma separated.
+        #[arg(long, default_value = "radius,ulna")]
+        bones: String,
+        /// Output pose CSV (with fre_mm, beads, status, max_ray_mm columns).
+        #[arg(long, default_value = "rsa.csv")]
+        out: PathBuf,
+        /// Bead diameter (mm).
+        #[arg(long, default_value_t = 1.0)]
+        bead_mm: f64,
+        /// Bead CSV (bead,bone,x_mm,y_mm,z_mm in the CT frame) instead of finding them in the CT.
+        #[arg(long)]
+        beads_ct: Option<PathBuf>,
+        /// First frame.
+        #[arg(long, default_value_t = 0)]
+        from: usize,
+        /// Last frame (inclusive; default the last).
+        #[arg(long)]
+        to: Option<usize>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
     },
     /// Compare two pose files bone by bone (accuracy table).
     Validate {
@@ -456,6 +482,28 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 summary.seconds_per_bone_frame,
                 renderer.description()
             );
+        }
+        Command::Rsa {
+            study,
+            bones,
+            out,
+            bead_mm,
+            beads_ct,
+            from,
+            to,
+            json,
+        } => {
+            let args = rsa::RsaArgs {
+                study,
+                bones: track::parse_bones(&bones),
+                out,
+                bead_mm,
+                beads_ct,
+                from,
+                to,
+            };
+            let (report, _) = rsa::run_rsa(&args, &mut |msg| eprintln!("{msg}"))?;
+            print_report(&report, json, rsa::format_rsa)?;
         }
         Command::Validate {
             poses,

@@ -8,5 +8,6 @@ pub mod info;
 pub mod kinematics;
 pub mod multict;
 pub mod open;
+pub mod rsa;
 pub mod track;
 pub mod validate;

@@ -1,0 +1,398 @@
+//! RSA poses of whole sequences: beads identified per frame (stereo match of the CT layout,
+//! else projection of the previous frame's pose), each view's bead pixels brought to the first
+//! view's exposure time, triangulated, and Horn's method from CT to lab per bone and frame,
+//! with its fiducial registration error and a status.
+//!
+//! Why the time step: a biplane C-arm that fires its views one after the other (the reference's
+//! LAT 40 ms after AP) sees a moving bead at two places, so its two rays do not meet. Each
+//! bead's pixel track in a later view is interpolated (quadratic, through the three nearest
+//! frames in which it was seen) to the first view's exposure time before triangulation.
+
+use glam::{DVec2, DVec3};
+
+use super::correspond::{assign_by_projection, match_layout, stereo_candidates, triangulate};
+use super::detect::BeadDetection;
+use super::horn::horn_fit;
+use crate::model::{Camera, Pose};
+
+/// The beads of one bone in its CT frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoneLayout {
+    /// Bone name (as in the study).
+    pub bone: String,
+    /// Bead centres in the CT frame (mm).
+    pub beads_ct: Vec<DVec3>,
+}
+
+/// What one frame of a biplane sequence shows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameObservation {
+    /// Exposure time of each view (s, study clock).
+    pub time_s: [f64; 2],
+    /// Detections in each view.
+    pub detections: [Vec<BeadDetection>; 2],
+}
+
+/// Tolerances of the RSA solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RsaSettings {
+    /// Rays of one bead in the two views must pass within this (mm) to be paired before the
+    /// time alignment (generous: a moving bead seen 40 ms apart does not triangulate exactly).
+    pub stereo_tolerance_mm: f64,
+    /// Distances between triangulated beads must equal the CT layout's within this (mm).
+    pub layout_tolerance_mm: f64,
+    /// A bead predicted from the previous frame takes a detection within this (px).
+    pub gate_px: f64,
+    /// After time alignment, a bead whose rays miss by more (mm) is dropped as a mismatch.
+    pub max_ray_distance_mm: f64,
+    /// Frames whose FRE exceeds this (mm) are flagged.
+    pub fre_limit_mm: f64,
+}
+
+impl Default for RsaSettings {
+    /// 3 mm, 2 mm, 8 px, 1 mm, 0.3 mm.
+    fn default() -> Self {
+        Self {
+            stereo_tolerance_mm: 3.0,
+            layout_tolerance_mm: 2.0,
+            gate_px: 8.0,
+            max_ray_distance_mm: 1.0,
+            fre_limit_mm: 0.3,
+        }
+    }
+}
+
+/// How trustworthy one RSA pose is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RsaStatus {
+    /// Every bead of the layout found, FRE within the limit.
+    Ok,
+    /// At least three but not all beads found.
+    MissingBeads,
+    /// The FRE exceeds the limit.
+    HighFre,
+    /// Fewer than three beads (or collinear ones): no pose.
+    Failed,
+}
+
+impl RsaStatus {
+    /// The name written in the pose CSV's `status` column.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RsaStatus::Ok => "ok",
+            RsaStatus::MissingBeads => "missing_beads",
+            RsaStatus::HighFre => "high_fre",
+            RsaStatus::Failed => "failed",
+        }
+    }
+}
+
+/// The RSA result of one bone in one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RsaPose {
+    /// 0-based frame index.
+    pub frame: usize,
+    /// Time the pose holds for: the first view's exposure time (s).
+    pub time_s: f64,
+    /// Bone name.
+    pub bone: String,
+    /// CT -> lab pose (mm); `None` when [`RsaStatus::Failed`].
+    pub pose: Option<Pose>,
+    /// Fiducial registration error (RMS, mm); NaN without a pose.
+    pub fre_mm: f64,
+    /// Beads used.
+    pub beads: usize,
+    /// Beads in the layout.
+    pub expected: usize,
+    /// Largest ray distance of the beads used (mm, after time alignment); NaN without beads.
+    pub max_ray_distance_mm: f64,
+    /// Triangulated lab position (mm) of each layout bead, `None` where not found.
+    pub beads_lab: Vec<Option<DVec3>>,
+    /// Verdict.
+    pub status: RsaStatus,
+}
+
+/// Per bone, per bead, per frame, per view: the index of the detection that is that bead.
+type Identities = Vec<Vec<Vec<[Option<usize>; 2]>>>;
+
+/// RSA of every bone of `layouts` in every frame of `frames`, seen by `cams` (view 0 and 1).
+/// Results are ordered by frame, then bone as in `layouts`.
+pub fn solve_rsa(
+    cams: [&Camera; 2],
+    frames: &[FrameObservation],
+    layouts: &[BoneLayout],
+    settings: &RsaSettings,
+) -> Vec<RsaPose> {
+    let ids = identify(cams, frames, layouts, settings);
+    let mut out = Vec::new();
+    for (f, frame) in frames.iter().enumerate() {
+        for (b, layout) in layouts.iter().enumerate() {
+            let mut beads_lab = vec![None; layout.beads_ct.len()];
+            let mut worst_ray = f64::NAN;
+            for (bead, slot) in beads_lab.iter_mut().enumerate() {
+                let px =
+                    [0, 1].map(|v| aligned_pixel(frames, &ids[b][bead], f, v, frame.time_s[0]));
+                let [Some(a), Some(c)] = px else { continue };
+                if let Some((x, d)) = triangulate(cams, a, c)
+                    && d <= settings.max_ray_distance_mm
+                {
+                    *slot = Some(x);
+                    worst_ray = if worst_ray.is_nan() {
+                        d
+                    } else {
+                        worst_ray.max(d)
+                    };
+                }
+            }
+            let (from, to): (Vec<DVec3>, Vec<DVec3>) = layout
+                .beads_ct
+                .iter()
+                .zip(&beads_lab)
+                .filter_map(|(c, l)| l.map(|l| (*c, l)))
+                .unzip();
+            let fit = horn_fit(&from, &to).ok();
+            let status = match &fit {
+                None => RsaStatus::Failed,
+                Some(f) if f.fre_mm > settings.fre_limit_mm => RsaStatus::HighFre,
+                Some(_) if from.len() < layout.beads_ct.len() => RsaStatus::MissingBeads,
+                Some(_) => RsaStatus::Ok,
+            };
+            out.push(RsaPose {
+                frame: f,
+                time_s: frame.time_s[0],
+                bone: layout.bone.clone(),
+                pose: fit.as_ref().map(|f| f.pose),
+                fre_mm: fit.as_ref().map_or(f64::NAN, |f| f.fre_mm),
+                beads: from.len(),
+                expected: layout.beads_ct.len(),
+                max_ray_distance_mm: worst_ray,
+                beads_lab,
+                status,
+            });
+        }
+    }
+    out
+}
+
+/// Which detection is which bead, frame by frame: the stereo match of the layout when it
+/// finds at least three beads, else the previous identified frame's pose projected into each
+/// view.
+fn identify(
+    cams: [&Camera; 2],
+    frames: &[FrameObservation],
+    layouts: &[BoneLayout],
+    settings: &RsaSettings,
+) -> Identities {
+    let mut ids: Identities = layouts
+        .iter()
+        .map(|l| vec![vec![[None; 2]; frames.len()]; l.beads_ct.len()])
+        .collect();
+    let mut last_pose: Vec<Option<Pose>> = vec![None; layouts.len()];
+    for (f, frame) in frames.iter().enumerate() {
+        let stereo = stereo_candidates(
+            cams,
+            [&frame.detections[0], &frame.detections[1]],
+            settings.stereo_tolerance_mm,
+        );
+        let points: Vec<DVec3> = stereo.iter().map(|s| s.lab).collect();
+        for (b, layout) in layouts.iter().enumerate() {
+            let matched = match_layout(&layout.beads_ct, &points, settings.layout_tolerance_mm);
+            if let Some(m) = matched {
+                for (bead, a) in m.assignment.iter().enumerate() {
+                    if let Some(a) = a {
+                        ids[b][bead][f] = stereo[*a].detections.map(Some);
+                    }
+                }
+                last_pose[b] = Some(m.fit.pose);
+            } else if let Some(pose) = last_pose[b] {
+                let predicted: Vec<DVec3> =
+                    layout.beads_ct.iter().map(|c| pose.apply(*c)).collect();
+                for v in 0..2 {
+                    let got = assign_by_projection(
+                        cams[v],
+                        &frame.detections[v],
+                        &predicted,
+                        settings.gate_px,
+                    );
+                    for (bead, g) in got.into_iter().enumerate() {
+                        ids[b][bead][f][v] = g;
+                    }
+                }
+            }
+        }
+    }
+    ids
+}
+
+/// The pixel of one bead in view `v` at time `t` (s): its detection in frame `f` when that
+/// view was exposed at `t`, else the quadratic (or, with two, linear) interpolation in time
+/// through the nearest frames (at most two frames away) in which the bead was seen.
+fn aligned_pixel(
+    frames: &[FrameObservation],
+    track: &[[Option<usize>; 2]],
+    f: usize,
+    v: usize,
+    t: f64,
+) -> Option<DVec2> {
+    let sample = |g: usize| -> Option<(f64, DVec2)> {
+        let d = track.get(g)?[v]?;
+        Some((frames[g].time_s[v], frames[g].detections[v].get(d)?.centre))
+    };
+    if (frames[f].time_s[v] - t).abs() < 1e-9 {
+        return sample(f).map(|(_, p)| p);
+    }
+    let mut near: Vec<(f64, DVec2)> = (f.saturating_sub(2)..=f + 2).filter_map(sample).collect();
+    near.sort_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs()));
+    near.truncate(3);
+    if near.len() < 2 {
+        return None;
+    }
+    // Lagrange interpolation through the samples.
+    let mut p = DVec2::ZERO;
+    for (i, (ti, pi)) in near.iter().enumerate() {
+        let mut w = 1.0;
+        for (j, (tj, _)) in near.iter().enumerate() {
+            if i != j {
+                w *= (t - tj) / (ti - tj);
+            }
+        }
+        p += w * *pi;
+    }
+    p.is_finite().then_some(p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DMat3;
+
+    fn cams() -> [Camera; 2] {
+        let k = DMat3::from_cols(
+            DVec3::new(3000.0, 0.0, 0.0),
+            DVec3::new(0.0, 3000.0, 0.0),
+            DVec3::new(512.0, 512.0, 1.0),
+        );
+        [
+            Camera::new(k, DMat3::IDENTITY, DVec3::new(0.0, 0.0, 900.0), 1024, 1024).unwrap(),
+            Camera::new(
+                k,
+                DMat3::from_rotation_y(std::f64::consts::FRAC_PI_2),
+                DVec3::new(0.0, 0.0, 900.0),
+                1024,
+                1024,
+            )
+            .unwrap(),
+        ]
+    }
+
+    fn layout() -> BoneLayout {
+        BoneLayout {
+            bone: "radius".into(),
+            beads_ct: vec![
+                DVec3::new(10.0, 0.0, 0.0),
+                DVec3::new(-30.0, 8.0, 2.0),
+                DVec3::new(0.0, 25.0, -6.0),
+                DVec3::new(12.0, -9.0, 20.0),
+            ],
+        }
+    }
+
+    /// The bone at time `t` (s): turning at 30 deg/s about lab z and sliding along x.
+    fn pose_at(t: f64) -> Pose {
+        let r = DMat3::from_rotation_z((30.0 * t).to_radians()) * DMat3::from_rotation_x(0.3);
+        Pose::new(r, DVec3::new(5.0 + 20.0 * t, -3.0, 4.0)).unwrap()
+    }
+
+    /// Exact detections of the layout at each view's exposure time (view 1 is `delay` s
+    /// later), with bead `hide` hidden in view 1 of frame 2.
+    fn observe(delay: f64, hide: Option<usize>) -> Vec<FrameObservation> {
+        let cams = cams();
+        (0..6)
+            .map(|f| {
+                let t0 = f as f64 / 12.5;
+                let time_s = [t0, t0 + delay];
+                let detections = [0, 1].map(|v| {
+                    let pose = pose_at(time_s[v]);
+                    layout()
+                        .beads_ct
+                        .iter()
+                        .enumerate()
+                        .filter(|(i, _)| !(v == 1 && f == 2 && hide == Some(*i)))
+                        .map(|(_, c)| BeadDetection {
+                            centre: cams[v].project(pose.apply(*c)).unwrap(),
+                            contrast: 1.0,
+                            snr: 40.0,
+                            roundness: 1.0,
+                            confidence: 1.0,
+                        })
+                        .collect()
+                });
+                FrameObservation { time_s, detections }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn simultaneous_views_give_exact_poses() {
+        let cams = cams();
+        let frames = observe(0.0, Some(3));
+        let out = solve_rsa(
+            [&cams[0], &cams[1]],
+            &frames,
+            &[layout()],
+            &RsaSettings::default(),
+        );
+        assert_eq!(out.len(), 6);
+        for r in &out {
+            let truth = pose_at(r.time_s);
+            let pose = r.pose.unwrap();
+            assert!(
+                pose.rotation_angle_to_deg(&truth) < 1e-6,
+                "frame {}",
+                r.frame
+            );
+            assert!(r.fre_mm < 1e-6);
+            if r.frame == 2 {
+                assert_eq!((r.beads, r.status), (3, RsaStatus::MissingBeads));
+            } else {
+                assert_eq!((r.beads, r.status), (4, RsaStatus::Ok));
+            }
+        }
+    }
+
+    #[test]
+    fn a_delayed_view_is_aligned_in_time() {
+        let cams = cams();
+        let frames = observe(0.04, None);
+        let settings = RsaSettings::default();
+        let out = solve_rsa([&cams[0], &cams[1]], &frames, &[layout()], &settings);
+        // Without alignment the rays of a bead 30 mm from the axis miss by ~0.6 mm.
+        let unaligned: Vec<f64> = (0..4)
+            .map(|i| {
+                let f = &frames[3];
+                triangulate(
+                    [&cams[0], &cams[1]],
+                    f.detections[0][i].centre,
+                    f.detections[1][i].centre,
+                )
+                .unwrap()
+                .1
+            })
+            .collect();
+        let worst_unaligned = unaligned.iter().copied().fold(0.0, f64::max);
+        println!("ray distance without alignment: {worst_unaligned:.3} mm");
+        assert!(worst_unaligned > 0.3);
+        for r in &out {
+            let truth = pose_at(r.time_s);
+            let pose = r.pose.unwrap();
+            let centroid = layout().beads_ct.iter().sum::<DVec3>() / 4.0;
+            let err = (pose.apply(centroid) - truth.apply(centroid)).length();
+            println!(
+                "frame {}: rays {:.4} mm, FRE {:.4} mm, centroid error {err:.4} mm",
+                r.frame, r.max_ray_distance_mm, r.fre_mm
+            );
+            assert_eq!(r.status, RsaStatus::Ok);
+            assert!(r.max_ray_distance_mm < 0.05 && err < 0.05);
+        }
+    }
+}
