@@ -35,7 +35,8 @@ pub struct BeadDetection {
     pub snr: f64,
     /// Ratio of the smaller to the larger curvature at the centre, 0 (a line) to 1 (round).
     pub roundness: f64,
-    /// `roundness * (1 - exp(-snr / 10))`, in [0, 1): how sure the detector is.
+    /// `roundness * snr / (snr + 100)`, in [0, 1): how sure the detector is (a metal bead
+    /// typically stands hundreds of noise levels above its surroundings, texture tens).
     pub confidence: f64,
 }
 
@@ -48,7 +49,8 @@ pub struct DetectSettings {
     pub min_snr: f64,
     /// Smallest roundness kept (0..1).
     pub min_roundness: f64,
-    /// At most this many detections are returned, the most confident first.
+    /// At most this many detections are returned, the highest contrast-to-noise first (the
+    /// stereo and layout matching cost grows with the square of this).
     pub max_detections: usize,
 }
 
@@ -57,9 +59,9 @@ impl DetectSettings {
     pub fn for_diameter(diameter_px: f64) -> Self {
         Self {
             diameter_px,
-            min_snr: 5.0,
+            min_snr: 8.0,
             min_roundness: 0.35,
-            max_detections: 200,
+            max_detections: 64,
         }
     }
 }
@@ -72,7 +74,7 @@ pub fn bead_diameter_px(camera: &Camera, diameter_mm: f64, at_lab: DVec3) -> Opt
 }
 
 /// Detects beads in `image` (transmitted intensity, beads dark, row-major `u + width * v`,
-/// any positive scale). Returns the detections sorted by decreasing confidence. An image whose
+/// any positive scale). Returns the detections sorted by decreasing contrast-to-noise ratio. An image whose
 /// size disagrees with `width * height`, or too small for one bead, gives no detections.
 pub fn detect_beads(
     image: &[f32],
@@ -142,10 +144,10 @@ pub fn detect_beads(
             contrast,
             snr,
             roundness: round,
-            confidence: round * (1.0 - (-snr / 10.0).exp()),
+            confidence: round * snr / (snr + 100.0),
         });
     }
-    kept.sort_by(|a, b| b.confidence.total_cmp(&a.confidence));
+    kept.sort_by(|a, b| b.snr.total_cmp(&a.snr));
     kept.truncate(settings.max_detections);
     kept
 }

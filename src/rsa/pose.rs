@@ -174,9 +174,11 @@ pub fn solve_rsa(
     out
 }
 
-/// Which detection is which bead, frame by frame: the stereo match of the layout when it
-/// finds at least three beads, else the previous identified frame's pose projected into each
-/// view.
+/// Which detection is which bead, frame by frame. With a pose from the previous frame(s), the
+/// layout is projected (constant-velocity prediction) into each view and each bead takes the
+/// nearest detection, kept when its two rays pass within the stereo tolerance; with fewer than
+/// three beads kept that way, or in the first frame, the layout is matched to the stereo
+/// candidates by rigidity instead.
 fn identify(
     cams: [&Camera; 2],
     frames: &[FrameObservation],
@@ -187,41 +189,89 @@ fn identify(
         .iter()
         .map(|l| vec![vec![[None; 2]; frames.len()]; l.beads_ct.len()])
         .collect();
-    let mut last_pose: Vec<Option<Pose>> = vec![None; layouts.len()];
+    // The poses of the last two frames (older first) where each bone was identified.
+    let mut history: Vec<Vec<(usize, Pose)>> = vec![Vec::new(); layouts.len()];
     for (f, frame) in frames.iter().enumerate() {
-        let stereo = stereo_candidates(
-            cams,
-            [&frame.detections[0], &frame.detections[1]],
-            settings.stereo_tolerance_mm,
-        );
-        let points: Vec<DVec3> = stereo.iter().map(|s| s.lab).collect();
+        let mut stereo = None;
         for (b, layout) in layouts.iter().enumerate() {
-            let matched = match_layout(&layout.beads_ct, &points, settings.layout_tolerance_mm);
-            if let Some(m) = matched {
-                for (bead, a) in m.assignment.iter().enumerate() {
-                    if let Some(a) = a {
-                        ids[b][bead][f] = stereo[*a].detections.map(Some);
-                    }
+            let tracked = predict(&history[b], f)
+                .and_then(|pose| track(cams, frame, layout, &pose, settings));
+            let found = tracked.or_else(|| {
+                let stereo = stereo.get_or_insert_with(|| {
+                    stereo_candidates(
+                        cams,
+                        [&frame.detections[0], &frame.detections[1]],
+                        settings.stereo_tolerance_mm,
+                    )
+                });
+                let points: Vec<DVec3> = stereo.iter().map(|s| s.lab).collect();
+                let m = match_layout(&layout.beads_ct, &points, settings.layout_tolerance_mm)?;
+                let pairs = m
+                    .assignment
+                    .iter()
+                    .map(|a| a.map(|a| stereo[a].detections))
+                    .collect();
+                Some((pairs, m.fit.pose))
+            });
+            if let Some((pairs, pose)) = found {
+                for (bead, pair) in pairs.into_iter().enumerate() {
+                    ids[b][bead][f] = pair.map_or([None; 2], |p: [usize; 2]| p.map(Some));
                 }
-                last_pose[b] = Some(m.fit.pose);
-            } else if let Some(pose) = last_pose[b] {
-                let predicted: Vec<DVec3> =
-                    layout.beads_ct.iter().map(|c| pose.apply(*c)).collect();
-                for v in 0..2 {
-                    let got = assign_by_projection(
-                        cams[v],
-                        &frame.detections[v],
-                        &predicted,
-                        settings.gate_px,
-                    );
-                    for (bead, g) in got.into_iter().enumerate() {
-                        ids[b][bead][f][v] = g;
-                    }
+                history[b].push((f, pose));
+                if history[b].len() > 2 {
+                    history[b].remove(0);
                 }
             }
         }
     }
     ids
+}
+
+/// The pose expected in frame `f` from the last identified poses: constant velocity from the
+/// last two when they are the two frames before `f`, else the last one.
+fn predict(history: &[(usize, Pose)], f: usize) -> Option<Pose> {
+    match history {
+        [(f1, p1), (f2, p2)] if *f2 + 1 == f && *f1 + 2 == f => {
+            let step = p2.then_after(&p1.inverse());
+            Some(step.then_after(p2))
+        }
+        [.., (_, p)] => Some(*p),
+        [] => None,
+    }
+}
+
+/// Per layout bead, the detection pair in `frame` nearest to the projection of `pose`, for the
+/// beads whose two rays then pass within the stereo tolerance, and the rigid fit to their
+/// triangulated points; `None` with fewer than three such beads.
+fn track(
+    cams: [&Camera; 2],
+    frame: &FrameObservation,
+    layout: &BoneLayout,
+    pose: &Pose,
+    settings: &RsaSettings,
+) -> Option<(Vec<Option<[usize; 2]>>, Pose)> {
+    let predicted: Vec<DVec3> = layout.beads_ct.iter().map(|c| pose.apply(*c)).collect();
+    let got = [0, 1]
+        .map(|v| assign_by_projection(cams[v], &frame.detections[v], &predicted, settings.gate_px));
+    let mut from = Vec::new();
+    let mut to = Vec::new();
+    let pairs: Vec<Option<[usize; 2]>> = (0..predicted.len())
+        .map(|bead| {
+            let (a, b) = (got[0][bead]?, got[1][bead]?);
+            let (x, d) = triangulate(
+                cams,
+                frame.detections[0][a].centre,
+                frame.detections[1][b].centre,
+            )?;
+            (d <= settings.stereo_tolerance_mm).then(|| {
+                from.push(layout.beads_ct[bead]);
+                to.push(x);
+                [a, b]
+            })
+        })
+        .collect();
+    let fit = horn_fit(&from, &to).ok()?;
+    Some((pairs, fit.pose))
 }
 
 /// The pixel of one bead in view `v` at time `t` (s): its detection in frame `f` when that
