@@ -3,6 +3,7 @@
 //! triangulated against `beads_truth.csv`, RSA poses against `truth.csv` through `biplane
 //! validate`'s own measure, and the removal of the beads from the CT and the frames. Prints
 //! the tables with `--nocapture`.
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] fns panic on purpose
 
 use std::collections::BTreeMap;
 use std::path::Path;

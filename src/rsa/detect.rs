@@ -133,6 +133,10 @@ pub fn detect_beads(
         let Some(ring) = ring_median(&smooth, width, height, seed, d) else {
             continue;
         };
+        // A blob in a black surround is the edge of the field of view, not a bead.
+        if ring_median(&p, width, height, seed, d).is_none_or(|m| m >= f64::from(black) - 1e-6) {
+            continue;
+        }
         let contrast = f64::from(smooth[i]) - ring;
         let snr = contrast / noise;
         if snr < settings.min_snr {
@@ -159,11 +163,16 @@ fn neighbours(u: usize, v: usize) -> impl Iterator<Item = (usize, usize)> {
         .map(move |n| (u + n % 3 - 1, v + n / 3 - 1))
 }
 
-/// `-ln I`, with intensities floored at 1e-3 of the brightest pixel so that black pixels
-/// (outside the field of view) stay finite; also the value such floored pixels get.
+/// Fraction of the brightest pixel below which intensities are floored before the logarithm:
+/// near-black pixels (outside the field of view, collimated corners) carry quantisation noise
+/// that the logarithm would blow up into strong false blobs.
+const BLACK_FRACTION: f32 = 0.02;
+
+/// `-ln I`, with intensities floored at [`BLACK_FRACTION`] of the brightest pixel; also the
+/// value such floored ("black") pixels get.
 fn line_integrals(image: &[f32]) -> (Vec<f32>, f32) {
     let max = image.iter().copied().fold(0.0f32, f32::max);
-    let floor = (max * 1e-3).max(f32::MIN_POSITIVE);
+    let floor = (max * BLACK_FRACTION).max(f32::MIN_POSITIVE);
     let p = image.par_iter().map(|&i| -(i.max(floor)).ln()).collect();
     (p, -floor.ln())
 }

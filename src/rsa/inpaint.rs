@@ -19,10 +19,11 @@ use crate::model::{BoneLabels, Volume};
 /// few pixels).
 const SOR: f32 = 1.8;
 
-/// The radius (px) to inpaint around a bead `diameter_px` across: its radius plus 1.5 px for
-/// the detector blur and the sub-pixel uncertainty of the centre.
+/// The radius (px) to inpaint around a bead `diameter_px` across: 1.5 times its radius plus
+/// 1.5 px, for the detector blur (whose tail otherwise leaves a faint grey disc, as seen on the
+/// wrist trial) and the sub-pixel uncertainty of the centre.
 pub fn inpaint_radius_px(diameter_px: f64) -> f64 {
-    0.5 * diameter_px + 1.5
+    0.75 * diameter_px + 1.5
 }
 
 /// Replaces the pixels of `image` (row-major `u + width * v`, any units) within `radius_px`
