@@ -39,7 +39,7 @@ fn xyz(row: &[String], from: usize) -> DVec3 {
 
 /// RSA of the demo study in `dir` (frames `0..=last`) against its truth, with the tables
 /// printed; asserts mean errors below `max_deg` and `max_mm` per bone.
-fn check_demo_rsa(dir: &Path, last: usize, max_deg: f64, max_mm: f64) {
+fn check_demo_rsa(dir: &Path, last: usize, exact_layout: bool, max_deg: f64, max_mm: f64) {
     let study_file = dir.join("study.json");
     let frames = last + 1;
     let bones = vec!["radius".to_string(), "ulna".to_string()];
@@ -70,6 +70,17 @@ fn check_demo_rsa(dir: &Path, last: usize, max_deg: f64, max_mm: f64) {
     }
     assert_eq!(all.len(), 8);
 
+    if exact_layout {
+        // `--beads-ct` keeps the CSV's order of each bone's beads.
+        names.clear();
+        for row in &truth_ct {
+            names
+                .entry(row[1].clone())
+                .or_default()
+                .push(row[0].clone());
+        }
+    }
+
     // RSA from the CT's beads, as `biplane rsa` runs it.
     let out = dir.join("rsa.csv");
     let args = RsaArgs {
@@ -77,7 +88,7 @@ fn check_demo_rsa(dir: &Path, last: usize, max_deg: f64, max_mm: f64) {
         bones: bones.clone(),
         out: out.clone(),
         bead_mm: 1.5,
-        beads_ct: None,
+        beads_ct: exact_layout.then(|| dir.join("beads_ct.csv")),
         from: 0,
         to: Some(last),
     };
@@ -179,7 +190,7 @@ fn rsa_of_the_small_demo_matches_the_truth() {
         &mut |_, _| {},
     )
     .unwrap();
-    check_demo_rsa(dir.path(), 24, 0.6, 0.5);
+    check_demo_rsa(dir.path(), 24, false, 0.6, 0.5);
 }
 
 /// Full size (1024 px, 0.5 mm CT): minutes to generate the first time (cached in the temp
@@ -192,7 +203,13 @@ fn rsa_of_the_full_demo_matches_the_truth() {
         eprintln!("{:3.0}% {msg}", f * 100.0)
     })
     .unwrap();
-    check_demo_rsa(study.parent().unwrap(), 24, 0.1, 0.1);
+    // With the layout found in the CT (0.5 x 0.5 x 1.25 mm voxels) the radius's three beads in
+    // the field, nearly in a line, turn the CT centres' ~0.07 mm errors into ~0.12 deg; with
+    // the simulator's exact layout the X-ray side alone is measured.
+    println!("layout from the CT:");
+    check_demo_rsa(study.parent().unwrap(), 24, false, 0.15, 0.15);
+    println!("exact layout (beads_ct.csv):");
+    check_demo_rsa(study.parent().unwrap(), 24, true, 0.1, 0.1);
 }
 
 #[test]
