@@ -16,3 +16,4 @@ pub mod model;
 pub mod optim;
 pub mod phantom;
 pub mod track;
+pub mod validation;

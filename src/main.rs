@@ -11,8 +11,9 @@ use clap::{Parser, Subcommand};
 
 use biplane::cli::kinematics::{KinematicsOptions, Pair};
 use biplane::cli::multict::MultiCtOptions;
-use biplane::cli::{bench, demo, drr, info, kinematics, multict, track, validate};
+use biplane::cli::{bench, compare, demo, drr, info, kinematics, multict, track, validate};
 use biplane::drr::{Backend, create_renderer};
+use biplane::io::atomic::write_atomic;
 use biplane::io::pose_csv::{PoseTable, read_pose_csv};
 use biplane::io::study_file::load_study;
 use biplane::kinematics::landmarks::read_landmarks;
@@ -20,6 +21,7 @@ use biplane::kinematics::{LandmarkSet, Side};
 use biplane::model::Study;
 use biplane::phantom::{DemoSize, Trial};
 use biplane::track::{RegistrationSettings, TrackEvent};
+use biplane::validation::format_markdown;
 
 /// biplane: 3D bone motion from biplane X-ray video.
 #[derive(Parser)]
@@ -144,6 +146,43 @@ enum Command {
         #[arg(long)]
         study: Option<PathBuf>,
         /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Validation report: per bone and anatomical DOF errors of A against B (Table 1 layout),
+    /// and the repeatability between two trials by TOST.
+    Compare {
+        /// Poses to judge.
+        #[arg(long)]
+        a: PathBuf,
+        /// Reference poses (truth, RSA).
+        #[arg(long)]
+        b: PathBuf,
+        /// The study (bone models and CT labels for the anatomical frames).
+        #[arg(long)]
+        study: PathBuf,
+        /// Landmarks JSON (default: suggested from the bone shapes).
+        #[arg(long)]
+        landmarks: Option<PathBuf>,
+        /// Poses to judge in a second trial (needs --b2).
+        #[arg(long, requires = "b2")]
+        trial2: Option<PathBuf>,
+        /// Reference poses of the second trial.
+        #[arg(long, requires = "trial2")]
+        b2: Option<PathBuf>,
+        /// Equivalence margin of the rotations (deg).
+        #[arg(long, default_value_t = compare::DEFAULT_MARGIN_DEG)]
+        margin_deg: f64,
+        /// Equivalence margin of the translations (mm).
+        #[arg(long, default_value_t = compare::DEFAULT_MARGIN_MM)]
+        margin_mm: f64,
+        /// Pair the two trials frame by frame (repeated runs on the same images).
+        #[arg(long)]
+        paired: bool,
+        /// Write the Markdown report here too.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print JSON instead of Markdown.
         #[arg(long)]
         json: bool,
     },
@@ -465,6 +504,35 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         } => {
             let report = validate::validate(&poses, &truth, study.as_deref())?;
             print_report(&report, json, validate::format_validate)?;
+        }
+        Command::Compare {
+            a,
+            b,
+            study,
+            landmarks,
+            trial2,
+            b2,
+            margin_deg,
+            margin_mm,
+            paired,
+            out,
+            json,
+        } => {
+            let args = compare::CompareArgs {
+                a,
+                b,
+                study,
+                landmarks,
+                trial2: trial2.zip(b2),
+                margin_deg,
+                margin_mm,
+                paired,
+            };
+            let report = compare::compare(&args)?;
+            if let Some(out) = &out {
+                write_atomic(out, format_markdown(&report).as_bytes())?;
+            }
+            print_report(&report, json, format_markdown)?;
         }
         Command::Bench {
             what: BenchCommand::Drr { study, bone, json },

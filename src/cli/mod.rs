@@ -2,6 +2,7 @@
 //! Each returns plain data (serialisable for `--json`) plus a text rendering.
 
 pub mod bench;
+pub mod compare;
 pub mod demo;
 pub mod drr;
 pub mod info;

@@ -3,45 +3,23 @@
 //! translation error (distance between the bone centroids placed by each pose, mm). Per DOF:
 //! the rotation error as a rotation vector about the bone's CT axes (deg) and the centroid
 //! offset along the same axes (mm), each as MAE +- SD and RMSE, in the layout of Table 1 of the
-//! reference study. Centroids come from the study's bone models.
+//! reference study. Centroids come from the study's bone models. The per-frame differences
+//! are those of [`crate::validation::errors`], taken in CT axes here; `biplane compare`
+//! takes them in the bones' anatomical frames.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use glam::{DQuat, DVec3};
+use glam::DMat3;
 use serde::Serialize;
 
 use crate::drr::BoneModelOptions;
 use crate::io::pose_csv::read_pose_csv;
 use crate::io::study_file::load_study;
 use crate::track::{TrackError, bone_models};
-
-/// Mean absolute error, its standard deviation and the root-mean-square error of a series.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct ErrorStats {
-    /// Mean of |e|.
-    pub mae: f64,
-    /// Standard deviation of |e| (n - 1).
-    pub sd: f64,
-    /// sqrt(mean(e^2)).
-    pub rmse: f64,
-}
-
-impl ErrorStats {
-    /// Statistics of `errors` (signed or not: MAE and SD use |e|).
-    pub fn of(errors: &[f64]) -> Self {
-        let n = errors.len().max(1) as f64;
-        let mae = errors.iter().map(|e| e.abs()).sum::<f64>() / n;
-        let var = errors.iter().map(|e| (e.abs() - mae).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
-        let rmse = (errors.iter().map(|e| e * e).sum::<f64>() / n).sqrt();
-        Self {
-            mae,
-            sd: var.sqrt(),
-            rmse,
-        }
-    }
-}
+pub use crate::validation::ErrorStats;
+use crate::validation::errors::{PoseDifference, common_bones, differences};
 
 /// Accuracy of one bone.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -96,12 +74,7 @@ pub fn validate(
     let b = read_pose_csv(truth)?;
     let study_path = study.map_or_else(|| truth.with_file_name("study.json"), Path::to_path_buf);
     let study = load_study(&study_path)?;
-    let in_truth = b.bones();
-    let names: Vec<String> = a
-        .bones()
-        .into_iter()
-        .filter(|n| in_truth.contains(n))
-        .collect();
+    let names = common_bones(&a, &b);
     if names.is_empty() {
         return Err(TrackError::Setup(format!(
             "{} and {} have no bone in common",
@@ -112,38 +85,24 @@ pub fn validate(
     let models = bone_models(&study, &names, &BoneModelOptions::default())?;
     let mut bones = BTreeMap::new();
     for name in &names {
-        let c = models[name].centroid_ct();
-        let (mut rot, mut trans) = (Vec::new(), Vec::new());
+        let diffs = differences(&a, &b, name, models[name].centroid_ct(), DMat3::IDENTITY);
+        let rot: Vec<f64> = diffs.iter().map(|d| d.angle_deg).collect();
+        let trans: Vec<f64> = diffs.iter().map(|d| d.distance_mm).collect();
         let mut dof: [Vec<f64>; 6] = Default::default();
-        let (mut worst_r, mut worst_t) = ((0.0, 0), (0.0, 0));
-        for ra in a.rows.iter().filter(|r| &r.bone == name) {
-            let Some(rb) = b.pose(name, ra.frame) else {
-                continue;
-            };
-            let (pa, pb) = (ra.pose, rb.pose);
-            let angle = pb.rotation_angle_to_deg(&pa);
-            let offset_lab = pa.apply(c) - pb.apply(c);
-            let dist = offset_lab.length();
-            let (axis, theta) = DQuat::from_mat3(&(pb.rotation.transpose() * pa.rotation))
-                .normalize()
-                .to_axis_angle();
-            let rv: DVec3 = axis * theta.to_degrees();
-            let t_bone = pb.rotation.transpose() * offset_lab;
-            for (k, v) in [rv.x, rv.y, rv.z, t_bone.x, t_bone.y, t_bone.z]
-                .into_iter()
-                .enumerate()
-            {
+        for d in &diffs {
+            let (rv, t) = (d.rotation_vector_deg(), d.offset_mm);
+            for (k, v) in [rv.x, rv.y, rv.z, t.x, t.y, t.z].into_iter().enumerate() {
                 dof[k].push(v);
             }
-            if angle > worst_r.0 {
-                worst_r = (angle, ra.frame);
-            }
-            if dist > worst_t.0 {
-                worst_t = (dist, ra.frame);
-            }
-            rot.push(angle);
-            trans.push(dist);
         }
+        // The first frame of the largest error (0 when there is none).
+        let worst = |f: fn(&PoseDifference) -> f64| {
+            diffs.iter().fold(
+                (0.0, 0),
+                |w, d| if f(d) > w.0 { (f(d), d.frame) } else { w },
+            )
+        };
+        let (worst_r, worst_t) = (worst(|d| d.angle_deg), worst(|d| d.distance_mm));
         let (r, t) = (ErrorStats::of(&rot), ErrorStats::of(&trans));
         bones.insert(
             name.clone(),
@@ -204,17 +163,4 @@ pub fn format_validate(report: &ValidateReport) -> String {
         );
     }
     out
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn stats_of_a_known_series() {
-        let s = ErrorStats::of(&[1.0, -3.0, 2.0]);
-        assert!((s.mae - 2.0).abs() < 1e-12);
-        assert!((s.sd - 1.0).abs() < 1e-12);
-        assert!((s.rmse - (14.0f64 / 3.0).sqrt()).abs() < 1e-12);
-    }
 }
