@@ -13,6 +13,7 @@ pub mod labels;
 pub mod metaimage;
 pub mod nifti;
 pub mod pose_csv;
+pub mod project_file;
 pub mod study_file;
 pub mod tiff_stack;
 pub mod tra;
