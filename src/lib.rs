@@ -17,3 +17,4 @@ pub mod optim;
 pub mod phantom;
 pub mod rsa;
 pub mod track;
+pub mod validation;
