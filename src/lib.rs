@@ -2,10 +2,11 @@
 //!
 //! The library holds everything but the window: the data model ([`model`]), the readers and
 //! writers of the file formats a biplane study is made of ([`io`]) and the command
-//! implementations behind the `biplane` binary ([`cli`]). Conventions (frames, units, the
+//! implementations behind the `biplane` binary ([`cli`]), and the desktop app ([`app`], egui). Conventions (frames, units, the
 //! pose and camera models) are in `docs/ARCHITECTURE.md`; in short: millimetres and degrees at
 //! every interface, poses are rigid CT -> lab transforms in f64, cameras are OpenCV pinholes.
 
+pub mod app;
 pub mod cli;
 pub mod drr;
 pub mod error;

@@ -1,5 +1,7 @@
 //! The `biplane` command line: parses arguments with clap and runs a subcommand from
-//! [`biplane::cli`]. Errors are printed with their cause chain and exit with status 1.
+//! [`biplane::cli`], or, with no subcommand or `biplane app [STUDY]`, opens the desktop app
+//! ([`biplane::app`]) on the study (default: the small demo). Errors are printed with their
+//! cause chain and exit with status 1.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -9,6 +11,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use clap::{Parser, Subcommand};
 
+use biplane::app::{BiplaneApp, StudySource};
 use biplane::cli::kinematics::{KinematicsOptions, Pair};
 use biplane::cli::multict::MultiCtOptions;
 use biplane::cli::{bench, demo, drr, info, kinematics, multict, track, validate};
@@ -25,12 +28,18 @@ use biplane::track::{RegistrationSettings, TrackEvent};
 #[derive(Parser)]
 #[command(version, about)]
 struct Cli {
+    /// What to do; without one, the desktop app opens on the demo study.
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Subcommand)]
 enum Command {
+    /// Open the desktop app on a study (default: the small demo, generated on first use).
+    App {
+        /// A study.json or Autoscoper .cfg.
+        study: Option<PathBuf>,
+    },
     /// Describe a study (study.json or Autoscoper .cfg), a volume or an image folder.
     Info {
         /// The study, trial, volume (.nii/.nii.gz/.mha/.mhd/.tif/DICOM folder) or image folder.
@@ -316,8 +325,30 @@ fn kinematics_inputs(
     Ok((study, table, set))
 }
 
+/// Opens the app window and runs it until it is closed.
+fn run_app(study: Option<PathBuf>) -> anyhow::Result<()> {
+    let source = study.map_or(StudySource::Demo, StudySource::Path);
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_inner_size([1500.0, 950.0])
+            .with_title("biplane"),
+        renderer: eframe::Renderer::Wgpu,
+        ..Default::default()
+    };
+    eframe::run_native(
+        "biplane",
+        options,
+        Box::new(move |cc| Ok(Box::new(BiplaneApp::new(&cc.egui_ctx, source)))),
+    )
+    .map_err(|e| anyhow::anyhow!("cannot open the app window: {e}"))
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
-    match cli.command {
+    let Some(command) = cli.command else {
+        return run_app(None);
+    };
+    match command {
+        Command::App { study } => run_app(study)?,
         Command::Info { path, json } => {
             let report = info::info(&path)?;
             print_report(&report, json, info::format_info)?;

@@ -1,0 +1,63 @@
+//! The bones panel: one row per bone with visibility, colour, lock, selection and the status of
+//! its pose in the current frame, plus how many frames it has been tracked in.
+
+use egui::Color32;
+
+use crate::track::FrameStatus;
+
+use super::state::AppState;
+
+/// The words shown for a bone's pose in the current frame.
+pub fn status_text(state: &AppState, bone: usize) -> String {
+    let b = &state.bones[bone];
+    match b.poses.get(state.current_frame).copied().flatten() {
+        Some(p) => match (p.status, p.cost) {
+            (Some(s), Some(c)) => format!("{} ({c:.3})", s.as_str()),
+            (Some(s), None) => s.as_str().to_string(),
+            (None, _) => "set by hand".into(),
+        },
+        None if b.shown(state.current_frame).is_some() => "carried".into(),
+        None => "no pose".into(),
+    }
+}
+
+/// Shows the bone list.
+pub fn show(ui: &mut egui::Ui, state: &mut AppState) {
+    egui::Grid::new("bones")
+        .num_columns(5)
+        .striped(true)
+        .show(ui, |ui| {
+            ui.label("👁").on_hover_text("visible");
+            ui.label("colour");
+            ui.label("🔒")
+                .on_hover_text("locked: not edited, not tracked");
+            ui.label("bone");
+            ui.label("this frame");
+            ui.end_row();
+            for i in 0..state.bones.len() {
+                let b = &mut state.bones[i];
+                ui.checkbox(&mut b.visible, "");
+                egui::color_picker::color_edit_button_srgb(ui, &mut b.colour);
+                ui.checkbox(&mut b.locked, "");
+                let [r, g, bl] = b.colour;
+                let tracked = b
+                    .poses
+                    .iter()
+                    .flatten()
+                    .filter(|p| p.status.is_some_and(|s| s != FrameStatus::Keyframe))
+                    .count();
+                let name = egui::RichText::new(&b.name)
+                    .color(Color32::from_rgb(r, g, bl))
+                    .strong();
+                if ui
+                    .selectable_label(state.selected == Some(i), name)
+                    .on_hover_text(format!("tracked in {tracked} frames"))
+                    .clicked()
+                {
+                    state.selected = Some(i);
+                }
+                ui.label(status_text(state, i));
+                ui.end_row();
+            }
+        });
+}

@@ -1,0 +1,1291 @@
+//! The desktop app (egui/eframe, wgpu): two X-ray views with DRR overlays and an alignment
+//! gizmo, the bones and pose panels, tracking in a worker thread, a timeline and kinematics
+//! plots. [`BiplaneApp`] holds the runtime resources (threads, textures) around the pure
+//! [`state::AppState`]; its [`BiplaneApp::show`] draws one frame into any [`egui::Ui`], so the
+//! tests drive the real app with egui_kittest and `main.rs` only opens the window.
+//!
+//! The UI thread never waits: loading a study (and generating the demo), rendering overlays,
+//! refining a frame and tracking all run on their own threads and report over channels that
+//! the UI drains under a time budget each frame.
+//!
+//! A later pass adds File > Save (project files), exports of `.tra` and kinematics CSV and
+//! reopening a project: the File menu ([`BiplaneApp::file_menu`]) and
+//! [`BiplaneApp::export_pose_csv`] are where they go.
+
+pub mod bones_panel;
+pub mod gizmo;
+pub mod overlay;
+pub mod plots;
+pub mod pose_panel;
+pub mod state;
+pub mod timeline;
+pub mod undo;
+pub mod worker;
+pub mod xray_view;
+
+use std::collections::BTreeMap;
+use std::hash::{DefaultHasher, Hash, Hasher};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::mpsc::{self, Receiver};
+use std::time::{Duration, Instant};
+
+use egui::{Color32, Pos2, Rect, TextureHandle, TextureOptions, pos2};
+use glam::{DVec2, DVec3};
+
+use crate::cli::open::{Opened, open_path};
+use crate::drr::{Backend, BoneModel, BoneModelOptions, DrrImage, DrrRenderer, create_renderer};
+use crate::io::pose_csv::{read_pose_csv, write_pose_csv};
+use crate::kinematics::{LandmarkSet, Side};
+use crate::model::{Pose, Ray, Study};
+use crate::phantom::{DemoSize, Trial};
+use crate::track::{FrameStatus, RegistrationSettings, TrackEvent, TrackJob, bone_models};
+
+use gizmo::{Gizmo, Handle};
+use overlay::{Look, OverlayItem, OverlayMode, OverlayRenderer, OverlayRequest, colourise};
+use pose_panel::{NUDGE_KEYS, NudgeSteps, PoseAction};
+use state::{AppState, FramePose, moved};
+use worker::{TrackWorker, WorkerCommand, WorkerInputs};
+use xray_view::{GIZMO_SCREEN_PX, OverlayQuad, ViewOutput, XrayView};
+
+/// Time the UI spends per frame taking worker events (the rest waits for the next frame).
+const EVENT_BUDGET: Duration = Duration::from_millis(4);
+
+/// UI frame durations kept for [`BiplaneApp::frame_stats`].
+const FRAME_TIMES_KEPT: usize = 600;
+
+/// What the app opens at start.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum StudySource {
+    /// The small demo study from the cache, generated there on first use.
+    Demo,
+    /// A study file (`study.json`, Autoscoper `.cfg`).
+    Path(PathBuf),
+    /// Nothing: an empty window with the File menu.
+    Empty,
+}
+
+/// An error shown in the window until dismissed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AppError {
+    /// What failed ("Could not open the study").
+    pub title: String,
+    /// The file concerned, when there is one.
+    pub file: Option<PathBuf>,
+    /// Why, in the loader's words.
+    pub reason: String,
+}
+
+/// Which bones a tracking run covers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TrackScope {
+    /// The selected bone only.
+    Selected,
+    /// Every bone that is not locked.
+    AllUnlocked,
+}
+
+/// Settings of the window that are not about the study.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UiSettings {
+    /// How overlays are drawn.
+    pub mode: OverlayMode,
+    /// Overlay opacity in [0, 1].
+    pub opacity: f32,
+    /// Keyboard nudge steps.
+    pub steps: NudgeSteps,
+    /// Views one above the other instead of side by side.
+    pub stacked: bool,
+    /// Whether the plots panel is shown.
+    pub show_plots: bool,
+    /// Whether the views follow the frame being tracked.
+    pub follow: bool,
+    /// Which bones the track buttons cover.
+    pub scope: TrackScope,
+}
+
+impl Default for UiSettings {
+    fn default() -> Self {
+        Self {
+            mode: OverlayMode::Edges,
+            opacity: 0.9,
+            steps: NudgeSteps::default(),
+            stacked: false,
+            show_plots: true,
+            follow: true,
+            scope: TrackScope::AllUnlocked,
+        }
+    }
+}
+
+/// UI frame durations measured by [`BiplaneApp::show`] (ms).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FrameStats {
+    /// Frames measured.
+    pub frames: usize,
+    /// Mean duration (ms).
+    pub mean_ms: f64,
+    /// Longest duration (ms).
+    pub max_ms: f64,
+}
+
+/// A study loaded off the UI thread, ready to become a [`Session`].
+struct Loaded {
+    path: PathBuf,
+    study: Arc<Study>,
+    models: Arc<BTreeMap<String, BoneModel>>,
+    renderer: Arc<dyn DrrRenderer>,
+    start_poses: BTreeMap<String, Pose>,
+    start_note: String,
+    landmarks: Option<LandmarkSet>,
+}
+
+enum LoadEvent {
+    Progress(String, f32),
+    Done(Box<Result<Loaded, AppError>>),
+}
+
+/// A load in progress.
+struct Loading {
+    what: String,
+    message: String,
+    fraction: f32,
+    events: Receiver<LoadEvent>,
+}
+
+/// A tracking or refinement run in progress.
+struct Run {
+    refine: bool,
+    total: usize,
+    done: usize,
+    started: Instant,
+    current: Option<(String, usize, f64)>,
+}
+
+/// A gizmo drag in progress: everything is relative to its start.
+struct Drag {
+    bone: usize,
+    view: usize,
+    handle: Handle,
+    from_px: DVec2,
+    gizmo: Gizmo,
+    start_pose: Pose,
+}
+
+/// The open study with its threads and caches.
+struct Session {
+    path: PathBuf,
+    study: Arc<Study>,
+    renderer_name: String,
+    start_note: String,
+    landmarks: Option<LandmarkSet>,
+    state: AppState,
+    views: Vec<XrayView>,
+    overlay: OverlayRenderer,
+    overlay_sent: Option<u64>,
+    drrs: Vec<(usize, usize, DrrImage)>,
+    drr_level: u32,
+    textures: Vec<(usize, OverlayQuad, TextureHandle)>,
+    textures_key: Option<u64>,
+    worker: TrackWorker,
+    run: Option<Run>,
+    last_run: String,
+    drag: Option<Drag>,
+    timeline: timeline::Timeline,
+    plots: plots::Plots,
+    range: (usize, usize),
+    /// Screen rectangle and mapping of each view from the last frame (for tests and hit
+    /// checks): widget rect, zoom, image point at its centre.
+    view_layout: Vec<Option<(Rect, f32, egui::Vec2)>>,
+}
+
+/// The biplane desktop app.
+pub struct BiplaneApp {
+    ctx: egui::Context,
+    session: Option<Session>,
+    loading: Option<Loading>,
+    errors: Vec<AppError>,
+    /// Window settings.
+    pub settings: UiSettings,
+    dialog: Option<(bool, Receiver<Option<PathBuf>>)>,
+    frame_ms: Vec<f64>,
+}
+
+impl BiplaneApp {
+    /// The app, starting to load `source` in the background.
+    pub fn new(ctx: &egui::Context, source: StudySource) -> Self {
+        let mut app = Self {
+            ctx: ctx.clone(),
+            session: None,
+            loading: None,
+            errors: Vec::new(),
+            settings: UiSettings::default(),
+            dialog: None,
+            frame_ms: Vec::new(),
+        };
+        match source {
+            StudySource::Demo => app.start_loading(None),
+            StudySource::Path(p) => app.start_loading(Some(p)),
+            StudySource::Empty => {}
+        }
+        app
+    }
+
+    /// Opens the study at `path` (in the background; the current one stays until it is ready).
+    pub fn open(&mut self, path: &Path) {
+        self.start_loading(Some(path.to_path_buf()));
+    }
+
+    /// Whether a study is being loaded.
+    pub fn is_loading(&self) -> bool {
+        self.loading.is_some()
+    }
+
+    /// The open study's state.
+    pub fn state(&self) -> Option<&AppState> {
+        self.session.as_ref().map(|s| &s.state)
+    }
+
+    /// The open study's state, for edits.
+    pub fn state_mut(&mut self) -> Option<&mut AppState> {
+        self.session.as_mut().map(|s| &mut s.state)
+    }
+
+    /// The errors on screen.
+    pub fn errors(&self) -> &[AppError] {
+        &self.errors
+    }
+
+    /// Whether a tracking or refinement run is in progress.
+    pub fn is_tracking(&self) -> bool {
+        self.session.as_ref().is_some_and(|s| s.worker.is_busy())
+    }
+
+    /// The resolution level of the overlays on screen (0 = full), if any are shown.
+    pub fn overlay_level(&self) -> Option<u32> {
+        self.session
+            .as_ref()
+            .filter(|s| !s.drrs.is_empty())
+            .map(|s| s.drr_level)
+    }
+
+    /// UI frame durations so far, and forgets them.
+    pub fn frame_stats(&mut self) -> FrameStats {
+        let n = self.frame_ms.len();
+        let stats = FrameStats {
+            frames: n,
+            mean_ms: self.frame_ms.iter().sum::<f64>() / n.max(1) as f64,
+            max_ms: self.frame_ms.iter().copied().fold(0.0, f64::max),
+        };
+        self.frame_ms.clear();
+        stats
+    }
+
+    /// Where on screen (points) a point on `handle` of the selected bone's gizmo in view
+    /// `view` was drawn last frame: the middle of an arrow, a point of a ring, the centre.
+    pub fn handle_screen_pos(&self, view: usize, handle: Handle) -> Option<Pos2> {
+        let s = self.session.as_ref()?;
+        let (rect, zoom, centre) = (*s.view_layout.get(view)?)?;
+        let g = s.gizmo(view, zoom)?;
+        let px = match handle {
+            Handle::Plane => g.centre_px,
+            Handle::Axis(a) => (g.centre_px + g.arrows[a]?) / 2.0,
+            Handle::Ring(a) => *g.rings[a].get(g.rings[a].len() / 8)?,
+        };
+        Some(image_to_screen(rect, zoom, centre, px))
+    }
+
+    /// Starts tracking `scope` from frame `from` to frame `to` (inclusive; backwards when
+    /// `to < from`), from the poses shown in `from`. Returns whether it started.
+    pub fn start_tracking(&mut self, scope: TrackScope, from: usize, to: usize) -> bool {
+        self.session
+            .as_mut()
+            .is_some_and(|s| s.track(scope, from, to))
+    }
+
+    /// Refines the selected bone in the current frame from its current pose. Returns whether
+    /// it started.
+    pub fn refine_current(&mut self) -> bool {
+        self.session.as_mut().is_some_and(Session::refine)
+    }
+
+    /// Asks the run in progress to stop.
+    pub fn cancel_tracking(&mut self) {
+        if let Some(s) = &self.session {
+            s.worker.cancel();
+        }
+    }
+
+    /// Writes the poses of every bone (own entries only, with cost and status) to `path` as a
+    /// pose CSV; errors are also shown in the window.
+    pub fn export_pose_csv(&mut self, path: &Path) -> bool {
+        let Some(s) = &self.session else {
+            return false;
+        };
+        match write_pose_csv(path, &s.state.pose_table()) {
+            Ok(()) => true,
+            Err(e) => {
+                self.errors.push(AppError {
+                    title: "Could not export the poses".into(),
+                    file: Some(path.to_path_buf()),
+                    reason: e.to_string(),
+                });
+                false
+            }
+        }
+    }
+
+    fn start_loading(&mut self, path: Option<PathBuf>) {
+        let (tx, rx) = mpsc::channel();
+        let ctx = self.ctx.clone();
+        let what = path
+            .as_ref()
+            .map_or("the demo study".to_string(), |p| p.display().to_string());
+        let spawned = std::thread::Builder::new()
+            .name("biplane-loader".into())
+            .spawn(move || {
+                let progress_tx = tx.clone();
+                let progress_ctx = ctx.clone();
+                let mut progress = move |msg: &str, f: f32| {
+                    let _ = progress_tx.send(LoadEvent::Progress(msg.to_string(), f));
+                    progress_ctx.request_repaint();
+                };
+                let result = load(path.as_deref(), &mut progress);
+                let _ = tx.send(LoadEvent::Done(Box::new(result)));
+                ctx.request_repaint();
+            });
+        match spawned {
+            Ok(_) => {
+                self.loading = Some(Loading {
+                    what,
+                    message: "starting".into(),
+                    fraction: 0.0,
+                    events: rx,
+                })
+            }
+            Err(e) => self.errors.push(AppError {
+                title: "Could not start loading".into(),
+                file: None,
+                reason: e.to_string(),
+            }),
+        }
+    }
+
+    fn poll_loading(&mut self) {
+        let Some(loading) = &mut self.loading else {
+            return;
+        };
+        let mut done = None;
+        for event in loading.events.try_iter() {
+            match event {
+                LoadEvent::Progress(m, f) => {
+                    loading.message = m;
+                    loading.fraction = f;
+                }
+                LoadEvent::Done(r) => done = Some(*r),
+            }
+        }
+        match done {
+            Some(Ok(loaded)) => {
+                self.loading = None;
+                self.session = Some(Session::new(loaded, &self.ctx));
+            }
+            Some(Err(e)) => {
+                self.loading = None;
+                self.errors.push(e);
+            }
+            None => {}
+        }
+    }
+
+    fn poll_dialog(&mut self) {
+        let Some((save, rx)) = &self.dialog else {
+            return;
+        };
+        let save = *save;
+        match rx.try_recv() {
+            Ok(Some(path)) => {
+                self.dialog = None;
+                if save {
+                    self.export_pose_csv(&path);
+                } else {
+                    self.open(&path);
+                }
+            }
+            Ok(None) | Err(mpsc::TryRecvError::Disconnected) => self.dialog = None,
+            Err(mpsc::TryRecvError::Empty) => {}
+        }
+    }
+
+    /// Shows a file dialog on its own thread (it blocks until the user answers).
+    fn ask_file(&mut self, save: bool) {
+        if self.dialog.is_some() {
+            return;
+        }
+        let (tx, rx) = mpsc::channel();
+        let ctx = self.ctx.clone();
+        let start_dir = self
+            .session
+            .as_ref()
+            .and_then(|s| s.path.parent().map(Path::to_path_buf));
+        let spawned = std::thread::Builder::new()
+            .name("biplane-dialog".into())
+            .spawn(move || {
+                let mut d = rfd::FileDialog::new();
+                if let Some(dir) = start_dir {
+                    d = d.set_directory(dir);
+                }
+                let path = if save {
+                    d.add_filter("pose CSV", &["csv"])
+                        .set_file_name("poses.csv")
+                        .save_file()
+                } else {
+                    d.add_filter("study", &["json", "cfg"]).pick_file()
+                };
+                let _ = tx.send(path);
+                ctx.request_repaint();
+            });
+        if spawned.is_ok() {
+            self.dialog = Some((save, rx));
+        }
+    }
+
+    /// The File menu: open, export, quit. (Save and project files come here.)
+    fn file_menu(&mut self, ui: &mut egui::Ui) {
+        if ui.button("Open study…").clicked() {
+            self.ask_file(false);
+            ui.close();
+        }
+        let has_study = self.session.is_some();
+        if ui
+            .add_enabled(has_study, egui::Button::new("Export pose CSV…"))
+            .clicked()
+        {
+            self.ask_file(true);
+            ui.close();
+        }
+        ui.separator();
+        if ui.button("Quit").clicked() {
+            ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+        }
+    }
+
+    fn view_menu(&mut self, ui: &mut egui::Ui) {
+        ui.label("overlay");
+        for m in OverlayMode::ALL {
+            ui.radio_value(&mut self.settings.mode, m, m.label());
+        }
+        ui.add(egui::Slider::new(&mut self.settings.opacity, 0.0..=1.0).text("opacity"));
+        ui.separator();
+        ui.checkbox(&mut self.settings.stacked, "views stacked");
+        ui.checkbox(&mut self.settings.show_plots, "plots");
+        ui.checkbox(&mut self.settings.follow, "follow the tracked frame");
+    }
+
+    /// Draws one frame of the app into `ui` (the whole window).
+    pub fn show(&mut self, ui: &mut egui::Ui) {
+        let started = Instant::now();
+        self.poll_loading();
+        self.poll_dialog();
+        let dropped: Vec<PathBuf> = ui.input(|i| {
+            i.raw
+                .dropped_files
+                .iter()
+                .map(|f| f.path().to_path_buf())
+                .filter(|p| !p.as_os_str().is_empty())
+                .collect()
+        });
+        if let Some(p) = dropped.into_iter().next() {
+            self.open(&p);
+        }
+        let dt = f64::from(ui.input(|i| i.stable_dt)).min(0.25);
+        if let Some(s) = &mut self.session {
+            s.take_events(&mut self.errors, self.settings.follow);
+            if s.timeline.advance(&mut s.state, dt) {
+                ui.ctx().request_repaint();
+            }
+            s.take_overlays(&mut self.errors);
+        }
+
+        egui::Panel::top("menu").show(ui, |ui| {
+            egui::MenuBar::new().ui(ui, |ui| {
+                ui.menu_button("File", |ui| self.file_menu(ui));
+                ui.menu_button("View", |ui| self.view_menu(ui));
+                if let Some(s) = &self.session {
+                    ui.separator();
+                    ui.label(format!("{}  ·  {}", s.state.study_name, s.path.display()));
+                    ui.separator();
+                    ui.weak(format!("DRR: {}", s.renderer_name));
+                }
+            });
+        });
+        self.error_panel(ui);
+        if let Some(s) = &mut self.session {
+            if !ui.ctx().egui_wants_keyboard_input() {
+                s.keys(ui, &self.settings);
+            }
+            s.panels(ui, &mut self.settings);
+        } else {
+            egui::CentralPanel::default().show(ui, |ui| {
+                ui.centered_and_justified(|ui| {
+                    ui.label("File > Open study… or drop a study.json / Autoscoper .cfg here");
+                });
+            });
+        }
+        if let Some(l) = &self.loading {
+            egui::Window::new("Loading")
+                .collapsible(false)
+                .resizable(false)
+                .anchor(egui::Align2::CENTER_CENTER, [0.0, 0.0])
+                .show(ui.ctx(), |ui| {
+                    ui.label(format!("Opening {}", l.what));
+                    ui.add(
+                        egui::ProgressBar::new(l.fraction)
+                            .text(&l.message)
+                            .desired_width(360.0),
+                    );
+                });
+        }
+        if let Some(s) = &mut self.session {
+            s.request_overlays(self.settings.mode);
+            s.update_textures(ui.ctx(), &self.settings);
+        }
+        if self.loading.is_some() || self.session.as_ref().is_some_and(|s| s.timeline.playing) {
+            ui.ctx().request_repaint_after(Duration::from_millis(15));
+        }
+        if self.frame_ms.len() >= FRAME_TIMES_KEPT {
+            self.frame_ms.remove(0);
+        }
+        self.frame_ms.push(started.elapsed().as_secs_f64() * 1e3);
+    }
+
+    fn error_panel(&mut self, ui: &mut egui::Ui) {
+        if self.errors.is_empty() {
+            return;
+        }
+        let frame = egui::Frame::new()
+            .fill(Color32::from_rgb(90, 20, 20))
+            .inner_margin(6.0);
+        let mut dismiss = None;
+        egui::Panel::top("errors").frame(frame).show(ui, |ui| {
+            for (i, e) in self.errors.iter().enumerate() {
+                ui.horizontal(|ui| {
+                    if ui.button("✕").on_hover_text("dismiss").clicked() {
+                        dismiss = Some(i);
+                    }
+                    ui.colored_label(
+                        Color32::from_rgb(255, 200, 200),
+                        egui::RichText::new(&e.title).strong(),
+                    );
+                    if let Some(f) = &e.file {
+                        ui.monospace(f.display().to_string());
+                    }
+                    ui.label(&e.reason);
+                });
+            }
+        });
+        if let Some(i) = dismiss {
+            self.errors.remove(i);
+        }
+    }
+}
+
+impl eframe::App for BiplaneApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.show(ui);
+    }
+}
+
+/// Screen position (points) of image pixel `px` in a view drawn in `rect` at `zoom` with image
+/// point `centre` at its centre.
+fn image_to_screen(rect: Rect, zoom: f32, centre: egui::Vec2, px: DVec2) -> Pos2 {
+    rect.center() + (egui::vec2(px.x as f32, px.y as f32) - centre) * zoom
+}
+
+/// Loads a study (the demo when `path` is `None`): models, renderer, start poses, landmarks.
+fn load(path: Option<&Path>, progress: &mut dyn FnMut(&str, f32)) -> Result<Loaded, AppError> {
+    let fail = |title: &str, file: Option<&Path>, reason: String| AppError {
+        title: title.into(),
+        file: file.map(Path::to_path_buf),
+        reason,
+    };
+    let path = match path {
+        Some(p) => p.to_path_buf(),
+        None => {
+            crate::cli::demo::cached_demo(Trial::PhantomRotation, DemoSize::Small, &mut |m, f| {
+                progress(&format!("generating the demo: {m}"), f * 0.8)
+            })
+            .map_err(|e| fail("Could not generate the demo study", None, e.to_string()))?
+        }
+    };
+    progress("reading the study", 0.8);
+    let study = match open_path(&path) {
+        Ok(Opened::Study(s)) => *s,
+        Ok(_) => {
+            return Err(fail(
+                "Not a study",
+                Some(&path),
+                "this is a volume or an image folder; open a study.json or an Autoscoper .cfg"
+                    .into(),
+            ));
+        }
+        Err(e) => return Err(fail("Could not open the study", Some(&path), e.to_string())),
+    };
+    if study.views.is_empty() || study.frame_count() == 0 {
+        return Err(fail(
+            "Could not open the study",
+            Some(&path),
+            "the study has no frames".into(),
+        ));
+    }
+    progress("building bone models", 0.85);
+    let names: Vec<String> = study.bones.iter().map(|b| b.name.clone()).collect();
+    let models = bone_models(&study, &names, &BoneModelOptions::default()).map_err(|e| {
+        fail(
+            "Could not build the bone models",
+            Some(&path),
+            e.to_string(),
+        )
+    })?;
+    progress("opening the DRR renderer", 0.9);
+    let renderer: Arc<dyn DrrRenderer> = Arc::from(
+        create_renderer(Backend::Auto).map_err(|e| fail("No DRR renderer", None, e.to_string()))?,
+    );
+    let (start_poses, start_note) = start_poses(&path, &study, &models);
+    progress("suggesting landmarks", 0.95);
+    let landmarks = crate::cli::kinematics::study_landmarks(&study, Side::Right).ok();
+    Ok(Loaded {
+        path,
+        study: Arc::new(study),
+        models: Arc::new(models),
+        renderer,
+        start_poses,
+        start_note,
+        landmarks,
+    })
+}
+
+/// Frame-0 poses: from `truth.csv` beside a demo study, else each bone's centroid at the point
+/// nearest both beam axes (the isocentre) in its CT orientation, for the user to align.
+fn start_poses(
+    path: &Path,
+    study: &Study,
+    models: &BTreeMap<String, BoneModel>,
+) -> (BTreeMap<String, Pose>, String) {
+    let truth = crate::cli::track::truth_path(path);
+    if let Ok(table) = read_pose_csv(&truth) {
+        let poses: BTreeMap<String, Pose> = models
+            .keys()
+            .filter_map(|b| Some((b.clone(), table.pose(b, 0)?.pose)))
+            .collect();
+        if poses.len() == models.len() {
+            return (
+                poses,
+                format!("start poses: frame 0 of {}", truth.display()),
+            );
+        }
+    }
+    let axis = |i: usize| {
+        study.views.get(i).map(|v| Ray {
+            origin: v.camera.center(),
+            direction: v.camera.axis(),
+        })
+    };
+    let iso = match (axis(0), axis(1)) {
+        (Some(a), Some(b)) => a.closest_approach(&b).map_or(DVec3::ZERO, |(p, _)| p),
+        _ => DVec3::ZERO,
+    };
+    let poses = models
+        .iter()
+        .map(|(name, m)| (name.clone(), Pose::from_translation(iso - m.centroid_ct())))
+        .collect();
+    (
+        poses,
+        "start poses: bones at the isocentre; align them by hand".into(),
+    )
+}
+
+impl Session {
+    fn new(loaded: Loaded, ctx: &egui::Context) -> Self {
+        let study = loaded.study;
+        let bones: Vec<(String, DVec3)> = study
+            .bones
+            .iter()
+            .filter_map(|b| Some((b.name.clone(), loaded.models.get(&b.name)?.centroid_ct())))
+            .collect();
+        let mut state = AppState::new(
+            &study.name,
+            study.frame_count(),
+            study.frame_rate_hz,
+            &bones,
+        );
+        for (name, pose) in &loaded.start_poses {
+            if let Some(i) = state.bone_index(name) {
+                state.set_initial_pose(i, 0, *pose);
+            }
+        }
+        let wake = |ctx: &egui::Context| {
+            let ctx = ctx.clone();
+            move || ctx.request_repaint()
+        };
+        let overlay = OverlayRenderer::spawn(
+            Arc::clone(&study),
+            Arc::clone(&loaded.models),
+            Arc::clone(&loaded.renderer),
+            wake(ctx),
+        );
+        let width = study.views.first().map_or(1024, |v| v.camera.width);
+        let worker = TrackWorker::spawn(
+            WorkerInputs {
+                study: Arc::clone(&study),
+                models: Arc::clone(&loaded.models),
+                renderer: Arc::clone(&loaded.renderer),
+                settings: RegistrationSettings::for_image_width(width),
+            },
+            wake(ctx),
+        );
+        let n = state.frame_count;
+        Self {
+            path: loaded.path,
+            views: study.views.iter().map(|v| XrayView::new(&v.name)).collect(),
+            view_layout: vec![None; study.views.len()],
+            renderer_name: loaded.renderer.description(),
+            study,
+            start_note: loaded.start_note,
+            landmarks: loaded.landmarks,
+            state,
+            overlay,
+            overlay_sent: None,
+            drrs: Vec::new(),
+            drr_level: 0,
+            textures: Vec::new(),
+            textures_key: None,
+            worker,
+            run: None,
+            last_run: String::new(),
+            drag: None,
+            timeline: timeline::Timeline::default(),
+            plots: plots::Plots::default(),
+            range: (0, n.saturating_sub(1)),
+        }
+    }
+
+    fn start_run(&mut self, command: WorkerCommand, refine: bool) -> bool {
+        let started = self.worker.start(command);
+        if started {
+            self.run = Some(Run {
+                refine,
+                total: 0,
+                done: 0,
+                started: Instant::now(),
+                current: None,
+            });
+        }
+        started
+    }
+
+    /// Tracks `scope` from `from` to `to` (see [`BiplaneApp::start_tracking`]).
+    fn track(&mut self, scope: TrackScope, from: usize, to: usize) -> bool {
+        let n = self.state.frame_count.saturating_sub(1);
+        let (from, to) = (from.min(n), to.min(n));
+        let candidates: Vec<usize> = match scope {
+            TrackScope::Selected => self.state.selected.into_iter().collect(),
+            TrackScope::AllUnlocked => (0..self.state.bones.len()).collect(),
+        };
+        let start_poses: BTreeMap<String, Pose> = candidates
+            .into_iter()
+            .filter(|&b| !self.state.bones[b].locked)
+            .filter_map(|b| {
+                Some((
+                    self.state.bones[b].name.clone(),
+                    self.state.pose_at(b, from)?,
+                ))
+            })
+            .collect();
+        if start_poses.is_empty() {
+            return false;
+        }
+        let job = TrackJob {
+            bones: start_poses.keys().cloned().collect(),
+            from,
+            to,
+            start_poses,
+            keyframes: self.state.keyframes(),
+        };
+        self.start_run(WorkerCommand::Track(job), false)
+    }
+
+    /// Refines the selected bone in the current frame (see [`BiplaneApp::refine_current`]).
+    fn refine(&mut self) -> bool {
+        let Some(bone) = self.state.selected.filter(|&b| !self.state.bones[b].locked) else {
+            return false;
+        };
+        let frame = self.state.current_frame;
+        let Some(start) = self.state.pose_at(bone, frame) else {
+            return false;
+        };
+        let bone = self.state.bones[bone].name.clone();
+        self.start_run(WorkerCommand::Refine { bone, frame, start }, true)
+    }
+
+    /// The gizmo of the selected bone in view `view` at `zoom` (screen points per pixel).
+    fn gizmo(&self, view: usize, zoom: f32) -> Option<Gizmo> {
+        if let Some(d) = self.drag.as_ref().filter(|d| d.view == view) {
+            // The dragged view keeps its start gizmo so the drag maps consistently.
+            return Some(d.gizmo.clone());
+        }
+        let bone = self.state.selected?;
+        let b = &self.state.bones[bone];
+        if b.locked {
+            return None;
+        }
+        let pose = self.state.pose_at(bone, self.state.current_frame)?;
+        let camera = &self.study.views.get(view)?.camera;
+        Gizmo::new(
+            camera,
+            &pose,
+            b.centroid_ct,
+            GIZMO_SCREEN_PX / f64::from(zoom),
+        )
+    }
+
+    fn take_events(&mut self, errors: &mut Vec<AppError>, follow: bool) {
+        for event in self.worker.take_events(EVENT_BUDGET) {
+            let Some(run) = &mut self.run else {
+                continue;
+            };
+            match event {
+                TrackEvent::Started { total } => run.total = total,
+                TrackEvent::Generation {
+                    bone,
+                    frame,
+                    best_cost,
+                } => {
+                    if follow {
+                        self.state.set_frame(frame);
+                    }
+                    run.current = Some((bone, frame, best_cost));
+                }
+                TrackEvent::FrameDone { bone, result } => {
+                    run.done += 1;
+                    if let Some(i) = self.state.bone_index(&bone) {
+                        if run.refine {
+                            // An accepted refinement is a pose edit like any other: undoable.
+                            let entry = FramePose {
+                                pose: result.pose,
+                                status: Some(result.status),
+                                cost: Some(result.cost),
+                            };
+                            self.state.edit(i, result.frame, Some(entry), false);
+                        } else {
+                            self.state.apply_result(i, &result);
+                        }
+                    }
+                    if follow {
+                        self.state.set_frame(result.frame);
+                    }
+                }
+                TrackEvent::Finished { cancelled, error } => {
+                    let what = if run.refine { "refinement" } else { "tracking" };
+                    self.last_run = format!(
+                        "{what} {}: {} of {} bone-frames in {:.1} s",
+                        if cancelled { "cancelled" } else { "finished" },
+                        run.done,
+                        run.total,
+                        run.started.elapsed().as_secs_f64()
+                    );
+                    if let Some(reason) = error {
+                        errors.push(AppError {
+                            title: format!("The {what} stopped"),
+                            file: Some(self.path.clone()),
+                            reason,
+                        });
+                    }
+                    self.run = None;
+                }
+            }
+        }
+    }
+
+    /// Keyboard shortcuts (only when no text field has the keyboard).
+    fn keys(&mut self, ui: &egui::Ui, settings: &UiSettings) {
+        use egui::{Key, Modifiers};
+        let shift_cmd = Modifiers::COMMAND | Modifiers::SHIFT;
+        let pressed = |m: Modifiers, k: Key| ui.input_mut(|i| i.consume_key(m, k));
+        if pressed(shift_cmd, Key::Z) || pressed(Modifiers::COMMAND, Key::Y) {
+            self.state.redo();
+        } else if pressed(Modifiers::COMMAND, Key::Z) {
+            self.state.undo();
+        }
+        if pressed(Modifiers::NONE, Key::ArrowLeft) {
+            self.state
+                .set_frame(self.state.current_frame.saturating_sub(1));
+        }
+        if pressed(Modifiers::NONE, Key::ArrowRight) {
+            self.state.set_frame(self.state.current_frame + 1);
+        }
+        if pressed(Modifiers::NONE, Key::Space) {
+            self.timeline.playing = !self.timeline.playing;
+        }
+        if pressed(Modifiers::NONE, Key::N)
+            && let Some(f) = self.state.next_suspect()
+        {
+            self.state.set_frame(f);
+        }
+        if pressed(Modifiers::NONE, Key::K)
+            && let Some(b) = self.state.selected
+        {
+            let is_key = self.state.bones[b].poses[self.state.current_frame]
+                .is_some_and(|p| p.status == Some(FrameStatus::Keyframe));
+            self.state.set_keyframe(b, !is_key);
+        }
+        let steps = settings.steps;
+        for (k, (plus, minus)) in NUDGE_KEYS.into_iter().enumerate() {
+            for (key, sign) in [(plus, 1.0), (minus, -1.0)] {
+                // Shift first: a plain-key check would also match the shifted press.
+                let (dof, step) = if pressed(Modifiers::SHIFT, key) {
+                    (k, steps.deg)
+                } else if pressed(Modifiers::NONE, key) {
+                    (k + 3, steps.mm)
+                } else {
+                    continue;
+                };
+                let mut delta = [0.0; 6];
+                delta[dof] = sign * step;
+                self.state.nudge_selected(&delta);
+            }
+        }
+    }
+
+    fn panels(&mut self, ui: &mut egui::Ui, settings: &mut UiSettings) {
+        egui::Panel::bottom("timeline").show(ui, |ui| {
+            ui.add_space(2.0);
+            self.timeline.show(ui, &mut self.state);
+            ui.add_space(2.0);
+        });
+        if settings.show_plots {
+            egui::Panel::bottom("plots")
+                .resizable(true)
+                .default_size(230.0)
+                .show(ui, |ui| {
+                    if let Some(f) = self.plots.show(ui, &self.state, self.landmarks.as_ref()) {
+                        self.state.set_frame(f);
+                    }
+                });
+        }
+        egui::Panel::left("side")
+            .resizable(true)
+            .default_size(300.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| self.side_panel(ui, settings));
+            });
+        egui::CentralPanel::default().show(ui, |ui| self.views(ui, settings));
+    }
+
+    fn side_panel(&mut self, ui: &mut egui::Ui, settings: &mut UiSettings) {
+        egui::CollapsingHeader::new("Bones")
+            .default_open(true)
+            .show(ui, |ui| {
+                bones_panel::show(ui, &mut self.state);
+            });
+        egui::CollapsingHeader::new("Pose")
+            .default_open(true)
+            .show(ui, |ui| {
+                let busy = self.worker.is_busy();
+                if pose_panel::show(ui, &mut self.state, &mut settings.steps, busy)
+                    == Some(PoseAction::Refine)
+                {
+                    self.refine();
+                }
+            });
+        egui::CollapsingHeader::new("Tracking")
+            .default_open(true)
+            .show(ui, |ui| {
+                self.tracking_panel(ui, settings);
+            });
+        egui::CollapsingHeader::new("Overlay")
+            .default_open(true)
+            .show(ui, |ui| {
+                ui.horizontal_wrapped(|ui| {
+                    for m in OverlayMode::ALL {
+                        ui.radio_value(&mut settings.mode, m, m.label());
+                    }
+                });
+                ui.add(egui::Slider::new(&mut settings.opacity, 0.0..=1.0).text("opacity"));
+            });
+        ui.weak(&self.start_note);
+    }
+
+    fn tracking_panel(&mut self, ui: &mut egui::Ui, settings: &mut UiSettings) {
+        ui.horizontal(|ui| {
+            ui.radio_value(
+                &mut settings.scope,
+                TrackScope::AllUnlocked,
+                "all unlocked bones",
+            );
+            ui.radio_value(&mut settings.scope, TrackScope::Selected, "selected");
+        });
+        let busy = self.worker.is_busy();
+        let n = self.state.frame_count.saturating_sub(1);
+        let now = self.state.current_frame;
+        let mut job = None;
+        ui.horizontal(|ui| {
+            if ui
+                .add_enabled(!busy, egui::Button::new("◀ track back"))
+                .on_hover_text("from this frame to frame 0")
+                .clicked()
+            {
+                job = Some((now, 0));
+            }
+            if ui
+                .add_enabled(!busy, egui::Button::new("track ▶"))
+                .on_hover_text("from this frame to the last")
+                .clicked()
+            {
+                job = Some((now, n));
+            }
+        });
+        ui.horizontal(|ui| {
+            ui.label("range");
+            ui.add(egui::DragValue::new(&mut self.range.0).range(0..=n));
+            ui.label("to");
+            ui.add(egui::DragValue::new(&mut self.range.1).range(0..=n));
+            if ui
+                .add_enabled(!busy, egui::Button::new("track range"))
+                .clicked()
+            {
+                job = Some(self.range);
+            }
+        });
+        if let Some((from, to)) = job {
+            self.track(settings.scope, from, to);
+        }
+        if let Some(run) = &self.run {
+            let elapsed = run.started.elapsed().as_secs_f64();
+            let per = if run.done > 0 {
+                elapsed / run.done as f64
+            } else {
+                f64::NAN
+            };
+            let eta = per * run.total.saturating_sub(run.done) as f64;
+            let fraction = run.done as f32 / run.total.max(1) as f32;
+            let text = if run.done > 0 {
+                format!(
+                    "{}/{}  {per:.2} s/frame  ETA {eta:.0} s",
+                    run.done, run.total
+                )
+            } else {
+                format!("{}/{}", run.done, run.total)
+            };
+            ui.add(egui::ProgressBar::new(fraction).text(text));
+            if let Some((bone, frame, cost)) = &run.current {
+                ui.label(format!("{bone}, frame {frame}: best cost {cost:.3}"));
+            }
+            if ui.button("cancel").clicked() {
+                self.worker.cancel();
+            }
+            ui.ctx().request_repaint_after(Duration::from_millis(100));
+        } else if !self.last_run.is_empty() {
+            ui.label(&self.last_run);
+        }
+    }
+
+    fn views(&mut self, ui: &mut egui::Ui, settings: &UiSettings) {
+        let count = self.study.views.len();
+        let frame_index = self.state.current_frame;
+        let mut outputs = vec![ViewOutput::default(); count];
+        let mut show_view = |s: &mut Self, ui: &mut egui::Ui, v: usize| {
+            let frame = match s.study.views[v].images.frame(frame_index) {
+                Ok(f) => f,
+                Err(e) => {
+                    ui.colored_label(Color32::LIGHT_RED, e.to_string());
+                    return;
+                }
+            };
+            let zoom = s.views[v].zoom();
+            let gizmo = s.gizmo(v, zoom);
+            let hot = s.drag.as_ref().filter(|d| d.view == v).map(|d| d.handle);
+            let quads: Vec<OverlayQuad> = s
+                .textures
+                .iter()
+                .filter(|(view, _, _)| *view == v)
+                .map(|(_, q, _)| *q)
+                .collect();
+            outputs[v] = s.views[v].show(ui, &frame, frame_index, &quads, gizmo.as_ref(), hot);
+            s.view_layout[v] = s.views[v].layout();
+        };
+        if settings.stacked {
+            let h = ui.available_height() / count.max(1) as f32;
+            for v in 0..count {
+                ui.allocate_ui(egui::vec2(ui.available_width(), h), |ui| {
+                    show_view(self, ui, v)
+                });
+            }
+        } else {
+            ui.columns(count.max(1), |cols| {
+                for (v, col) in cols.iter_mut().enumerate() {
+                    show_view(self, col, v);
+                }
+            });
+        }
+        for (v, out) in outputs.into_iter().enumerate() {
+            self.gizmo_drag(v, &out);
+        }
+    }
+
+    /// Turns a view's gizmo interaction into pose edits (one undoable edit per drag).
+    fn gizmo_drag(&mut self, view: usize, out: &ViewOutput) {
+        if let Some((handle, from_px)) = out.grabbed
+            && let Some(bone) = self.state.selected
+            && let Some(start_pose) = self.state.pose_at(bone, self.state.current_frame)
+            && let Some(gizmo) = self.gizmo(view, self.views[view].zoom())
+        {
+            self.state.undo.close();
+            self.drag = Some(Drag {
+                bone,
+                view,
+                handle,
+                from_px,
+                gizmo,
+                start_pose,
+            });
+        }
+        let Some(d) = self.drag.as_ref().filter(|d| d.view == view) else {
+            return;
+        };
+        if let Some(to) = out.drag_px
+            && let Some(delta) = d.gizmo.drag_delta(d.handle, d.from_px, to)
+        {
+            let centroid = self.state.bones[d.bone].centroid_ct;
+            let pose = moved(&d.start_pose, centroid, &delta);
+            self.state.edit_pose(d.bone, pose, true);
+        }
+        if out.released {
+            self.drag = None;
+            self.state.undo.close();
+        }
+    }
+
+    /// Sends an overlay request when frame, poses, visibility or drag state changed: a coarse
+    /// level while dragging (interactive), full resolution otherwise.
+    fn request_overlays(&mut self, _mode: OverlayMode) {
+        let width = self.study.views.first().map_or(256, |v| v.camera.width);
+        let level = if self.drag.is_some() {
+            1 + u32::from(width >= 1024)
+        } else {
+            0
+        };
+        let frame = self.state.current_frame;
+        let mut items = Vec::new();
+        for (i, b) in self.state.bones.iter().enumerate() {
+            if !b.visible {
+                continue;
+            }
+            let Some(pose) = b.shown(frame).map(|p| p.pose) else {
+                continue;
+            };
+            for view in 0..self.study.views.len() {
+                items.push(OverlayItem {
+                    bone: i,
+                    bone_name: b.name.clone(),
+                    view,
+                    pose,
+                });
+            }
+        }
+        let mut h = DefaultHasher::new();
+        (level, frame).hash(&mut h);
+        for it in &items {
+            (it.bone, it.view, it.pose.to_row_major().map(f64::to_bits)).hash(&mut h);
+        }
+        let tag = h.finish();
+        if self.overlay_sent != Some(tag) {
+            self.overlay_sent = Some(tag);
+            self.overlay.request(OverlayRequest { tag, level, items });
+        }
+    }
+
+    fn take_overlays(&mut self, errors: &mut Vec<AppError>) {
+        if let Some(r) = self.overlay.latest() {
+            if let Some(e) = r.error
+                && !errors.iter().any(|x| x.reason == e)
+            {
+                errors.push(AppError {
+                    title: "Overlay rendering failed".into(),
+                    file: None,
+                    reason: e,
+                });
+            }
+            self.drrs = r.images;
+            self.drr_level = r.level;
+            self.textures_key = None;
+        }
+    }
+
+    /// Re-colours the overlay textures when the DRRs, the look or the bones' colours changed.
+    fn update_textures(&mut self, ctx: &egui::Context, settings: &UiSettings) {
+        let mut h = DefaultHasher::new();
+        (
+            settings.mode,
+            settings.opacity.to_bits(),
+            self.state.current_frame,
+        )
+            .hash(&mut h);
+        for b in &self.state.bones {
+            (b.colour, b.visible).hash(&mut h);
+        }
+        let key = h.finish();
+        if self.textures_key == Some(key) {
+            return;
+        }
+        self.textures_key = Some(key);
+        let needs_xray = matches!(
+            settings.mode,
+            OverlayMode::Difference | OverlayMode::Checkerboard
+        );
+        let mut textures = Vec::new();
+        for (bone, view, drr) in &self.drrs {
+            let Some(b) = self.state.bones.get(*bone).filter(|b| b.visible) else {
+                continue;
+            };
+            if drr.values.is_empty() {
+                continue;
+            }
+            let xray = needs_xray
+                .then(|| {
+                    self.study.views[*view]
+                        .images
+                        .frame(self.state.current_frame)
+                        .ok()
+                })
+                .flatten();
+            let look = Look {
+                mode: settings.mode,
+                colour: b.colour,
+                opacity: settings.opacity,
+            };
+            let image = colourise(drr, &look, xray.as_deref());
+            let f = (1u32 << drr.level) as f32;
+            let roi = drr.roi;
+            // Level pixel p covers full-resolution [f p - 0.5, f (p + 1) - 0.5).
+            let rect = Rect::from_min_max(
+                pos2(f * roi.x0 as f32 - 0.5, f * roi.y0 as f32 - 0.5),
+                pos2(
+                    f * (roi.x0 + roi.width) as f32 - 0.5,
+                    f * (roi.y0 + roi.height) as f32 - 0.5,
+                ),
+            );
+            let handle =
+                ctx.load_texture(format!("drr-{bone}-{view}"), image, TextureOptions::LINEAR);
+            textures.push((
+                *view,
+                OverlayQuad {
+                    texture: handle.id(),
+                    rect,
+                },
+                handle,
+            ));
+        }
+        self.textures = textures;
+    }
+}

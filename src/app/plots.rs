@@ -1,0 +1,275 @@
+//! Kinematics plots (egui_plot): the six DOF of the selected bone over time (rotations about
+//! and translations along its anatomical axes, relative to a chosen reference bone or to the
+//! lab) and the registration cost per frame, with a cursor at the current frame; a click on a
+//! plot jumps to that frame. Angles are the ISB Cardan Z-X-Y sequence of
+//! [`crate::kinematics::cardan_zxy`] (degrees), translations the moving frame's origin (mm).
+//!
+//! Anatomical frames come from the study's landmarks (ISB, or principal axes where landmarks
+//! are missing, see [`crate::kinematics::anatomical_frame`]); a study without labelled CT gets
+//! CT axes at the bone centroid, and the plot says so.
+
+use egui::Color32;
+use egui_plot::{Legend, Line, Plot, PlotPoints, VLine};
+use glam::{DMat3, DVec3};
+
+use crate::kinematics::{
+    AnatomicalFrame, FrameSource, LandmarkSet, anatomical_frame, cardan_zxy, relative_motion,
+};
+use crate::track::FrameStatus;
+
+use super::state::AppState;
+
+/// Colours of the three components (X/Y/Z, or flexion/varus/rotation).
+const COMPONENT_COLOURS: [Color32; 3] = [
+    Color32::from_rgb(235, 90, 80),
+    Color32::from_rgb(80, 200, 100),
+    Color32::from_rgb(90, 150, 255),
+];
+
+/// The six DOF of one bone over time.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct DofSeries {
+    /// What is plotted, e.g. "radius relative to humerus (ISB frames)".
+    pub title: String,
+    /// Time of each sample (s).
+    pub times_s: Vec<f64>,
+    /// Flexion (about Z), varus (about the floating X), rotation (about Y), degrees.
+    pub angles_deg: [Vec<f64>; 3],
+    /// Origin X, Y, Z (mm) in the reference frame.
+    pub origin_mm: [Vec<f64>; 3],
+    /// `(time s, cost)` of every tracked frame with a cost.
+    pub cost: Vec<[f64; 2]>,
+}
+
+/// The anatomical frame of bone `name` with centroid `centroid_ct`.
+pub fn bone_frame(
+    landmarks: Option<&LandmarkSet>,
+    name: &str,
+    centroid_ct: DVec3,
+) -> AnatomicalFrame {
+    landmarks
+        .and_then(|set| anatomical_frame(set, name).ok())
+        .unwrap_or_else(|| AnatomicalFrame {
+            bone: name.to_string(),
+            origin: centroid_ct,
+            axes: DMat3::IDENTITY,
+            source: FrameSource::PrincipalAxes {
+                missing: vec!["CT axes at the centroid (no landmarks)".into()],
+            },
+        })
+}
+
+fn frame_kind(f: &AnatomicalFrame) -> &'static str {
+    match &f.source {
+        FrameSource::Isb => "ISB frame",
+        FrameSource::IsbWithStandIns { .. } => "ISB frame with stand-ins",
+        FrameSource::PrincipalAxes { missing }
+            if missing.iter().any(|m| m.starts_with("CT axes")) =>
+        {
+            "CT axes at centroid"
+        }
+        FrameSource::PrincipalAxes { .. } => "principal axes",
+    }
+}
+
+/// The series of bone `bone` relative to bone `reference` (`None`: the lab), over the frames
+/// where the bones have poses of their own. `None` when the bone has no pose at all.
+pub fn dof_series(
+    state: &AppState,
+    landmarks: Option<&LandmarkSet>,
+    bone: usize,
+    reference: Option<usize>,
+) -> Option<DofSeries> {
+    let b = state.bones.get(bone)?;
+    let moving = bone_frame(landmarks, &b.name, b.centroid_ct);
+    let table = state.pose_table();
+    let mut s = DofSeries::default();
+    let push = |s: &mut DofSeries, t: f64, r: &DMat3, o: DVec3| {
+        let a = cardan_zxy(r);
+        s.times_s.push(t);
+        for (k, v) in [a.flexion_deg, a.varus_deg, a.rotation_deg]
+            .into_iter()
+            .enumerate()
+        {
+            s.angles_deg[k].push(v);
+        }
+        for k in 0..3 {
+            s.origin_mm[k].push(o[k]);
+        }
+    };
+    match reference.and_then(|r| state.bones.get(r)) {
+        Some(rb) => {
+            let reference = bone_frame(landmarks, &rb.name, rb.centroid_ct);
+            let motion = relative_motion(&table, &reference, &moving).ok()?;
+            for (t, p) in motion.times_s.iter().zip(&motion.poses) {
+                push(&mut s, *t, &p.rotation, p.translation);
+            }
+            s.title = format!(
+                "{} relative to {} ({}, {})",
+                b.name,
+                rb.name,
+                frame_kind(&moving),
+                frame_kind(&reference)
+            );
+        }
+        None => {
+            for (f, p) in b.poses.iter().enumerate() {
+                if let Some(p) = p {
+                    let a = moving.in_lab(&p.pose);
+                    push(&mut s, state.time_s(f), &a.rotation, a.translation);
+                }
+            }
+            if s.times_s.is_empty() {
+                return None;
+            }
+            s.title = format!("{} in the lab ({})", b.name, frame_kind(&moving));
+        }
+    }
+    s.cost = b
+        .poses
+        .iter()
+        .enumerate()
+        .filter_map(|(f, p)| {
+            let p = p.as_ref()?;
+            (p.status != Some(FrameStatus::Keyframe)).then_some(())?;
+            p.cost.map(|c| [state.time_s(f), c])
+        })
+        .collect();
+    Some(s)
+}
+
+/// The plots panel's settings and its cache (recomputed when the poses change).
+#[derive(Default)]
+pub struct Plots {
+    /// Reference bone (`None`: the lab).
+    pub reference: Option<usize>,
+    cache: Option<((u64, usize, Option<usize>), Option<DofSeries>)>,
+}
+
+impl Plots {
+    /// Shows the plots of the selected bone; returns a frame to jump to when a plot was
+    /// clicked.
+    pub fn show(
+        &mut self,
+        ui: &mut egui::Ui,
+        state: &AppState,
+        landmarks: Option<&LandmarkSet>,
+    ) -> Option<usize> {
+        let Some(bone) = state.selected else {
+            ui.label("Select a bone to plot its motion.");
+            return None;
+        };
+        ui.horizontal(|ui| {
+            ui.label("relative to");
+            let name = |r: Option<usize>| {
+                r.and_then(|i| state.bones.get(i))
+                    .map_or("lab", |b| b.name.as_str())
+                    .to_string()
+            };
+            egui::ComboBox::from_id_salt("plot-reference")
+                .selected_text(name(self.reference))
+                .show_ui(ui, |ui| {
+                    ui.selectable_value(&mut self.reference, None, "lab");
+                    for (i, b) in state.bones.iter().enumerate() {
+                        if i != bone {
+                            ui.selectable_value(&mut self.reference, Some(i), &b.name);
+                        }
+                    }
+                });
+        });
+        if self.reference == Some(bone) {
+            self.reference = None;
+        }
+        let key = (state.revision, bone, self.reference);
+        if self.cache.as_ref().is_none_or(|(k, _)| *k != key) {
+            self.cache = Some((key, dof_series(state, landmarks, bone, self.reference)));
+        }
+        let Some((_, Some(series))) = &self.cache else {
+            ui.label("No poses to plot yet: set a pose or track some frames.");
+            return None;
+        };
+        ui.label(&series.title);
+        let now = state.time_s(state.current_frame);
+        let t_max = state.time_s(state.frame_count.saturating_sub(1)).max(1e-3);
+        let link = ui.scope_id().with("plots-x");
+        let mut clicked = None;
+        let height = (ui.available_height() - 6.0).max(60.0);
+        let width = ((ui.available_width() - 2.0 * ui.spacing().item_spacing.x) / 3.0).max(80.0);
+        let names = [
+            ["flexion (Z)", "varus (X)", "rotation (Y)"],
+            ["X", "Y", "Z"],
+        ];
+        let units = ["angle (deg)", "origin (mm)"];
+        ui.horizontal(|ui| {
+            for (row, values) in [&series.angles_deg, &series.origin_mm]
+                .into_iter()
+                .enumerate()
+            {
+                let r = Plot::new(("dof", row))
+                    .height(height)
+                    .width(width)
+                    .legend(Legend::default())
+                    .link_axis(link, [true, false])
+                    .link_cursor(link, [true, false])
+                    .include_x(0.0)
+                    .include_x(t_max)
+                    .x_axis_label("time (s)")
+                    .y_axis_label(units[row])
+                    .allow_scroll(false)
+                    .show(ui, |p| {
+                        for k in 0..3 {
+                            let pts: PlotPoints = series
+                                .times_s
+                                .iter()
+                                .zip(&values[k])
+                                .map(|(t, v)| [*t, *v])
+                                .collect();
+                            p.add(
+                                Line::new(names[row][k], pts)
+                                    .color(COMPONENT_COLOURS[k])
+                                    .width(1.5),
+                            );
+                        }
+                        p.add(
+                            VLine::new("now", now)
+                                .color(Color32::from_gray(200))
+                                .width(1.0),
+                        );
+                        p.response()
+                            .clicked()
+                            .then(|| p.pointer_coordinate())
+                            .flatten()
+                    });
+                clicked = clicked.or(r.inner);
+            }
+            let r = Plot::new("cost")
+                .height(height)
+                .width(width)
+                .link_axis(link, [true, false])
+                .link_cursor(link, [true, false])
+                .include_x(0.0)
+                .include_x(t_max)
+                .include_y(0.0)
+                .x_axis_label("time (s)")
+                .y_axis_label("cost")
+                .allow_scroll(false)
+                .show(ui, |p| {
+                    p.add(
+                        Line::new("cost", PlotPoints::from(series.cost.clone()))
+                            .color(Color32::from_rgb(230, 160, 40)),
+                    );
+                    p.add(
+                        VLine::new("now", now)
+                            .color(Color32::from_gray(200))
+                            .width(1.0),
+                    );
+                    p.response()
+                        .clicked()
+                        .then(|| p.pointer_coordinate())
+                        .flatten()
+                });
+            clicked = clicked.or(r.inner);
+        });
+        clicked.map(|pt| (pt.x.max(0.0) * state.frame_rate_hz).round() as usize)
+    }
+}

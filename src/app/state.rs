@@ -1,0 +1,485 @@
+//! The app's data, free of any widget: the bones of the open study with their display settings
+//! and their pose in every frame (with how each pose came about), the selection, the current
+//! frame and the undo history. Everything the panels show is read from here and every pose
+//! edit goes through here, so the tests can check edits and undo without a window.
+//!
+//! Poses are CT -> lab (`x_L = R x_C + t`, mm). A frame without an entry of its own shows the
+//! pose of the nearest earlier frame that has one (else the nearest later one): a bone placed in
+//! frame 0 stays visible while the user scrubs.
+
+use std::collections::BTreeMap;
+
+use glam::DVec3;
+
+use crate::io::pose_csv::{PoseRecord, PoseTable};
+use crate::model::Pose;
+use crate::optim::PoseParameters;
+use crate::track::{FrameResult, FrameStatus};
+
+use super::undo::{PoseEdit, UndoStack};
+
+/// Bone colours in order of appearance: distinct on a grey radiograph and for the common forms
+/// of colour blindness (Okabe-Ito orange, sky blue, bluish green, yellow, vermillion, purple).
+pub const PALETTE: [[u8; 3]; 6] = [
+    [230, 159, 0],
+    [86, 180, 233],
+    [0, 158, 115],
+    [240, 228, 66],
+    [213, 94, 0],
+    [204, 121, 167],
+];
+
+/// A bone's pose in one frame and where it came from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FramePose {
+    /// CT -> lab pose (mm).
+    pub pose: Pose,
+    /// The tracker's verdict, or `Keyframe` when the user fixed it; `None` for a pose set by
+    /// hand (or loaded as a start pose) that is not a keyframe.
+    pub status: Option<FrameStatus>,
+    /// Registration cost (sum over views of `1 - similarity`), when the tracker made it.
+    pub cost: Option<f64>,
+}
+
+impl FramePose {
+    /// A pose set by hand: no status, no cost.
+    pub fn edited(pose: Pose) -> Self {
+        Self {
+            pose,
+            status: None,
+            cost: None,
+        }
+    }
+}
+
+/// One bone of the study with its display settings and poses.
+#[derive(Debug, Clone)]
+pub struct BoneState {
+    /// Name, as in the study.
+    pub name: String,
+    /// Display colour (sRGB).
+    pub colour: [u8; 3],
+    /// Whether its DRR is drawn.
+    pub visible: bool,
+    /// Locked bones ignore edits and are not tracked.
+    pub locked: bool,
+    /// The bone centroid (CT mm): the rotation pivot of edits and of the numeric pose.
+    pub centroid_ct: DVec3,
+    /// One entry per frame.
+    pub poses: Vec<Option<FramePose>>,
+}
+
+impl BoneState {
+    /// The entry shown in `frame`: its own, else the nearest earlier, else the nearest later.
+    pub fn shown(&self, frame: usize) -> Option<&FramePose> {
+        let frame = frame.min(self.poses.len().saturating_sub(1));
+        self.poses
+            .get(..=frame)
+            .and_then(|p| p.iter().rev().flatten().next())
+            .or_else(|| self.poses.get(frame..)?.iter().flatten().next())
+    }
+
+    /// The frames that carry `status`.
+    pub fn frames_with(&self, status: FrameStatus) -> impl Iterator<Item = usize> + '_ {
+        self.poses
+            .iter()
+            .enumerate()
+            .filter(move |(_, p)| p.is_some_and(|p| p.status == Some(status)))
+            .map(|(f, _)| f)
+    }
+}
+
+/// The absolute six-DOF view of a pose used for numeric entry, in the
+/// [`PoseParameters`] convention with the identity as start: rotation vector (deg) of `R`
+/// about the bone centroid and the centroid's displacement from its CT position (mm), all
+/// along lab axes.
+pub fn pose_to_dof(pose: &Pose, centroid_ct: DVec3) -> [f64; 6] {
+    PoseParameters::new(Pose::IDENTITY, centroid_ct).parameters(pose)
+}
+
+/// The pose of six DOF from [`pose_to_dof`].
+pub fn dof_to_pose(dof: &[f64; 6], centroid_ct: DVec3) -> Pose {
+    PoseParameters::new(Pose::IDENTITY, centroid_ct).pose(dof)
+}
+
+/// `pose` moved by `delta` (rotation vector deg about the bone centroid, then translation mm,
+/// lab axes; the [`PoseParameters`] convention relative to `pose`).
+pub fn moved(pose: &Pose, centroid_ct: DVec3, delta: &[f64; 6]) -> Pose {
+    PoseParameters::new(*pose, centroid_ct).pose(delta)
+}
+
+/// Everything about the open study that the user edits or looks at.
+#[derive(Debug, Default)]
+pub struct AppState {
+    /// Study display name.
+    pub study_name: String,
+    /// Frames per view.
+    pub frame_count: usize,
+    /// Acquisition rate (frames per second).
+    pub frame_rate_hz: f64,
+    /// The bones, in study order.
+    pub bones: Vec<BoneState>,
+    /// Index of the selected bone.
+    pub selected: Option<usize>,
+    /// The frame on screen.
+    pub current_frame: usize,
+    /// Pose edit history.
+    pub undo: UndoStack,
+    /// Increases with every change of any pose, so caches (plots, overlays) know when to
+    /// recompute.
+    pub revision: u64,
+}
+
+impl AppState {
+    /// A state for `frame_count` frames at `frame_rate_hz` with bones `(name, centroid_ct)`,
+    /// the first bone selected, coloured from [`PALETTE`], no poses.
+    pub fn new(
+        study_name: &str,
+        frame_count: usize,
+        frame_rate_hz: f64,
+        bones: &[(String, DVec3)],
+    ) -> Self {
+        Self {
+            study_name: study_name.to_string(),
+            frame_count,
+            frame_rate_hz,
+            bones: bones
+                .iter()
+                .enumerate()
+                .map(|(i, (name, centroid_ct))| BoneState {
+                    name: name.clone(),
+                    colour: PALETTE[i % PALETTE.len()],
+                    visible: true,
+                    locked: false,
+                    centroid_ct: *centroid_ct,
+                    poses: vec![None; frame_count],
+                })
+                .collect(),
+            selected: (!bones.is_empty()).then_some(0),
+            ..Self::default()
+        }
+    }
+
+    /// The index of the bone called `name`.
+    pub fn bone_index(&self, name: &str) -> Option<usize> {
+        self.bones.iter().position(|b| b.name == name)
+    }
+
+    /// The pose of bone `bone` shown in `frame` (see [`BoneState::shown`]).
+    pub fn pose_at(&self, bone: usize, frame: usize) -> Option<Pose> {
+        self.bones.get(bone)?.shown(frame).map(|p| p.pose)
+    }
+
+    /// The entry of the selected bone in the current frame, own or carried.
+    pub fn selected_entry(&self) -> Option<&FramePose> {
+        self.bones.get(self.selected?)?.shown(self.current_frame)
+    }
+
+    /// Time of `frame` (s) at the acquisition rate.
+    pub fn time_s(&self, frame: usize) -> f64 {
+        frame as f64 / self.frame_rate_hz.max(f64::MIN_POSITIVE)
+    }
+
+    /// Moves to `frame`, clamped to the study.
+    pub fn set_frame(&mut self, frame: usize) {
+        self.current_frame = frame.min(self.frame_count.saturating_sub(1));
+    }
+
+    /// Replaces the entry of `bone` in `frame` without recording it (loading, tracking).
+    fn put(&mut self, bone: usize, frame: usize, entry: Option<FramePose>) {
+        if let Some(slot) = self
+            .bones
+            .get_mut(bone)
+            .and_then(|b| b.poses.get_mut(frame))
+        {
+            *slot = entry;
+            self.revision += 1;
+        }
+    }
+
+    /// Sets a start pose (loaded, not an edit: not undoable, no status).
+    pub fn set_initial_pose(&mut self, bone: usize, frame: usize, pose: Pose) {
+        self.put(bone, frame, Some(FramePose::edited(pose)));
+    }
+
+    /// Replaces the entry of `bone` in `frame` by `after` and records the edit; `continuing`
+    /// merges it into the gesture in progress (see [`UndoStack::push`]). Locked bones and
+    /// frames outside the study are left alone; returns whether the edit was made.
+    pub fn edit(
+        &mut self,
+        bone: usize,
+        frame: usize,
+        after: Option<FramePose>,
+        continuing: bool,
+    ) -> bool {
+        let Some(b) = self.bones.get(bone) else {
+            return false;
+        };
+        if b.locked || frame >= b.poses.len() {
+            return false;
+        }
+        let before = b.poses[frame];
+        if before == after {
+            return false;
+        }
+        self.put(bone, frame, after);
+        self.undo.push(
+            PoseEdit {
+                bone,
+                frame,
+                before,
+                after,
+            },
+            continuing,
+        );
+        true
+    }
+
+    /// Sets the pose of `bone` in the current frame by hand, keeping a keyframe a keyframe.
+    pub fn edit_pose(&mut self, bone: usize, pose: Pose, continuing: bool) -> bool {
+        let frame = self.current_frame;
+        let keyframe = self
+            .bones
+            .get(bone)
+            .and_then(|b| b.poses.get(frame).copied().flatten())
+            .is_some_and(|p| p.status == Some(FrameStatus::Keyframe));
+        let entry = FramePose {
+            pose,
+            status: keyframe.then_some(FrameStatus::Keyframe),
+            cost: None,
+        };
+        self.edit(bone, frame, Some(entry), continuing)
+    }
+
+    /// Moves the selected bone in the current frame by `delta` (see [`moved`]), starting from
+    /// the pose it shows there.
+    pub fn nudge_selected(&mut self, delta: &[f64; 6]) -> bool {
+        let Some(bone) = self.selected else {
+            return false;
+        };
+        let Some(pose) = self.pose_at(bone, self.current_frame) else {
+            return false;
+        };
+        let centroid = self.bones[bone].centroid_ct;
+        self.edit_pose(bone, moved(&pose, centroid, delta), false)
+    }
+
+    /// Makes the shown pose of `bone` in the current frame a keyframe (`true`) or turns the
+    /// frame's keyframe back into a hand-set pose (`false`).
+    pub fn set_keyframe(&mut self, bone: usize, keyframe: bool) -> bool {
+        let frame = self.current_frame;
+        let Some(pose) = self.pose_at(bone, frame) else {
+            return false;
+        };
+        let own = self.bones[bone].poses.get(frame).copied().flatten();
+        let entry = if keyframe {
+            FramePose {
+                pose,
+                status: Some(FrameStatus::Keyframe),
+                cost: None,
+            }
+        } else {
+            match own {
+                Some(p) if p.status == Some(FrameStatus::Keyframe) => FramePose::edited(p.pose),
+                _ => return false,
+            }
+        };
+        self.edit(bone, frame, Some(entry), false)
+    }
+
+    /// Undoes the newest edit; returns whether there was one.
+    pub fn undo(&mut self) -> bool {
+        let Some(e) = self.undo.undo() else {
+            return false;
+        };
+        self.put(e.bone, e.frame, e.before);
+        self.current_frame = e.frame;
+        true
+    }
+
+    /// Redoes the newest undone edit; returns whether there was one.
+    pub fn redo(&mut self) -> bool {
+        let Some(e) = self.undo.redo() else {
+            return false;
+        };
+        self.put(e.bone, e.frame, e.after);
+        self.current_frame = e.frame;
+        true
+    }
+
+    /// Stores a tracker result. Keyframes set by the user stay as they are.
+    pub fn apply_result(&mut self, bone: usize, result: &FrameResult) {
+        let own = self
+            .bones
+            .get(bone)
+            .and_then(|b| b.poses.get(result.frame).copied().flatten());
+        if own.is_some_and(|p| p.status == Some(FrameStatus::Keyframe)) {
+            return;
+        }
+        let entry = FramePose {
+            pose: result.pose,
+            status: Some(result.status),
+            cost: result.cost.is_finite().then_some(result.cost),
+        };
+        self.put(bone, result.frame, Some(entry));
+    }
+
+    /// The keyframes of every bone (frame -> pose), for a tracking job.
+    pub fn keyframes(&self) -> BTreeMap<String, BTreeMap<usize, Pose>> {
+        self.bones
+            .iter()
+            .map(|b| {
+                let frames = b
+                    .frames_with(FrameStatus::Keyframe)
+                    .filter_map(|f| b.poses[f].map(|p| (f, p.pose)))
+                    .collect();
+                (b.name.clone(), frames)
+            })
+            .collect()
+    }
+
+    /// The next frame after the current one (wrapping around) where any bone is suspect or
+    /// failed.
+    pub fn next_suspect(&self) -> Option<usize> {
+        let flagged = |f: usize| {
+            self.bones.iter().any(|b| {
+                b.poses[f].is_some_and(|p| {
+                    matches!(p.status, Some(FrameStatus::Suspect | FrameStatus::Failed))
+                })
+            })
+        };
+        let n = self.frame_count;
+        (1..=n)
+            .map(|k| (self.current_frame + k) % n)
+            .find(|&f| flagged(f))
+    }
+
+    /// Every bone's own entries as a pose table (frame order, bones in study order) with
+    /// `cost` and `status` columns (empty when unknown; `manual` for hand-set poses).
+    pub fn pose_table(&self) -> PoseTable {
+        let mut rows = Vec::new();
+        for frame in 0..self.frame_count {
+            for b in &self.bones {
+                if let Some(p) = b.poses[frame] {
+                    rows.push(PoseRecord {
+                        frame,
+                        time_s: self.time_s(frame),
+                        bone: b.name.clone(),
+                        pose: p.pose,
+                        extra: vec![
+                            p.cost.map(|c| c.to_string()).unwrap_or_default(),
+                            p.status.map_or("manual", FrameStatus::as_str).to_string(),
+                        ],
+                    });
+                }
+            }
+        }
+        PoseTable {
+            extra_columns: vec!["cost".into(), "status".into()],
+            rows,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state() -> AppState {
+        let mut s = AppState::new(
+            "t",
+            5,
+            10.0,
+            &[
+                ("a".into(), DVec3::new(0.0, 0.0, 10.0)),
+                ("b".into(), DVec3::ZERO),
+            ],
+        );
+        s.set_initial_pose(0, 0, Pose::from_translation(DVec3::new(1.0, 2.0, 3.0)));
+        s
+    }
+
+    #[test]
+    fn a_frame_without_its_own_pose_shows_the_nearest_earlier_then_later() {
+        let mut s = state();
+        assert_eq!(s.pose_at(0, 4), s.pose_at(0, 0));
+        s.set_initial_pose(0, 2, Pose::IDENTITY);
+        assert_eq!(s.pose_at(0, 1), s.pose_at(0, 0));
+        assert_eq!(s.pose_at(0, 3), Some(Pose::IDENTITY));
+        s.set_initial_pose(1, 3, Pose::IDENTITY);
+        assert_eq!(s.pose_at(1, 0), Some(Pose::IDENTITY));
+        assert_eq!(s.pose_at(1, 9), Some(Pose::IDENTITY));
+    }
+
+    #[test]
+    fn nudges_move_about_the_centroid_and_undo_restores_exactly() {
+        let mut s = state();
+        s.set_frame(2);
+        let start = s.pose_at(0, 2).unwrap();
+        let c = s.bones[0].centroid_ct;
+        assert!(s.nudge_selected(&[0.0, 0.0, 7.0, 0.0, 0.0, 0.0]));
+        let p = s.pose_at(0, 2).unwrap();
+        assert!((p.apply(c) - start.apply(c)).length() < 1e-9);
+        assert!((start.rotation_angle_to_deg(&p) - 7.0).abs() < 1e-9);
+        assert!(s.nudge_selected(&[0.0, 0.0, 0.0, 0.5, 0.0, 0.0]));
+        assert!(s.undo() && s.undo());
+        assert_eq!(s.bones[0].poses[2], None);
+        assert_eq!(s.pose_at(0, 2), Some(start));
+        assert!(s.redo());
+        assert_eq!(s.pose_at(0, 2), Some(p));
+    }
+
+    #[test]
+    fn dof_round_trip_and_locked_bones_ignore_edits() {
+        let s = state();
+        let pose = moved(
+            &s.pose_at(0, 0).unwrap(),
+            s.bones[0].centroid_ct,
+            &[3.0, -4.0, 5.0, 1.0, 2.0, 3.0],
+        );
+        let back = dof_to_pose(
+            &pose_to_dof(&pose, s.bones[0].centroid_ct),
+            s.bones[0].centroid_ct,
+        );
+        assert!(back.matrix().abs_diff_eq(pose.matrix(), 1e-9));
+        let mut s = state();
+        s.bones[0].locked = true;
+        assert!(!s.nudge_selected(&[1.0; 6]));
+        assert!(!s.undo.can_undo());
+    }
+
+    #[test]
+    fn keyframes_survive_tracking_and_suspects_are_found_in_order() {
+        let mut s = state();
+        s.set_frame(1);
+        assert!(s.set_keyframe(0, true));
+        let result = |frame, status| FrameResult {
+            frame,
+            pose: Pose::IDENTITY,
+            cost: 0.5,
+            evaluations: 1,
+            ms: 1.0,
+            status,
+        };
+        s.apply_result(0, &result(1, FrameStatus::Converged));
+        s.apply_result(0, &result(3, FrameStatus::Suspect));
+        s.apply_result(1, &result(0, FrameStatus::Failed));
+        assert_eq!(
+            s.bones[0].poses[1].unwrap().status,
+            Some(FrameStatus::Keyframe)
+        );
+        assert_eq!(
+            s.keyframes()["a"].keys().copied().collect::<Vec<_>>(),
+            vec![1]
+        );
+        assert_eq!(s.next_suspect(), Some(3));
+        s.set_frame(3);
+        assert_eq!(s.next_suspect(), Some(0));
+        let table = s.pose_table();
+        assert_eq!(table.rows.len(), 4);
+        assert_eq!(table.extra(&table.rows[0], "status"), Some("manual"));
+        s.set_frame(1);
+        assert!(s.set_keyframe(0, false));
+        assert_eq!(s.bones[0].poses[1].unwrap().status, None);
+    }
+}

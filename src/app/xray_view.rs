@@ -1,0 +1,366 @@
+//! One X-ray view widget: the current frame as a texture with window/level (sliders and auto),
+//! pan (drag on the background, or with the middle/right button anywhere) and zoom (wheel,
+//! about the pointer), double-click to fit, the pixel and value under the pointer, the bones'
+//! DRR overlays and the gizmo of the selected bone. It reports pointer presses and drags on
+//! gizmo handles; the app turns them into pose edits.
+//!
+//! Image coordinates are the camera's pixels: u right, v down, pixel centres at integers, so
+//! the image covers `[-0.5, W - 0.5] x [-0.5, H - 0.5]`.
+
+use egui::{
+    Color32, ColorImage, Pos2, Rect, Sense, Stroke, TextureHandle, TextureId, TextureOptions, Vec2,
+    pos2, vec2,
+};
+use glam::DVec2;
+
+use crate::model::XrayFrame;
+
+use super::gizmo::{Gizmo, Handle};
+
+/// Arrow length of the gizmo on screen (points): big enough to grab.
+pub const GIZMO_SCREEN_PX: f64 = 90.0;
+
+/// Distance (points) within which a handle counts as hit.
+pub const HANDLE_TOLERANCE_PX: f64 = 9.0;
+
+/// Gizmo colours of the lab X, Y and Z axes.
+const AXIS_COLOURS: [Color32; 3] = [
+    Color32::from_rgb(235, 64, 52),
+    Color32::from_rgb(60, 200, 75),
+    Color32::from_rgb(70, 130, 255),
+];
+
+/// Colour of the handle under the pointer or being dragged.
+const HOT: Color32 = Color32::from_rgb(255, 235, 60);
+
+/// A DRR overlay to draw: texture and the image-coordinate rectangle it covers.
+#[derive(Debug, Clone, Copy)]
+pub struct OverlayQuad {
+    /// The texture.
+    pub texture: TextureId,
+    /// Where it goes (image px).
+    pub rect: Rect,
+}
+
+/// What the user did in a view this frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ViewOutput {
+    /// Pointer position in image px while over the image.
+    pub pointer_px: Option<DVec2>,
+    /// A drag began on a gizmo handle, pressed at this image pixel.
+    pub grabbed: Option<(Handle, DVec2)>,
+    /// The pointer position (image px) during a gizmo drag.
+    pub drag_px: Option<DVec2>,
+    /// The gizmo drag ended.
+    pub released: bool,
+}
+
+/// Display state of one view.
+pub struct XrayView {
+    /// View name (shown in the header).
+    pub name: String,
+    /// Screen points per image pixel; `None` until the first fit.
+    zoom: Option<f32>,
+    /// Image coordinates at the centre of the widget.
+    centre: Vec2,
+    /// Display window `[low, high]` in the frame's stored units.
+    pub window: [f32; 2],
+    /// Whether the window follows each frame's percentiles.
+    pub auto_window: bool,
+    texture: Option<(usize, [f32; 2], TextureHandle)>,
+    /// Whether a gizmo drag started in this view is in progress.
+    dragging_gizmo: bool,
+    /// Where the image was drawn last: widget rect, zoom, image point at its centre.
+    layout: Option<(Rect, f32, Vec2)>,
+}
+
+impl XrayView {
+    /// A view called `name`, fitted on first display, window automatic.
+    pub fn new(name: &str) -> Self {
+        Self {
+            name: name.to_string(),
+            zoom: None,
+            centre: Vec2::ZERO,
+            window: [0.0, 1.0],
+            auto_window: true,
+            texture: None,
+            dragging_gizmo: false,
+            layout: None,
+        }
+    }
+
+    /// The current zoom (screen points per image pixel), 1 before the first display.
+    pub fn zoom(&self) -> f32 {
+        self.zoom.unwrap_or(1.0)
+    }
+
+    /// Where the image was drawn last frame: widget rect (points), zoom (points per pixel) and
+    /// the image point (px) at the rect's centre.
+    pub fn layout(&self) -> Option<(Rect, f32, Vec2)> {
+        self.layout
+    }
+
+    /// Fits the frame into the widget on the next display.
+    pub fn fit(&mut self) {
+        self.zoom = None;
+    }
+
+    /// Shows the header (name, window/level) and the image with `overlays` and `gizmo`
+    /// (`hot` is the handle to highlight) for frame number `index`.
+    pub fn show(
+        &mut self,
+        ui: &mut egui::Ui,
+        frame: &XrayFrame,
+        index: usize,
+        overlays: &[OverlayQuad],
+        gizmo: Option<&Gizmo>,
+        hot: Option<Handle>,
+    ) -> ViewOutput {
+        if self.auto_window {
+            self.window = auto_window(frame);
+        }
+        self.header(ui, frame);
+        let size =
+            ui.available_size() - vec2(0.0, ui.text_style_height(&egui::TextStyle::Body) + 4.0);
+        let (rect, response) =
+            ui.allocate_exact_size(size.max(vec2(64.0, 64.0)), Sense::click_and_drag());
+        let image_size = vec2(frame.width as f32, frame.height as f32);
+        let zoom = *self.zoom.get_or_insert_with(|| {
+            self.centre = image_size / 2.0 - vec2(0.5, 0.5);
+            (rect.width() / image_size.x).min(rect.height() / image_size.y)
+        });
+        let centre = self.centre;
+        self.layout = Some((rect, zoom, centre));
+        let to_screen = |p: Vec2| rect.center() + (p - centre) * zoom;
+        let to_image = |p: Pos2| (p - rect.center()) / zoom + centre;
+        let mut out = ViewOutput::default();
+        let hover = response.hover_pos();
+        if let Some(p) = hover {
+            let uv = to_image(p);
+            out.pointer_px = Some(DVec2::new(f64::from(uv.x), f64::from(uv.y)));
+            let (scroll, pinch) = ui.input(|i| (i.smooth_scroll_delta.y, i.zoom_delta()));
+            let factor = (scroll / 200.0).exp() * pinch;
+            if (factor - 1.0).abs() > 1e-4 {
+                // Zoom about the pointer: the image point under it stays put.
+                let new_zoom = (zoom * factor).clamp(0.05, 64.0);
+                self.centre = uv - (p - rect.center()) / new_zoom;
+                self.zoom = Some(new_zoom);
+            }
+        }
+        if response.double_clicked() {
+            self.fit();
+        }
+        self.interact(ui, &response, gizmo, zoom, &to_image, &mut out);
+
+        let painter = ui.painter_at(rect);
+        painter.rect_filled(rect, 0.0, Color32::from_gray(8));
+        let texture = self.texture(ui.ctx(), frame, index);
+        let image_rect = Rect::from_min_max(
+            to_screen(vec2(-0.5, -0.5)),
+            to_screen(image_size - vec2(0.5, 0.5)),
+        );
+        let uv = Rect::from_min_max(pos2(0.0, 0.0), pos2(1.0, 1.0));
+        painter.image(texture, image_rect, uv, Color32::WHITE);
+        for q in overlays {
+            let r = Rect::from_min_max(
+                to_screen(q.rect.min.to_vec2()),
+                to_screen(q.rect.max.to_vec2()),
+            );
+            painter.image(q.texture, r, uv, Color32::WHITE);
+        }
+        if let Some(g) = gizmo {
+            let hover_handle = out
+                .pointer_px
+                .and_then(|p| g.hit(p, HANDLE_TOLERANCE_PX / f64::from(zoom)));
+            draw_gizmo(&painter, g, hot.or(hover_handle), &|p| {
+                to_screen(vec2(p.x as f32, p.y as f32))
+            });
+        }
+        ui.label(pointer_text(frame, out.pointer_px, zoom));
+        out
+    }
+
+    /// The header: name, window/level sliders, auto and fit.
+    fn header(&mut self, ui: &mut egui::Ui, frame: &XrayFrame) {
+        ui.horizontal(|ui| {
+            ui.strong(&self.name);
+            let max = frame.max_value.max(1.0);
+            let [mut lo, mut hi] = self.window;
+            let w = ui.add(
+                egui::Slider::new(&mut lo, 0.0..=max)
+                    .text("low")
+                    .show_value(false),
+            );
+            let h = ui.add(
+                egui::Slider::new(&mut hi, 0.0..=max)
+                    .text("high")
+                    .show_value(false),
+            );
+            if w.changed() || h.changed() {
+                self.auto_window = false;
+                self.window = [lo.min(hi - 1e-3), hi.max(lo + 1e-3)];
+            }
+            ui.checkbox(&mut self.auto_window, "auto")
+                .on_hover_text("window/level from each frame's 0.5 % and 99.5 % percentiles");
+            if ui
+                .button("fit")
+                .on_hover_text("fit the frame (or double-click it)")
+                .clicked()
+            {
+                self.fit();
+            }
+        });
+    }
+
+    /// Pointer handling: gizmo drags and panning.
+    fn interact(
+        &mut self,
+        ui: &egui::Ui,
+        response: &egui::Response,
+        gizmo: Option<&Gizmo>,
+        zoom: f32,
+        to_image: &dyn Fn(Pos2) -> Vec2,
+        out: &mut ViewOutput,
+    ) {
+        let as_px = |v: Vec2| DVec2::new(f64::from(v.x), f64::from(v.y));
+        if response.drag_started_by(egui::PointerButton::Primary) {
+            let origin = ui
+                .input(|i| i.pointer.press_origin())
+                .or(response.interact_pointer_pos());
+            if let (Some(g), Some(o)) = (gizmo, origin) {
+                let px = as_px(to_image(o));
+                if let Some(h) = g.hit(px, HANDLE_TOLERANCE_PX / f64::from(zoom)) {
+                    out.grabbed = Some((h, px));
+                    self.dragging_gizmo = true;
+                }
+            }
+        }
+        if self.dragging_gizmo {
+            if let Some(p) = response.interact_pointer_pos() {
+                out.drag_px = Some(as_px(to_image(p)));
+            }
+            if response.drag_stopped() || !response.dragged() {
+                self.dragging_gizmo = false;
+                out.released = true;
+            }
+        } else if response.dragged() {
+            self.centre -= response.drag_delta() / zoom;
+        }
+    }
+
+    /// The frame's texture under the current window, made anew when frame or window change.
+    fn texture(&mut self, ctx: &egui::Context, frame: &XrayFrame, index: usize) -> TextureId {
+        let window = self.window;
+        match &self.texture {
+            Some((i, w, t)) if *i == index && *w == window => t.id(),
+            _ => {
+                let image = windowed(frame, window);
+                let handle = match self.texture.take() {
+                    Some((_, _, mut t)) => {
+                        t.set(image, TextureOptions::LINEAR);
+                        t
+                    }
+                    None => ctx.load_texture(
+                        format!("xray-{}", self.name),
+                        image,
+                        TextureOptions::LINEAR,
+                    ),
+                };
+                let id = handle.id();
+                self.texture = Some((index, window, handle));
+                id
+            }
+        }
+    }
+}
+
+/// The window `[low, high]` from the 0.5 % and 99.5 % percentiles of the frame's values.
+pub fn auto_window(frame: &XrayFrame) -> [f32; 2] {
+    let mut v: Vec<f32> = frame.data.iter().step_by(7).copied().collect();
+    if v.is_empty() {
+        return [0.0, frame.max_value.max(1.0)];
+    }
+    v.sort_by(f32::total_cmp);
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    let (lo, hi) = (at(0.005), at(0.995));
+    if hi > lo { [lo, hi] } else { [lo, lo + 1.0] }
+}
+
+/// The frame as a grey image under `window` (values below it black, above it white).
+pub fn windowed(frame: &XrayFrame, window: [f32; 2]) -> ColorImage {
+    let [lo, hi] = window;
+    let scale = 255.0 / (hi - lo).max(1e-6);
+    let pixels = frame
+        .data
+        .iter()
+        .map(|&v| Color32::from_gray(((v - lo) * scale).clamp(0.0, 255.0) as u8))
+        .collect();
+    ColorImage::new([frame.width as usize, frame.height as usize], pixels)
+}
+
+/// "u 12.3 v 45.6 = 1234 (zoom 2.0x)" for the pixel under the pointer.
+fn pointer_text(frame: &XrayFrame, p: Option<DVec2>, zoom: f32) -> String {
+    let value = p.and_then(|p| {
+        let (u, v) = (p.x.round(), p.y.round());
+        let inside =
+            u >= 0.0 && v >= 0.0 && u < f64::from(frame.width) && v < f64::from(frame.height);
+        inside.then(|| frame.data[u as usize + frame.width as usize * v as usize])
+    });
+    match (p, value) {
+        (Some(p), Some(v)) => format!("u {:.1}  v {:.1}  value {v:.0}   zoom {zoom:.2}x", p.x, p.y),
+        (Some(p), None) => format!("u {:.1}  v {:.1}  (outside)   zoom {zoom:.2}x", p.x, p.y),
+        _ => format!("zoom {zoom:.2}x   wheel: zoom, drag: pan, double-click: fit"),
+    }
+}
+
+/// Draws the gizmo with `to_screen` mapping image px to screen points.
+fn draw_gizmo(
+    painter: &egui::Painter,
+    g: &Gizmo,
+    hot: Option<Handle>,
+    to_screen: &dyn Fn(DVec2) -> Pos2,
+) {
+    let colour = |h: Handle, base: Color32| if hot == Some(h) { HOT } else { base };
+    let centre = to_screen(g.centre_px);
+    for (i, ring) in g.rings.iter().enumerate() {
+        if ring.is_empty() {
+            continue;
+        }
+        let mut points: Vec<Pos2> = ring.iter().map(|p| to_screen(*p)).collect();
+        points.push(points[0]);
+        let h = Handle::Ring(i);
+        let width = if hot == Some(h) { 3.5 } else { 2.0 };
+        painter.line(
+            points,
+            Stroke::new(width, colour(h, AXIS_COLOURS[i].gamma_multiply(0.85))),
+        );
+    }
+    for (i, tip) in g.arrows.iter().enumerate() {
+        if let Some(tip) = tip {
+            let h = Handle::Axis(i);
+            let width = if hot == Some(h) { 5.0 } else { 3.5 };
+            // A dark outline under the arrow keeps it visible over bright and dark bone.
+            let vec = to_screen(*tip) - centre;
+            painter.arrow(
+                centre,
+                vec,
+                Stroke::new(width + 2.0, Color32::from_black_alpha(160)),
+            );
+            painter.arrow(centre, vec, Stroke::new(width, colour(h, AXIS_COLOURS[i])));
+            painter.text(
+                to_screen(*tip) + vec.normalized() * 9.0,
+                egui::Align2::CENTER_CENTER,
+                ["X", "Y", "Z"][i],
+                egui::FontId::proportional(13.0),
+                colour(h, AXIS_COLOURS[i]),
+            );
+        }
+    }
+    let r = (g.disc_px as f32) * (to_screen(g.centre_px + DVec2::X) - centre).length();
+    painter.circle_filled(centre, r, Color32::from_black_alpha(90));
+    painter.circle_stroke(
+        centre,
+        r,
+        Stroke::new(2.0, colour(Handle::Plane, Color32::WHITE)),
+    );
+}

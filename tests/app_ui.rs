@@ -1,0 +1,331 @@
+//! The desktop app driven through egui_kittest on the small demo study: open it, select a bone,
+//! move it with keys and with a gizmo drag, undo back to the exact start; track a few frames in
+//! the worker and watch the timeline fill while measuring the UI frame time; cancel a run;
+//! export the poses as CSV and read them back. Screenshots of the real app (wgpu, llvmpipe on
+//! CI) go to `screenshots/app-*.png`; without a wgpu adapter they are skipped with the reason.
+
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, OnceLock};
+use std::time::{Duration, Instant};
+
+use biplane::app::gizmo::Handle;
+use biplane::app::{BiplaneApp, StudySource, TrackScope};
+use biplane::io::pose_csv::read_pose_csv;
+use biplane::model::Pose;
+use biplane::phantom::{DemoSize, Trial, write_demo};
+use biplane::track::FrameStatus;
+use egui::{Key, Modifiers, vec2};
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+
+type AppHarness = Harness<'static, Option<BiplaneApp>>;
+
+/// The small demo study, written once per build into Cargo's scratch folder for tests.
+fn demo_study() -> PathBuf {
+    static DEMO: OnceLock<PathBuf> = OnceLock::new();
+    static LOCK: Mutex<()> = Mutex::new(());
+    DEMO.get_or_init(|| {
+        let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("app-demo-small");
+        let marker = dir.join(".complete");
+        if !marker.is_file() {
+            let summary = write_demo(
+                &dir,
+                Trial::PhantomRotation,
+                DemoSize::Small,
+                1,
+                &mut |_, _| {},
+            )
+            .expect("write the small demo");
+            assert!(summary.study_file.is_file());
+            std::fs::write(&marker, "complete\n").expect("write the marker");
+        }
+        dir.join("study.json")
+    })
+    .clone()
+}
+
+/// A harness around the app opened on the demo, stepped until the study is loaded and the
+/// full-resolution overlays are on screen.
+fn open_demo() -> AppHarness {
+    let mut h = Harness::builder()
+        .with_size(vec2(1400.0, 900.0))
+        .wgpu()
+        .build_ui_state(
+            |ui, app: &mut Option<BiplaneApp>| {
+                if let Some(app) = app {
+                    app.show(ui);
+                }
+            },
+            None,
+        );
+    let ctx = h.ctx.clone();
+    *h.state_mut() = Some(BiplaneApp::new(&ctx, StudySource::Path(demo_study())));
+    wait_until(
+        &mut h,
+        Duration::from_secs(120),
+        "the study to load",
+        |app| !app.is_loading() && app.overlay_level() == Some(0),
+    );
+    assert!(app(&h).errors().is_empty(), "{:?}", app(&h).errors());
+    h
+}
+
+fn app(h: &AppHarness) -> &BiplaneApp {
+    h.state().as_ref().expect("the app exists")
+}
+
+fn app_mut(h: &mut AppHarness) -> &mut BiplaneApp {
+    h.state_mut().as_mut().expect("the app exists")
+}
+
+/// Steps the harness until `done` holds, failing after `timeout`.
+fn wait_until(
+    h: &mut AppHarness,
+    timeout: Duration,
+    what: &str,
+    done: impl Fn(&BiplaneApp) -> bool,
+) {
+    let start = Instant::now();
+    while !done(app(h)) {
+        assert!(start.elapsed() < timeout, "timed out waiting for {what}");
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    h.step();
+}
+
+/// Renders the window into `screenshots/NAME`, or says why it cannot.
+fn screenshot(h: &mut AppHarness, name: &str) {
+    match h.render() {
+        Ok(image) => {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("screenshots")
+                .join(name);
+            image.save(&path).expect("save the screenshot");
+            println!("wrote {}", path.display());
+        }
+        Err(e) => println!("skipped screenshot {name}: no wgpu rendering ({e})"),
+    }
+}
+
+fn selected_pose(h: &AppHarness) -> Pose {
+    let s = app(h).state().expect("a study is open");
+    s.pose_at(s.selected.expect("a bone is selected"), s.current_frame)
+        .expect("the bone has a pose")
+}
+
+#[test]
+fn select_a_bone_move_it_with_keys_and_the_gizmo_and_undo_restores_it_exactly() {
+    let mut h = open_demo();
+    screenshot(&mut h, "app-main.png");
+    let s = app(&h).state().unwrap();
+    let ulna = s.bone_index("ulna").expect("the demo has an ulna");
+    assert!(s.bones.len() >= 2);
+    h.get_all_by_label("ulna")
+        .next()
+        .expect("the ulna row")
+        .click();
+    h.step();
+    h.step();
+    assert_eq!(app(&h).state().unwrap().selected, Some(ulna));
+    let start = selected_pose(&h);
+    let centroid = app(&h).state().unwrap().bones[ulna].centroid_ct;
+
+    // Q moves +1 mm along lab X; Shift+E turns 1 degree about lab Z.
+    h.key_press(Key::Q);
+    h.step();
+    let moved = selected_pose(&h);
+    let shift = moved.apply(centroid) - start.apply(centroid);
+    assert!((shift - glam::DVec3::X).length() < 1e-9, "{shift}");
+    h.key_press_modifiers(Modifiers::SHIFT, Key::E);
+    h.step();
+    let turned = selected_pose(&h);
+    assert!((moved.rotation_angle_to_deg(&turned) - 1.0).abs() < 1e-9);
+
+    // Drag the first arrow of the AP gizmo by 40 points along the screen.
+    let handle = (0..3)
+        .map(Handle::Axis)
+        .find(|&a| app(&h).handle_screen_pos(0, a).is_some())
+        .expect("an arrow in the AP view");
+    let from = app(&h).handle_screen_pos(0, handle).unwrap();
+    h.hover_at(from);
+    h.step();
+    h.drag_at(from);
+    h.step();
+    for k in 1..=8 {
+        h.hover_at(from + vec2(5.0 * k as f32, 3.0 * k as f32));
+        h.step();
+    }
+    let during = selected_pose(&h);
+    assert_ne!(during, turned, "the drag moved the bone");
+    assert!(app(&h).overlay_level().is_some());
+    wait_until(
+        &mut h,
+        Duration::from_secs(30),
+        "the coarse drag overlay",
+        |a| a.overlay_level().is_some_and(|l| l > 0),
+    );
+    screenshot(&mut h, "app-gizmo.png");
+    h.drop_at(from + vec2(40.0, 24.0));
+    h.step();
+    h.step();
+    let dragged = selected_pose(&h);
+    assert_ne!(dragged, turned);
+    let rotation = turned.rotation_angle_to_deg(&dragged);
+    assert!(
+        rotation < 1e-9,
+        "an arrow only translates, turned {rotation} deg"
+    );
+
+    // One Ctrl+Z undoes the whole drag, two more the keys: back to the start, bit for bit.
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    h.step();
+    assert_eq!(selected_pose(&h), turned);
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    h.step();
+    assert_eq!(selected_pose(&h), start);
+    let s = app(&h).state().unwrap();
+    assert_eq!(
+        s.bones[ulna].poses[s.current_frame].map(|p| p.pose),
+        Some(start)
+    );
+    h.key_press_modifiers(Modifiers::COMMAND | Modifiers::SHIFT, Key::Z);
+    h.step();
+    assert_eq!(selected_pose(&h), moved, "redo");
+}
+
+#[test]
+fn tracking_fills_the_timeline_cancel_stops_and_the_poses_export() {
+    let mut h = open_demo();
+    // Track the radius over frames 0-2 from its frame-0 pose, in the worker.
+    h.get_all_by_label("radius")
+        .next()
+        .expect("the radius row")
+        .click();
+    h.step();
+    let radius = app(&h).state().unwrap().selected.unwrap();
+    assert_eq!(app(&h).state().unwrap().bones[radius].name, "radius");
+    assert!(app_mut(&mut h).start_tracking(TrackScope::Selected, 0, 2));
+    assert!(app(&h).is_tracking());
+    app_mut(&mut h).frame_stats();
+    let mut steps = Vec::new();
+    let start = Instant::now();
+    while app(&h).is_tracking() {
+        assert!(
+            start.elapsed() < Duration::from_secs(600),
+            "tracking 3 frames took too long"
+        );
+        let t = Instant::now();
+        h.step();
+        steps.push(t.elapsed().as_secs_f64() * 1e3);
+        std::thread::sleep(Duration::from_millis(15));
+    }
+    let stats = app_mut(&mut h).frame_stats();
+    steps.sort_by(f64::total_cmp);
+    println!(
+        "UI frame time during tracking ({:.1} s, {} frames): app.show mean {:.2} ms, max {:.2} ms; \
+         whole harness step median {:.2} ms, p95 {:.2} ms",
+        start.elapsed().as_secs_f64(),
+        stats.frames,
+        stats.mean_ms,
+        stats.max_ms,
+        steps[steps.len() / 2],
+        steps[steps.len() * 95 / 100]
+    );
+    assert!(stats.frames > 10, "the UI kept drawing while tracking");
+    assert!(
+        stats.max_ms < 500.0,
+        "no UI frame waited on the tracker: {stats:?}"
+    );
+    let s = app(&h).state().unwrap();
+    for f in 0..=2 {
+        let entry = s.bones[radius].poses[f].expect("a tracked pose");
+        assert!(
+            matches!(
+                entry.status,
+                Some(FrameStatus::Converged | FrameStatus::Suspect | FrameStatus::Failed)
+            ),
+            "frame {f}: {entry:?}"
+        );
+    }
+    assert!(app(&h).errors().is_empty(), "{:?}", app(&h).errors());
+    h.step();
+    screenshot(&mut h, "app-tracked.png");
+
+    // A long run, cancelled: it stops well before the end.
+    let last = app(&h).state().unwrap().frame_count - 1;
+    h.get_by_label("track ▶").click();
+    h.step();
+    assert!(app(&h).is_tracking());
+    std::thread::sleep(Duration::from_millis(300));
+    h.step();
+    h.get_by_label("cancel").click();
+    h.step();
+    let cancelled_at = Instant::now();
+    wait_until(&mut h, Duration::from_secs(60), "the cancel", |a| {
+        !a.is_tracking()
+    });
+    println!(
+        "cancel took effect in {:.2} s",
+        cancelled_at.elapsed().as_secs_f64()
+    );
+    let s = app(&h).state().unwrap();
+    let tracked = s.bones[radius]
+        .poses
+        .iter()
+        .filter(|p| p.is_some_and(|p| p.status.is_some()))
+        .count();
+    assert!(
+        tracked < last + 1,
+        "cancelled before the end: {tracked} of {}",
+        last + 1
+    );
+
+    // Export and read back: every own entry, with its status.
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("poses.csv");
+    assert!(app_mut(&mut h).export_pose_csv(&csv));
+    let table = read_pose_csv(&csv).unwrap();
+    let s = app(&h).state().unwrap();
+    let own: usize = s
+        .bones
+        .iter()
+        .map(|b| b.poses.iter().flatten().count())
+        .sum();
+    assert_eq!(table.rows.len(), own);
+    let row = table.pose("radius", 1).expect("frame 1 of the radius");
+    assert_eq!(Some(row.pose), s.bones[radius].poses[1].map(|p| p.pose));
+    assert!(FrameStatus::parse(table.extra(row, "status").unwrap()).is_some());
+}
+
+#[test]
+fn a_missing_study_shows_an_error_naming_the_file_and_nothing_panics() {
+    let mut h = Harness::builder()
+        .with_size(vec2(900.0, 500.0))
+        .build_ui_state(
+            |ui, app: &mut Option<BiplaneApp>| {
+                if let Some(app) = app {
+                    app.show(ui);
+                }
+            },
+            None,
+        );
+    let ctx = h.ctx.clone();
+    let missing = PathBuf::from("/nonexistent/biplane/study.json");
+    *h.state_mut() = Some(BiplaneApp::new(&ctx, StudySource::Path(missing)));
+    wait_until(&mut h, Duration::from_secs(10), "the load to fail", |a| {
+        !a.is_loading()
+    });
+    let errors = app(&h).errors().to_vec();
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    assert!(
+        errors[0].reason.contains("/nonexistent/biplane/study.json"),
+        "{errors:?}"
+    );
+    assert!(app(&h).state().is_none());
+    h.get_by_label("✕").click();
+    h.step();
+    assert!(app(&h).errors().is_empty());
+}
