@@ -118,6 +118,9 @@ fn selected_pose(h: &AppHarness) -> Pose {
 #[test]
 fn select_a_bone_move_it_with_keys_and_the_gizmo_and_undo_restores_it_exactly() {
     let mut h = open_demo();
+    h.get_all_by_label("radius").next().expect("the radius row").click();
+    h.step();
+    wait_until(&mut h, Duration::from_secs(30), "the overlays", |a| a.overlay_level() == Some(0));
     screenshot(&mut h, "app-main.png");
     let s = app(&h).state().unwrap();
     let ulna = s.bone_index("ulna").expect("the demo has an ulna");
@@ -256,7 +259,7 @@ fn tracking_fills_the_timeline_cancel_stops_and_the_poses_export() {
 
     // A long run, cancelled: it stops well before the end.
     let last = app(&h).state().unwrap().frame_count - 1;
-    h.get_by_label("track ▶").click();
+    h.get_by_label("track >>").click();
     h.step();
     assert!(app(&h).is_tracking());
     std::thread::sleep(Duration::from_millis(300));
@@ -325,7 +328,7 @@ fn a_missing_study_shows_an_error_naming_the_file_and_nothing_panics() {
         "{errors:?}"
     );
     assert!(app(&h).state().is_none());
-    h.get_by_label("✕").click();
+    h.get_by_label("x").click();
     h.step();
     assert!(app(&h).errors().is_empty());
 }

@@ -27,9 +27,9 @@ pub fn show(ui: &mut egui::Ui, state: &mut AppState) {
         .num_columns(5)
         .striped(true)
         .show(ui, |ui| {
-            ui.label("👁").on_hover_text("visible");
+            ui.label("show").on_hover_text("visible");
             ui.label("colour");
-            ui.label("🔒")
+            ui.label("lock")
                 .on_hover_text("locked: not edited, not tracked");
             ui.label("bone");
             ui.label("this frame");

@@ -452,13 +452,13 @@ impl BiplaneApp {
 
     /// The File menu: open, export, quit. (Save and project files come here.)
     fn file_menu(&mut self, ui: &mut egui::Ui) {
-        if ui.button("Open study…").clicked() {
+        if ui.button("Open study...").clicked() {
             self.ask_file(false);
             ui.close();
         }
         let has_study = self.session.is_some();
         if ui
-            .add_enabled(has_study, egui::Button::new("Export pose CSV…"))
+            .add_enabled(has_study, egui::Button::new("Export pose CSV..."))
             .clicked()
         {
             self.ask_file(true);
@@ -528,7 +528,7 @@ impl BiplaneApp {
         } else {
             egui::CentralPanel::default().show(ui, |ui| {
                 ui.centered_and_justified(|ui| {
-                    ui.label("File > Open study… or drop a study.json / Autoscoper .cfg here");
+                    ui.label("File > Open study... or drop a study.json / Autoscoper .cfg here");
                 });
             });
         }
@@ -570,7 +570,7 @@ impl BiplaneApp {
         egui::Panel::top("errors").frame(frame).show(ui, |ui| {
             for (i, e) in self.errors.iter().enumerate() {
                 ui.horizontal(|ui| {
-                    if ui.button("✕").on_hover_text("dismiss").clicked() {
+                    if ui.button("x").on_hover_text("dismiss").clicked() {
                         dismiss = Some(i);
                     }
                     ui.colored_label(
@@ -1031,14 +1031,14 @@ impl Session {
         let mut job = None;
         ui.horizontal(|ui| {
             if ui
-                .add_enabled(!busy, egui::Button::new("◀ track back"))
+                .add_enabled(!busy, egui::Button::new("<< track back"))
                 .on_hover_text("from this frame to frame 0")
                 .clicked()
             {
                 job = Some((now, 0));
             }
             if ui
-                .add_enabled(!busy, egui::Button::new("track ▶"))
+                .add_enabled(!busy, egui::Button::new("track >>"))
                 .on_hover_text("from this frame to the last")
                 .clicked()
             {

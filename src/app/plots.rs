@@ -9,7 +9,7 @@
 //! CT axes at the bone centroid, and the plot says so.
 
 use egui::Color32;
-use egui_plot::{Legend, Line, Plot, PlotPoints, VLine};
+use egui_plot::{Legend, Line, Plot, PlotPoint, PlotPoints, Points, VLine};
 use glam::{DMat3, DVec3};
 
 use crate::kinematics::{
@@ -139,11 +139,87 @@ pub fn dof_series(
 }
 
 /// The plots panel's settings and its cache (recomputed when the poses change).
-#[derive(Default)]
 pub struct Plots {
     /// Reference bone (`None`: the lab).
     pub reference: Option<usize>,
+    /// Whether curves show the change from their first sample (absolute lab angles and
+    /// positions sit far from zero and would flatten every curve).
+    pub from_first: bool,
     cache: Option<((u64, usize, Option<usize>), Option<DofSeries>)>,
+}
+
+impl Default for Plots {
+    fn default() -> Self {
+        Self {
+            reference: None,
+            from_first: true,
+            cache: None,
+        }
+    }
+}
+
+/// One curve: legend name, colour, `(time s, value)` points.
+type Curve = (&'static str, Color32, Vec<[f64; 2]>);
+
+/// What the three plots share: size, linked time axis and cursor.
+struct PlotFrame {
+    height: f32,
+    width: f32,
+    link: egui::Id,
+    t_max: f64,
+    now: f64,
+}
+
+impl PlotFrame {
+    /// One plot of `curves` over the whole trial with the current-frame cursor; returns the
+    /// plot coordinate clicked, if any.
+    fn show(
+        &self,
+        ui: &mut egui::Ui,
+        id: &str,
+        y_label: &str,
+        curves: &[Curve],
+    ) -> Option<PlotPoint> {
+        let legend = curves.len() > 1;
+        let mut plot = Plot::new(id)
+            .height(self.height)
+            .width(self.width)
+            .link_axis(self.link, [true, false])
+            .link_cursor(self.link, [true, false])
+            .include_x(0.0)
+            .include_x(self.t_max)
+            .x_axis_label("time (s)")
+            .y_axis_label(y_label)
+            .allow_scroll(false);
+        if legend {
+            plot = plot.legend(Legend::default());
+        }
+        plot.show(ui, |p| {
+            for (name, colour, points) in curves {
+                p.add(
+                    Line::new(*name, PlotPoints::from(points.clone()))
+                        .color(*colour)
+                        .width(1.5),
+                );
+                // Markers too: a single tracked frame draws no line.
+                p.add(
+                    Points::new(*name, PlotPoints::from(points.clone()))
+                        .color(*colour)
+                        .radius(2.0),
+                );
+            }
+            p.add(
+                VLine::new("", self.now)
+                    .color(Color32::from_gray(200))
+                    .width(1.0),
+            );
+            p.response()
+                .clicked()
+                .then(|| p.pointer_coordinate())
+                .flatten()
+        })
+        .inner
+    }
 }
 
 impl Plots {
@@ -188,87 +264,64 @@ impl Plots {
             ui.label("No poses to plot yet: set a pose or track some frames.");
             return None;
         };
-        ui.label(&series.title);
+        ui.horizontal(|ui| {
+            ui.label(&series.title);
+            ui.checkbox(&mut self.from_first, "change from the first sample");
+        });
         let now = state.time_s(state.current_frame);
         let t_max = state.time_s(state.frame_count.saturating_sub(1)).max(1e-3);
         let link = ui.scope_id().with("plots-x");
-        let mut clicked = None;
-        let height = (ui.available_height() - 6.0).max(60.0);
+        // Exactly the room left: a plot smaller than its resizable panel would shrink the panel
+        // frame after frame.
+        let height = ui.available_height().max(60.0);
         let width = ((ui.available_width() - 2.0 * ui.spacing().item_spacing.x) / 3.0).max(80.0);
         let names = [
             ["flexion (Z)", "varus (X)", "rotation (Y)"],
             ["X", "Y", "Z"],
         ];
         let units = ["angle (deg)", "origin (mm)"];
+        let from_first = self.from_first;
+        let curves = |values: &[Vec<f64>; 3], names: [&'static str; 3]| -> Vec<Curve> {
+            (0..3)
+                .map(|k| {
+                    let base = if from_first {
+                        values[k].first().copied().unwrap_or(0.0)
+                    } else {
+                        0.0
+                    };
+                    let points = series
+                        .times_s
+                        .iter()
+                        .zip(&values[k])
+                        .map(|(t, v)| [*t, v - base])
+                        .collect();
+                    (names[k], COMPONENT_COLOURS[k], points)
+                })
+                .collect()
+        };
+        let frame = PlotFrame {
+            height,
+            width,
+            link,
+            t_max,
+            now,
+        };
+        let mut clicked = None;
         ui.horizontal(|ui| {
-            for (row, values) in [&series.angles_deg, &series.origin_mm]
-                .into_iter()
-                .enumerate()
-            {
-                let r = Plot::new(("dof", row))
-                    .height(height)
-                    .width(width)
-                    .legend(Legend::default())
-                    .link_axis(link, [true, false])
-                    .link_cursor(link, [true, false])
-                    .include_x(0.0)
-                    .include_x(t_max)
-                    .x_axis_label("time (s)")
-                    .y_axis_label(units[row])
-                    .allow_scroll(false)
-                    .show(ui, |p| {
-                        for k in 0..3 {
-                            let pts: PlotPoints = series
-                                .times_s
-                                .iter()
-                                .zip(&values[k])
-                                .map(|(t, v)| [*t, *v])
-                                .collect();
-                            p.add(
-                                Line::new(names[row][k], pts)
-                                    .color(COMPONENT_COLOURS[k])
-                                    .width(1.5),
-                            );
-                        }
-                        p.add(
-                            VLine::new("now", now)
-                                .color(Color32::from_gray(200))
-                                .width(1.0),
-                        );
-                        p.response()
-                            .clicked()
-                            .then(|| p.pointer_coordinate())
-                            .flatten()
-                    });
-                clicked = clicked.or(r.inner);
-            }
-            let r = Plot::new("cost")
-                .height(height)
-                .width(width)
-                .link_axis(link, [true, false])
-                .link_cursor(link, [true, false])
-                .include_x(0.0)
-                .include_x(t_max)
-                .include_y(0.0)
-                .x_axis_label("time (s)")
-                .y_axis_label("cost")
-                .allow_scroll(false)
-                .show(ui, |p| {
-                    p.add(
-                        Line::new("cost", PlotPoints::from(series.cost.clone()))
-                            .color(Color32::from_rgb(230, 160, 40)),
-                    );
-                    p.add(
-                        VLine::new("now", now)
-                            .color(Color32::from_gray(200))
-                            .width(1.0),
-                    );
-                    p.response()
-                        .clicked()
-                        .then(|| p.pointer_coordinate())
-                        .flatten()
-                });
-            clicked = clicked.or(r.inner);
+            clicked = clicked.or(frame.show(
+                ui,
+                "angles",
+                units[0],
+                &curves(&series.angles_deg, names[0]),
+            ));
+            clicked = clicked.or(frame.show(
+                ui,
+                "origin",
+                units[1],
+                &curves(&series.origin_mm, names[1]),
+            ));
+            let cost = vec![("cost", Color32::from_rgb(230, 160, 40), series.cost.clone())];
+            clicked = clicked.or(frame.show(ui, "cost", "cost", &cost));
         });
         clicked.map(|pt| (pt.x.max(0.0) * state.frame_rate_hz).round() as usize)
     }

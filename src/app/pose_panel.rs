@@ -67,13 +67,19 @@ pub fn show(
         {
             ui.label(label);
             for k in 0..3 {
-                let r = ui.add_enabled(
-                    !locked,
-                    egui::DragValue::new(&mut dof[row * 3 + k])
-                        .speed(speed)
-                        .suffix(unit)
-                        .max_decimals(2),
-                );
+                // A fixed width: numbers of changing length must not resize the panel (and so
+                // move the views under a drag).
+                let r = ui
+                    .add_enabled_ui(!locked, |ui| {
+                        ui.add_sized(
+                            [78.0, 20.0],
+                            egui::DragValue::new(&mut dof[row * 3 + k])
+                                .speed(speed)
+                                .suffix(unit)
+                                .fixed_decimals(2),
+                        )
+                    })
+                    .inner;
                 if r.changed() {
                     changed = Some(r.dragged());
                 }

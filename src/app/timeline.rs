@@ -63,21 +63,17 @@ impl Timeline {
     pub fn show(&mut self, ui: &mut egui::Ui, state: &mut AppState) {
         let n = state.frame_count;
         ui.horizontal(|ui| {
-            if ui.button("⏮").on_hover_text("first frame").clicked() {
+            if ui.button("|<").on_hover_text("first frame").clicked() {
                 state.set_frame(0);
             }
             if ui
-                .button("◀")
+                .button("<")
                 .on_hover_text("previous frame (Left)")
                 .clicked()
             {
                 state.set_frame(state.current_frame.saturating_sub(1));
             }
-            let play = if self.playing {
-                "⏸ pause"
-            } else {
-                "▶ play"
-            };
+            let play = if self.playing { "pause" } else { "play" };
             if ui
                 .button(play)
                 .on_hover_text("play at the acquisition rate (Space)")
@@ -85,14 +81,10 @@ impl Timeline {
             {
                 self.playing = !self.playing;
             }
-            if ui
-                .button("▶|")
-                .on_hover_text("next frame (Right)")
-                .clicked()
-            {
+            if ui.button(">").on_hover_text("next frame (Right)").clicked() {
                 state.set_frame(state.current_frame + 1);
             }
-            if ui.button("⏭").on_hover_text("last frame").clicked() {
+            if ui.button(">|").on_hover_text("last frame").clicked() {
                 state.set_frame(n.saturating_sub(1));
             }
             ui.separator();
@@ -106,7 +98,7 @@ impl Timeline {
             ui.separator();
             let next = state.next_suspect();
             if ui
-                .add_enabled(next.is_some(), egui::Button::new("next suspect ⚠"))
+                .add_enabled(next.is_some(), egui::Button::new("next suspect"))
                 .on_hover_text("jump to the next suspect or failed frame (N)")
                 .clicked()
                 && let Some(f) = next
@@ -120,7 +112,8 @@ impl Timeline {
                 (SUSPECT, "suspect"),
                 (FAILED, "failed"),
             ] {
-                ui.colored_label(c, "■");
+                let (r, _) = ui.allocate_exact_size(vec2(10.0, 10.0), Sense::hover());
+                ui.painter().rect_filled(r, 2.0, c);
                 ui.label(what);
             }
         });
