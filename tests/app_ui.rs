@@ -1,7 +1,8 @@
 //! The desktop app driven through egui_kittest on the small demo study: open it, select a bone,
 //! move it with keys and with a gizmo drag, undo back to the exact start; track a few frames in
 //! the worker and watch the timeline fill while measuring the UI frame time; cancel a run;
-//! export the poses as CSV and read them back. Screenshots of the real app (wgpu, llvmpipe on
+//! refine a frame and undo it; export the poses as CSV and read them back; a missing study
+//! shows an error that names the file. Screenshots of the real app (wgpu, llvmpipe on
 //! CI) go to `screenshots/app-*.png`; without a wgpu adapter they are skipped with the reason.
 
 use std::path::{Path, PathBuf};
@@ -118,9 +119,14 @@ fn selected_pose(h: &AppHarness) -> Pose {
 #[test]
 fn select_a_bone_move_it_with_keys_and_the_gizmo_and_undo_restores_it_exactly() {
     let mut h = open_demo();
-    h.get_all_by_label("radius").next().expect("the radius row").click();
+    h.get_all_by_label("radius")
+        .next()
+        .expect("the radius row")
+        .click();
     h.step();
-    wait_until(&mut h, Duration::from_secs(30), "the overlays", |a| a.overlay_level() == Some(0));
+    wait_until(&mut h, Duration::from_secs(30), "the overlays", |a| {
+        a.overlay_level() == Some(0)
+    });
     screenshot(&mut h, "app-main.png");
     let s = app(&h).state().unwrap();
     let ulna = s.bone_index("ulna").expect("the demo has an ulna");
@@ -254,6 +260,7 @@ fn tracking_fills_the_timeline_cancel_stops_and_the_poses_export() {
         );
     }
     assert!(app(&h).errors().is_empty(), "{:?}", app(&h).errors());
+    h.remove_cursor();
     h.step();
     screenshot(&mut h, "app-tracked.png");
 
@@ -286,6 +293,30 @@ fn tracking_fills_the_timeline_cancel_stops_and_the_poses_export() {
         last + 1
     );
 
+    // Refine frame 1 from a pose moved off by hand (R): one undoable edit, like the others.
+    app_mut(&mut h).state_mut().unwrap().set_frame(1);
+    h.step();
+    let tracked_pose = selected_pose(&h);
+    h.key_press(Key::W);
+    h.step();
+    let nudged = selected_pose(&h);
+    h.key_press(Key::R);
+    h.step();
+    assert!(app(&h).is_tracking(), "R started the refinement");
+    wait_until(&mut h, Duration::from_secs(300), "the refinement", |a| {
+        !a.is_tracking()
+    });
+    let refined = selected_pose(&h);
+    assert_ne!(refined, nudged);
+    let c = app(&h).state().unwrap().bones[radius].centroid_ct;
+    println!(
+        "refined frame 1 from 1 mm off: {:.2} mm from the tracked pose",
+        (refined.apply(c) - tracked_pose.apply(c)).length()
+    );
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    h.step();
+    assert_eq!(selected_pose(&h), nudged, "undo takes the refinement back");
+
     // Export and read back: every own entry, with its status.
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("poses.csv");
@@ -298,9 +329,12 @@ fn tracking_fills_the_timeline_cancel_stops_and_the_poses_export() {
         .map(|b| b.poses.iter().flatten().count())
         .sum();
     assert_eq!(table.rows.len(), own);
-    let row = table.pose("radius", 1).expect("frame 1 of the radius");
-    assert_eq!(Some(row.pose), s.bones[radius].poses[1].map(|p| p.pose));
-    assert!(FrameStatus::parse(table.extra(row, "status").unwrap()).is_some());
+    let tracked = table.pose("radius", 0).expect("frame 0 of the radius");
+    assert_eq!(Some(tracked.pose), s.bones[radius].poses[0].map(|p| p.pose));
+    assert!(FrameStatus::parse(table.extra(tracked, "status").unwrap()).is_some());
+    let by_hand = table.pose("radius", 1).expect("frame 1 of the radius");
+    assert_eq!(by_hand.pose, nudged);
+    assert_eq!(table.extra(by_hand, "status"), Some("manual"));
 }
 
 #[test]

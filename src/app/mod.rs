@@ -23,7 +23,7 @@ pub mod undo;
 pub mod worker;
 pub mod xray_view;
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::hash::{DefaultHasher, Hash, Hasher};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -52,7 +52,17 @@ use xray_view::{GIZMO_SCREEN_PX, OverlayQuad, ViewOutput, XrayView};
 const EVENT_BUDGET: Duration = Duration::from_millis(4);
 
 /// UI frame durations kept for [`BiplaneApp::frame_stats`].
-const FRAME_TIMES_KEPT: usize = 600;
+const FRAME_TIMES_KEPT: usize = 10_000;
+
+/// The keyboard shortcuts, as listed in the side panel.
+const KEY_HELP: &[&str] = &[
+    "Q/A W/S E/D: move the bone +-X, Y, Z (mm)",
+    "Shift + those: rotate about X, Y, Z (deg)",
+    "Ctrl+Z / Ctrl+Shift+Z: undo / redo",
+    "Left / Right: previous / next frame",
+    "Space: play / pause   N: next suspect",
+    "K: set / clear keyframe   R: refine this frame",
+];
 
 /// What the app opens at start.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -208,7 +218,7 @@ pub struct BiplaneApp {
     /// Window settings.
     pub settings: UiSettings,
     dialog: Option<(bool, Receiver<Option<PathBuf>>)>,
-    frame_ms: Vec<f64>,
+    frame_ms: VecDeque<f64>,
 }
 
 impl BiplaneApp {
@@ -221,7 +231,7 @@ impl BiplaneApp {
             errors: Vec::new(),
             settings: UiSettings::default(),
             dialog: None,
-            frame_ms: Vec::new(),
+            frame_ms: VecDeque::new(),
         };
         match source {
             StudySource::Demo => app.start_loading(None),
@@ -554,9 +564,10 @@ impl BiplaneApp {
             ui.ctx().request_repaint_after(Duration::from_millis(15));
         }
         if self.frame_ms.len() >= FRAME_TIMES_KEPT {
-            self.frame_ms.remove(0);
+            self.frame_ms.pop_front();
         }
-        self.frame_ms.push(started.elapsed().as_secs_f64() * 1e3);
+        self.frame_ms
+            .push_back(started.elapsed().as_secs_f64() * 1e3);
     }
 
     fn error_panel(&mut self, ui: &mut egui::Ui) {
@@ -939,6 +950,9 @@ impl Session {
                 .is_some_and(|p| p.status == Some(FrameStatus::Keyframe));
             self.state.set_keyframe(b, !is_key);
         }
+        if pressed(Modifiers::NONE, Key::R) && !self.worker.is_busy() {
+            self.refine();
+        }
         let steps = settings.steps;
         for (k, (plus, minus)) in NUDGE_KEYS.into_iter().enumerate() {
             for (key, sign) in [(plus, 1.0), (minus, -1.0)] {
@@ -1012,6 +1026,13 @@ impl Session {
                     }
                 });
                 ui.add(egui::Slider::new(&mut settings.opacity, 0.0..=1.0).text("opacity"));
+            });
+        egui::CollapsingHeader::new("Keys")
+            .default_open(false)
+            .show(ui, |ui| {
+                for line in KEY_HELP {
+                    ui.label(*line);
+                }
             });
         ui.weak(&self.start_note);
     }

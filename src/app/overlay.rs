@@ -292,7 +292,7 @@ pub fn colourise(drr: &DrrImage, look: &Look, xray: Option<&XrayFrame>) -> Color
             for y in 0..h as u32 {
                 for x in 0..w as u32 {
                     let (u, v) = xray_pixel(drr, x, y);
-                    let tile = (u / CHECKER_PX + v / CHECKER_PX) % 2 == 0;
+                    let tile = (u / CHECKER_PX + v / CHECKER_PX).is_multiple_of(2);
                     let d = drr.values[y as usize * w + x as usize] / max;
                     out.push(if tile {
                         let grey = (255.0 * (1.0 - d).clamp(0.0, 1.0)) as u8;

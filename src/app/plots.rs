@@ -145,7 +145,7 @@ pub struct Plots {
     /// Whether curves show the change from their first sample (absolute lab angles and
     /// positions sit far from zero and would flatten every curve).
     pub from_first: bool,
-    cache: Option<((u64, usize, Option<usize>), Option<DofSeries>)>,
+    cache: Option<(CacheKey, Option<DofSeries>)>,
 }
 
 impl Default for Plots {
@@ -157,6 +157,9 @@ impl Default for Plots {
         }
     }
 }
+
+/// What the cached series depends on: state revision, bone, reference bone.
+type CacheKey = (u64, usize, Option<usize>);
 
 /// One curve: legend name, colour, `(time s, value)` points.
 type Curve = (&'static str, Color32, Vec<[f64; 2]>);
