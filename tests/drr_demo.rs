@@ -86,3 +86,87 @@ fn demo_drr_matches_the_xray_at_the_truth_only() {
         }
     }
 }
+
+/// With beads in the CT, the tracker takes them out of both sides of the match: the bone
+/// models lose their steel, and the frames are changed only around the projected beads.
+#[test]
+fn tracking_removes_the_demo_beads_from_models_and_frames() {
+    use biplane::drr::CpuRenderer;
+    use biplane::track::RegistrationSettings;
+    use biplane::track::tracker::{TrackContext, load_frame};
+
+    let dir = tempfile::tempdir().unwrap();
+    let summary = write_demo(
+        dir.path(),
+        Trial::PhantomRotation,
+        DemoSize::Small,
+        1,
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let study = load_study(&summary.study_file).unwrap();
+    let bones = ["radius".to_string(), "ulna".to_string()];
+    let peak = |inpaint_beads: bool| {
+        let options = BoneModelOptions {
+            inpaint_beads,
+            ..BoneModelOptions::default()
+        };
+        let models = bone_models(&study, &bones, &options).unwrap();
+        let m = &models["radius"];
+        (
+            m.volume().data.iter().copied().fold(0.0f32, f32::max),
+            models,
+        )
+    };
+    let (with_steel, _) = peak(false);
+    let (clean, models) = peak(true);
+    // Steel is 30000 HU, cortical bone 350 HU: 20x the attenuation at least.
+    assert!(with_steel > 10.0 * clean, "peak {with_steel} vs {clean}");
+
+    let renderer = CpuRenderer::new();
+    let settings = RegistrationSettings::for_image_width(256);
+    let frames = |inpaint_beads: bool| {
+        let options = PreprocessOptions {
+            inpaint_beads,
+            ..PreprocessOptions::default()
+        };
+        let ctx = TrackContext::new(&study, &models, &renderer, &settings, options);
+        assert_eq!(ctx.removes_beads(), inpaint_beads);
+        load_frame(&ctx, 0).unwrap()
+    };
+    let (raw, filled) = (frames(false), frames(true));
+    let beads = std::fs::read_to_string(dir.path().join("beads_truth.csv")).unwrap();
+    for (v, view) in study.views.iter().enumerate() {
+        let expected: Vec<_> = beads
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').collect::<Vec<_>>())
+            .filter(|f| f[0] == "0" && f[1] == view.name)
+            .filter_map(|f| {
+                let x = glam::DVec3::new(
+                    f[3].parse().unwrap(),
+                    f[4].parse().unwrap(),
+                    f[5].parse().unwrap(),
+                );
+                view.camera.project(x)
+            })
+            .collect();
+        let (a, b) = (&raw[v].levels[0], &filled[v].levels[0]);
+        let mut changed = 0;
+        for (i, (p, q)) in a.values.iter().zip(&b.values).enumerate() {
+            if (p - q).abs() > 1e-6 {
+                changed += 1;
+                let px = glam::DVec2::new((i % a.width) as f64, (i / a.width) as f64);
+                let near = expected
+                    .iter()
+                    .map(|e| e.distance(px))
+                    .fold(f64::INFINITY, f64::min);
+                assert!(
+                    near < 5.0,
+                    "view {v}: pixel {px} changed, {near:.1} px from any bead"
+                );
+            }
+        }
+        assert!(changed > 0, "view {v}: no bead filled");
+    }
+}

@@ -180,13 +180,13 @@ fn run(
     cancel: &AtomicBool,
     on_event: &mut dyn FnMut(TrackEvent),
 ) -> Result<(), TrackError> {
-    let ctx = TrackContext {
-        study: &inputs.study,
-        models: &inputs.models,
-        renderer: inputs.renderer.as_ref(),
-        settings: &inputs.settings,
-        preprocess: PreprocessOptions::default(),
-    };
+    let ctx = TrackContext::new(
+        &inputs.study,
+        &inputs.models,
+        inputs.renderer.as_ref(),
+        &inputs.settings,
+        PreprocessOptions::default(),
+    );
     match command {
         WorkerCommand::Track(job) => track(&ctx, job, cancel, on_event).map(|_| ()),
         WorkerCommand::Refine { bone, frame, start } => {

@@ -92,13 +92,13 @@ pub fn run_capture(
         Err(_) if frame > 0 => motion_between(&pose_at(frame - 1)?, &truth_pose),
         Err(e) => return Err(e),
     };
-    let ctx = TrackContext {
-        study: &study,
-        models: &models,
+    let ctx = TrackContext::new(
+        &study,
+        &models,
         renderer,
         settings,
-        preprocess: PreprocessOptions::default(),
-    };
+        PreprocessOptions::default(),
+    );
     let images = load_frame(&ctx, frame)?;
     let t0 = study.views.first().map_or(0.0, |v| v.time_offset_s);
     let views: Vec<ViewFrame<'_>> = study

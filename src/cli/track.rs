@@ -140,13 +140,13 @@ pub fn run_register(
             }
         }
     };
-    let ctx = TrackContext {
-        study: &study,
-        models: &models,
+    let ctx = TrackContext::new(
+        &study,
+        &models,
         renderer,
         settings,
-        preprocess: PreprocessOptions::default(),
-    };
+        PreprocessOptions::default(),
+    );
     let images = load_frame(&ctx, frame)?;
     let views = simultaneous_views(study.views.iter().map(|v| &v.camera), &images);
     let started = Instant::now();
@@ -269,13 +269,13 @@ pub fn run_track(
         start_poses,
         keyframes: BTreeMap::new(),
     };
-    let ctx = TrackContext {
-        study: &study,
-        models: &models,
+    let ctx = TrackContext::new(
+        &study,
+        &models,
         renderer,
         settings,
-        preprocess: PreprocessOptions::default(),
-    };
+        PreprocessOptions::default(),
+    );
     let started = Instant::now();
     let mut summary = TrackSummary {
         done: 0,

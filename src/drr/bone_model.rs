@@ -34,6 +34,9 @@ pub struct BoneModelOptions {
     /// Factor on the attenuation of the bone's own voxels (1 = physical), e.g. to make the
     /// bone stand out against the soft tissue of the X-ray.
     pub bone_boost: f32,
+    /// Replace metal beads found in the CT by the surrounding tissue before cutting out the
+    /// bone (done by `track::bone_models`, which knows how to find them).
+    pub inpaint_beads: bool,
 }
 
 impl Default for BoneModelOptions {
@@ -42,6 +45,7 @@ impl Default for BoneModelOptions {
             margin_mm: 2.0,
             keep_soft_tissue: false,
             bone_boost: 1.0,
+            inpaint_beads: true,
         }
     }
 }

@@ -169,6 +169,7 @@ fn crops_the_labelled_voxels_plus_margin_on_the_ct_grid() {
             margin_mm: 1.0,
             keep_soft_tissue: true,
             bone_boost: 2.0,
+            ..BoneModelOptions::default()
         },
     )
     .unwrap();

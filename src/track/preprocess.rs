@@ -18,6 +18,13 @@ pub struct PreprocessOptions {
     pub fov_shrink: f64,
     /// Pixels this close to the image border (full-resolution px) are masked out.
     pub border_px: u32,
+    /// When the study's CT holds metal beads: detect them in each frame and fill them from
+    /// their surroundings before matching (the bone models lose theirs too), so that the
+    /// registration sees bone only, as in the reference protocol. Without beads in the CT
+    /// nothing is filled (a noise-free or textured image could offer false detections).
+    pub inpaint_beads: bool,
+    /// Bead diameter (mm) looked for when `inpaint_beads` is on.
+    pub bead_mm: f64,
 }
 
 impl Default for PreprocessOptions {
@@ -27,6 +34,8 @@ impl Default for PreprocessOptions {
             fov_threshold: 0.05,
             fov_shrink: 0.03,
             border_px: 4,
+            inpaint_beads: true,
+            bead_mm: 1.5,
         }
     }
 }

@@ -226,13 +226,14 @@ fn tracker_follows_motion_with_a_delayed_lat_view() {
         levels: vec![1, 0],
         ..Default::default()
     };
-    let ctx = TrackContext {
-        study: &study,
-        models: &models,
-        renderer: &CpuRenderer::new(),
-        settings: &settings,
-        preprocess: PreprocessOptions::default(),
-    };
+    let renderer = CpuRenderer::new();
+    let ctx = TrackContext::new(
+        &study,
+        &models,
+        &renderer,
+        &settings,
+        PreprocessOptions::default(),
+    );
     let start = moving(&model, 0.0);
     let job = TrackJob {
         bones: vec!["bone".into()],

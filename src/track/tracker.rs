@@ -15,9 +15,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use crate::drr::{BoneModel, BoneModelOptions, DrrRenderer};
-use glam::DVec3;
+use glam::{DVec2, DVec3};
 
-use crate::model::{BoneData, Pose, Study};
+use crate::model::{BoneData, Pose, Study, XrayFrame};
+use crate::rsa::study::bead_diameters_px;
+use crate::rsa::{
+    CtBeadSettings, DetectSettings, detect_beads, find_ct_beads, inpaint_ct, inpaint_frame,
+    inpaint_radius_px,
+};
 
 use super::motion::{fraction_of_motion, motion_between, motion_size};
 use super::preprocess::{PreprocessOptions, Preprocessed};
@@ -40,12 +45,25 @@ pub fn bone_models(
     names: &[String],
     options: &BoneModelOptions,
 ) -> Result<BTreeMap<String, BoneModel>, TrackError> {
+    // The CT without its beads, when it has any and the options ask for it.
+    let clean_ct = match &study.ct {
+        Some(ct) if options.inpaint_beads => {
+            let beads = find_ct_beads(ct, study.labels.as_ref(), &CtBeadSettings::default());
+            (!beads.is_empty()).then(|| {
+                let mut clean = ct.clone();
+                inpaint_ct(&mut clean, study.labels.as_ref(), &beads);
+                clean
+            })
+        }
+        _ => None,
+    };
+    let ct = clean_ct.as_ref().or(study.ct.as_ref());
     let mut models = BTreeMap::new();
     for name in names {
         let bone = study
             .bone(name)
             .ok_or_else(|| TrackError::Setup(format!("the study has no bone {name:?}")))?;
-        let model = match (&bone.data, &study.ct, &study.labels) {
+        let model = match (&bone.data, ct, &study.labels) {
             (BoneData::Label(label), Some(ct), Some(labels)) => {
                 BoneModel::from_labels(ct, labels, *label, options)?
             }
@@ -73,16 +91,63 @@ pub struct TrackContext<'a> {
     pub settings: &'a RegistrationSettings,
     /// X-ray pre-processing.
     pub preprocess: PreprocessOptions,
+    /// When beads are to be filled in the frames: their diameter (px) per view and how many
+    /// the CT holds.
+    beads: Option<([f64; 2], usize)>,
 }
 
-/// The pre-processed views of one frame.
+impl<'a> TrackContext<'a> {
+    /// The context of a run; finds out once whether the study's CT holds beads to remove.
+    pub fn new(
+        study: &'a Study,
+        models: &'a BTreeMap<String, BoneModel>,
+        renderer: &'a dyn DrrRenderer,
+        settings: &'a RegistrationSettings,
+        preprocess: PreprocessOptions,
+    ) -> Self {
+        let in_ct = match &study.ct {
+            Some(ct) if preprocess.inpaint_beads => {
+                find_ct_beads(ct, study.labels.as_ref(), &CtBeadSettings::default()).len()
+            }
+            _ => 0,
+        };
+        let beads = match study.views.as_slice() {
+            [a, b, ..] if in_ct > 0 => {
+                bead_diameters_px([&a.camera, &b.camera], preprocess.bead_mm)
+                    .ok()
+                    .map(|px| (px, in_ct))
+            }
+            _ => None,
+        };
+        Self {
+            study,
+            models,
+            renderer,
+            settings,
+            preprocess,
+            beads,
+        }
+    }
+
+    /// Whether beads are filled in the X-ray frames before matching.
+    pub fn removes_beads(&self) -> bool {
+        self.beads.is_some()
+    }
+}
+
+/// The pre-processed views of one frame, with their beads filled in when the pre-processing
+/// options ask for it.
 pub fn load_frame(ctx: &TrackContext<'_>, frame: usize) -> Result<Vec<Preprocessed>, TrackError> {
     let levels = ctx.settings.levels.iter().copied().max().unwrap_or(0) as usize + 1;
     ctx.study
         .views
         .iter()
-        .map(|v| {
-            let f = v.images.frame(frame)?;
+        .enumerate()
+        .map(|(i, v)| {
+            let mut f = v.images.frame(frame)?;
+            if let Some((px, count)) = ctx.beads {
+                remove_beads(std::sync::Arc::make_mut(&mut f), px[i.min(1)], count);
+            }
             Ok(Preprocessed::new(&f, levels, &ctx.preprocess))
         })
         .collect()
@@ -198,6 +263,35 @@ pub fn track(
         error: None,
     });
     Ok(out)
+}
+
+/// Fills the beads (`diameter_px` across, at most `count`) detected in `frame` from their
+/// surroundings. Steel beads of one size stand out alike, hundreds of noise levels above
+/// their surroundings, while bone texture reaches tens: a detection counts as a bead when it
+/// is at least a third as strong as the strongest one (on the demo the sixth bead is at 0.6
+/// of the first and the best non-bead at 0.2-0.3).
+fn remove_beads(frame: &mut XrayFrame, diameter_px: f64, count: usize) {
+    let (w, h) = (frame.width as usize, frame.height as usize);
+    let found = detect_beads(
+        &frame.data,
+        w,
+        h,
+        &DetectSettings::for_diameter(diameter_px),
+    );
+    let strongest = found.first().map_or(0.0, |b| b.snr);
+    let centres: Vec<DVec2> = found
+        .iter()
+        .take_while(|b| b.snr >= strongest / 3.0)
+        .take(count)
+        .map(|b| b.centre)
+        .collect();
+    inpaint_frame(
+        &mut frame.data,
+        w,
+        h,
+        &centres,
+        inpaint_radius_px(diameter_px),
+    );
 }
 
 /// Where a bone is expected in a frame, from its history (constant velocity) or its start.
