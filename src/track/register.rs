@@ -42,6 +42,9 @@ pub struct RegistrationSettings {
     pub restarts: usize,
     /// Seed of the first run; restart `k` uses `seed + k`.
     pub seed: u64,
+    /// Tracking only: start each frame from the constant-velocity prediction (true) or from
+    /// the last good pose (false; the velocity still compensates the later views' delay).
+    pub extrapolate: bool,
 }
 
 impl Default for RegistrationSettings {
@@ -59,6 +62,7 @@ impl Default for RegistrationSettings {
             roi_margin_px: 24.0,
             restarts: 0,
             seed: 1,
+            extrapolate: true,
         }
     }
 }

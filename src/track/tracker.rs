@@ -306,12 +306,13 @@ struct Prediction {
 
 impl Prediction {
     /// The prediction for `frame` from `history` (its good results) or `start`; `None` when
-    /// there is neither.
+    /// there is neither. Without `extrapolate` the pose is the last good one.
     fn new(
         history: &[FrameResult],
         start: Option<Pose>,
         frame: usize,
         pivot_ct: DVec3,
+        extrapolate: bool,
     ) -> Option<Self> {
         let good: Vec<&FrameResult> = history
             .iter()
@@ -328,7 +329,7 @@ impl Prediction {
         match good.last() {
             Some(last) => {
                 let steps = frame as f64 - last.frame as f64;
-                let pose = velocity.map_or(last.pose, |v| {
+                let pose = velocity.filter(|_| extrapolate).map_or(last.pose, |v| {
                     fraction_of_motion(&v, steps, last.pose.apply(pivot_ct)).then_after(&last.pose)
                 });
                 Some(Self {
@@ -384,7 +385,7 @@ fn other_bones<'m>(
             Some(r) => {
                 // Its lag comes from the history before this frame.
                 let before = &history[..history.len() - 1];
-                let lags = Prediction::new(before, Some(r.pose), frame, pivot).map_or_else(
+                let lags = Prediction::new(before, Some(r.pose), frame, pivot, true).map_or_else(
                     || vec![Pose::IDENTITY; per_view.len()],
                     |p| Prediction { pose: r.pose, ..p }.lags(ctx.study, pivot),
                 );
@@ -397,7 +398,9 @@ fn other_bones<'m>(
                     .and_then(|k| k.get(&frame))
                     .or(job.start_poses.get(other))
                     .copied();
-                let Some(p) = Prediction::new(history, start, frame, pivot) else {
+                let Some(p) =
+                    Prediction::new(history, start, frame, pivot, ctx.settings.extrapolate)
+                else {
                     continue;
                 };
                 (p.pose, p.lags(ctx.study, pivot))
@@ -429,7 +432,9 @@ fn track_one(
         .filter(|r| r.status != FrameStatus::Failed)
         .collect();
     let pivot_ct = model.centroid_ct();
-    let Some(predicted) = Prediction::new(history, start, frame, pivot_ct) else {
+    let Some(predicted) =
+        Prediction::new(history, start, frame, pivot_ct, ctx.settings.extrapolate)
+    else {
         return Err(TrackError::Setup(format!("no start pose at frame {frame}")));
     };
     let (prediction, first) = (predicted.pose, predicted.first);
