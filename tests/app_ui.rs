@@ -1,8 +1,9 @@
 //! The desktop app driven through egui_kittest on the small demo study: open it, select a bone,
 //! move it with keys and with a gizmo drag, undo back to the exact start; track a few frames in
 //! the worker and watch the timeline fill while measuring the UI frame time; cancel a run;
-//! refine a frame and undo it; export the poses as CSV and read them back; a missing study
-//! shows an error that names the file. Screenshots of the real app (wgpu, llvmpipe on
+//! refine a frame and undo it; export the poses as CSV and read them back; save a project and
+//! reopen it in a fresh app exactly where it was, with the unsaved-changes question, `.tra`
+//! and PNG exports; a missing study shows an error that names the file. Screenshots of the real app (wgpu, llvmpipe on
 //! CI) go to `screenshots/app-*.png`; without a wgpu adapter they are skipped with the reason.
 
 use std::path::{Path, PathBuf};
@@ -49,6 +50,12 @@ fn demo_study() -> PathBuf {
 /// A harness around the app opened on the demo, stepped until the study is loaded and the
 /// full-resolution overlays are on screen.
 fn open_demo() -> AppHarness {
+    open_app(StudySource::Path(demo_study()))
+}
+
+/// A harness around the app opened on `source` (a study or project), stepped until it is
+/// loaded and the full-resolution overlays are on screen.
+fn open_app(source: StudySource) -> AppHarness {
     let mut h = Harness::builder()
         .with_size(vec2(1400.0, 900.0))
         .wgpu()
@@ -61,7 +68,7 @@ fn open_demo() -> AppHarness {
             None,
         );
     let ctx = h.ctx.clone();
-    *h.state_mut() = Some(BiplaneApp::new(&ctx, StudySource::Path(demo_study())));
+    *h.state_mut() = Some(BiplaneApp::new(&ctx, source));
     wait_until(
         &mut h,
         Duration::from_secs(120),
@@ -365,4 +372,93 @@ fn a_missing_study_shows_an_error_naming_the_file_and_nothing_panics() {
     h.get_by_label("x").click();
     h.step();
     assert!(app(&h).errors().is_empty());
+}
+
+#[test]
+fn a_saved_project_reopens_exactly_where_it_was() {
+    let mut h = open_demo();
+    assert!(
+        !app(&h).is_dirty(),
+        "a freshly opened study has nothing to save"
+    );
+    h.get_all_by_label("ulna")
+        .next()
+        .expect("the ulna row")
+        .click();
+    h.step();
+    app_mut(&mut h).state_mut().unwrap().set_frame(2);
+    h.step();
+    h.key_press(Key::Q);
+    h.key_press_modifiers(Modifiers::SHIFT, Key::E);
+    h.step();
+    h.key_press(Key::K);
+    h.step();
+    assert!(app(&h).is_dirty(), "the edits are unsaved");
+    app_mut(&mut h).settings.mode = biplane::app::overlay::OverlayMode::Blend;
+    app_mut(&mut h).settings.opacity = 0.5;
+    let edited = selected_pose(&h);
+
+    // Opening another study now asks first; cancel keeps everything.
+    app_mut(&mut h).open_asking(&demo_study());
+    // A new modal is laid out invisibly in its first frame.
+    h.step();
+    h.step();
+    assert!(app(&h).is_asking());
+    h.get_by_label("Cancel").click();
+    h.step();
+    assert!(!app(&h).is_asking() && !app(&h).is_loading());
+
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("arm.biplane.json");
+    assert!(
+        app_mut(&mut h).save_project(&path),
+        "{:?}",
+        app(&h).errors()
+    );
+    assert!(!app(&h).is_dirty());
+    assert_eq!(app(&h).project_path(), Some(path.as_path()));
+
+    let tra = dir.path().join("ulna.tra");
+    assert!(app_mut(&mut h).export_tra("ulna", &tra));
+    let rows = biplane::io::tra::read_tra(&tra).unwrap();
+    assert_eq!(rows.len(), app(&h).state().unwrap().frame_count);
+    let s = app(&h).state().unwrap();
+    let c = s.bones[s.selected.unwrap()].centroid_ct;
+    assert!((rows[2].unwrap().apply(c) - edited.apply(c)).length() < 1e-6);
+    let png = dir.path().join("views.png");
+    assert!(app_mut(&mut h).export_views_png(&png));
+    let image = image::open(&png).unwrap().to_rgb8();
+    let Ok(biplane::cli::open::Opened::Study(study)) = biplane::cli::open::open_path(&demo_study())
+    else {
+        panic!("the demo study opens");
+    };
+    let widths: u32 = study.views.iter().map(|v| v.camera.width).sum();
+    assert_eq!(image.width(), widths, "the views side by side");
+    // Overlays are composited: some pixels carry colour (the X-ray alone is grey).
+    assert!(image.pixels().any(|p| p[0] != p[1] || p[1] != p[2]));
+    drop(h);
+
+    let mut back = open_app(StudySource::Path(path.clone()));
+    let a = app(&back);
+    let s = a.state().unwrap();
+    assert_eq!(s.current_frame, 2);
+    assert_eq!(s.selected.map(|i| s.bones[i].name.as_str()), Some("ulna"));
+    assert_eq!(selected_pose(&back), edited, "the pose, bit for bit");
+    assert_eq!(
+        s.bones[s.selected.unwrap()].poses[2].unwrap().status,
+        Some(FrameStatus::Keyframe)
+    );
+    assert_eq!(a.settings.mode, biplane::app::overlay::OverlayMode::Blend);
+    assert_eq!(a.settings.opacity, 0.5);
+    assert!(!a.is_dirty());
+    assert_eq!(a.project_path(), Some(path.as_path()));
+    // Saving the reopened session again writes the same file, byte for byte.
+    let again = dir.path().join("again.json");
+    biplane::io::project_file::write_project(&again, &a.project().unwrap()).unwrap();
+    assert_eq!(
+        std::fs::read_to_string(&again).unwrap(),
+        std::fs::read_to_string(&path).unwrap()
+    );
+    back.step();
+    screenshot(&mut back, "app-reopened.png");
 }

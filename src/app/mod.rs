@@ -8,11 +8,13 @@
 //! refining a frame and tracking all run on their own threads and report over channels that
 //! the UI drains under a time budget each frame.
 //!
-//! A later pass adds File > Save (project files), exports of `.tra` and kinematics CSV and
-//! reopening a project: the File menu ([`BiplaneApp::file_menu`]) and
-//! [`BiplaneApp::export_pose_csv`] are where they go.
+//! The File menu opens studies and project files (`biplane-project/1`, reopened where they
+//! were saved), saves the project (and autosaves it while there are unsaved changes), asks
+//! before unsaved work is dropped (closing the window, opening another study), and exports
+//! pose CSVs, Autoscoper `.tra` files and the views as PNG ([`files`]).
 
 pub mod bones_panel;
+pub mod files;
 pub mod gizmo;
 pub mod overlay;
 pub mod plots;
@@ -36,9 +38,11 @@ use glam::{DVec2, DVec3};
 use crate::cli::open::{Opened, open_path};
 use crate::drr::{Backend, BoneModel, BoneModelOptions, DrrImage, DrrRenderer, create_renderer};
 use crate::io::pose_csv::{read_pose_csv, write_pose_csv};
+use crate::io::project_file::{PROJECT_FORMAT, Project, read_project, write_project};
 use crate::kinematics::{LandmarkSet, Side};
 use crate::model::{Pose, Ray, Study};
 use crate::phantom::{DemoSize, Trial};
+use crate::track::preprocess::PreprocessOptions;
 use crate::track::{FrameStatus, RegistrationSettings, TrackEvent, TrackJob, bone_models};
 
 use gizmo::{Gizmo, Handle};
@@ -51,6 +55,9 @@ use xray_view::{GIZMO_SCREEN_PX, OverlayQuad, ViewOutput, XrayView};
 /// Time the UI spends per frame taking worker events (the rest waits for the next frame).
 const EVENT_BUDGET: Duration = Duration::from_millis(4);
 
+/// How long unsaved changes wait before they are autosaved.
+const AUTOSAVE_EVERY: Duration = Duration::from_secs(120);
+
 /// UI frame durations kept for [`BiplaneApp::frame_stats`].
 const FRAME_TIMES_KEPT: usize = 10_000;
 
@@ -62,7 +69,32 @@ const KEY_HELP: &[&str] = &[
     "Left / Right: previous / next frame",
     "Space: play / pause   N: next suspect",
     "K: set / clear keyframe   R: refine this frame",
+    "Ctrl+S: save the project",
 ];
+
+/// What a file dialog is asked for.
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Dialog {
+    /// A study or project file to open.
+    Open,
+    /// Where to write the pose CSV.
+    ExportCsv,
+    /// Where to save the project.
+    SaveProject,
+    /// Where to write the `.tra` of this bone.
+    ExportTra(String),
+    /// Where to write the views as PNG.
+    ExportPng,
+}
+
+/// An action that would drop unsaved work, waiting for the user's answer.
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Pending {
+    /// Close the window.
+    Close,
+    /// Open this file, or ask for one (`None`).
+    Open(Option<PathBuf>),
+}
 
 /// What the app opens at start.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -148,6 +180,8 @@ struct Loaded {
     start_poses: BTreeMap<String, Pose>,
     start_note: String,
     landmarks: Option<LandmarkSet>,
+    /// The project file that was opened, with its contents.
+    project: Option<(PathBuf, Project)>,
 }
 
 enum LoadEvent {
@@ -207,6 +241,14 @@ struct Session {
     /// Screen rectangle and mapping of each view from the last frame (for tests and hit
     /// checks): widget rect, zoom, image point at its centre.
     view_layout: Vec<Option<(Rect, f32, egui::Vec2)>>,
+    /// The project file this session was opened from or last saved to.
+    project_path: Option<PathBuf>,
+    /// Pre-processing settings, kept from the project file (the app does not edit them).
+    preprocess: PreprocessOptions,
+    /// [`Session::dirty_key`] when last saved (or opened).
+    saved_key: u64,
+    /// [`Session::dirty_key`] and time of the last autosave.
+    autosaved: (u64, Instant),
 }
 
 /// The biplane desktop app.
@@ -217,7 +259,15 @@ pub struct BiplaneApp {
     errors: Vec<AppError>,
     /// Window settings.
     pub settings: UiSettings,
-    dialog: Option<(bool, Receiver<Option<PathBuf>>)>,
+    dialog: Option<(Dialog, Receiver<Option<PathBuf>>)>,
+    /// An action waiting for the "unsaved changes" answer.
+    confirm: Option<Pending>,
+    /// An action to take once the project is saved (Save As chosen in that question).
+    after_save: Option<Pending>,
+    /// The user agreed to close without saving.
+    close_confirmed: bool,
+    /// The window title last sent.
+    title: String,
     frame_ms: VecDeque<f64>,
 }
 
@@ -231,6 +281,10 @@ impl BiplaneApp {
             errors: Vec::new(),
             settings: UiSettings::default(),
             dialog: None,
+            confirm: None,
+            after_save: None,
+            close_confirmed: false,
+            title: String::new(),
             frame_ms: VecDeque::new(),
         };
         match source {
@@ -396,9 +450,16 @@ impl BiplaneApp {
             }
         }
         match done {
-            Some(Ok(loaded)) => {
+            Some(Ok(mut loaded)) => {
                 self.loading = None;
-                self.session = Some(Session::new(loaded, &self.ctx));
+                let project = loaded.project.take();
+                let mut s = Session::new(loaded, &self.ctx);
+                if let Some((path, p)) = project {
+                    s.apply_project(path, &p, &mut self.settings);
+                }
+                s.saved_key = s.dirty_key(&self.settings);
+                s.autosaved = (s.saved_key, Instant::now());
+                self.session = Some(s);
             }
             Some(Err(e)) => {
                 self.loading = None;
@@ -409,35 +470,56 @@ impl BiplaneApp {
     }
 
     fn poll_dialog(&mut self) {
-        let Some((save, rx)) = &self.dialog else {
+        let Some((kind, rx)) = &self.dialog else {
             return;
         };
-        let save = *save;
+        let kind = kind.clone();
         match rx.try_recv() {
             Ok(Some(path)) => {
                 self.dialog = None;
-                if save {
-                    self.export_pose_csv(&path);
-                } else {
-                    self.open(&path);
+                match kind {
+                    Dialog::Open => self.open(&path),
+                    Dialog::ExportCsv => {
+                        self.export_pose_csv(&path);
+                    }
+                    Dialog::SaveProject => {
+                        if self.save_project(&path)
+                            && let Some(p) = self.after_save.take()
+                        {
+                            self.perform(p);
+                        }
+                    }
+                    Dialog::ExportTra(bone) => {
+                        self.export_tra(&bone, &path);
+                    }
+                    Dialog::ExportPng => {
+                        self.export_views_png(&path);
+                    }
                 }
             }
-            Ok(None) | Err(mpsc::TryRecvError::Disconnected) => self.dialog = None,
+            Ok(None) | Err(mpsc::TryRecvError::Disconnected) => {
+                self.dialog = None;
+                self.after_save = None;
+            }
             Err(mpsc::TryRecvError::Empty) => {}
         }
     }
 
     /// Shows a file dialog on its own thread (it blocks until the user answers).
-    fn ask_file(&mut self, save: bool) {
+    fn ask_file(&mut self, kind: Dialog) {
         if self.dialog.is_some() {
             return;
         }
         let (tx, rx) = mpsc::channel();
         let ctx = self.ctx.clone();
-        let start_dir = self
-            .session
-            .as_ref()
-            .and_then(|s| s.path.parent().map(Path::to_path_buf));
+        let start_dir = self.session.as_ref().and_then(|s| {
+            s.project_path
+                .as_deref()
+                .unwrap_or(&s.path)
+                .parent()
+                .map(Path::to_path_buf)
+        });
+        let for_thread = kind.clone();
         let spawned = std::thread::Builder::new()
             .name("biplane-dialog".into())
             .spawn(move || {
@@ -445,38 +527,267 @@ impl BiplaneApp {
                 if let Some(dir) = start_dir {
                     d = d.set_directory(dir);
                 }
-                let path = if save {
-                    d.add_filter("pose CSV", &["csv"])
-                        .set_file_name("poses.csv")
-                        .save_file()
-                } else {
-                    d.add_filter("study", &["json", "cfg"]).pick_file()
+                let save = |d: rfd::FileDialog, what: &str, ext: &str, name: &str| {
+                    d.add_filter(what, &[ext]).set_file_name(name).save_file()
+                };
+                let path = match for_thread {
+                    Dialog::Open => d
+                        .add_filter("study or project", &["json", "cfg"])
+                        .pick_file(),
+                    Dialog::ExportCsv => save(d, "pose CSV", "csv", "poses.csv"),
+                    Dialog::SaveProject => save(d, "project", "json", "project.biplane.json"),
+                    Dialog::ExportTra(bone) => {
+                        save(d, "Autoscoper .tra", "tra", &format!("{bone}.tra"))
+                    }
+                    Dialog::ExportPng => save(d, "PNG image", "png", "views.png"),
                 };
                 let _ = tx.send(path);
                 ctx.request_repaint();
             });
         if spawned.is_ok() {
-            self.dialog = Some((save, rx));
+            self.dialog = Some((kind, rx));
         }
     }
 
-    /// The File menu: open, export, quit. (Save and project files come here.)
+    /// The File menu: open, save, export, quit.
     fn file_menu(&mut self, ui: &mut egui::Ui) {
-        if ui.button("Open study...").clicked() {
-            self.ask_file(false);
+        if ui.button("Open study or project...").clicked() {
+            self.ask_before(Pending::Open(None));
             ui.close();
         }
         let has_study = self.session.is_some();
         if ui
+            .add_enabled(has_study, egui::Button::new("Save project"))
+            .clicked()
+        {
+            self.save();
+            ui.close();
+        }
+        if ui
+            .add_enabled(has_study, egui::Button::new("Save project as..."))
+            .clicked()
+        {
+            self.ask_file(Dialog::SaveProject);
+            ui.close();
+        }
+        ui.separator();
+        if ui
             .add_enabled(has_study, egui::Button::new("Export pose CSV..."))
             .clicked()
         {
-            self.ask_file(true);
+            self.ask_file(Dialog::ExportCsv);
+            ui.close();
+        }
+        let selected = self.session.as_ref().and_then(|s| {
+            let b = s.state.bones.get(s.state.selected?)?;
+            Some(b.name.clone())
+        });
+        if let Some(bone) = selected
+            && ui.button(format!("Export {bone} as .tra...")).clicked()
+        {
+            self.ask_file(Dialog::ExportTra(bone));
+            ui.close();
+        }
+        if ui
+            .add_enabled(has_study, egui::Button::new("Export views as PNG..."))
+            .clicked()
+        {
+            self.ask_file(Dialog::ExportPng);
             ui.close();
         }
         ui.separator();
         if ui.button("Quit").clicked() {
             ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+        }
+    }
+
+    /// Whether the open study has changes (poses, bone or overlay settings) not yet saved.
+    pub fn is_dirty(&self) -> bool {
+        self.session
+            .as_ref()
+            .is_some_and(|s| s.dirty_key(&self.settings) != s.saved_key)
+    }
+
+    /// The project file of the open study, once opened from or saved to one.
+    pub fn project_path(&self) -> Option<&Path> {
+        self.session.as_ref()?.project_path.as_deref()
+    }
+
+    /// The open study as a project (what [`BiplaneApp::save_project`] writes).
+    pub fn project(&self) -> Option<Project> {
+        Some(self.session.as_ref()?.project(&self.settings))
+    }
+
+    /// Saves the project to `path` (atomically) and makes it the session's project file;
+    /// errors are shown in the window. Returns whether it was written.
+    pub fn save_project(&mut self, path: &Path) -> bool {
+        let Some(s) = &mut self.session else {
+            return false;
+        };
+        match write_project(path, &s.project(&self.settings)) {
+            Ok(()) => {
+                s.project_path = Some(path.to_path_buf());
+                s.saved_key = s.dirty_key(&self.settings);
+                true
+            }
+            Err(e) => self.fail("Could not save the project", path, e.to_string()),
+        }
+    }
+
+    /// Writes the poses of `bone` (keyframes, else tracked unless failed) in every frame to
+    /// `path` as an Autoscoper `.tra`; errors are shown in the window.
+    pub fn export_tra(&mut self, bone: &str, path: &Path) -> bool {
+        let Some(s) = &self.session else {
+            return false;
+        };
+        let result = s
+            .project(&self.settings)
+            .export_tra(bone, s.state.frame_count, path);
+        match result {
+            Ok(()) => true,
+            Err(e) => self.fail("Could not export the .tra", path, e.to_string()),
+        }
+    }
+
+    /// Writes the views as shown (X-ray under each view's window, overlays composited), side
+    /// by side, to `path` as PNG; errors are shown in the window.
+    pub fn export_views_png(&mut self, path: &Path) -> bool {
+        let Some(s) = &self.session else {
+            return false;
+        };
+        match files::write_png(path, &s.view_images(&self.settings)) {
+            Ok(()) => true,
+            Err(e) => self.fail("Could not export the views", path, e),
+        }
+    }
+
+    /// Opens `path` like a drop on the window: first asks what to do with unsaved changes.
+    pub fn open_asking(&mut self, path: &Path) {
+        self.ask_before(Pending::Open(Some(path.to_path_buf())));
+    }
+
+    /// Whether the "unsaved changes" question is on screen.
+    pub fn is_asking(&self) -> bool {
+        self.confirm.is_some()
+    }
+
+    /// Shows an error about `path`; returns `false` for the caller to pass on.
+    fn fail(&mut self, title: &str, path: &Path, reason: String) -> bool {
+        self.errors.push(AppError {
+            title: title.into(),
+            file: Some(path.to_path_buf()),
+            reason,
+        });
+        false
+    }
+
+    /// Saves to the project file, or asks where when there is none yet.
+    fn save(&mut self) {
+        match self.project_path().map(Path::to_path_buf) {
+            Some(p) => {
+                self.save_project(&p);
+            }
+            None => self.ask_file(Dialog::SaveProject),
+        }
+    }
+
+    /// Does `action` now, or asks first when it would drop unsaved changes.
+    fn ask_before(&mut self, action: Pending) {
+        if self.is_dirty() {
+            self.confirm = Some(action);
+        } else {
+            self.perform(action);
+        }
+    }
+
+    fn perform(&mut self, action: Pending) {
+        match action {
+            Pending::Close => {
+                self.close_confirmed = true;
+                self.ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+            }
+            Pending::Open(Some(p)) => self.open(&p),
+            Pending::Open(None) => self.ask_file(Dialog::Open),
+        }
+    }
+
+    /// The "unsaved changes" question: save (then go on), discard (go on) or cancel.
+    fn confirm_modal(&mut self, ctx: &egui::Context) {
+        let Some(action) = self.confirm.clone() else {
+            return;
+        };
+        let what = match action {
+            Pending::Close => "closing",
+            Pending::Open(_) => "opening another study",
+        };
+        let mut choice = None;
+        let r = egui::Modal::new(egui::Id::unique("unsaved-changes")).show(ctx, |ui| {
+            ui.heading("Unsaved changes");
+            ui.label(format!("Save the project before {what}?"));
+            ui.horizontal(|ui| {
+                for (i, label) in ["Save", "Discard", "Cancel"].into_iter().enumerate() {
+                    if ui.button(label).clicked() {
+                        choice = Some(i);
+                    }
+                }
+            });
+        });
+        if choice.is_none() && r.should_close() {
+            choice = Some(2);
+        }
+        let Some(choice) = choice else {
+            return;
+        };
+        self.confirm = None;
+        match choice {
+            0 => match self.project_path().map(Path::to_path_buf) {
+                Some(p) => {
+                    if self.save_project(&p) {
+                        self.perform(action);
+                    }
+                }
+                None => {
+                    self.after_save = Some(action);
+                    self.ask_file(Dialog::SaveProject);
+                }
+            },
+            1 => self.perform(action),
+            _ => {}
+        }
+    }
+
+    /// Autosaves beside the project (or the study) when changes have waited long enough.
+    fn autosave(&mut self) {
+        let Some(s) = &mut self.session else {
+            return;
+        };
+        let key = s.dirty_key(&self.settings);
+        if key == s.saved_key || key == s.autosaved.0 || s.autosaved.1.elapsed() < AUTOSAVE_EVERY {
+            return;
+        }
+        s.autosaved = (key, Instant::now());
+        let path = files::autosave_path(s.project_path.as_deref(), &s.path);
+        if let Err(e) = write_project(&path, &s.project(&self.settings)) {
+            self.fail("Could not autosave", &path, e.to_string());
+        }
+    }
+
+    /// Keeps the window title on the study, the project file and a `*` for unsaved changes.
+    fn update_title(&mut self, ctx: &egui::Context) {
+        let title = match &self.session {
+            Some(s) => format!(
+                "{}{} - biplane",
+                s.project_path
+                    .as_deref()
+                    .and_then(Path::file_name)
+                    .map_or(s.state.study_name.clone(), |n| n.to_string_lossy().into()),
+                if self.is_dirty() { " *" } else { "" }
+            ),
+            None => "biplane".into(),
+        };
+        if title != self.title {
+            ctx.send_viewport_cmd(egui::ViewportCommand::Title(title.clone()));
+            self.title = title;
         }
     }
 
@@ -506,7 +817,16 @@ impl BiplaneApp {
                 .collect()
         });
         if let Some(p) = dropped.into_iter().next() {
-            self.open(&p);
+            self.open_asking(&p);
+        }
+        if ui.input(|i| i.viewport().close_requested()) && !self.close_confirmed && self.is_dirty()
+        {
+            ui.ctx()
+                .send_viewport_cmd(egui::ViewportCommand::CancelClose);
+            self.confirm = Some(Pending::Close);
+        }
+        if ui.input_mut(|i| i.consume_key(egui::Modifiers::COMMAND, egui::Key::S)) {
+            self.save();
         }
         let dt = f64::from(ui.input(|i| i.stable_dt)).min(0.25);
         if let Some(s) = &mut self.session {
@@ -524,6 +844,13 @@ impl BiplaneApp {
                 if let Some(s) = &self.session {
                     ui.separator();
                     ui.label(format!("{}  ·  {}", s.state.study_name, s.path.display()));
+                    if let Some(p) = &s.project_path {
+                        ui.separator();
+                        ui.label(format!("project {}", p.display()));
+                    }
+                    if s.dirty_key(&self.settings) != s.saved_key {
+                        ui.colored_label(Color32::from_rgb(255, 200, 90), "unsaved changes");
+                    }
                     ui.separator();
                     ui.weak(format!("DRR: {}", s.renderer_name));
                 }
@@ -560,6 +887,9 @@ impl BiplaneApp {
             s.request_overlays(self.settings.mode);
             s.update_textures(ui.ctx(), &self.settings);
         }
+        self.confirm_modal(ui.ctx());
+        self.autosave();
+        self.update_title(ui.ctx());
         if self.loading.is_some() || self.session.as_ref().is_some_and(|s| s.timeline.playing) {
             ui.ctx().request_repaint_after(Duration::from_millis(15));
         }
@@ -620,14 +950,20 @@ fn load(path: Option<&Path>, progress: &mut dyn FnMut(&str, f32)) -> Result<Load
         file: file.map(Path::to_path_buf),
         reason,
     };
-    let path = match path {
-        Some(p) => p.to_path_buf(),
-        None => {
+    let (path, project) = match path {
+        Some(p) if is_project_file(p) => {
+            let project = read_project(p)
+                .map_err(|e| fail("Could not open the project", Some(p), e.to_string()))?;
+            (project.study.clone(), Some((p.to_path_buf(), project)))
+        }
+        Some(p) => (p.to_path_buf(), None),
+        None => (
             crate::cli::demo::cached_demo(Trial::PhantomRotation, DemoSize::Small, &mut |m, f| {
                 progress(&format!("generating the demo: {m}"), f * 0.8)
             })
-            .map_err(|e| fail("Could not generate the demo study", None, e.to_string()))?
-        }
+            .map_err(|e| fail("Could not generate the demo study", None, e.to_string()))?,
+            None,
+        ),
     };
     progress("reading the study", 0.8);
     let study = match open_path(&path) {
@@ -673,6 +1009,21 @@ fn load(path: Option<&Path>, progress: &mut dyn FnMut(&str, f32)) -> Result<Load
         start_poses,
         start_note,
         landmarks,
+        project,
+    })
+}
+
+/// Whether `path` holds a biplane project file (a JSON object whose `format` names one) rather
+/// than a study; unreadable files are left to the study loader to report.
+fn is_project_file(path: &Path) -> bool {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return false;
+    };
+    let family = PROJECT_FORMAT.split('/').next().unwrap_or(PROJECT_FORMAT);
+    serde_json::from_str::<serde_json::Value>(&text).is_ok_and(|v| {
+        v.get("format")
+            .and_then(serde_json::Value::as_str)
+            .is_some_and(|f| f.starts_with(family))
     })
 }
 
@@ -778,7 +1129,81 @@ impl Session {
             timeline: timeline::Timeline::default(),
             plots: plots::Plots::default(),
             range: (0, n.saturating_sub(1)),
+            project_path: None,
+            preprocess: PreprocessOptions::default(),
+            saved_key: 0,
+            autosaved: (0, Instant::now()),
         }
+    }
+
+    /// A hash of what a save would store apart from the frame shown and the view windows
+    /// (which follow every frame in auto mode): pose revisions, bone displays, selection and
+    /// the overlay look.
+    fn dirty_key(&self, settings: &UiSettings) -> u64 {
+        let mut h = DefaultHasher::new();
+        (
+            self.state.revision,
+            self.state.selected,
+            settings.mode,
+            settings.opacity.to_bits(),
+            &self.project_path,
+        )
+            .hash(&mut h);
+        for b in &self.state.bones {
+            (b.visible, b.colour, b.locked).hash(&mut h);
+        }
+        h.finish()
+    }
+
+    /// The session as a project file's contents.
+    fn project(&self, settings: &UiSettings) -> Project {
+        let mut p = Project::new(self.path.clone());
+        p.preprocess = self.preprocess;
+        p.landmarks = self.landmarks.clone();
+        for v in &self.views {
+            p.views.insert(
+                v.name.clone(),
+                files::view_display(v.window, settings.mode, settings.opacity),
+            );
+        }
+        files::store_state(&self.state, &mut p);
+        p
+    }
+
+    /// Restores the poses, displays, frame and selection of `project` (read from `path`).
+    fn apply_project(&mut self, path: PathBuf, project: &Project, settings: &mut UiSettings) {
+        files::restore_state(project, &mut self.state);
+        for v in &mut self.views {
+            if let Some(d) = project.views.get(&v.name) {
+                v.window = files::window_of(d);
+                v.auto_window = false;
+                settings.mode = d.overlay.into();
+                settings.opacity = d.opacity as f32;
+            }
+        }
+        if project.landmarks.is_some() {
+            self.landmarks.clone_from(&project.landmarks);
+        }
+        self.preprocess = project.preprocess;
+        self.project_path = Some(path);
+    }
+
+    /// Each view as shown: the frame under its window with the overlays composited.
+    fn view_images(&self, settings: &UiSettings) -> Vec<egui::ColorImage> {
+        let overlays = self.coloured_overlays(settings);
+        let frame = self.state.current_frame;
+        (0..self.study.views.len())
+            .filter_map(|v| {
+                let xray = self.study.views[v].images.frame(frame).ok()?;
+                let mut image = xray_view::windowed(&xray, self.views[v].window);
+                for (_, view, drr, overlay) in &overlays {
+                    if *view == v {
+                        files::composite(&mut image, drr, overlay);
+                    }
+                }
+                Some(image)
+            })
+            .collect()
     }
 
     fn start_run(&mut self, command: WorkerCommand, refine: bool) -> bool {
@@ -1260,11 +1685,43 @@ impl Session {
             return;
         }
         self.textures_key = Some(key);
+        let mut textures = Vec::new();
+        for (bone, view, drr, image) in self.coloured_overlays(settings) {
+            let f = (1u32 << drr.level) as f32;
+            let roi = drr.roi;
+            // Level pixel p covers full-resolution [f p - 0.5, f (p + 1) - 0.5).
+            let rect = Rect::from_min_max(
+                pos2(f * roi.x0 as f32 - 0.5, f * roi.y0 as f32 - 0.5),
+                pos2(
+                    f * (roi.x0 + roi.width) as f32 - 0.5,
+                    f * (roi.y0 + roi.height) as f32 - 0.5,
+                ),
+            );
+            let handle =
+                ctx.load_texture(format!("drr-{bone}-{view}"), image, TextureOptions::LINEAR);
+            textures.push((
+                view,
+                OverlayQuad {
+                    texture: handle.id(),
+                    rect,
+                },
+                handle,
+            ));
+        }
+        self.textures = textures;
+    }
+
+    /// The DRRs on hand of the visible bones, coloured by the look of `settings`:
+    /// `(bone, view, drr, image)`.
+    fn coloured_overlays(
+        &self,
+        settings: &UiSettings,
+    ) -> Vec<(usize, usize, &DrrImage, egui::ColorImage)> {
         let needs_xray = matches!(
             settings.mode,
             OverlayMode::Difference | OverlayMode::Checkerboard
         );
-        let mut textures = Vec::new();
+        let mut out = Vec::new();
         for (bone, view, drr) in &self.drrs {
             let Some(b) = self.state.bones.get(*bone).filter(|b| b.visible) else {
                 continue;
@@ -1285,28 +1742,8 @@ impl Session {
                 colour: b.colour,
                 opacity: settings.opacity,
             };
-            let image = colourise(drr, &look, xray.as_deref());
-            let f = (1u32 << drr.level) as f32;
-            let roi = drr.roi;
-            // Level pixel p covers full-resolution [f p - 0.5, f (p + 1) - 0.5).
-            let rect = Rect::from_min_max(
-                pos2(f * roi.x0 as f32 - 0.5, f * roi.y0 as f32 - 0.5),
-                pos2(
-                    f * (roi.x0 + roi.width) as f32 - 0.5,
-                    f * (roi.y0 + roi.height) as f32 - 0.5,
-                ),
-            );
-            let handle =
-                ctx.load_texture(format!("drr-{bone}-{view}"), image, TextureOptions::LINEAR);
-            textures.push((
-                *view,
-                OverlayQuad {
-                    texture: handle.id(),
-                    rect,
-                },
-                handle,
-            ));
+            out.push((*bone, *view, drr, colourise(drr, &look, xray.as_deref())));
         }
-        self.textures = textures;
+        out
     }
 }

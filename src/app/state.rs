@@ -197,6 +197,12 @@ impl AppState {
         }
     }
 
+    /// Replaces the entry of `bone` in `frame` as loaded from a project (not an edit: not
+    /// undoable); frames outside the study are ignored.
+    pub fn restore(&mut self, bone: usize, frame: usize, entry: Option<FramePose>) {
+        self.put(bone, frame, entry);
+    }
+
     /// Sets a start pose (loaded, not an edit: not undoable, no status).
     pub fn set_initial_pose(&mut self, bone: usize, frame: usize, pose: Pose) {
         self.put(bone, frame, Some(FramePose::edited(pose)));

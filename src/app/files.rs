@@ -1,0 +1,319 @@
+//! What the app writes besides pose CSVs: the project file (through
+//! [`crate::io::project_file`]) built from and restored into the [`AppState`], where autosaves
+//! go, and the PNG export of the views as shown (the X-ray under its window with the coloured
+//! overlays composited over it).
+//!
+//! The app keeps one entry per bone and frame ([`FramePose`]); the project file keeps tracker
+//! results and keyframes. Every own entry is stored as a tracking result (a hand-set pose as
+//! status `keyframe` with no cost, as the tracker reports poses it did not estimate) and the
+//! keyframes again under `keyframes`; on reopening, a `keyframe` result that is not among the
+//! keyframes becomes a hand-set pose again. Evaluations and times are not kept by the app and
+//! are stored as 0.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use egui::{Color32, ColorImage};
+
+use crate::drr::DrrImage;
+use crate::io::project_file::{self as pf, BoneDisplay, Project, ViewDisplay};
+use crate::track::{FrameResult, FrameStatus};
+
+use super::overlay::OverlayMode;
+use super::state::{AppState, FramePose};
+
+impl From<OverlayMode> for pf::OverlayMode {
+    fn from(m: OverlayMode) -> Self {
+        match m {
+            OverlayMode::Blend => Self::Blend,
+            OverlayMode::Edges => Self::Edges,
+            OverlayMode::Difference => Self::Difference,
+            OverlayMode::Checkerboard => Self::Checkerboard,
+        }
+    }
+}
+
+impl From<pf::OverlayMode> for OverlayMode {
+    fn from(m: pf::OverlayMode) -> Self {
+        match m {
+            pf::OverlayMode::Blend => Self::Blend,
+            pf::OverlayMode::Edges => Self::Edges,
+            pf::OverlayMode::Difference => Self::Difference,
+            pf::OverlayMode::Checkerboard => Self::Checkerboard,
+        }
+    }
+}
+
+/// A view's display window `[low, high]` (stored X-ray units) as the project's
+/// window width and level, with the overlay look shared by all views.
+pub fn view_display(window: [f32; 2], mode: OverlayMode, opacity: f32) -> ViewDisplay {
+    let [lo, hi] = window.map(f64::from);
+    ViewDisplay {
+        window: (hi - lo).max(f64::MIN_POSITIVE),
+        level: 0.5 * (lo + hi),
+        overlay: mode.into(),
+        opacity: f64::from(opacity).clamp(0.0, 1.0),
+    }
+}
+
+/// The window `[low, high]` of a stored view display.
+pub fn window_of(d: &ViewDisplay) -> [f32; 2] {
+    [
+        (d.level - 0.5 * d.window) as f32,
+        (d.level + 0.5 * d.window) as f32,
+    ]
+}
+
+/// Fills `project`'s tracking, keyframes, bone displays, current frame and selection from
+/// `state` (see the module doc for how entries are stored).
+pub fn store_state(state: &AppState, project: &mut Project) {
+    for b in &state.bones {
+        let mut results = Vec::new();
+        let mut keys = BTreeMap::new();
+        for (frame, p) in b.poses.iter().enumerate() {
+            let Some(p) = p else { continue };
+            if p.status == Some(FrameStatus::Keyframe) {
+                keys.insert(frame, p.pose);
+            }
+            results.push(FrameResult {
+                frame,
+                pose: p.pose,
+                cost: p.cost.unwrap_or(f64::NAN),
+                evaluations: 0,
+                ms: 0.0,
+                status: p.status.unwrap_or(FrameStatus::Keyframe),
+            });
+        }
+        if !results.is_empty() {
+            project.tracking.insert(b.name.clone(), results);
+        }
+        if !keys.is_empty() {
+            project.keyframes.insert(b.name.clone(), keys);
+        }
+        project.bones.insert(
+            b.name.clone(),
+            BoneDisplay {
+                visible: b.visible,
+                colour_rgb: b.colour,
+                locked: b.locked,
+            },
+        );
+    }
+    project.current_frame = state.current_frame;
+    project.selected_bone = state
+        .selected
+        .and_then(|i| state.bones.get(i))
+        .map(|b| b.name.clone());
+}
+
+/// Replaces every pose of `state` by those of `project` and applies its bone displays,
+/// current frame and selection; bones and frames the study does not have are ignored. The
+/// undo history is cleared: its edits refer to the poses that were replaced.
+pub fn restore_state(project: &Project, state: &mut AppState) {
+    for i in 0..state.bones.len() {
+        for f in 0..state.frame_count {
+            state.restore(i, f, None);
+        }
+    }
+    for (name, results) in &project.tracking {
+        let Some(i) = state.bone_index(name) else {
+            continue;
+        };
+        let keys = project.keyframes.get(name);
+        for r in results {
+            let keyframe = keys.is_some_and(|k| k.contains_key(&r.frame));
+            let status = match r.status {
+                FrameStatus::Keyframe if !keyframe => None,
+                s => Some(s),
+            };
+            let entry = FramePose {
+                pose: r.pose,
+                status,
+                cost: r.cost.is_finite().then_some(r.cost),
+            };
+            state.restore(i, r.frame, Some(entry));
+        }
+    }
+    for (name, keys) in &project.keyframes {
+        let Some(i) = state.bone_index(name) else {
+            continue;
+        };
+        for (&f, pose) in keys {
+            let cost = state.bones[i]
+                .poses
+                .get(f)
+                .copied()
+                .flatten()
+                .and_then(|p| p.cost);
+            let entry = FramePose {
+                pose: *pose,
+                status: Some(FrameStatus::Keyframe),
+                cost,
+            };
+            state.restore(i, f, Some(entry));
+        }
+    }
+    for (name, d) in &project.bones {
+        if let Some(i) = state.bone_index(name) {
+            let b = &mut state.bones[i];
+            (b.visible, b.colour, b.locked) = (d.visible, d.colour_rgb, d.locked);
+        }
+    }
+    state.set_frame(project.current_frame);
+    state.selected = project
+        .selected_bone
+        .as_deref()
+        .and_then(|n| state.bone_index(n));
+    state.undo.clear();
+}
+
+/// Where autosaves of a session go: `<project>.autosave` beside the project file, else
+/// `<study file name>.biplane-project.autosave` beside the study.
+pub fn autosave_path(project: Option<&Path>, study: &Path) -> PathBuf {
+    let mut name = match project {
+        Some(p) => p.as_os_str().to_owned(),
+        None => {
+            let mut s = study.as_os_str().to_owned();
+            s.push(".biplane-project");
+            s
+        }
+    };
+    name.push(".autosave");
+    PathBuf::from(name)
+}
+
+/// `overlay` (premultiplied alpha, one texel per pixel of `drr`'s level) composited over
+/// `base` (the full-resolution view) with the "over" operator, where `drr`'s ROI covers it.
+pub fn composite(base: &mut ColorImage, drr: &DrrImage, overlay: &ColorImage) {
+    let f = 1usize << drr.level;
+    let (x0, y0) = (drr.roi.x0 as usize, drr.roi.y0 as usize);
+    let [w, h] = overlay.size;
+    let [bw, bh] = base.size;
+    // Level pixel p covers the full-resolution pixels f p .. f p + f - 1.
+    for v in (f * y0)..(f * (y0 + h)).min(bh) {
+        for u in (f * x0)..(f * (x0 + w)).min(bw) {
+            let src = overlay.pixels[(v / f - y0) * w + (u / f - x0)];
+            let dst = &mut base.pixels[v * bw + u];
+            let keep = 255 - u16::from(src.a());
+            let mix = |s: u8, d: u8| s.saturating_add((u16::from(d) * keep / 255) as u8);
+            *dst = Color32::from_rgb(
+                mix(src.r(), dst.r()),
+                mix(src.g(), dst.g()),
+                mix(src.b(), dst.b()),
+            );
+        }
+    }
+}
+
+/// `views` side by side (top-aligned, black where a view is shorter) as an RGB PNG at `path`.
+pub fn write_png(path: &Path, views: &[ColorImage]) -> Result<(), String> {
+    let width: usize = views.iter().map(|v| v.size[0]).sum();
+    let height = views.iter().map(|v| v.size[1]).max().unwrap_or(0);
+    let mut out = image::RgbImage::new(width as u32, height as u32);
+    let mut x0 = 0;
+    for v in views {
+        for (i, p) in v.pixels.iter().enumerate() {
+            let (x, y) = (x0 + i % v.size[0], i / v.size[0]);
+            out.put_pixel(x as u32, y as u32, image::Rgb([p.r(), p.g(), p.b()]));
+        }
+        x0 += v.size[0];
+    }
+    let mut bytes = Vec::new();
+    out.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| e.to_string())?;
+    crate::io::atomic::write_atomic(path, &bytes).map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::drr::Roi;
+    use crate::model::Pose;
+    use glam::DVec3;
+
+    #[test]
+    fn state_round_trips_through_a_project_with_manual_poses_and_keyframes() {
+        let mut s = AppState::new(
+            "t",
+            4,
+            10.0,
+            &[("a".into(), DVec3::ZERO), ("b".into(), DVec3::X)],
+        );
+        s.set_initial_pose(0, 0, Pose::from_translation(DVec3::new(1.0, 2.0, 3.0)));
+        s.set_frame(2);
+        assert!(s.set_keyframe(0, true));
+        s.apply_result(
+            1,
+            &FrameResult {
+                frame: 3,
+                pose: Pose::IDENTITY,
+                cost: 0.25,
+                evaluations: 9,
+                ms: 1.0,
+                status: FrameStatus::Suspect,
+            },
+        );
+        s.selected = Some(1);
+        s.bones[1].visible = false;
+        let mut p = Project::new(PathBuf::from("/x/study.json"));
+        store_state(&s, &mut p);
+        let mut back = AppState::new(
+            "t",
+            4,
+            10.0,
+            &[("a".into(), DVec3::ZERO), ("b".into(), DVec3::X)],
+        );
+        back.set_initial_pose(1, 1, Pose::IDENTITY);
+        restore_state(&p, &mut back);
+        for (x, y) in s.bones.iter().zip(&back.bones) {
+            assert_eq!(x.poses, y.poses, "{}", x.name);
+            assert_eq!(x.visible, y.visible);
+        }
+        assert_eq!((back.current_frame, back.selected), (2, Some(1)));
+        assert_eq!(
+            back.bones[0].poses[0].unwrap().status,
+            None,
+            "manual stays manual"
+        );
+    }
+
+    #[test]
+    fn windows_and_autosave_paths() {
+        let d = view_display([100.0, 300.0], OverlayMode::Difference, 0.5);
+        assert_eq!((d.window, d.level), (200.0, 200.0));
+        assert_eq!(window_of(&d), [100.0, 300.0]);
+        assert_eq!(
+            autosave_path(Some(Path::new("/p/a.json")), Path::new("/s/study.json")),
+            Path::new("/p/a.json.autosave")
+        );
+        assert_eq!(
+            autosave_path(None, Path::new("/s/study.json")),
+            Path::new("/s/study.json.biplane-project.autosave")
+        );
+    }
+
+    #[test]
+    fn composite_covers_the_roi_at_its_level() {
+        let mut base = ColorImage::filled([8, 8], Color32::from_gray(100));
+        let drr = DrrImage {
+            roi: Roi {
+                x0: 1,
+                y0: 2,
+                width: 2,
+                height: 1,
+            },
+            level: 1,
+            values: vec![1.0, 1.0],
+        };
+        let red = ColorImage::filled([2, 1], Color32::from_rgba_premultiplied(255, 0, 0, 255));
+        composite(&mut base, &drr, &red);
+        // Level-1 pixels (1..3, 2) cover full-resolution u 2..6, v 4..6.
+        assert_eq!(base.pixels[4 * 8 + 2], Color32::from_rgb(255, 0, 0));
+        assert_eq!(base.pixels[5 * 8 + 5], Color32::from_rgb(255, 0, 0));
+        assert_eq!(base.pixels[4 * 8 + 1], Color32::from_gray(100));
+        assert_eq!(base.pixels[6 * 8 + 2], Color32::from_gray(100));
+    }
+}
