@@ -462,3 +462,52 @@ fn a_saved_project_reopens_exactly_where_it_was() {
     back.step();
     screenshot(&mut back, "app-reopened.png");
 }
+
+#[test]
+fn the_point_path_is_plotted_relative_to_a_reference_bone_and_exports_as_csv() {
+    let mut h = open_demo();
+    h.get_all_by_label("radius")
+        .next()
+        .expect("the radius row")
+        .click();
+    h.step();
+    // Hand-set poses in frames 0-5 of the radius and the humerus: the radius slides 1 mm a
+    // frame along lab X.
+    let s = app_mut(&mut h).state_mut().unwrap();
+    let (radius, humerus) = (
+        s.bone_index("radius").unwrap(),
+        s.bone_index("humerus").unwrap(),
+    );
+    let (r0, h0) = (
+        s.pose_at(radius, 0).unwrap(),
+        s.pose_at(humerus, 0).unwrap(),
+    );
+    for f in 1..6 {
+        let shift = Pose::from_translation(glam::DVec3::new(f as f64, 0.0, 0.0));
+        s.set_initial_pose(radius, f, shift.then_after(&r0));
+        s.set_initial_pose(humerus, f, h0);
+    }
+    app_mut(&mut h).set_plot_reference(Some("humerus"));
+    h.step();
+    h.step();
+    let report = app(&h)
+        .kinematics_report()
+        .expect("a point path is plotted");
+    assert_eq!(report.rows.len(), 6);
+    let p = |i: usize| glam::DVec3::from_array(report.rows[i].point_mm);
+    assert!(
+        ((p(5) - p(0)).length() - 5.0).abs() < 1e-6,
+        "the point moved 5 mm: {:?} -> {:?}",
+        p(0),
+        p(5)
+    );
+    h.remove_cursor();
+    h.step();
+    screenshot(&mut h, "app-point-path.png");
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("kinematics.csv");
+    assert!(app_mut(&mut h).export_kinematics_csv(&csv));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.starts_with("frame,time_s,flexion_deg,"), "{text}");
+    assert_eq!(text.lines().count(), 7, "header and six frames");
+}

@@ -85,6 +85,8 @@ enum Dialog {
     ExportTra(String),
     /// Where to write the views as PNG.
     ExportPng,
+    /// Where to write the plotted kinematics CSV.
+    ExportKinematics,
 }
 
 /// An action that would drop unsaved work, waiting for the user's answer.
@@ -495,6 +497,9 @@ impl BiplaneApp {
                     Dialog::ExportPng => {
                         self.export_views_png(&path);
                     }
+                    Dialog::ExportKinematics => {
+                        self.export_kinematics_csv(&path);
+                    }
                 }
             }
             Ok(None) | Err(mpsc::TryRecvError::Disconnected) => {
@@ -540,6 +545,7 @@ impl BiplaneApp {
                         save(d, "Autoscoper .tra", "tra", &format!("{bone}.tra"))
                     }
                     Dialog::ExportPng => save(d, "PNG image", "png", "views.png"),
+                    Dialog::ExportKinematics => save(d, "kinematics CSV", "csv", "kinematics.csv"),
                 };
                 let _ = tx.send(path);
                 ctx.request_repaint();
@@ -593,6 +599,16 @@ impl BiplaneApp {
             .clicked()
         {
             self.ask_file(Dialog::ExportPng);
+            ui.close();
+        }
+        if ui
+            .add_enabled(
+                self.kinematics_report().is_some(),
+                egui::Button::new("Export plotted kinematics CSV..."),
+            )
+            .clicked()
+        {
+            self.ask_file(Dialog::ExportKinematics);
             ui.close();
         }
         ui.separator();
@@ -658,6 +674,32 @@ impl BiplaneApp {
         match files::write_png(path, &s.view_images(&self.settings)) {
             Ok(()) => true,
             Err(e) => self.fail("Could not export the views", path, e),
+        }
+    }
+
+    /// Plots the selected bone relative to the bone called `name` (`None`: the lab).
+    pub fn set_plot_reference(&mut self, name: Option<&str>) {
+        if let Some(s) = &mut self.session {
+            s.plots.reference = name.and_then(|n| s.state.bone_index(n));
+        }
+    }
+
+    /// The kinematics report plotted (selected bone relative to the reference bone), once the
+    /// plots have been drawn with a reference bone.
+    pub fn kinematics_report(&self) -> Option<&crate::cli::kinematics::KinematicsReport> {
+        self.session.as_ref()?.plots.report()
+    }
+
+    /// Writes the plotted kinematics ([`BiplaneApp::kinematics_report`]) to `path` in the
+    /// `biplane kinematics` CSV layout; errors are shown in the window.
+    pub fn export_kinematics_csv(&mut self, path: &Path) -> bool {
+        let Some(report) = self.kinematics_report() else {
+            let reason = "choose a reference bone in the plots first".to_string();
+            return self.fail("No kinematics to export", path, reason);
+        };
+        match crate::cli::kinematics::write_kinematics_csv(path, report) {
+            Ok(()) => true,
+            Err(e) => self.fail("Could not export the kinematics", path, e.to_string()),
         }
     }
 
@@ -1407,7 +1449,10 @@ impl Session {
                 .resizable(true)
                 .default_size(230.0)
                 .show(ui, |ui| {
-                    if let Some(f) = self.plots.show(ui, &self.state, self.landmarks.as_ref()) {
+                    if let Some(f) =
+                        self.plots
+                            .show(ui, &self.study, &self.state, self.landmarks.as_ref())
+                    {
                         self.state.set_frame(f);
                     }
                 });

@@ -4,6 +4,12 @@
 //! plot jumps to that frame. Angles are the ISB Cardan Z-X-Y sequence of
 //! [`crate::kinematics::cardan_zxy`] (degrees), translations the moving frame's origin (mm).
 //!
+//! With a reference bone chosen, a fourth plot follows a point of the moving bone (the radial
+//! head centre for the radius, else the moving frame's origin) in the reference frame, X/Y/Z
+//! over time, and the dislocation / subluxation events of that point are drawn on every plot
+//! with a "next event" jump; these come from [`crate::cli::kinematics::kinematics`], the same
+//! report (and CSV layout) as `biplane kinematics`.
+//!
 //! Anatomical frames come from the study's landmarks (ISB, or principal axes where landmarks
 //! are missing, see [`crate::kinematics::anatomical_frame`]); a study without labelled CT gets
 //! CT axes at the bone centroid, and the plot says so.
@@ -12,9 +18,11 @@ use egui::Color32;
 use egui_plot::{Legend, Line, Plot, PlotPoint, PlotPoints, Points, VLine};
 use glam::{DMat3, DVec3};
 
+use crate::cli::kinematics::{KinematicsOptions, KinematicsReport, Pair, kinematics};
 use crate::kinematics::{
     AnatomicalFrame, FrameSource, LandmarkSet, anatomical_frame, cardan_zxy, relative_motion,
 };
+use crate::model::Study;
 use crate::track::FrameStatus;
 
 use super::state::AppState;
@@ -146,6 +154,7 @@ pub struct Plots {
     /// positions sit far from zero and would flatten every curve).
     pub from_first: bool,
     cache: Option<(CacheKey, Option<DofSeries>)>,
+    report: Option<(CacheKey, Result<KinematicsReport, String>)>,
 }
 
 impl Default for Plots {
@@ -154,6 +163,7 @@ impl Default for Plots {
             reference: None,
             from_first: true,
             cache: None,
+            report: None,
         }
     }
 }
@@ -164,13 +174,14 @@ type CacheKey = (u64, usize, Option<usize>);
 /// One curve: legend name, colour, `(time s, value)` points.
 type Curve = (&'static str, Color32, Vec<[f64; 2]>);
 
-/// What the three plots share: size, linked time axis and cursor.
+/// What the plots share: size, linked time axis, cursor and event starts (s).
 struct PlotFrame {
     height: f32,
     width: f32,
     link: egui::Id,
     t_max: f64,
     now: f64,
+    events: Vec<f64>,
 }
 
 impl PlotFrame {
@@ -211,6 +222,13 @@ impl PlotFrame {
                         .radius(2.0),
                 );
             }
+            for &t in &self.events {
+                p.add(
+                    VLine::new("", t)
+                        .color(Color32::from_rgb(230, 70, 70))
+                        .width(1.5),
+                );
+            }
             p.add(
                 VLine::new("", self.now)
                     .color(Color32::from_gray(200))
@@ -225,12 +243,67 @@ impl PlotFrame {
     }
 }
 
+/// The `biplane kinematics` report of bone `bone` relative to bone `reference` from the poses
+/// of `state`, or why there is none (no landmarks, no poses of one of the bones).
+pub fn pair_report(
+    study: &Study,
+    landmarks: Option<&LandmarkSet>,
+    state: &AppState,
+    bone: usize,
+    reference: usize,
+) -> Result<KinematicsReport, String> {
+    let landmarks = landmarks.ok_or("no landmarks: the point path needs anatomical frames")?;
+    let name = |i: usize| {
+        state
+            .bones
+            .get(i)
+            .map(|b| b.name.clone())
+            .ok_or("no such bone")
+    };
+    let options = KinematicsOptions {
+        pair: Pair {
+            moving: name(bone)?,
+            reference: name(reference)?,
+        },
+        ..KinematicsOptions::default()
+    };
+    kinematics(
+        study,
+        landmarks,
+        &state.pose_table(),
+        std::path::Path::new("the poses on screen"),
+        &options,
+    )
+    .map_err(|e| e.to_string())
+}
+
 impl Plots {
-    /// Shows the plots of the selected bone; returns a frame to jump to when a plot was
-    /// clicked.
+    /// The kinematics report plotted (selected bone relative to the reference bone), if any.
+    pub fn report(&self) -> Option<&KinematicsReport> {
+        self.report.as_ref()?.1.as_ref().ok()
+    }
+
+    /// The first frame of the next event after `frame` (wrapping around), if there are any.
+    pub fn next_event(&self, frame: usize) -> Option<usize> {
+        let r = self.report()?;
+        let starts: Vec<usize> = r
+            .events
+            .iter()
+            .filter_map(|e| r.rows.get(e.start_index).map(|row| row.frame))
+            .collect();
+        starts
+            .iter()
+            .copied()
+            .find(|&f| f > frame)
+            .or_else(|| starts.first().copied())
+    }
+
+    /// Shows the plots of the selected bone of `study`; returns a frame to jump to when a plot
+    /// was clicked or "next event" pressed.
     pub fn show(
         &mut self,
         ui: &mut egui::Ui,
+        study: &Study,
         state: &AppState,
         landmarks: Option<&LandmarkSet>,
     ) -> Option<usize> {
@@ -263,21 +336,48 @@ impl Plots {
         if self.cache.as_ref().is_none_or(|(k, _)| *k != key) {
             self.cache = Some((key, dof_series(state, landmarks, bone, self.reference)));
         }
+        if self.report.as_ref().is_none_or(|(k, _)| *k != key) {
+            self.report = self
+                .reference
+                .map(|r| (key, pair_report(study, landmarks, state, bone, r)));
+        }
         let Some((_, Some(series))) = &self.cache else {
             ui.label("No poses to plot yet: set a pose or track some frames.");
             return None;
         };
+        let mut jump = None;
+        let next = self.next_event(state.current_frame);
         ui.horizontal(|ui| {
             ui.label(&series.title);
             ui.checkbox(&mut self.from_first, "change from the first sample");
+            match self.report.as_ref().map(|(_, r)| r) {
+                Some(Ok(r)) => {
+                    ui.separator();
+                    ui.label(format!("point {}: {} events", r.point, r.events.len()));
+                    if ui
+                        .add_enabled(!r.events.is_empty(), egui::Button::new("next event"))
+                        .clicked()
+                    {
+                        jump = next;
+                    }
+                }
+                Some(Err(e)) => {
+                    ui.separator();
+                    ui.weak(format!("no point path: {e}"));
+                }
+                None => {}
+            }
         });
+        let report = self.report();
         let now = state.time_s(state.current_frame);
         let t_max = state.time_s(state.frame_count.saturating_sub(1)).max(1e-3);
         let link = ui.scope_id().with("plots-x");
         // Exactly the room left: a plot smaller than its resizable panel would shrink the panel
         // frame after frame.
         let height = ui.available_height().max(60.0);
-        let width = ((ui.available_width() - 2.0 * ui.spacing().item_spacing.x) / 3.0).max(80.0);
+        let plots = if report.is_some() { 4.0 } else { 3.0 };
+        let width = ((ui.available_width() - (plots - 1.0) * ui.spacing().item_spacing.x) / plots)
+            .max(80.0);
         let names = [
             ["flexion (Z)", "varus (X)", "rotation (Y)"],
             ["X", "Y", "Z"],
@@ -308,6 +408,7 @@ impl Plots {
             link,
             t_max,
             now,
+            events: report.map_or(Vec::new(), |r| r.events.iter().map(|e| e.start_s).collect()),
         };
         let mut clicked = None;
         ui.horizontal(|ui| {
@@ -325,7 +426,14 @@ impl Plots {
             ));
             let cost = vec![("cost", Color32::from_rgb(230, 160, 40), series.cost.clone())];
             clicked = clicked.or(frame.show(ui, "cost", "cost", &cost));
+            if let Some(r) = report {
+                // The report's rows are the frames of the relative motion, as the series'.
+                let point: [Vec<f64>; 3] =
+                    std::array::from_fn(|k| r.rows.iter().map(|row| row.point_mm[k]).collect());
+                clicked =
+                    clicked.or(frame.show(ui, "point", "point (mm)", &curves(&point, names[1])));
+            }
         });
-        clicked.map(|pt| (pt.x.max(0.0) * state.frame_rate_hz).round() as usize)
+        jump.or(clicked.map(|pt| (pt.x.max(0.0) * state.frame_rate_hz).round() as usize))
     }
 }
