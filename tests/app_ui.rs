@@ -471,8 +471,8 @@ fn the_point_path_is_plotted_relative_to_a_reference_bone_and_exports_as_csv() {
         .expect("the radius row")
         .click();
     h.step();
-    // Hand-set poses in frames 0-5 of the radius and the humerus: the radius slides 1 mm a
-    // frame along lab X.
+    // Hand-set poses in frames 0-11 of the radius and the humerus: the radius jumps 10 mm
+    // along lab X between frames 5 and 6 (a dislocation), still otherwise.
     let s = app_mut(&mut h).state_mut().unwrap();
     let (radius, humerus) = (
         s.bone_index("radius").unwrap(),
@@ -482,8 +482,9 @@ fn the_point_path_is_plotted_relative_to_a_reference_bone_and_exports_as_csv() {
         s.pose_at(radius, 0).unwrap(),
         s.pose_at(humerus, 0).unwrap(),
     );
-    for f in 1..6 {
-        let shift = Pose::from_translation(glam::DVec3::new(f as f64, 0.0, 0.0));
+    for f in 1..12 {
+        let x = if f >= 6 { 10.0 } else { 0.0 };
+        let shift = Pose::from_translation(glam::DVec3::new(x, 0.0, 0.0));
         s.set_initial_pose(radius, f, shift.then_after(&r0));
         s.set_initial_pose(humerus, f, h0);
     }
@@ -493,13 +494,24 @@ fn the_point_path_is_plotted_relative_to_a_reference_bone_and_exports_as_csv() {
     let report = app(&h)
         .kinematics_report()
         .expect("a point path is plotted");
-    assert_eq!(report.rows.len(), 6);
+    assert_eq!(report.rows.len(), 12);
     let p = |i: usize| glam::DVec3::from_array(report.rows[i].point_mm);
     assert!(
-        ((p(5) - p(0)).length() - 5.0).abs() < 1e-6,
-        "the point moved 5 mm: {:?} -> {:?}",
+        ((p(11) - p(0)).length() - 10.0).abs() < 1e-6,
+        "the point moved 10 mm: {:?} -> {:?}",
         p(0),
-        p(5)
+        p(11)
+    );
+    assert_eq!(report.events.len(), 1, "{:?}", report.events);
+    let e = report.events[0];
+    assert!((e.displacement_mm - 10.0).abs() < 1e-6, "{e:?}");
+    assert!(e.start_index <= 6 && e.end_index >= 5, "{e:?}");
+    h.get_by_label("next event").click();
+    h.step();
+    assert_eq!(
+        app(&h).state().unwrap().current_frame,
+        e.start_index,
+        "jumped to the event"
     );
     h.remove_cursor();
     h.step();
@@ -509,5 +521,5 @@ fn the_point_path_is_plotted_relative_to_a_reference_bone_and_exports_as_csv() {
     assert!(app_mut(&mut h).export_kinematics_csv(&csv));
     let text = std::fs::read_to_string(&csv).unwrap();
     assert!(text.starts_with("frame,time_s,flexion_deg,"), "{text}");
-    assert_eq!(text.lines().count(), 7, "header and six frames");
+    assert_eq!(text.lines().count(), 13, "header and twelve frames");
 }

@@ -1441,7 +1441,8 @@ impl Session {
     fn panels(&mut self, ui: &mut egui::Ui, settings: &mut UiSettings) {
         egui::Panel::bottom("timeline").show(ui, |ui| {
             ui.add_space(2.0);
-            self.timeline.show(ui, &mut self.state);
+            let events = self.plots.event_frames();
+            self.timeline.show(ui, &mut self.state, &events);
             ui.add_space(2.0);
         });
         if settings.show_plots {

@@ -283,14 +283,21 @@ impl Plots {
         self.report.as_ref()?.1.as_ref().ok()
     }
 
+    /// The first and last frame of each event of the point plotted.
+    pub fn event_frames(&self) -> Vec<(usize, usize)> {
+        let Some(r) = self.report() else {
+            return Vec::new();
+        };
+        let frame = |i: usize| r.rows.get(i).map(|row| row.frame);
+        r.events
+            .iter()
+            .filter_map(|e| Some((frame(e.start_index)?, frame(e.end_index)?)))
+            .collect()
+    }
+
     /// The first frame of the next event after `frame` (wrapping around), if there are any.
     pub fn next_event(&self, frame: usize) -> Option<usize> {
-        let r = self.report()?;
-        let starts: Vec<usize> = r
-            .events
-            .iter()
-            .filter_map(|e| r.rows.get(e.start_index).map(|row| row.frame))
-            .collect();
+        let starts: Vec<usize> = self.event_frames().into_iter().map(|(a, _)| a).collect();
         starts
             .iter()
             .copied()

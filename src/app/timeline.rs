@@ -59,8 +59,9 @@ impl Timeline {
         changed
     }
 
-    /// Shows the controls and the scrubber.
-    pub fn show(&mut self, ui: &mut egui::Ui, state: &mut AppState) {
+    /// Shows the controls and the scrubber, with `events` (first and last frame of each
+    /// dislocation / subluxation episode) as red bands.
+    pub fn show(&mut self, ui: &mut egui::Ui, state: &mut AppState, events: &[(usize, usize)]) {
         let n = state.frame_count;
         ui.horizontal(|ui| {
             if ui.button("|<").on_hover_text("first frame").clicked() {
@@ -134,6 +135,16 @@ impl Timeline {
         let painter = ui.painter_at(rect);
         painter.rect_filled(rect, 3.0, Color32::from_gray(35));
         let w = (rect.width() / n as f32).max(1.0);
+        for &(a, b) in events {
+            painter.rect_filled(
+                Rect::from_min_max(
+                    pos2(x_of(a) - w / 2.0, rect.top()),
+                    pos2(x_of(b) + w / 2.0, rect.bottom()),
+                ),
+                0.0,
+                Color32::from_rgba_unmultiplied(230, 70, 70, 70),
+            );
+        }
         for f in 0..n {
             let Some(c) = frame_marker(state, f) else {
                 continue;
