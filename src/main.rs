@@ -388,7 +388,7 @@ fn parse_size(text: &str) -> Result<(u32, u32), String> {
 }
 
 fn landmarks_for(study: &Study, path: Option<&Path>) -> anyhow::Result<LandmarkSet> {
-    Ok(match path {
+    Ok(match path.or(study.landmarks.as_deref()) {
         Some(p) => read_landmarks(p)?,
         None => kinematics::study_landmarks(study, Side::Right)?,
     })

@@ -220,3 +220,43 @@ fn compare_reports_known_perturbations_and_their_repeatability() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--margin-mm"));
 }
+
+/// A landmark file named in study.json is what the report's frames come from when no
+/// `--landmarks` is given.
+#[test]
+fn landmarks_named_in_the_study_file_are_used() {
+    use biplane::kinematics::Side;
+    use biplane::kinematics::landmarks::write_landmarks;
+    use biplane::kinematics::suggest::suggest_arm;
+
+    let dir = tempfile::tempdir().unwrap();
+    let demo = write_demo(
+        dir.path(),
+        Trial::PhantomRotation,
+        DemoSize::Small,
+        1,
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let study = load_study(&demo.study_file).unwrap();
+    assert_eq!(study.landmarks, None);
+    let set = suggest_arm(
+        study.labels.as_ref().unwrap(),
+        study.ct.as_ref().unwrap(),
+        Side::Right,
+    )
+    .unwrap();
+    write_landmarks(&dir.path().join("lm.json"), &set).unwrap();
+    let text = std::fs::read_to_string(&demo.study_file).unwrap();
+    let mut json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    json["landmarks"] = serde_json::Value::String("lm.json".into());
+    std::fs::write(&demo.study_file, json.to_string()).unwrap();
+
+    let study = load_study(&demo.study_file).unwrap();
+    assert_eq!(
+        study.landmarks.as_deref(),
+        Some(dir.path().join("lm.json").as_path())
+    );
+    let (_, note) = bone_frames(&study, &["radius".into()], None).unwrap();
+    assert!(note.contains("lm.json"), "{note}");
+}

@@ -75,6 +75,7 @@ fn study() -> Study {
         bones: Vec::new(),
         views: Vec::new(),
         source: None,
+        landmarks: None,
     }
 }
 

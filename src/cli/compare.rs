@@ -58,7 +58,7 @@ pub fn bone_frames(
     names: &[String],
     landmarks: Option<&Path>,
 ) -> Result<(BTreeMap<String, BoneFrame>, String), TrackError> {
-    let (set, note) = match landmarks {
+    let (set, note) = match landmarks.or(study.landmarks.as_deref()) {
         Some(p) => (read_landmarks(p)?, format!("from {}", p.display())),
         None => match (&study.ct, &study.labels) {
             (Some(ct), Some(labels)) => match suggest_arm(labels, ct, Side::Right) {

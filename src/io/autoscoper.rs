@@ -212,6 +212,7 @@ pub fn load_autoscoper_cfg(path: &Path) -> Result<Study, LoadError> {
         bones,
         views,
         source: Some(path.to_path_buf()),
+        landmarks: None,
     })
 }
 

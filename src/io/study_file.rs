@@ -39,6 +39,10 @@ pub struct StudyFile {
     pub bone_volumes: Vec<BoneVolumeRef>,
     /// The views.
     pub views: Vec<ViewEntry>,
+    /// Landmark file (the `biplane` landmark JSON, CT mm), read by the kinematics and the
+    /// validation report when no other landmark file is given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub landmarks: Option<PathBuf>,
 }
 
 /// A volume file, relative to the study file.
@@ -219,6 +223,7 @@ pub fn load_study(path: &Path) -> Result<Study, LoadError> {
         bones,
         views,
         source: Some(path.to_path_buf()),
+        landmarks: file.landmarks.as_ref().map(|l| base.join(l)),
     })
 }
 

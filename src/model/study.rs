@@ -54,6 +54,8 @@ pub struct Study {
     pub views: Vec<View>,
     /// The file the study was read from, if any.
     pub source: Option<PathBuf>,
+    /// The study's landmark file (absolute), when its study file names one.
+    pub landmarks: Option<PathBuf>,
 }
 
 impl Study {

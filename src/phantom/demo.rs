@@ -282,10 +282,7 @@ pub fn write_demo(
 
 /// The study file's content.
 fn study(trial: Trial, size: DemoSize, seed: u64, views: &[CArmView; 2]) -> StudyFile {
-    let size_name = match size {
-        DemoSize::Small => "small",
-        DemoSize::Full => "full",
-    };
+    let size_name = size.name();
     StudyFile {
         format: STUDY_FORMAT.to_string(),
         name: format!(
@@ -314,6 +311,7 @@ fn study(trial: Trial, size: DemoSize, seed: u64, views: &[CArmView; 2]) -> Stud
                 camera: CameraEntry::inline(&v.camera),
             })
             .collect(),
+        landmarks: None,
     }
 }
 

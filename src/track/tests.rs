@@ -220,6 +220,7 @@ fn tracker_follows_motion_with_a_delayed_lat_view() {
         bones: Vec::new(),
         views,
         source: None,
+        landmarks: None,
     };
     let models = BTreeMap::from([("bone".to_string(), model.clone())]);
     let settings = RegistrationSettings {
