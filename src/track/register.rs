@@ -44,6 +44,9 @@ pub struct RegistrationSettings {
     pub seed: u64,
     /// Tracking only: start each frame from the constant-velocity prediction (true) or from
     /// the last good pose (false; the velocity still compensates the later views' delay).
+    /// Off by default: on the full phantom-rotation demo (25 frames, beads removed) the
+    /// extrapolation carried the errors of the weakly seen long-axis rotation forward (radius
+    /// 25.6 deg mean against 12.5 deg without, ulna 2.1 against 1.4 deg).
     pub extrapolate: bool,
 }
 
@@ -62,7 +65,7 @@ impl Default for RegistrationSettings {
             roi_margin_px: 24.0,
             restarts: 0,
             seed: 1,
-            extrapolate: true,
+            extrapolate: false,
         }
     }
 }

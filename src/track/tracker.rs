@@ -1,5 +1,6 @@
 //! Frame-by-frame tracking of several bones: each frame's views are loaded and pre-processed
-//! once, every bone starts from a constant-velocity prediction (or its start pose / keyframe),
+//! once, every bone starts from its last good pose, or its constant-velocity prediction when
+//! `RegistrationSettings::extrapolate` is on (or its start pose / keyframe),
 //! later views are compensated for the bone's motion during their exposure delay, and every
 //! result gets a status. A suspect or failed frame is retried once with a wide search from the
 //! last good pose.
@@ -7,7 +8,7 @@
 //! The "suspect" rule: a frame is suspect when its cost exceeds `1.5 x` the median of the last
 //! eight costs plus 0.02 (the optimiser fell into another basin: the match got visibly worse),
 //! or when it moved more than `4 x` the median recent step plus 2 deg / 2 mm away from the
-//! constant-velocity prediction (a jump no smooth motion explains). It is failed when its cost
+//! prediction (last pose, or the constant-velocity one) (a jump no smooth motion explains). It is failed when its cost
 //! exceeds [`FAIL_COST_PER_VIEW`] per view (no real match) or the bone left every view.
 
 use std::collections::BTreeMap;
