@@ -7,9 +7,9 @@
 //!
 //! The "suspect" rule: a frame is suspect when its cost exceeds `1.5 x` the median of the last
 //! eight costs plus 0.02 (the optimiser fell into another basin: the match got visibly worse),
-//! or when it moved more than `4 x` the median recent step plus 2 deg / 2 mm away from the
-//! prediction (last pose, or the constant-velocity one) (a jump no smooth motion explains). It is failed when its cost
-//! exceeds [`FAIL_COST_PER_VIEW`] per view (no real match) or the bone left every view.
+//! or when it moved more than `4 x` the median recent step plus 2 deg / 2 mm away from its
+//! starting prediction (a jump no smooth motion explains). It is failed when its cost exceeds
+//! [`FAIL_COST_PER_VIEW`] per view (no real match) or the bone left every view.
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
