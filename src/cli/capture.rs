@@ -24,7 +24,7 @@ use crate::track::{
     RegistrationSettings, TrackContext, TrackError, ViewFrame, bone_models, register,
 };
 
-use super::track::{perturb, truth_path};
+use super::track::{perturb, pose_from, truth_path};
 
 /// Error below which a trial counts as captured (deg and mm alike).
 pub const CAPTURE_TOLERANCE: f64 = 0.5;
@@ -75,14 +75,7 @@ pub fn run_capture(
     let model = &models[bone];
     let truth_file = truth_path(study_path);
     let truth = read_pose_csv(&truth_file)?;
-    let pose_at = |frame: usize| {
-        truth.pose(bone, frame).map(|r| r.pose).ok_or_else(|| {
-            TrackError::Setup(format!(
-                "{} has no pose of {bone} at frame {frame}",
-                truth_file.display()
-            ))
-        })
-    };
+    let pose_at = |frame: usize| pose_from(&truth, &truth_file, bone, frame);
     let frame = config.frame;
     let truth_pose = pose_at(frame)?;
     let pivot = model.centroid_ct();

@@ -67,7 +67,13 @@ pub fn truth_path(study: &Path) -> PathBuf {
     study.with_file_name("truth.csv")
 }
 
-fn pose_from(table: &PoseTable, path: &Path, bone: &str, frame: usize) -> Result<Pose, TrackError> {
+/// The pose of `bone` at `frame` in `table` (read from `path`), or an error naming both.
+pub(crate) fn pose_from(
+    table: &PoseTable,
+    path: &Path,
+    bone: &str,
+    frame: usize,
+) -> Result<Pose, TrackError> {
     table.pose(bone, frame).map(|r| r.pose).ok_or_else(|| {
         TrackError::Setup(format!(
             "{} has no pose of {bone} at frame {frame}",
