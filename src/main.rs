@@ -15,9 +15,10 @@ use biplane::app::{BiplaneApp, StudySource};
 use biplane::cli::kinematics::{KinematicsOptions, Pair};
 use biplane::cli::multict::MultiCtOptions;
 use biplane::cli::{
-    bench, capture, compare, demo, drr, info, kinematics, multict, rsa, track, validate,
+    bench, capture, compare, demo, drr, info, kinematics, multict, rsa, scan, track, validate,
 };
 use biplane::drr::{Backend, create_renderer};
+use biplane::track::preprocess::PreprocessOptions;
 use biplane::io::atomic::write_atomic;
 use biplane::io::pose_csv::{PoseTable, read_pose_csv};
 use biplane::io::study_file::load_study;
@@ -145,6 +146,10 @@ enum Command {
         /// Continue an interrupted run in --out.
         #[arg(long)]
         resume: bool,
+        /// X-ray pre-processing (JSON; fields left out keep their defaults), e.g.
+        /// `{"inpaint_beads": false}` to leave the beads in, `{"background_sigma_px": 60}`.
+        #[arg(long)]
+        preprocess: Option<PathBuf>,
         /// DRR backend.
         #[arg(long, value_enum, default_value_t = Backend::Auto)]
         backend: Backend,
@@ -321,11 +326,49 @@ enum BenchCommand {
         /// Trials per size.
         #[arg(long, default_value_t = 20)]
         trials: usize,
+        /// X-ray pre-processing (JSON; fields left out keep their defaults), e.g.
+        /// `{"inpaint_beads": false}` to leave the beads in, `{"background_sigma_px": 60}`.
+        #[arg(long)]
+        preprocess: Option<PathBuf>,
         /// DRR backend.
         #[arg(long, value_enum, default_value_t = Backend::Auto)]
         backend: Backend,
         /// Registration settings (JSON; fields left out keep their defaults). Default: the
         /// defaults for the study's image width.
+        #[arg(long)]
+        settings: Option<PathBuf>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The cost of one demo frame along each degree of freedom through the truth: the rise
+    /// one step away per view and the fitted minimum (how well each DOF is seen).
+    Scan {
+        /// A demo study (it needs `truth.csv` beside it).
+        study: PathBuf,
+        /// Bone to scan.
+        #[arg(long, default_value = "radius")]
+        bone: String,
+        /// Frame to scan.
+        #[arg(long, default_value_t = 0)]
+        frame: usize,
+        /// Step along each cut (deg and mm).
+        #[arg(long, default_value_t = 0.5)]
+        step: f64,
+        /// Pyramid level (0 = full resolution). Default: the settings' finest level.
+        #[arg(long)]
+        level: Option<u32>,
+        /// Model the other bones at their true poses in every view, as tracking does.
+        #[arg(long)]
+        others: bool,
+        /// X-ray pre-processing (JSON; fields left out keep their defaults), e.g.
+        /// `{"inpaint_beads": false}` to leave the beads in, `{"background_sigma_px": 60}`.
+        #[arg(long)]
+        preprocess: Option<PathBuf>,
+        /// DRR backend.
+        #[arg(long, value_enum, default_value_t = Backend::Auto)]
+        backend: Backend,
+        /// Registration settings (JSON), for the similarity, levels and ROI margin.
         #[arg(long)]
         settings: Option<PathBuf>,
         /// Print JSON.
@@ -415,6 +458,16 @@ fn registration_settings(
             Ok(RegistrationSettings::for_image_width(width))
         }
     }
+}
+
+/// The pre-processing options from a JSON file, or the defaults.
+fn preprocess_options(file: Option<&Path>) -> anyhow::Result<PreprocessOptions> {
+    let Some(f) = file else {
+        return Ok(PreprocessOptions::default());
+    };
+    let text = std::fs::read_to_string(f).with_context(|| format!("cannot read {}", f.display()))?;
+    serde_json::from_str(&text)
+        .with_context(|| format!("{}: not valid pre-processing options", f.display()))
 }
 
 fn print_json(value: &impl serde::Serialize) -> anyhow::Result<()> {
@@ -578,6 +631,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             init,
             out,
             resume,
+            preprocess,
             backend,
         } => {
             let renderer = create_renderer(backend)?;
@@ -590,6 +644,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 init,
                 out,
                 resume,
+                preprocess: preprocess_options(preprocess.as_deref())?,
             };
             let cancel = AtomicBool::new(false);
             let mut bar = ProgressBar::default();
@@ -694,6 +749,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     frame,
                     sizes,
                     trials,
+                    preprocess,
                     backend,
                     settings,
                     json,
@@ -706,6 +762,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 frame,
                 sizes,
                 trials,
+                preprocess: preprocess_options(preprocess.as_deref())?,
             };
             let rows = capture::run_capture(
                 &study,
@@ -716,6 +773,34 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             )?;
             eprintln!();
             print_report(&rows, json, |r| capture::format_capture(r))?;
+        }
+        Command::Bench {
+            what:
+                BenchCommand::Scan {
+                    study,
+                    bone,
+                    frame,
+                    step,
+                    level,
+                    others,
+                    preprocess,
+                    backend,
+                    settings,
+                    json,
+                },
+        } => {
+            let renderer = create_renderer(backend)?;
+            let settings = registration_settings(&study, settings.as_deref())?;
+            let config = scan::ScanConfig {
+                bone,
+                frame,
+                step,
+                level,
+                others,
+                preprocess: preprocess_options(preprocess.as_deref())?,
+            };
+            let rows = scan::run_scan(&study, &config, &settings, renderer.as_ref())?;
+            print_report(&rows, json, |r| scan::format_scan(r, step))?;
         }
         Command::Kinematics {
             study,

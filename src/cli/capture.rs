@@ -3,28 +3,21 @@
 //! of that many degrees about the centroid plus a random translation of that many mm), the
 //! frame is registered with the first-frame (wide) settings, and a trial counts as captured
 //! when it ends within 0.5 deg and 0.5 mm of the truth.
-//!
-//! The LAT view of a moving demo trial sees the bone 40 ms after the AP view. A tracker knows
-//! that motion from the neighbouring frames; here it is taken from the truth of the next frame
-//! (the last frame uses the previous one), so that the figure measures the optimiser's reach
-//! and not the lag model.
+//! The LAT view's delay is modelled from the neighbouring truth ([`super::truth_frame`]), so
+//! the figure measures the optimiser's reach and not the lag model.
 
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
-use crate::drr::{BoneModelOptions, DrrRenderer};
-use crate::io::pose_csv::read_pose_csv;
-use crate::io::study_file::load_study;
-use crate::track::motion::{fraction_of_motion, motion_between, motion_size};
+use crate::drr::DrrRenderer;
+use crate::track::motion::{motion_between, motion_size};
 use crate::track::preprocess::PreprocessOptions;
-use crate::track::tracker::load_frame;
 use crate::track::tracker::median;
-use crate::track::{
-    RegistrationSettings, TrackContext, TrackError, ViewFrame, bone_models, register,
-};
+use crate::track::{RegistrationSettings, TrackError, register};
 
-use super::track::{perturb, pose_from, truth_path};
+use super::track::perturb;
+use super::truth_frame::TruthFrame;
 
 /// Error below which a trial counts as captured (deg and mm alike).
 pub const CAPTURE_TOLERANCE: f64 = 0.5;
@@ -40,6 +33,8 @@ pub struct CaptureConfig {
     pub sizes: Vec<f64>,
     /// Trials per size; trial `k` uses seed `k + 1`.
     pub trials: usize,
+    /// X-ray pre-processing (and bead removal from the CT with it).
+    pub preprocess: PreprocessOptions,
 }
 
 /// The outcome of one perturbation size.
@@ -69,46 +64,17 @@ pub fn run_capture(
     renderer: &dyn DrrRenderer,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Vec<CaptureRow>, TrackError> {
-    let study = load_study(study_path)?;
-    let bone = config.bone.as_str();
-    let models = bone_models(&study, &[bone.to_string()], &BoneModelOptions::default())?;
-    let model = &models[bone];
-    let truth_file = truth_path(study_path);
-    let truth = read_pose_csv(&truth_file)?;
-    let pose_at = |frame: usize| pose_from(&truth, &truth_file, bone, frame);
-    let frame = config.frame;
-    let truth_pose = pose_at(frame)?;
-    let pivot = model.centroid_ct();
-    // Per-frame motion of the bone at this frame, from the neighbouring truth.
-    let velocity = match pose_at(frame + 1) {
-        Ok(next) => motion_between(&truth_pose, &next),
-        Err(_) if frame > 0 => motion_between(&pose_at(frame - 1)?, &truth_pose),
-        Err(e) => return Err(e),
-    };
-    let ctx = TrackContext::new(
-        &study,
-        &models,
-        renderer,
+    let setup = TruthFrame::load(
+        study_path,
+        &config.bone,
+        config.frame,
         settings,
-        PreprocessOptions::default(),
-    );
-    let images = load_frame(&ctx, frame)?;
-    let t0 = study.views.first().map_or(0.0, |v| v.time_offset_s);
-    let views: Vec<ViewFrame<'_>> = study
-        .views
-        .iter()
-        .zip(&images)
-        .map(|(v, image)| ViewFrame {
-            camera: &v.camera,
-            image,
-            lag: fraction_of_motion(
-                &velocity,
-                (v.time_offset_s - t0) * study.frame_rate_hz,
-                truth_pose.apply(pivot),
-            ),
-            others: &[],
-        })
-        .collect();
+        renderer,
+        false,
+        config.preprocess,
+    )?;
+    let (model, truth_pose, pivot) = (setup.model(), setup.truth, setup.pivot_ct);
+    let views = setup.views(&[]);
     let total = config.sizes.len() * config.trials;
     let mut rows = Vec::new();
     for (si, &size) in config.sizes.iter().enumerate() {

@@ -11,5 +11,7 @@ pub mod kinematics;
 pub mod multict;
 pub mod open;
 pub mod rsa;
+pub mod scan;
 pub mod track;
+pub mod truth_frame;
 pub mod validate;

@@ -199,6 +199,18 @@ pub struct TrackArgs {
     pub out: PathBuf,
     /// Continue an interrupted run in `out`.
     pub resume: bool,
+    /// X-ray pre-processing; its `inpaint_beads` also decides whether the bone models lose
+    /// their beads.
+    pub preprocess: PreprocessOptions,
+}
+
+/// The bone-model options that go with `preprocess`: beads are taken out of the CT exactly
+/// when they are taken out of the frames.
+pub fn model_options(preprocess: &PreprocessOptions) -> BoneModelOptions {
+    BoneModelOptions {
+        inpaint_beads: preprocess.inpaint_beads,
+        ..BoneModelOptions::default()
+    }
 }
 
 /// Summary of a tracking run.
@@ -235,7 +247,7 @@ pub fn run_track(
         &["cost", "status", "evaluations", "ms"],
         args.resume,
     )?;
-    let models = bone_models(&study, &args.bones, &BoneModelOptions::default())?;
+    let models = bone_models(&study, &args.bones, &model_options(&args.preprocess))?;
     // Resume: each bone restarts after its last written frame, from that pose.
     let mut start_poses = BTreeMap::new();
     let mut from = args.from;
@@ -275,13 +287,7 @@ pub fn run_track(
         start_poses,
         keyframes: BTreeMap::new(),
     };
-    let ctx = TrackContext::new(
-        &study,
-        &models,
-        renderer,
-        settings,
-        PreprocessOptions::default(),
-    );
+    let ctx = TrackContext::new(&study, &models, renderer, settings, args.preprocess);
     let started = Instant::now();
     let mut summary = TrackSummary {
         done: 0,

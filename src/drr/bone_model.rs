@@ -12,6 +12,7 @@ use glam::{DMat4, DVec3};
 
 use super::DrrError;
 use super::occupancy::Occupancy;
+use crate::kinematics::fit::{PrincipalAxes, principal_axes};
 use crate::model::{BoneLabels, Volume};
 
 /// Attenuation of water per mm, the scale of the HU -> attenuation conversion.
@@ -91,6 +92,7 @@ pub struct BoneModel {
     volume: Volume,
     index_from_ct: DMat4,
     centroid_ct: DVec3,
+    axes: Option<PrincipalAxes>,
     step_mm: f64,
     occupancy: Occupancy,
     id: u64,
@@ -255,9 +257,24 @@ impl BoneModel {
             )));
         }
         let min_spacing = volume.spacing.min_element();
+        let [nx, ny, _] = volume.dims;
+        let points: Vec<DVec3> = volume
+            .data
+            .iter()
+            .enumerate()
+            .filter(|&(_, &mu)| mu > 0.0)
+            .map(|(n, _)| {
+                volume.ct_point(DVec3::new(
+                    (n % nx) as f64,
+                    ((n / nx) % ny) as f64,
+                    (n / (nx * ny)) as f64,
+                ))
+            })
+            .collect();
         Ok(Self {
             index_from_ct: volume.index_to_ct.inverse(),
             centroid_ct: volume.ct_point(centroid_index),
+            axes: principal_axes(&points).ok(),
             step_mm: 0.5 * min_spacing,
             occupancy: Occupancy::new(volume.dims, &volume.data),
             id: NEXT_MODEL_ID.fetch_add(1, Ordering::Relaxed),
@@ -278,6 +295,12 @@ impl BoneModel {
     /// Centroid (CT mm) of the bone's voxels (the labelled voxels, or the positive ones).
     pub fn centroid_ct(&self) -> DVec3 {
         self.centroid_ct
+    }
+
+    /// Principal axes (CT frame) of the voxels of positive attenuation, by decreasing
+    /// extent; `None` when there are too few such voxels.
+    pub fn principal_axes(&self) -> Option<&PrincipalAxes> {
+        self.axes.as_ref()
     }
 
     /// Axis-aligned CT-frame box `[min, max]` (mm) of the sub-volume's voxel extent.

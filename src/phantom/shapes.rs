@@ -21,6 +21,26 @@ fn ball(c: DVec3, r: f64) -> Shape {
     Shape::Sphere { c, r }
 }
 
+/// A border (crest) along the shaft segment from `a` (radius `ra`) to `b` (radius `rb`): a
+/// thin round cone of radius `ridge` standing `rise` mm proud of the shaft in the transverse
+/// direction `toward` (A frame, x-y plane). Blended into the shaft, three of them turn its
+/// round section into the rounded triangle of a real forearm bone, whose corners show where
+/// the bone has turned about its own axis.
+fn border(a: DVec3, ra: f64, b: DVec3, rb: f64, toward: [f64; 2], rise: f64, ridge: f64) -> Shape {
+    let dir = DVec3::new(toward[0], toward[1], 0.0).normalize();
+    cone(
+        a + dir * (ra + rise - ridge),
+        ridge,
+        b + dir * (rb + rise - ridge),
+        ridge,
+    )
+}
+
+/// The point `s` of the way from `a` to `b`, with the radius interpolated likewise.
+fn along(a: DVec3, ra: f64, b: DVec3, rb: f64, s: f64) -> (DVec3, f64) {
+    (a.lerp(b, s), ra + (rb - ra) * s)
+}
+
 /// Centre (A, mm) and radius of the capitellum, the ball the radial head turns on.
 pub const CAPITELLUM: (DVec3, f64) = (DVec3::new(-13.0, -3.0, 0.0), 10.0);
 
@@ -78,34 +98,56 @@ pub fn humerus() -> Shape {
     ])
 }
 
-/// The radius: a dished radial head on the forearm axis, neck, tuberosity (anteromedial), a
-/// shaft bowed laterally with an interosseous crest facing the ulna, and the distal flare with
-/// the radial styloid.
+/// The radius: an oval, dished radial head on the forearm axis, neck, the bicipital tuberosity
+/// standing out anteromedially below the neck, a shaft bowed laterally whose section is a
+/// rounded triangle (a sharp interosseous border facing the ulna, anterior and posterior
+/// borders), and the distal flare with the radial styloid.
 pub fn radius() -> Shape {
     let c = RADIAL_HEAD_CENTRE;
     let head = Shape::Subtract {
-        base: Box::new(Shape::Cylinder {
-            a: v(c.x, c.y, -11.5),
-            b: v(c.x, c.y, -23.0),
-            r: 10.5,
+        // Wider side to side than front to back (about 23 x 21 mm), like a real radial head.
+        base: Box::new(Shape::Scaled {
+            inner: Box::new(Shape::Cylinder {
+                a: v(c.x, c.y, -11.5),
+                b: v(c.x, c.y, -23.0),
+                r: 11.5,
+            }),
+            centre: c,
+            scale: v(1.0, 0.9, 1.0),
         }),
         // The dish that fits the capitellum (cartilage gap included).
         cut: Box::new(ball(CAPITELLUM.0, CAPITELLUM.1 + 3.0)),
         k: 1.0,
     };
+    // The shaft's axis: neck, then bowing laterally down to the distal flare.
+    let (p1, p2, p3, p4) = (
+        v(-12.0, -1.0, -38.0),
+        v(-18.5, -1.5, -100.0),
+        v(-21.5, -1.0, -165.0),
+        v(-20.0, 0.0, -215.0),
+    );
+    let (r1, r2, r3, r4) = (6.3, 6.5, 7.5, 10.0);
+    let (q1, s1) = along(p1, r1, p2, r2, 0.3);
+    let (q2, s2) = along(p3, r3, p4, r4, 0.4);
+    let (q3, s3) = along(p1, r1, p2, r2, 0.5);
+    let (q4, s4) = along(p3, r3, p4, r4, 0.3);
     let shaft = Shape::Union(
         vec![
-            cone(v(c.x, c.y, -22.0), 7.0, v(-12.0, -1.0, -38.0), 6.3),
-            cone(v(-12.0, -1.0, -38.0), 6.3, v(-18.5, -1.5, -100.0), 6.5),
-            cone(v(-18.5, -1.5, -100.0), 6.5, v(-21.5, -1.0, -165.0), 7.5),
-            cone(v(-21.5, -1.0, -165.0), 7.5, v(-20.0, 0.0, -215.0), 10.0),
-            // Interosseous crest on the ulnar side.
-            cone(v(-9.0, -1.0, -60.0), 2.2, v(-15.0, -0.5, -190.0), 2.5),
-            // Radial tuberosity (biceps insertion), anteromedial below the neck.
-            ball(v(-8.5, -4.5, -42.0), 5.5),
+            cone(v(c.x, c.y, -22.0), 7.0, p1, r1),
+            cone(p1, r1, p2, r2),
+            cone(p2, r2, p3, r3),
+            cone(p3, r3, p4, r4),
+            // Interosseous border, sharp and facing the ulna (medial, +x).
+            border(q1, s1, q2, s2, [1.0, 0.27], 2.8, 1.0),
+            // Anterior and posterior borders, lower, laterally round the shaft.
+            border(q3, s3, q4, s4, [-0.45, -0.9], 1.2, 1.0),
+            border(q3, s3, q4, s4, [-0.45, 0.9], 1.2, 1.0),
         ],
-        4.0,
+        3.0,
     );
+    // The bicipital tuberosity: an oval boss about 17 mm long standing 4 mm proud of the
+    // shaft anteromedially (biceps insertion).
+    let tuberosity = cone(v(-9.0, -5.8, -34.0), 4.5, v(-10.3, -5.6, -51.0), 3.8);
     let distal = Shape::Union(
         vec![
             Shape::Scaled {
@@ -124,12 +166,12 @@ pub fn radius() -> Shape {
         ],
         3.0,
     );
-    Shape::Union(vec![head, shaft, distal], 3.0)
+    Shape::Union(vec![head, shaft, tuberosity, distal], 3.0)
 }
 
 /// The ulna: olecranon behind the trochlea, coronoid process in front, the trochlear and
-/// radial notches carved out, a tapering shaft with its interosseous crest facing the radius,
-/// the distal head and the ulnar styloid (posteromedial).
+/// radial notches carved out, a tapering shaft of triangular section (a sharp interosseous
+/// crest facing the radius, the subcutaneous posterior border), the distal head and the ulnar styloid (posteromedial).
 pub fn ulna() -> Shape {
     let proximal = Shape::Union(
         vec![
@@ -139,14 +181,26 @@ pub fn ulna() -> Shape {
         ],
         5.0,
     );
+    let (u0, u1, u2, u3) = (
+        v(10.0, 7.0, -22.0),
+        v(8.0, 3.0, -80.0),
+        v(5.5, 1.5, -160.0),
+        v(5.0, 1.0, -226.0),
+    );
+    let (w0, w1, w2, w3) = (10.0, 7.0, 5.5, 5.5);
+    let (e1, f1) = along(u0, w0, u1, w1, 0.65);
+    let (e2, f2) = along(u2, w2, u3, w3, 0.5);
+    let (e3, f3) = along(u0, w0, u1, w1, 0.3);
     let shaft = Shape::Union(
         vec![
-            cone(v(8.0, 3.0, -80.0), 7.0, v(5.5, 1.5, -160.0), 5.5),
-            cone(v(5.5, 1.5, -160.0), 5.5, v(5.0, 1.0, -226.0), 5.5),
-            // Interosseous crest on the radial side.
-            cone(v(4.0, 1.5, -50.0), 2.5, v(0.5, 0.5, -170.0), 2.0),
+            cone(u1, w1, u2, w2),
+            cone(u2, w2, u3, w3),
+            // Interosseous crest, sharp and facing the radius.
+            border(e1, f1, e2, f2, [-1.0, -0.27], 2.5, 1.0),
+            // The subcutaneous posterior border.
+            border(e3, f3, e2, f2, [0.25, 1.0], 1.5, 1.2),
         ],
-        4.0,
+        3.0,
     );
     let distal = Shape::Union(
         vec![

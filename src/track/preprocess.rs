@@ -4,10 +4,11 @@
 //! pixel grid matches the DRR resolution levels of `crate::drr`.
 
 use crate::model::XrayFrame;
+use crate::phantom::blur::gaussian_blur;
 
 /// Settings of the pre-processing.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct PreprocessOptions {
     /// Percentile (0-100) of the pixels inside the field of view taken as `I0`.
     pub i0_percentile: f64,
@@ -25,6 +26,11 @@ pub struct PreprocessOptions {
     pub inpaint_beads: bool,
     /// Bead diameter (mm) looked for when `inpaint_beads` is on.
     pub bead_mm: f64,
+    /// When positive: the standard deviation (full-resolution px) of a Gaussian background
+    /// subtracted from the line integrals (masked, so the field-of-view rim does not leak in).
+    /// It takes out what the bone DRRs do not model and that varies slowly across the
+    /// image: soft-tissue thickness, scatter, the heel effect.
+    pub background_sigma_px: f64,
 }
 
 impl Default for PreprocessOptions {
@@ -36,6 +42,7 @@ impl Default for PreprocessOptions {
             border_px: 4,
             inpaint_beads: true,
             bead_mm: 1.5,
+            background_sigma_px: 0.0,
         }
     }
 }
@@ -98,6 +105,10 @@ impl Preprocessed {
                 u >= b && v >= b && u + b < w && v + b < h && in_circle(fov, u, v)
             })
             .collect();
+        let mut values = values;
+        if options.background_sigma_px > 0.0 {
+            subtract_background(&mut values, &mask, w, h, options.background_sigma_px);
+        }
         let mut pyramid = vec![Level {
             width: w,
             height: h,
@@ -112,6 +123,25 @@ impl Preprocessed {
             levels: pyramid,
             i0,
             fov,
+        }
+    }
+}
+
+/// Subtracts from `values` (w x h) its Gaussian-weighted local mean over the `mask`ed pixels
+/// (normalised convolution), with standard deviation `sigma_px`.
+fn subtract_background(values: &mut [f32], mask: &[bool], w: usize, h: usize, sigma_px: f64) {
+    let mut weighted: Vec<f32> = values
+        .iter()
+        .zip(mask)
+        .map(|(v, &m)| if m { *v } else { 0.0 })
+        .collect();
+    let mut weight: Vec<f32> = mask.iter().map(|&m| f32::from(u8::from(m))).collect();
+    let sigma = [sigma_px, sigma_px, 0.0];
+    gaussian_blur(&mut weighted, [w, h, 1], sigma);
+    gaussian_blur(&mut weight, [w, h, 1], sigma);
+    for ((v, s), n) in values.iter_mut().zip(&weighted).zip(&weight) {
+        if *n > 1e-3 {
+            *v -= s / n;
         }
     }
 }

@@ -42,6 +42,8 @@ pub struct RegistrationSettings {
     pub restarts: usize,
     /// Seed of the first run; restart `k` uses `seed + k`.
     pub seed: u64,
+    /// How the three rotation parameters are scaled (see [`RotationUnits`]).
+    pub rotation_units: RotationUnits,
     /// Tracking only: start each frame from the constant-velocity prediction (true) or from
     /// the last good pose (false; the velocity still compensates the later views' delay).
     /// Off by default: on the full phantom-rotation demo (25 frames, beads removed) the
@@ -66,8 +68,21 @@ impl Default for RegistrationSettings {
             restarts: 0,
             seed: 1,
             extrapolate: false,
+            rotation_units: RotationUnits::Degrees,
         }
     }
+}
+
+/// Units of the rotation parameters the optimiser searches (its step `sigma`, `bound` and
+/// `tol_x` are in these units).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RotationUnits {
+    /// Degrees about the lab axes through the bone centroid.
+    Degrees,
+    /// About the bone's principal axes, one unit moving its voxels by 1 mm RMS (several
+    /// degrees about a long bone's own axis, under one degree across it).
+    BoneMillimetres,
 }
 
 impl RegistrationSettings {
@@ -132,7 +147,12 @@ pub fn register(
     };
     for (li, &level) in levels.iter().enumerate() {
         let runs = if li == 0 { 1 + settings.restarts } else { 1 };
-        let params = PoseParameters::new(pose, model.centroid_ct());
+        let params = match (settings.rotation_units, model.principal_axes()) {
+            (RotationUnits::BoneMillimetres, Some(axes)) => {
+                PoseParameters::bone_scaled(pose, model.centroid_ct(), axes)
+            }
+            _ => PoseParameters::new(pose, model.centroid_ct()),
+        };
         let mut objective = Objective::new(
             model,
             renderer,

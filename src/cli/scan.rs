@@ -1,0 +1,186 @@
+//! `biplane bench scan`: the cost function of one demo frame cut along each degree of freedom
+//! through the true pose: rotations about the bone's principal axes through its centroid
+//! (long axis first) and translations along them. For each it prints how much the cost rises
+//! one step away in each view, and where a parabola fitted to the cut puts the minimum, so a
+//! weakly seen or biased degree of freedom shows before any optimiser runs.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use glam::DVec3;
+
+use crate::drr::DrrRenderer;
+use crate::optim::PoseParameters;
+use crate::track::preprocess::PreprocessOptions;
+use crate::track::{Objective, RegistrationSettings, TrackError};
+
+use super::compare::voxel_axes_frame;
+use super::truth_frame::TruthFrame;
+
+/// Steps on each side of the truth along every cut.
+const STEPS: i32 = 3;
+
+/// What to scan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScanConfig {
+    /// Bone.
+    pub bone: String,
+    /// Frame.
+    pub frame: usize,
+    /// Step along each cut (deg for rotations, mm for translations).
+    pub step: f64,
+    /// Pyramid level scored (0 = full resolution); `None` for the settings' finest level.
+    pub level: Option<u32>,
+    /// Model the study's other bones at their true poses, as tracking does.
+    pub others: bool,
+    /// X-ray pre-processing (and bead removal from the CT with it).
+    pub preprocess: PreprocessOptions,
+}
+
+/// One cut through the truth.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ScanRow {
+    /// Degree of freedom: `rot_long`, `rot_mid`, `rot_short` (deg) about the bone's principal
+    /// axes by decreasing extent, `tr_long`, `tr_mid`, `tr_short` (mm) along them.
+    pub dof: String,
+    /// Cost at the truth.
+    pub cost_at_truth: f64,
+    /// Mean cost rise one step either side of the truth, per view (view order of the study).
+    pub rise_per_view: Vec<f64>,
+    /// The same summed over views.
+    pub rise: f64,
+    /// Minimum of the parabola fitted to the cut, as an offset from the truth (deg or mm);
+    /// `None` when the cut does not curve upwards.
+    pub minimum_at: Option<f64>,
+}
+
+/// Scans the cost through the true pose of `config.bone` at `config.frame`.
+pub fn run_scan(
+    study_path: &Path,
+    config: &ScanConfig,
+    settings: &RegistrationSettings,
+    renderer: &dyn DrrRenderer,
+) -> Result<Vec<ScanRow>, TrackError> {
+    let setup = TruthFrame::load(
+        study_path,
+        &config.bone,
+        config.frame,
+        settings,
+        renderer,
+        config.others,
+        config.preprocess,
+    )?;
+    let model = setup.model();
+    let frame = voxel_axes_frame(&config.bone, model, Vec::new())?;
+    // Principal axes by decreasing variance (see `principal_axes_frame`), in the lab.
+    let axes =
+        [frame.axes.y_axis, frame.axes.z_axis, frame.axes.x_axis].map(|a| setup.truth.rotation * a);
+    let level = config
+        .level
+        .or_else(|| settings.levels.iter().copied().min())
+        .unwrap_or(0);
+    let others = setup.others();
+    let views = setup.views(&others);
+    let params = PoseParameters::new(setup.truth, setup.pivot_ct);
+    let mut objective = Objective::new(
+        model,
+        renderer,
+        &views,
+        params,
+        level,
+        settings.similarity,
+        settings.roi_margin_px,
+    )?;
+    let n_views = objective.view_count();
+    let offsets: Vec<f64> = (-STEPS..=STEPS)
+        .map(|k| f64::from(k) * config.step)
+        .collect();
+    let names = ["long", "mid", "short"];
+    let mut rows = Vec::new();
+    for (kind, rotation) in [("rot", true), ("tr", false)] {
+        for (axis, name) in axes.iter().zip(names) {
+            let poses: Vec<_> = offsets
+                .iter()
+                .map(|&x| params.pose(&parameters(*axis * x, rotation)))
+                .collect();
+            let s = objective.similarities(&poses)?;
+            let cost = |i: usize, v: usize| 1.0 - s[i * n_views + v];
+            let total = |i: usize| (0..n_views).map(|v| cost(i, v)).sum::<f64>();
+            let mid = STEPS as usize;
+            let rise_per_view: Vec<f64> = (0..n_views)
+                .map(|v| 0.5 * (cost(mid - 1, v) + cost(mid + 1, v)) - cost(mid, v))
+                .collect();
+            let costs: Vec<f64> = (0..offsets.len()).map(total).collect();
+            rows.push(ScanRow {
+                dof: format!("{kind}_{name}"),
+                cost_at_truth: costs[mid],
+                rise: rise_per_view.iter().sum(),
+                rise_per_view,
+                minimum_at: parabola_minimum(&offsets, &costs),
+            });
+        }
+    }
+    Ok(rows)
+}
+
+/// The parameter vector of a rotation vector (deg) or a translation (mm) in the lab.
+fn parameters(v: DVec3, rotation: bool) -> Vec<f64> {
+    let zero = DVec3::ZERO;
+    let (r, t) = if rotation { (v, zero) } else { (zero, v) };
+    vec![r.x, r.y, r.z, t.x, t.y, t.z]
+}
+
+/// Where the least-squares parabola through `(x, y)` has its minimum, for `x` symmetric
+/// about zero; `None` when it opens downwards or is flat.
+fn parabola_minimum(x: &[f64], y: &[f64]) -> Option<f64> {
+    let n = x.len() as f64;
+    let sum = |f: &dyn Fn(f64, f64) -> f64| x.iter().zip(y).map(|(&a, &b)| f(a, b)).sum::<f64>();
+    let (s2, s4) = (sum(&|a, _| a * a), sum(&|a, _| a.powi(4)));
+    let (sy, sxy, sx2y) = (sum(&|_, b| b), sum(&|a, b| a * b), sum(&|a, b| a * a * b));
+    // With odd moments zero: y = a x^2 + b x + c, b = sxy / s2, and (a, c) from
+    // [s4 s2; s2 n] [a c]^T = [sx2y sy]^T.
+    let det = s4 * n - s2 * s2;
+    if det.abs() < f64::EPSILON || s2 <= 0.0 {
+        return None;
+    }
+    let a = (sx2y * n - s2 * sy) / det;
+    let b = sxy / s2;
+    (a > 1e-12).then(|| -b / (2.0 * a))
+}
+
+/// The scan as a text table.
+pub fn format_scan(rows: &[ScanRow], step: f64) -> String {
+    let views = rows.first().map_or(0, |r| r.rise_per_view.len());
+    let mut out = format!("cost rise {step} deg or mm from the truth, and the fitted minimum\n");
+    let _ = write!(out, "{:<10} {:>9}", "dof", "cost");
+    for v in 0..views {
+        let _ = write!(out, " {:>10}", format!("rise v{v}"));
+    }
+    let _ = writeln!(out, " {:>10} {:>10}", "rise", "min at");
+    for r in rows {
+        let _ = write!(out, "{:<10} {:>9.4}", r.dof, r.cost_at_truth);
+        for v in &r.rise_per_view {
+            let _ = write!(out, " {v:>10.5}");
+        }
+        let min = r
+            .minimum_at
+            .map_or_else(|| "none".to_string(), |m| format!("{m:+.3}"));
+        let _ = writeln!(out, " {:>10.5} {min:>10}", r.rise);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_parabola_minimum_is_found_off_centre() {
+        let x: Vec<f64> = (-3..=3).map(f64::from).collect();
+        let y: Vec<f64> = x.iter().map(|v| 2.0 * (v - 0.4).powi(2) + 1.0).collect();
+        let m = parabola_minimum(&x, &y).unwrap();
+        assert!((m - 0.4).abs() < 1e-9, "{m}");
+        let flat: Vec<f64> = x.iter().map(|v| -v * v).collect();
+        assert_eq!(parabola_minimum(&x, &flat), None);
+    }
+}

@@ -1,0 +1,160 @@
+//! One frame of a demo study set up for single-frame experiments (`bench capture`,
+//! `bench scan`): the study, the bone's model, its true pose from `truth.csv`, the
+//! pre-processed views (beads removed as tracking removes them), each view's lag, and
+//! optionally the study's other bones at their true poses (as tracking models them).
+//!
+//! The LAT view of a moving demo trial sees the bone 40 ms after the AP view. A tracker knows
+//! that motion from the neighbouring frames; here it is taken from the truth of the next frame
+//! (the last frame uses the previous one), so that what is measured is the optimiser and the
+//! cost function, not the lag model.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use glam::DVec3;
+
+use crate::drr::{BoneModel, DrrRenderer};
+use crate::io::pose_csv::{PoseTable, read_pose_csv};
+use crate::io::study_file::load_study;
+use crate::model::{Pose, Study};
+use crate::track::motion::{fraction_of_motion, motion_between};
+use crate::track::preprocess::{PreprocessOptions, Preprocessed};
+use crate::track::tracker::load_frame;
+use crate::track::{RegistrationSettings, TrackContext, TrackError, ViewFrame, bone_models};
+
+use super::track::{model_options, pose_from, truth_path};
+
+/// A demo frame of one bone, posed by the truth.
+pub struct TruthFrame {
+    /// The study.
+    pub study: Study,
+    /// The bone's name.
+    pub bone: String,
+    /// The bone's model, and the other bones' when asked for (keyed by name).
+    pub models: BTreeMap<String, BoneModel>,
+    /// The true pose at the frame (CT -> lab).
+    pub truth: Pose,
+    /// The bone's centroid (CT mm), the rotation pivot.
+    pub pivot_ct: DVec3,
+    /// The bone's motion over one frame period at this frame (lab), from the neighbouring truth.
+    pub velocity: Pose,
+    images: Vec<Preprocessed>,
+    /// Per view, the other bones' poses (lag included) as that view sees them.
+    other_poses: Vec<Vec<(String, Pose)>>,
+}
+
+impl TruthFrame {
+    /// Loads `frame` of `bone` of the demo study at `study_path` with `truth.csv` beside it,
+    /// pre-processed for `settings`' pyramid levels; with `others`, the study's other bones
+    /// that the truth poses are modelled in every view; `preprocess` as tracking takes it (its
+    /// `inpaint_beads` applies to the CT too).
+    pub fn load(
+        study_path: &Path,
+        bone: &str,
+        frame: usize,
+        settings: &RegistrationSettings,
+        renderer: &dyn DrrRenderer,
+        others: bool,
+        preprocess: PreprocessOptions,
+    ) -> Result<Self, TrackError> {
+        let study = load_study(study_path)?;
+        let truth_file = truth_path(study_path);
+        let table = read_pose_csv(&truth_file)?;
+        let mut names = vec![bone.to_string()];
+        if others {
+            names.extend(
+                study
+                    .bones
+                    .iter()
+                    .map(|b| b.name.clone())
+                    .filter(|n| n != bone && table.pose(n, frame).is_some()),
+            );
+        }
+        let models = bone_models(&study, &names, &model_options(&preprocess))?;
+        let (truth, velocity) = truth_and_velocity(&table, &truth_file, bone, frame)?;
+        let t0 = study.views.first().map_or(0.0, |v| v.time_offset_s);
+        let mut other_poses = Vec::new();
+        for v in &study.views {
+            let mut seen = Vec::new();
+            for name in &names[1..] {
+                let (pose, step) = truth_and_velocity(&table, &truth_file, name, frame)?;
+                let pivot = pose.apply(models[name].centroid_ct());
+                let lag =
+                    fraction_of_motion(&step, (v.time_offset_s - t0) * study.frame_rate_hz, pivot);
+                seen.push((name.clone(), lag.then_after(&pose)));
+            }
+            other_poses.push(seen);
+        }
+        let images = {
+            let ctx = TrackContext::new(&study, &models, renderer, settings, preprocess);
+            load_frame(&ctx, frame)?
+        };
+        let pivot_ct = models[bone].centroid_ct();
+        Ok(Self {
+            study,
+            bone: bone.to_string(),
+            models,
+            truth,
+            pivot_ct,
+            velocity,
+            images,
+            other_poses,
+        })
+    }
+
+    /// The bone's model.
+    pub fn model(&self) -> &BoneModel {
+        &self.models[&self.bone]
+    }
+
+    /// Per view, the other bones' models with their poses as that view sees them; pass it to
+    /// [`TruthFrame::views`].
+    pub fn others(&self) -> Vec<Vec<(&BoneModel, Pose)>> {
+        self.other_poses
+            .iter()
+            .map(|seen| seen.iter().map(|(n, p)| (&self.models[n], *p)).collect())
+            .collect()
+    }
+
+    /// The frame's views, each with the share of the frame's motion that passes between the
+    /// first view's exposure and its own, and the other bones of `others` (from
+    /// [`TruthFrame::others`]; an empty slice models none).
+    pub fn views<'a>(&'a self, others: &'a [Vec<(&'a BoneModel, Pose)>]) -> Vec<ViewFrame<'a>> {
+        let study = &self.study;
+        let t0 = study.views.first().map_or(0.0, |v| v.time_offset_s);
+        study
+            .views
+            .iter()
+            .zip(&self.images)
+            .enumerate()
+            .map(|(i, (v, image))| ViewFrame {
+                camera: &v.camera,
+                image,
+                lag: fraction_of_motion(
+                    &self.velocity,
+                    (v.time_offset_s - t0) * study.frame_rate_hz,
+                    self.truth.apply(self.pivot_ct),
+                ),
+                others: others.get(i).map_or(&[], Vec::as_slice),
+            })
+            .collect()
+    }
+}
+
+/// The true pose of `bone` at `frame` and its motion over one frame period, from the next
+/// frame (the previous one at the end of the trial).
+fn truth_and_velocity(
+    table: &PoseTable,
+    path: &Path,
+    bone: &str,
+    frame: usize,
+) -> Result<(Pose, Pose), TrackError> {
+    let pose_at = |f: usize| pose_from(table, path, bone, f);
+    let truth = pose_at(frame)?;
+    let velocity = match pose_at(frame + 1) {
+        Ok(next) => motion_between(&truth, &next),
+        Err(_) if frame > 0 => motion_between(&pose_at(frame - 1)?, &truth),
+        Err(e) => return Err(e),
+    };
+    Ok((truth, velocity))
+}
