@@ -128,7 +128,8 @@ impl Preprocessed {
 }
 
 /// Subtracts from `values` (w x h) its Gaussian-weighted local mean over the `mask`ed pixels
-/// (normalised convolution), with standard deviation `sigma_px`.
+/// (normalised convolution), with standard deviation `sigma_px`; pixels outside the mask
+/// are left as they are.
 fn subtract_background(values: &mut [f32], mask: &[bool], w: usize, h: usize, sigma_px: f64) {
     let mut weighted: Vec<f32> = values
         .iter()
@@ -139,8 +140,8 @@ fn subtract_background(values: &mut [f32], mask: &[bool], w: usize, h: usize, si
     let sigma = [sigma_px, sigma_px, 0.0];
     gaussian_blur(&mut weighted, [w, h, 1], sigma);
     gaussian_blur(&mut weight, [w, h, 1], sigma);
-    for ((v, s), n) in values.iter_mut().zip(&weighted).zip(&weight) {
-        if *n > 1e-3 {
+    for (((v, s), n), &m) in values.iter_mut().zip(&weighted).zip(&weight).zip(mask) {
+        if m && *n > 1e-3 {
             *v -= s / n;
         }
     }
@@ -269,5 +270,32 @@ mod tests {
         let pre = Preprocessed::new(&f, 1, &PreprocessOptions::default());
         let l0 = &pre.levels[0];
         assert!(l0.mask[4 + 64 * 4] && !l0.mask[3 + 64 * 10] && l0.mask[59 + 64 * 43]);
+    }
+
+    #[test]
+    fn background_subtraction_removes_a_slow_ramp_and_keeps_the_bone_edge() {
+        // The frame of `frame()` behind a soft-tissue ramp: transmission falls 30 % across.
+        let mut f = frame();
+        for (i, v) in f.data.iter_mut().enumerate() {
+            *v *= (-0.3 * (i % 64) as f64 as f32 / 64.0).exp();
+        }
+        let plain = Preprocessed::new(&f, 1, &PreprocessOptions::default());
+        let options = PreprocessOptions {
+            background_sigma_px: 8.0,
+            ..PreprocessOptions::default()
+        };
+        let flat = Preprocessed::new(&f, 1, &options);
+        let (p, q) = (&plain.levels[0].values, &flat.levels[0].values);
+        let at = |x: &Vec<f32>, u: usize, v: usize| x[u + 64 * v];
+        // Soft tissue only, left and right of the bone: the ramp is gone after subtraction.
+        let ramp = at(p, 44, 24) - at(p, 18, 24);
+        let left = at(q, 44, 24) - at(q, 18, 24);
+        assert!(ramp > 0.1, "{ramp}");
+        assert!(left.abs() < 0.25 * ramp, "{left} vs {ramp}");
+        // The bone's edge step survives: at least 80 % of it.
+        let edge = |x: &Vec<f32>| at(x, 29, 24) - at(x, 26, 24);
+        assert!(edge(q) > 0.8 * edge(p), "{} vs {}", edge(q), edge(p));
+        // Outside the field of view nothing changes.
+        assert_eq!(at(q, 0, 0), at(p, 0, 0));
     }
 }
