@@ -126,6 +126,11 @@ pub struct Registration {
 
 /// Registers `model` to `views` starting from `start`. `on_generation` receives the best cost
 /// so far after every generation; `cancel` ends the run within one generation.
+///
+/// With restarts, the coarsest level's best result of every run, and the start itself, are
+/// each refined through the finer levels and judged on one common region of interest at the
+/// finest level: a coarse image can prefer a wrong turn about a slender bone's axis that the
+/// fine image rejects.
 pub fn register(
     model: &BoneModel,
     renderer: &dyn DrrRenderer,
@@ -135,40 +140,131 @@ pub fn register(
     cancel: Option<&AtomicBool>,
     on_generation: &mut dyn FnMut(f64),
 ) -> Result<Registration, TrackError> {
-    let mut pose = start;
-    let mut cost = f64::INFINITY;
-    let mut view_count = 0;
-    let mut evaluations = 0;
-    let mut sigma = settings.sigma;
     let levels = if settings.levels.is_empty() {
         vec![0]
     } else {
         settings.levels.clone()
     };
-    for (li, &level) in levels.iter().enumerate() {
-        let runs = if li == 0 { 1 + settings.restarts } else { 1 };
-        let params = match (settings.rotation_units, model.principal_axes()) {
-            (RotationUnits::BoneMillimetres, Some(axes)) => {
-                PoseParameters::bone_scaled(pose, model.centroid_ct(), axes)
+    let mut search = Search {
+        model,
+        renderer,
+        views,
+        settings,
+        levels: &levels,
+        cancel,
+        on_generation,
+        evaluations: 0,
+    };
+    let first = search.level(0, start, settings.sigma, 1 + settings.restarts)?;
+    let mut candidates = first.candidates;
+    if first.cancelled || levels.len() == 1 {
+        let (pose, cost) = candidates[0];
+        return Ok(search.finish(pose, cost, first.views, first.cancelled));
+    }
+    if settings.restarts > 0 {
+        candidates.push((start, f64::INFINITY));
+    }
+    let mut finals = Vec::new();
+    let mut view_count = first.views;
+    for (mut pose, mut cost) in candidates {
+        let mut sigma = settings.sigma;
+        for li in 1..levels.len() {
+            sigma *= settings.sigma_decay;
+            let outcome = search.level(li, pose, sigma, 1)?;
+            (pose, cost) = outcome.candidates[0];
+            view_count = outcome.views;
+            if outcome.cancelled {
+                return Ok(search.finish(pose, cost, view_count, true));
             }
-            _ => PoseParameters::new(pose, model.centroid_ct()),
-        };
-        let mut objective = Objective::new(
+        }
+        finals.push((pose, cost));
+    }
+    if finals.len() > 1 {
+        // Judge every refined candidate on the same pixels: the ROI at the start pose.
+        let finest = levels[levels.len() - 1];
+        let mut judge = Objective::new(
             model,
             renderer,
             views,
-            params,
-            level,
+            PoseParameters::new(start, model.centroid_ct()),
+            finest,
             settings.similarity,
             settings.roi_margin_px,
         )?;
-        view_count = objective.view_count();
+        let poses: Vec<Pose> = finals.iter().map(|f| f.0).collect();
+        let n = judge.view_count();
+        let similarities = judge.similarities(&poses)?;
+        search.evaluations += poses.len();
+        for (f, s) in finals.iter_mut().zip(similarities.chunks(n)) {
+            f.1 = s.iter().map(|v| 1.0 - v).sum();
+        }
+        view_count = n;
+    }
+    let (pose, cost) = finals
+        .into_iter()
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap_or((start, f64::INFINITY));
+    Ok(search.finish(pose, cost, view_count, false))
+}
+
+/// What one level of the search left: its runs' results, best first.
+struct LevelOutcome {
+    candidates: Vec<(Pose, f64)>,
+    views: usize,
+    cancelled: bool,
+}
+
+/// The state shared by the levels of one registration.
+struct Search<'a, 'v> {
+    model: &'a BoneModel,
+    renderer: &'a dyn DrrRenderer,
+    views: &'a [ViewFrame<'v>],
+    settings: &'a RegistrationSettings,
+    levels: &'a [u32],
+    cancel: Option<&'a AtomicBool>,
+    on_generation: &'a mut dyn FnMut(f64),
+    evaluations: usize,
+}
+
+impl Search<'_, '_> {
+    /// Runs CMA-ES `runs` times (seeds `seed + k`) at level index `li` from `pose` with step
+    /// `sigma`; a cancelled run ends the level.
+    fn level(
+        &mut self,
+        li: usize,
+        pose: Pose,
+        sigma: f64,
+        runs: usize,
+    ) -> Result<LevelOutcome, TrackError> {
+        let settings = self.settings;
+        let params = match (settings.rotation_units, self.model.principal_axes()) {
+            (RotationUnits::BoneMillimetres, Some(axes)) => {
+                PoseParameters::bone_scaled(pose, self.model.centroid_ct(), axes)
+            }
+            _ => PoseParameters::new(pose, self.model.centroid_ct()),
+        };
+        let mut objective = Objective::new(
+            self.model,
+            self.renderer,
+            self.views,
+            params,
+            self.levels[li],
+            settings.similarity,
+            settings.roi_margin_px,
+        )?;
         let bound = if li == 0 {
             settings.bound
         } else {
             (sigma * 4.0).max(1.0)
         };
-        let mut best: Option<(Vec<f64>, f64)> = None;
+        let coarser = (self.levels.len() - 1 - li) as i32;
+        let stop = StopCriteria {
+            max_generations: settings.max_generations,
+            tol_x: settings.tol_x * 2f64.powi(coarser),
+            tol_fun: settings.tol_fun,
+        };
+        let mut candidates = Vec::new();
+        let mut cancelled = false;
         for run in 0..runs {
             let options = CmaOptions {
                 population: settings.population,
@@ -176,14 +272,9 @@ pub fn register(
                 lower: vec![-bound; 6],
                 upper: vec![bound; 6],
             };
-            let coarser = (levels.len() - 1 - li) as i32;
-            let stop = StopCriteria {
-                max_generations: settings.max_generations,
-                tol_x: settings.tol_x * 2f64.powi(coarser),
-                tol_fun: settings.tol_fun,
-            };
             let mut failure = None;
             let mut best_so_far = f64::INFINITY;
+            let on_generation = &mut *self.on_generation;
             let result = minimize(
                 |population| match objective.costs(population) {
                     Ok(costs) => {
@@ -200,37 +291,35 @@ pub fn register(
                 sigma,
                 &options,
                 &stop,
-                cancel,
+                self.cancel,
             );
             if let Some(e) = failure {
                 return Err(e);
             }
-            evaluations += result.evaluations;
-            if best.as_ref().is_none_or(|(_, c)| result.value < *c) {
-                best = Some((result.point.clone(), result.value));
-            }
+            self.evaluations += result.evaluations;
+            candidates.push((objective.params().pose(&result.point), result.value));
             if result.reason == StopReason::Cancelled {
-                let (p, c) = best.unwrap_or((vec![0.0; 6], f64::INFINITY));
-                return Ok(Registration {
-                    pose: objective.params().pose(&p),
-                    cost: c,
-                    views: view_count,
-                    evaluations,
-                    cancelled: true,
-                });
+                cancelled = true;
+                break;
             }
         }
-        if let Some((p, c)) = best {
-            pose = objective.params().pose(&p);
-            cost = c;
-        }
-        sigma *= settings.sigma_decay;
+        candidates.sort_by(|a, b| a.1.total_cmp(&b.1));
+        Ok(LevelOutcome {
+            candidates,
+            views: objective.view_count(),
+            cancelled,
+        })
     }
-    Ok(Registration {
-        pose,
-        cost,
-        views: view_count,
-        evaluations,
-        cancelled: false,
-    })
+
+    /// The registration's outcome.
+    fn finish(&self, pose: Pose, cost: f64, views: usize, cancelled: bool) -> Registration {
+        Registration {
+            pose,
+            cost,
+            views,
+            evaluations: self.evaluations,
+            cancelled,
+        }
+    }
 }
+
