@@ -170,3 +170,59 @@ fn tracking_removes_the_demo_beads_from_models_and_frames() {
         assert!(changed > 0, "view {v}: no bead filled");
     }
 }
+
+#[test]
+fn the_cost_scan_finds_the_long_axis_turn_the_weakest_and_the_translations_unbiased() {
+    use biplane::cli::scan::{ScanConfig, run_scan};
+    use biplane::track::RegistrationSettings;
+    let dir = tempfile::tempdir().unwrap();
+    let summary = write_demo(
+        dir.path(),
+        Trial::PhantomRotation,
+        DemoSize::Small,
+        1,
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let config = ScanConfig {
+        bone: "radius".into(),
+        frame: 0,
+        step: 2.0,
+        level: Some(0),
+        others: true,
+        preprocess: PreprocessOptions::default(),
+    };
+    let rows = run_scan(
+        &summary.study_file,
+        &config,
+        &RegistrationSettings::for_image_width(256),
+        &CpuRenderer::new(),
+    )
+    .unwrap();
+    let dofs: Vec<&str> = rows.iter().map(|r| r.dof.as_str()).collect();
+    assert_eq!(
+        dofs,
+        [
+            "rot_long",
+            "rot_mid",
+            "rot_short",
+            "tr_long",
+            "tr_mid",
+            "tr_short"
+        ]
+    );
+    for r in &rows {
+        println!("{r:?}");
+        assert_eq!(r.rise_per_view.len(), 2);
+        assert!((r.rise - r.rise_per_view.iter().sum::<f64>()).abs() < 1e-12);
+    }
+    // A slender bone's turn about its own axis moves its outline least.
+    let rise = |d: &str| rows.iter().find(|r| r.dof == d).unwrap().rise;
+    assert!(rise("rot_long") < 0.2 * rise("rot_mid").min(rise("rot_short")));
+    // The translations are well seen and their minima lie within a millimetre of the truth.
+    for r in &rows[3..] {
+        assert!(r.rise > 0.002, "{r:?}");
+        let m = r.minimum_at.unwrap();
+        assert!(m.abs() < 1.0, "{r:?}");
+    }
+}
