@@ -14,8 +14,10 @@
 //! pose CSVs, Autoscoper `.tra` files and the views as PNG ([`files`]).
 
 pub mod bones_panel;
+pub mod comparison;
 pub mod files;
 pub mod gizmo;
+pub mod landmarks_panel;
 pub mod overlay;
 pub mod plots;
 pub mod pose_panel;
@@ -39,7 +41,7 @@ use crate::cli::open::{Opened, open_path};
 use crate::drr::{Backend, BoneModel, BoneModelOptions, DrrImage, DrrRenderer, create_renderer};
 use crate::io::pose_csv::{read_pose_csv, write_pose_csv};
 use crate::io::project_file::{PROJECT_FORMAT, Project, read_project, write_project};
-use crate::kinematics::{LandmarkSet, Side};
+use crate::kinematics::LandmarkSet;
 use crate::model::{Pose, Ray, Study};
 use crate::phantom::{DemoSize, Trial};
 use crate::track::preprocess::PreprocessOptions;
@@ -87,6 +89,8 @@ enum Dialog {
     ExportPng,
     /// Where to write the plotted kinematics CSV.
     ExportKinematics,
+    /// A pose CSV to load as comparison poses.
+    LoadComparison,
 }
 
 /// An action that would drop unsaved work, waiting for the user's answer.
@@ -184,6 +188,10 @@ struct Loaded {
     landmarks: Option<LandmarkSet>,
     /// The project file that was opened, with its contents.
     project: Option<(PathBuf, Project)>,
+    /// Where the landmarks came from (see [`landmarks_panel::study_landmarks`]).
+    landmarks_note: String,
+    /// The study's landmark file, if it names one.
+    landmark_file: Option<PathBuf>,
 }
 
 enum LoadEvent {
@@ -251,6 +259,10 @@ struct Session {
     saved_key: u64,
     /// [`Session::dirty_key`] and time of the last autosave.
     autosaved: (u64, Instant),
+    /// Where the landmarks came from, for the plots and the Landmarks panel.
+    landmarks_note: String,
+    /// The Landmarks panel (names, two-view pick in progress, landmark file).
+    landmarks_panel: landmarks_panel::LandmarksPanel,
 }
 
 /// The biplane desktop app.
@@ -458,6 +470,7 @@ impl BiplaneApp {
                 let mut s = Session::new(loaded, &self.ctx);
                 if let Some((path, p)) = project {
                     s.apply_project(path, &p, &mut self.settings);
+                    self.errors.extend(comparison::restore(&mut s.state, &p));
                 }
                 s.saved_key = s.dirty_key(&self.settings);
                 s.autosaved = (s.saved_key, Instant::now());
@@ -499,6 +512,9 @@ impl BiplaneApp {
                     }
                     Dialog::ExportKinematics => {
                         self.export_kinematics_csv(&path);
+                    }
+                    Dialog::LoadComparison => {
+                        self.load_comparison(&path);
                     }
                 }
             }
@@ -546,6 +562,7 @@ impl BiplaneApp {
                     }
                     Dialog::ExportPng => save(d, "PNG image", "png", "views.png"),
                     Dialog::ExportKinematics => save(d, "kinematics CSV", "csv", "kinematics.csv"),
+                    Dialog::LoadComparison => d.add_filter("pose CSV", &["csv"]).pick_file(),
                 };
                 let _ = tx.send(path);
                 ctx.request_repaint();
@@ -574,6 +591,14 @@ impl BiplaneApp {
             .clicked()
         {
             self.ask_file(Dialog::SaveProject);
+            ui.close();
+        }
+        if ui
+            .add_enabled(has_study, egui::Button::new("Load comparison poses..."))
+            .on_hover_text("a pose CSV (biplane rsa output, truth) drawn beside the poses")
+            .clicked()
+        {
+            self.ask_file(Dialog::LoadComparison);
             ui.close();
         }
         ui.separator();
@@ -680,7 +705,8 @@ impl BiplaneApp {
     /// Plots the selected bone relative to the bone called `name` (`None`: the lab).
     pub fn set_plot_reference(&mut self, name: Option<&str>) {
         if let Some(s) = &mut self.session {
-            s.plots.reference = name.and_then(|n| s.state.bone_index(n));
+            s.plots
+                .set_reference(name.and_then(|n| s.state.bone_index(n)));
         }
     }
 
@@ -1041,8 +1067,9 @@ fn load(path: Option<&Path>, progress: &mut dyn FnMut(&str, f32)) -> Result<Load
         create_renderer(Backend::Auto).map_err(|e| fail("No DRR renderer", None, e.to_string()))?,
     );
     let (start_poses, start_note) = start_poses(&path, &study, &models);
-    progress("suggesting landmarks", 0.95);
-    let landmarks = crate::cli::kinematics::study_landmarks(&study, Side::Right).ok();
+    progress("reading or suggesting landmarks", 0.95);
+    let (landmarks, landmarks_note) = landmarks_panel::study_landmarks(&study);
+    let landmark_file = study.landmarks.clone();
     Ok(Loaded {
         path,
         study: Arc::new(study),
@@ -1052,6 +1079,8 @@ fn load(path: Option<&Path>, progress: &mut dyn FnMut(&str, f32)) -> Result<Load
         start_note,
         landmarks,
         project,
+        landmarks_note,
+        landmark_file,
     })
 }
 
@@ -1175,6 +1204,8 @@ impl Session {
             preprocess: PreprocessOptions::default(),
             saved_key: 0,
             autosaved: (0, Instant::now()),
+            landmarks_note: loaded.landmarks_note,
+            landmarks_panel: landmarks_panel::LandmarksPanel::new(loaded.landmark_file),
         }
     }
 
@@ -1189,6 +1220,7 @@ impl Session {
             settings.mode,
             settings.opacity.to_bits(),
             &self.project_path,
+            self.state.comparison.as_ref().map(|c| &c.path),
         )
             .hash(&mut h);
         for b in &self.state.bones {
@@ -1202,6 +1234,7 @@ impl Session {
         let mut p = Project::new(self.path.clone());
         p.preprocess = self.preprocess;
         p.landmarks = self.landmarks.clone();
+        p.comparison_poses = self.state.comparison.as_ref().map(|c| c.path.clone());
         for v in &self.views {
             p.views.insert(
                 v.name.clone(),
@@ -1448,12 +1481,16 @@ impl Session {
         if settings.show_plots {
             egui::Panel::bottom("plots")
                 .resizable(true)
-                .default_size(230.0)
+                .default_size(260.0)
                 .show(ui, |ui| {
-                    if let Some(f) =
-                        self.plots
-                            .show(ui, &self.study, &self.state, self.landmarks.as_ref())
-                    {
+                    if let Some(f) = self.plots.show(
+                        ui,
+                        &self.study,
+                        &self.state,
+                        self.landmarks.as_ref(),
+                        &self.landmarks_note,
+                        self.state.comparison.as_ref(),
+                    ) {
                         self.state.set_frame(f);
                     }
                 });
@@ -1483,6 +1520,9 @@ impl Session {
                     self.refine();
                 }
             });
+        egui::CollapsingHeader::new("Landmarks")
+            .default_open(false)
+            .show(ui, |ui| self.landmarks_ui(ui));
         egui::CollapsingHeader::new("Tracking")
             .default_open(true)
             .show(ui, |ui| {
@@ -1620,8 +1660,17 @@ impl Session {
                 }
             });
         }
+        let clicked = ui.input(|i| i.pointer.primary_clicked());
         for (v, out) in outputs.into_iter().enumerate() {
             self.gizmo_drag(v, &out);
+            self.draw_comparison(ui, v);
+            self.draw_landmarks(ui, v);
+            if clicked
+                && self.landmarks_panel.is_picking()
+                && let Some(px) = out.pointer_px
+            {
+                self.landmark_click(v, px);
+            }
         }
     }
 

@@ -128,6 +128,8 @@ pub struct AppState {
     /// Increases with every change of any pose, so caches (plots, overlays) know when to
     /// recompute.
     pub revision: u64,
+    /// Poses to compare with (RSA, truth), drawn beside the study's own.
+    pub comparison: Option<super::comparison::Comparison>,
 }
 
 impl AppState {

@@ -247,7 +247,7 @@ pub struct KinematicsReport {
 }
 
 /// Angles made continuous across the +-180 degree seam, so a low-pass does not smear a wrap.
-fn unwrap_deg(v: &mut [f64]) {
+pub fn unwrap_deg(v: &mut [f64]) {
     for i in 1..v.len() {
         let jump = v[i] - v[i - 1];
         v[i] -= 360.0 * (jump / 360.0).round();

@@ -88,6 +88,9 @@ pub struct Project {
     pub selected_bone: Option<String>,
     /// Landmarks of the study's bones (CT frame), if any were picked or suggested.
     pub landmarks: Option<LandmarkSet>,
+    /// A pose CSV shown beside the study's poses (RSA output, truth), if one was loaded.
+    /// Stored relative to the project file's folder.
+    pub comparison_poses: Option<PathBuf>,
 }
 
 impl Project {
@@ -103,6 +106,7 @@ impl Project {
             current_frame: 0,
             selected_bone: None,
             landmarks: None,
+            comparison_poses: None,
         }
     }
 
@@ -177,6 +181,8 @@ struct ProjectFile {
     selected_bone: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     landmarks: Option<LandmarkSet>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    comparison_poses: Option<PathBuf>,
 }
 
 /// `path` made absolute against the working folder and with `.` and `..` removed lexically
@@ -332,6 +338,9 @@ pub fn parse_project(path: &Path, text: &str) -> Result<Project, LoadError> {
         current_frame: file.current_frame,
         selected_bone: file.selected_bone,
         landmarks: file.landmarks,
+        comparison_poses: file
+            .comparison_poses
+            .map(|p| normalised(&folder_of(path).join(p))),
     })
 }
 
@@ -399,6 +408,10 @@ pub fn write_project(path: &Path, project: &Project) -> Result<(), LoadError> {
         current_frame: project.current_frame,
         selected_bone: project.selected_bone.clone(),
         landmarks: project.landmarks.clone(),
+        comparison_poses: project
+            .comparison_poses
+            .as_ref()
+            .map(|p| relative_to(p, &folder_of(path))),
     };
     let text = serde_json::to_string_pretty(&file)
         .map_err(|e| LoadError::format(path, format!("cannot serialise the project: {e}")))?;
@@ -474,6 +487,7 @@ mod tests {
         let mut set = LandmarkSet::default();
         set.pick(RADIUS, RS, DVec3::new(1.0 / 3.0, -2.5e-10, 1e10));
         p.landmarks = Some(set);
+        p.comparison_poses = Some(dir.join("rsa").join("rsa.csv"));
         p
     }
 
@@ -487,6 +501,10 @@ mod tests {
         let text = std::fs::read_to_string(&path).unwrap();
         assert!(text.contains(r#""study": "../study/study.json""#), "{text}");
         assert!(text.contains(r#""cost": null"#), "NaN cost stored as null");
+        assert!(
+            text.contains(r#""comparison_poses": "../rsa/rsa.csv""#),
+            "{text}"
+        );
         let mut back = read_project(&path).unwrap();
         assert!(back.tracking[RADIUS][2].cost.is_nan());
         let bits = |q: &Project| {
@@ -515,6 +533,10 @@ mod tests {
             normalised(&dir.path().join("b").join("study.json"))
         );
         assert!(p.study.is_absolute() && p.tracking.is_empty());
+        assert_eq!(
+            p.comparison_poses, None,
+            "a project without comparison poses loads"
+        );
         assert_eq!(p.preprocess, PreprocessOptions::default());
         // An absolute study path is kept as it is, and one on the same root comes back.
         assert_eq!(

@@ -1,0 +1,469 @@
+//! The app's kinematics parts driven through egui_kittest on the small demos: joint angles of
+//! the radius relative to the humerus by default, the same numbers as `biplane kinematics`,
+//! smoothing beside the raw curve, truth loaded as comparison poses (dashed curves, a
+//! per-frame difference, kept in the project file); the simulated multiple-CT curve on the
+//! `plri-dislocation` point path, which misses the dislocation; and a landmark picked by
+//! clicking the same point in the AP and LAT views, triangulated into CT coordinates and
+//! saved to the study's landmark file, with a suggested landmark confirmed. Screenshots go to
+//! `screenshots/app-joint-angles.png` and `screenshots/app-multict.png`; without a wgpu
+//! adapter they are skipped with the reason.
+
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, OnceLock};
+use std::time::{Duration, Instant};
+
+use biplane::app::plots::PointChoice;
+use biplane::app::{BiplaneApp, StudySource, TrackScope};
+use biplane::cli::kinematics::{KinematicsOptions, kinematics};
+use biplane::io::pose_csv::read_pose_csv;
+use biplane::kinematics::LandmarkSource;
+use biplane::kinematics::landmarks::{RADIAL_HEAD_CENTRE, read_landmarks};
+use biplane::model::Pose;
+use biplane::phantom::{DemoSize, Trial, write_demo};
+use egui::{Event, PointerButton, Pos2, vec2};
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use glam::DVec3;
+
+type AppHarness = Harness<'static, Option<BiplaneApp>>;
+
+/// The small demo of `trial`, written once per build into Cargo's scratch folder for tests.
+fn demo_study(trial: Trial) -> PathBuf {
+    static DEMOS: OnceLock<Mutex<Vec<(Trial, PathBuf)>>> = OnceLock::new();
+    let demos = DEMOS.get_or_init(|| Mutex::new(Vec::new()));
+    let mut demos = demos.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((_, p)) = demos.iter().find(|(t, _)| *t == trial) {
+        return p.clone();
+    }
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("app-kin-{}", trial.name()));
+    let marker = dir.join(".complete");
+    if !marker.is_file() {
+        write_demo(&dir, trial, DemoSize::Small, 1, &mut |_, _| {}).expect("write the demo");
+        std::fs::write(&marker, "complete\n").expect("write the marker");
+    }
+    let study = dir.join("study.json");
+    demos.push((trial, study.clone()));
+    study
+}
+
+/// A copy of the folder of `study` in `to` (for tests that write into the study).
+fn copy_study(study: &Path, to: &Path) -> PathBuf {
+    fn copy_dir(from: &Path, to: &Path) {
+        std::fs::create_dir_all(to).expect("create the copy's folder");
+        for e in std::fs::read_dir(from).expect("list the study folder") {
+            let e = e.expect("a folder entry");
+            let target = to.join(e.file_name());
+            if e.file_type().expect("its type").is_dir() {
+                copy_dir(&e.path(), &target);
+            } else {
+                std::fs::copy(e.path(), target).expect("copy a file");
+            }
+        }
+    }
+    copy_dir(study.parent().expect("the study's folder"), to);
+    to.join(study.file_name().expect("the study's file name"))
+}
+
+/// A harness around the app opened on `study`, stepped until it is loaded and the
+/// full-resolution overlays are on screen.
+fn open_app(study: &Path) -> AppHarness {
+    let mut h = Harness::builder()
+        .with_size(vec2(1400.0, 900.0))
+        .wgpu()
+        .build_ui_state(
+            |ui, app: &mut Option<BiplaneApp>| {
+                if let Some(app) = app {
+                    app.show(ui);
+                }
+            },
+            None,
+        );
+    let ctx = h.ctx.clone();
+    *h.state_mut() = Some(BiplaneApp::new(
+        &ctx,
+        StudySource::Path(study.to_path_buf()),
+    ));
+    wait_until(
+        &mut h,
+        Duration::from_secs(120),
+        "the study to load",
+        |app| !app.is_loading() && app.overlay_level() == Some(0),
+    );
+    assert!(app(&h).errors().is_empty(), "{:?}", app(&h).errors());
+    h
+}
+
+fn app(h: &AppHarness) -> &BiplaneApp {
+    h.state().as_ref().expect("the app exists")
+}
+
+fn app_mut(h: &mut AppHarness) -> &mut BiplaneApp {
+    h.state_mut().as_mut().expect("the app exists")
+}
+
+/// Steps the harness until `done` holds, failing after `timeout`.
+fn wait_until(
+    h: &mut AppHarness,
+    timeout: Duration,
+    what: &str,
+    done: impl Fn(&BiplaneApp) -> bool,
+) {
+    let start = Instant::now();
+    while !done(app(h)) {
+        assert!(start.elapsed() < timeout, "timed out waiting for {what}");
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    h.step();
+}
+
+/// Renders the window into `screenshots/NAME`, or says why it cannot.
+fn screenshot(h: &mut AppHarness, name: &str) {
+    h.remove_cursor();
+    h.step();
+    match h.render() {
+        Ok(image) => {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("screenshots")
+                .join(name);
+            image.save(&path).expect("save the screenshot");
+            println!("wrote {}", path.display());
+        }
+        Err(e) => println!("skipped screenshot {name}: no wgpu rendering ({e})"),
+    }
+}
+
+/// Selects the bone called `name` in the Bones panel.
+fn select(h: &mut AppHarness, name: &str) {
+    h.get_all_by_label(name)
+        .next()
+        .unwrap_or_else(|| panic!("the {name} row"))
+        .click();
+    h.step();
+    let s = app(h).state().expect("a study is open");
+    assert_eq!(s.bones[s.selected.expect("a bone is selected")].name, name);
+}
+
+/// Sets every bone's pose in every frame from the demo's `truth.csv` (a perfect tracking).
+fn pose_from_truth(h: &mut AppHarness, study: &Path) {
+    let truth = read_pose_csv(&study.with_file_name("truth.csv")).expect("the demo's truth");
+    let s = app_mut(h).state_mut().expect("a study is open");
+    for r in &truth.rows {
+        if let Some(b) = s.bone_index(&r.bone)
+            && r.frame < s.frame_count
+        {
+            s.set_initial_pose(b, r.frame, r.pose);
+        }
+    }
+    h.step();
+    h.step();
+}
+
+/// A primary click at `pos`.
+fn click_at(h: &mut AppHarness, pos: Pos2) {
+    h.hover_at(pos);
+    h.step();
+    for pressed in [true, false] {
+        h.event(Event::PointerButton {
+            pos,
+            button: PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::NONE,
+        });
+    }
+    h.step();
+    h.step();
+}
+
+#[test]
+fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
+    let study = demo_study(Trial::PlriDislocation);
+    let mut h = open_app(&study);
+    select(&mut h, "radius");
+    // Poses of frames 0-11 from the truth, moved 1 mm (and 0 degrees) in frame 5 so that the
+    // comparison readout has something to measure.
+    let truth_path = study.with_file_name("truth.csv");
+    let truth = read_pose_csv(&truth_path).unwrap();
+    let s = app_mut(&mut h).state_mut().unwrap();
+    let radius = s.bone_index("radius").unwrap();
+    for r in truth.rows.iter().filter(|r| r.frame < 12) {
+        let b = s.bone_index(&r.bone).unwrap();
+        let pose = if b == radius && r.frame == 5 {
+            Pose::from_translation(DVec3::new(0.0, 1.0, 0.0)).then_after(&r.pose)
+        } else {
+            r.pose
+        };
+        s.set_initial_pose(b, r.frame, pose);
+    }
+    h.step();
+    h.step();
+
+    // By default the radius is plotted relative to the humerus, from the report that
+    // `biplane kinematics` writes.
+    let report = app(&h)
+        .kinematics_report()
+        .expect("the elbow's report")
+        .clone();
+    assert_eq!(report.pair.moving, "radius");
+    assert_eq!(report.pair.reference, "humerus");
+    assert_eq!(report.rows.len(), 12);
+    assert_eq!(report.point, RADIAL_HEAD_CENTRE);
+    assert!(
+        report.rows.iter().all(|r| r.pronation_deg.is_some()),
+        "pronation of the radius relative to the ulna beside the elbow angles"
+    );
+    let landmarks = app(&h).landmarks().expect("suggested landmarks").clone();
+    let direct = kinematics(
+        app(&h).study().unwrap(),
+        &landmarks,
+        &app(&h).state().unwrap().pose_table(),
+        Path::new("poses"),
+        &KinematicsOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(
+        direct.rows, report.rows,
+        "the same numbers as biplane kinematics"
+    );
+
+    // Truth as comparison: dashed curves over all 25 frames, the readout of frame 5.
+    assert!(app_mut(&mut h).load_comparison(&truth_path));
+    app_mut(&mut h).state_mut().unwrap().set_frame(5);
+    h.step();
+    h.step();
+    let c = app(&h).comparison_kinematics().expect("comparison curves");
+    let c_report = c.report.as_ref().expect("the comparison's report");
+    assert_eq!(c_report.rows.len(), 25);
+    for (a, b) in report.rows.iter().zip(&c_report.rows) {
+        let off = if a.frame == 5 { 1.0 } else { 0.0 };
+        let d = (DVec3::from_array(a.point_mm) - DVec3::from_array(b.point_mm)).length();
+        assert!((d - off).abs() < 1e-6, "frame {}: {d}", a.frame);
+    }
+    let (deg, mm) = app(&h).comparison_difference().expect("a readout");
+    assert!(deg.abs() < 1e-6 && (mm - 1.0).abs() < 1e-9, "{deg} {mm}");
+    h.get_by_label_contains("radius vs comparison: 0.00 deg, 1.00 mm");
+    let project = app(&h).project().unwrap();
+    assert_eq!(
+        project.comparison_poses.as_deref(),
+        Some(truth_path.as_path())
+    );
+
+    // Smoothing: a low-pass copy beside the raw values, which stay.
+    app_mut(&mut h).plots_mut().unwrap().curves.smooth_hz = 2.0;
+    h.step();
+    h.step();
+    let smoothed = app(&h).kinematics_report().unwrap().clone();
+    assert_eq!(smoothed.rows, report.rows, "raw kept");
+    let sm = smoothed.smoothed.as_ref().expect("smoothed rows");
+    let bump = |rows: &[biplane::cli::kinematics::KinematicsRow]| {
+        (DVec3::from_array(rows[5].point_mm) - DVec3::from_array(rows[4].point_mm)).length()
+    };
+    assert!(
+        bump(sm) < 0.5 * bump(&smoothed.rows),
+        "the 1 mm bump is smoothed"
+    );
+
+    // A typed CT point: the radial head centre typed in gives the same path.
+    let head = landmarks
+        .get("radius", RADIAL_HEAD_CENTRE)
+        .unwrap()
+        .position_mm;
+    app_mut(&mut h).plots_mut().unwrap().curves = biplane::app::plots::CurveOptions {
+        point: PointChoice::Typed(head.to_array()),
+        smooth_hz: 0.0,
+    };
+    h.step();
+    h.step();
+    let typed = app(&h).kinematics_report().unwrap().clone();
+    assert_eq!(typed.point, biplane::app::plots::TYPED_POINT);
+    for (a, b) in typed.rows.iter().zip(&report.rows) {
+        assert_eq!(a.point_mm, b.point_mm);
+    }
+    app_mut(&mut h).plots_mut().unwrap().curves = Default::default();
+
+    // Track the radius over frames 0-4 from its frame-0 pose, in the worker (humerus and ulna
+    // stay at the truth; about 13 s a bone-frame on two CPU cores): the dashed truth lies
+    // beside the tracked joint angles.
+    let s = app_mut(&mut h).state_mut().unwrap();
+    for f in 1..12 {
+        s.restore(radius, f, None);
+    }
+    h.step();
+    assert!(app_mut(&mut h).start_tracking(TrackScope::Selected, 0, 4));
+    let start = Instant::now();
+    wait_until(&mut h, Duration::from_secs(600), "tracking", |a| {
+        !a.is_tracking()
+    });
+    println!(
+        "tracked the radius over 5 frames in {:.1} s",
+        start.elapsed().as_secs_f64()
+    );
+    h.step();
+    let tracked = app(&h).kinematics_report().unwrap().clone();
+    let truth_rows = &app(&h)
+        .comparison_kinematics()
+        .and_then(|k| k.report.as_ref())
+        .unwrap()
+        .rows;
+    let worst = |f: &dyn Fn(&biplane::cli::kinematics::KinematicsRow) -> f64| {
+        tracked
+            .rows
+            .iter()
+            .map(|r| (f(r) - f(&truth_rows[r.frame])).abs())
+            .fold(0.0, f64::max)
+    };
+    let errors = [
+        worst(&|r| r.flexion_deg),
+        worst(&|r| r.varus_deg),
+        worst(&|r| r.rotation_deg),
+    ];
+    println!(
+        "tracked vs truth, radius relative to humerus, frames 0-4: largest error flexion \
+         {:.2}, varus {:.2}, rotation {:.2} deg",
+        errors[0], errors[1], errors[2]
+    );
+    assert_eq!(tracked.rows.len(), 5);
+    assert!(errors.iter().all(|e| *e < 10.0), "{errors:?}");
+    app_mut(&mut h).state_mut().unwrap().set_frame(4);
+    h.step();
+    screenshot(&mut h, "app-joint-angles.png");
+}
+
+#[test]
+fn the_multiple_ct_curve_misses_the_dislocation() {
+    let study = demo_study(Trial::PlriDislocation);
+    let mut h = open_app(&study);
+    select(&mut h, "radius");
+    pose_from_truth(&mut h, &study);
+    let report = app(&h).kinematics_report().expect("the point path").clone();
+    assert_eq!(report.rows.len(), 25);
+    assert_eq!(report.events.len(), 1, "{:?}", report.events);
+    let e = report.events[0];
+    assert!(e.start_s > 1.0 && e.start_s < 2.0, "{e:?}");
+    assert!(e.displacement_mm > 10.0, "{e:?}");
+
+    app_mut(&mut h).plots_mut().unwrap().multict = true;
+    h.step();
+    h.step();
+    let describe = |m: &biplane::cli::multict::MultiCtReport| {
+        format!(
+            "keys {:?}: max deviation {:.2} mm at {:.2} s; events tracked {:?}; multiple CT {:?}",
+            m.key_frames, m.max_deviation_mm, m.max_deviation_s, m.events_tracked, m.events_multict
+        )
+    };
+    // The default keys of the 2 s small demo lie 0.48 s apart, two of them just before and
+    // after the dislocation: the interpolation follows it, slowly and smeared.
+    let m = app(&h).multict_report().expect("the multiple-CT curve");
+    println!("{}", describe(m));
+    assert_eq!(
+        m.key_frames,
+        vec![0, 6, 12, 18, 24],
+        "first, 1/4, 1/2, 3/4, last"
+    );
+    assert_eq!(m.events_tracked.len(), 1);
+    assert!(m.max_deviation_mm > 3.0, "{}", describe(m));
+    h.get_by_label_contains("max deviation");
+
+    // Keys about a second apart, as the reference's five over its 4.8 s trial: the
+    // dislocation falls between two of them and is missed.
+    app_mut(&mut h).plots_mut().unwrap().key_frames = "0, 12, 24".into();
+    h.step();
+    h.step();
+    let m = app(&h).multict_report().unwrap();
+    println!("{}", describe(m));
+    assert_eq!(m.key_frames, vec![0, 12, 24]);
+    assert!(m.max_deviation_mm > 9.5, "{}", describe(m));
+    assert!(m.events_multict.is_empty(), "{}", describe(m));
+    let worst = (m.max_deviation_s * 12.5).round() as usize;
+
+    // A frame without poses is refused with a reason.
+    app_mut(&mut h).plots_mut().unwrap().key_frames = "0, 99".into();
+    h.step();
+    h.step();
+    assert!(app(&h).multict_report().is_none());
+    h.get_by_label_contains("frame 99");
+    app_mut(&mut h).plots_mut().unwrap().key_frames = "0, 12, 24".into();
+    app_mut(&mut h).state_mut().unwrap().set_frame(worst);
+    h.step();
+    screenshot(&mut h, "app-multict.png");
+}
+
+#[test]
+fn a_landmark_clicked_in_both_views_is_triangulated_and_saved_to_the_study() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = copy_study(&demo_study(Trial::PhantomRotation), dir.path());
+    let mut h = open_app(&study);
+    select(&mut h, "radius");
+    h.get_by_label("Landmarks").click();
+    h.step();
+    // The target: 10 mm from the suggested radial head centre, seen at the frame-0 pose.
+    let head = app(&h)
+        .landmarks()
+        .and_then(|s| s.get("radius", RADIAL_HEAD_CENTRE))
+        .expect("a suggested radial head centre")
+        .position_mm;
+    let target = head + DVec3::new(0.0, 0.0, 10.0);
+    let s = app(&h).state().unwrap();
+    let pose = s.pose_at(s.selected.unwrap(), 0).unwrap();
+    let px: Vec<_> = app(&h)
+        .study()
+        .unwrap()
+        .views
+        .iter()
+        .map(|v| v.camera.project(pose.apply(target)).unwrap())
+        .collect();
+
+    h.get_by_role(egui::accesskit::Role::TextInput).click();
+    h.step();
+    h.get_by_role(egui::accesskit::Role::TextInput)
+        .type_text("tip");
+    h.step();
+    assert_eq!(app(&h).landmarks_panel().unwrap().name, "tip");
+    h.get_by_label("Pick in views").click();
+    h.step();
+    h.get_by_label_contains("click the feature in");
+    for (v, p) in px.iter().enumerate() {
+        let at = app(&h)
+            .view_screen_pos(v, *p)
+            .expect("the view is on screen");
+        click_at(&mut h, at);
+    }
+    let set = app(&h).landmarks().unwrap();
+    let picked = set.get("radius", "tip").expect("the picked landmark");
+    assert_eq!(picked.source, LandmarkSource::Picked);
+    let err = (picked.position_mm - target).length();
+    assert!(
+        err < 0.2,
+        "triangulated {:?} vs {target} ({err} mm)",
+        picked.position_mm
+    );
+    println!("two-view pick: {err:.3} mm from the target");
+
+    // Saved beside the study and named in its study.json, which the loader then reads.
+    let file = study.with_file_name("landmarks.json");
+    let saved = read_landmarks(&file).unwrap();
+    assert_eq!(saved.get("radius", "tip"), Some(picked));
+    let opened = biplane::io::study_file::load_study(&study).unwrap();
+    assert_eq!(opened.landmarks.as_deref(), Some(file.as_path()));
+    h.get_by_label_contains("saved to");
+
+    // Confirming a suggestion makes it picked, in the file too.
+    h.get_all_by_label("Confirm")
+        .next()
+        .expect("a suggestion")
+        .click();
+    h.step();
+    let saved = read_landmarks(&file).unwrap();
+    let picked_count = |set: &biplane::kinematics::LandmarkSet| {
+        set.landmarks
+            .iter()
+            .filter(|l| l.bone == "radius" && l.source == LandmarkSource::Picked)
+            .count()
+    };
+    assert_eq!(
+        picked_count(&saved),
+        2,
+        "the pick and the confirmed suggestion"
+    );
+    assert_eq!(app(&h).landmarks().map(picked_count), Some(2));
+}
