@@ -447,6 +447,26 @@ fn a_landmark_clicked_in_both_views_is_triangulated_and_saved_to_the_study() {
     assert_eq!(opened.landmarks.as_deref(), Some(file.as_path()));
     h.get_by_label_contains("saved to");
 
+    // A pick whose second click comes at another frame is refused: the bone moved.
+    h.get_by_label("Pick in views").click();
+    h.step();
+    let at = app(&h).view_screen_pos(0, px[0]).expect("the AP view");
+    click_at(&mut h, at);
+    app_mut(&mut h).state_mut().expect("a study").set_frame(1);
+    h.step();
+    let at = app(&h).view_screen_pos(1, px[1]).expect("the LAT view");
+    click_at(&mut h, at);
+    h.get_by_label_contains("changed between the clicks");
+    assert_eq!(
+        app(&h).landmarks().and_then(|s| s.get("radius", "tip")),
+        Some(
+            &saved
+                .get("radius", "tip")
+                .cloned()
+                .expect("still the first pick")
+        )
+    );
+
     // Confirming a suggestion makes it picked, in the file too.
     h.get_all_by_label("Confirm")
         .next()

@@ -114,8 +114,13 @@ pub fn save_study_landmarks(
 enum Stage {
     /// Waiting for the click in the first view.
     First,
-    /// Clicked at this pixel in the first view; waiting for the second.
-    Second(DVec2),
+    /// Clicked at this pixel in the first view with this bone selected at this frame;
+    /// waiting for the second view's click on the same bone and frame.
+    Second {
+        px: DVec2,
+        bone: usize,
+        frame: usize,
+    },
 }
 
 /// The panel's state.
@@ -269,7 +274,7 @@ impl Session {
             (Some(Stage::First), [a, ..]) => {
                 ui.colored_label(MARKER_COLOURS[0], format!("click the feature in {a}"));
             }
-            (Some(Stage::Second(_)), [_, b, ..]) => {
+            (Some(Stage::Second { .. }), [_, b, ..]) => {
                 ui.colored_label(MARKER_COLOURS[0], format!("now click it in {b}"));
             }
             _ => {}
@@ -282,12 +287,27 @@ impl Session {
     /// A click at image pixel `px` of view `view` while picking: the first view's click is
     /// kept, the second's completes the landmark of the selected bone at the current frame.
     pub(super) fn landmark_click(&mut self, view: usize, px: DVec2) {
+        let (Some(bone), frame) = (self.state.selected, self.state.current_frame) else {
+            return;
+        };
         let panel = &mut self.landmarks_panel;
         match (panel.stage, view) {
-            (Some(Stage::First), 0) => panel.stage = Some(Stage::Second(px)),
-            (Some(Stage::Second(first)), 1) => {
+            (Some(Stage::First), 0) => panel.stage = Some(Stage::Second { px, bone, frame }),
+            (
+                Some(Stage::Second {
+                    px: first,
+                    bone: b,
+                    frame: f,
+                }),
+                1,
+            ) => {
                 panel.stage = None;
-                self.place_landmark([first, px]);
+                if (b, f) == (bone, frame) {
+                    self.place_landmark([first, px]);
+                } else {
+                    panel.message =
+                        "the bone or frame changed between the clicks; pick again".into();
+                }
             }
             _ => {}
         }
@@ -361,7 +381,7 @@ impl Session {
                 );
             }
         }
-        let Some(Stage::Second(first)) = self.landmarks_panel.stage else {
+        let Some(Stage::Second { px: first, .. }) = self.landmarks_panel.stage else {
             return;
         };
         let stroke = Stroke::new(1.5, MARKER_COLOURS[0]);
