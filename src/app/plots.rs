@@ -817,7 +817,6 @@ impl Plots {
     /// Shows the plots of the selected bone of `study`; returns a frame to jump to when a plot
     /// was clicked or "next event" pressed. `landmarks_note` says where the landmarks came
     /// from; `comparison` adds dashed curves and `difference` the per-frame readout.
-    #[allow(clippy::too_many_arguments)]
     pub fn show(
         &mut self,
         ui: &mut egui::Ui,
