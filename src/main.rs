@@ -18,7 +18,6 @@ use biplane::cli::{
     bench, capture, compare, demo, drr, info, kinematics, multict, rsa, scan, track, validate,
 };
 use biplane::drr::{Backend, create_renderer};
-use biplane::track::preprocess::PreprocessOptions;
 use biplane::io::atomic::write_atomic;
 use biplane::io::pose_csv::{PoseTable, read_pose_csv};
 use biplane::io::study_file::load_study;
@@ -26,6 +25,7 @@ use biplane::kinematics::landmarks::read_landmarks;
 use biplane::kinematics::{LandmarkSet, Side};
 use biplane::model::Study;
 use biplane::phantom::{DemoSize, Trial};
+use biplane::track::preprocess::PreprocessOptions;
 use biplane::track::{RegistrationSettings, TrackEvent};
 use biplane::validation::format_markdown;
 
@@ -465,7 +465,8 @@ fn preprocess_options(file: Option<&Path>) -> anyhow::Result<PreprocessOptions> 
     let Some(f) = file else {
         return Ok(PreprocessOptions::default());
     };
-    let text = std::fs::read_to_string(f).with_context(|| format!("cannot read {}", f.display()))?;
+    let text =
+        std::fs::read_to_string(f).with_context(|| format!("cannot read {}", f.display()))?;
     serde_json::from_str(&text)
         .with_context(|| format!("{}: not valid pre-processing options", f.display()))
 }
