@@ -15,7 +15,7 @@ use biplane::app::{BiplaneApp, StudySource};
 use biplane::cli::kinematics::{KinematicsOptions, Pair};
 use biplane::cli::multict::MultiCtOptions;
 use biplane::cli::{
-    bench, capture, compare, demo, drr, info, kinematics, multict, rsa, track, validate,
+    bench, capture, compare, demo, drr, info, kinematics, multict, new_study, rsa, track, validate,
 };
 use biplane::drr::{Backend, create_renderer};
 use biplane::io::atomic::write_atomic;
@@ -43,6 +43,52 @@ enum Command {
     App {
         /// A study.json or Autoscoper .cfg.
         study: Option<PathBuf>,
+    },
+    /// Assemble a study.json from a CT (or bone volumes), two image folders and two calibrations.
+    NewStudy {
+        /// The CT: DICOM folder, .nii/.nii.gz, .mha/.mhd or TIFF stack (without --labels: one
+        /// bone named after the file).
+        #[arg(long)]
+        ct: Option<PathBuf>,
+        /// Label volume on the CT grid.
+        #[arg(long)]
+        labels: Option<PathBuf>,
+        /// Bone names of the labels, e.g. radius=1,ulna=2 (default: "label N" for each label).
+        #[arg(long, value_parser = biplane::io::study_assembly::parse_bone_labels)]
+        bones: Option<std::collections::BTreeMap<String, u16>>,
+        /// A bone given as its own volume (repeatable).
+        #[arg(long)]
+        bone_volume: Vec<PathBuf>,
+        /// Voxel size of TIFF stacks, mm: X,Y,Z.
+        #[arg(long, value_parser = parse_spacing)]
+        spacing: Option<[f64; 3]>,
+        /// AP image folder (or multi-frame DICOM).
+        #[arg(long)]
+        ap: PathBuf,
+        /// LAT image folder (or multi-frame DICOM).
+        #[arg(long)]
+        lat: PathBuf,
+        /// AP calibration (MayaCam, XMALab DLT, 3x4 projection).
+        #[arg(long)]
+        ap_calib: PathBuf,
+        /// LAT calibration.
+        #[arg(long)]
+        lat_calib: PathBuf,
+        /// Frames per second.
+        #[arg(long, default_value_t = 30.0)]
+        fps: f64,
+        /// Exposure time of LAT frame 0 after AP frame 0 (s).
+        #[arg(long, default_value_t = 0.0)]
+        lat_offset: f64,
+        /// Study name (default: the output file's name).
+        #[arg(long)]
+        name: Option<String>,
+        /// The study file to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
     },
     /// Describe a study (study.json or Autoscoper .cfg), a volume or an image folder.
     Info {
@@ -374,6 +420,18 @@ impl ProgressBar {
     }
 }
 
+/// `X,Y,Z` voxel size (mm, each positive).
+fn parse_spacing(text: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f64>().map_err(|e| format!("{s:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    match v.as_slice() {
+        [x, y, z] if v.iter().all(|a| a.is_finite() && *a > 0.0) => Ok([*x, *y, *z]),
+        _ => Err("expected three positive numbers X,Y,Z (mm)".into()),
+    }
+}
+
 fn parse_size(text: &str) -> Result<(u32, u32), String> {
     let (w, h) = text
         .split_once(['x', 'X'])
@@ -475,6 +533,38 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     };
     match command {
         Command::App { study } => run_app(study)?,
+        Command::NewStudy {
+            ct,
+            labels,
+            bones,
+            bone_volume,
+            spacing,
+            ap,
+            lat,
+            ap_calib,
+            lat_calib,
+            fps,
+            lat_offset,
+            name,
+            out,
+            json,
+        } => {
+            let parts = biplane::io::study_assembly::StudyParts {
+                name: name.unwrap_or_else(|| {
+                    out.file_stem()
+                        .map_or("new study".into(), |s| s.to_string_lossy().into_owned())
+                }),
+                frame_rate_hz: fps,
+                ct,
+                spacing_mm: spacing,
+                labels,
+                bone_labels: bones.unwrap_or_default(),
+                bone_volumes: bone_volume,
+                views: new_study::biplane_views((&ap, &ap_calib), (&lat, &lat_calib), lat_offset),
+            };
+            let report = new_study::new_study(&parts, &out)?;
+            print_report(&report, json, new_study::format_new_study)?;
+        }
         Command::Info { path, json } => {
             let report = info::info(&path)?;
             print_report(&report, json, info::format_info)?;

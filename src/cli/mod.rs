@@ -9,6 +9,7 @@ pub mod drr;
 pub mod info;
 pub mod kinematics;
 pub mod multict;
+pub mod new_study;
 pub mod open;
 pub mod rsa;
 pub mod track;

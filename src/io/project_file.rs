@@ -54,6 +54,26 @@ pub struct ViewDisplay {
     pub opacity: f64,
 }
 
+/// How the views share the window.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ViewLayout {
+    /// Views one above the other instead of side by side.
+    pub stacked: bool,
+    /// Share of the views' width (side by side) or height (stacked) given to the first view,
+    /// 0.1 to 0.9.
+    pub split: f64,
+}
+
+impl Default for ViewLayout {
+    fn default() -> Self {
+        Self {
+            stacked: false,
+            split: 0.5,
+        }
+    }
+}
+
 /// Display settings of one bone.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -80,6 +100,8 @@ pub struct Project {
     pub preprocess: PreprocessOptions,
     /// Display settings per view name.
     pub views: BTreeMap<String, ViewDisplay>,
+    /// How the views share the window (projects older than this field: side by side, halves).
+    pub layout: ViewLayout,
     /// Display settings per bone name.
     pub bones: BTreeMap<String, BoneDisplay>,
     /// The frame shown (0-based).
@@ -99,6 +121,7 @@ impl Project {
             keyframes: BTreeMap::new(),
             preprocess: PreprocessOptions::default(),
             views: BTreeMap::new(),
+            layout: ViewLayout::default(),
             bones: BTreeMap::new(),
             current_frame: 0,
             selected_bone: None,
@@ -170,6 +193,8 @@ struct ProjectFile {
     #[serde(default)]
     views: BTreeMap<String, ViewDisplay>,
     #[serde(default)]
+    layout: ViewLayout,
+    #[serde(default)]
     bones: BTreeMap<String, BoneDisplay>,
     #[serde(default)]
     current_frame: usize,
@@ -198,7 +223,7 @@ fn normalised(path: &Path) -> PathBuf {
 
 /// `target` relative to the folder `base` (both normalised), climbing with `..` where
 /// needed; `target` itself when they share no root (another drive).
-fn relative_to(target: &Path, base: &Path) -> PathBuf {
+pub(crate) fn relative_to(target: &Path, base: &Path) -> PathBuf {
     let (t, b) = (normalised(target), normalised(base));
     let (tc, bc): (Vec<_>, Vec<_>) = (t.components().collect(), b.components().collect());
     let common = tc.iter().zip(&bc).take_while(|(x, y)| x == y).count();
@@ -322,12 +347,22 @@ pub fn parse_project(path: &Path, text: &str) -> Result<Project, LoadError> {
         keyframes.insert(bone, poses);
     }
     check_views(path, &file.views)?;
+    if !(0.1..=0.9).contains(&file.layout.split) {
+        return Err(LoadError::format(
+            path,
+            format!(
+                "layout.split must be between 0.1 and 0.9, found {}",
+                file.layout.split
+            ),
+        ));
+    }
     Ok(Project {
         study: normalised(&folder_of(path).join(&file.study)),
         tracking,
         keyframes,
         preprocess: file.preprocess,
         views: file.views,
+        layout: file.layout,
         bones: file.bones,
         current_frame: file.current_frame,
         selected_bone: file.selected_bone,
@@ -395,6 +430,7 @@ pub fn write_project(path: &Path, project: &Project) -> Result<(), LoadError> {
         keyframes,
         preprocess: project.preprocess,
         views: project.views.clone(),
+        layout: project.layout,
         bones: project.bones.clone(),
         current_frame: project.current_frame,
         selected_bone: project.selected_bone.clone(),
@@ -474,6 +510,10 @@ mod tests {
         let mut set = LandmarkSet::default();
         set.pick(RADIUS, RS, DVec3::new(1.0 / 3.0, -2.5e-10, 1e10));
         p.landmarks = Some(set);
+        p.layout = ViewLayout {
+            stacked: true,
+            split: 0.3,
+        };
         p
     }
 
@@ -516,6 +556,8 @@ mod tests {
         );
         assert!(p.study.is_absolute() && p.tracking.is_empty());
         assert_eq!(p.preprocess, PreprocessOptions::default());
+        // Projects written before the layout was stored open side by side, halves.
+        assert_eq!(p.layout, ViewLayout::default());
         // An absolute study path is kept as it is, and one on the same root comes back.
         assert_eq!(
             relative_to(Path::new("/x/y/s.json"), Path::new("/x/z")),
@@ -554,6 +596,8 @@ mod tests {
         let view =
             r#", "views": {"AP": {"window": 0, "level": 1, "overlay": "edges", "opacity": 1}}"#;
         assert!(error_of(&ok(view)).contains("window must be positive"));
+        let split = r#", "layout": {"split": 0.95}"#;
+        assert!(error_of(&ok(split)).contains("layout.split"));
     }
 
     #[test]
