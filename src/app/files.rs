@@ -1,6 +1,6 @@
 //! What the app writes besides pose CSVs: the project file (through
 //! [`crate::io::project_file`]) built from and restored into the [`AppState`], where autosaves
-//! go, and the PNG export of the views as shown (the X-ray under its window with the coloured
+//! go (and whether one is waiting to be recovered), and the PNG export of the views as shown (the X-ray under its window with the coloured
 //! overlays composited over it).
 //!
 //! The app keeps one entry per bone and frame ([`FramePose`]); the project file keeps tracker
@@ -182,6 +182,19 @@ pub fn autosave_path(project: Option<&Path>, study: &Path) -> PathBuf {
     PathBuf::from(name)
 }
 
+/// The autosave of a session (see [`autosave_path`]) when there is one newer than the file it
+/// was made from (the project, else the study): work that was never saved, to offer back.
+pub fn pending_autosave(project: Option<&Path>, study: &Path) -> Option<PathBuf> {
+    let autosave = autosave_path(project, study);
+    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    let saved = modified(project.unwrap_or(study));
+    match (modified(&autosave), saved) {
+        (Some(a), Some(s)) if a > s => Some(autosave),
+        (Some(_), None) => Some(autosave),
+        _ => None,
+    }
+}
+
 /// `overlay` (premultiplied alpha, one texel per pixel of `drr`'s level) composited over
 /// `base` (the full-resolution view) with the "over" operator, where `drr`'s ROI covers it.
 pub fn composite(base: &mut ColorImage, drr: &DrrImage, overlay: &ColorImage) {
@@ -293,6 +306,43 @@ mod tests {
             autosave_path(None, Path::new("/s/study.json")),
             Path::new("/s/study.json.biplane-project.autosave")
         );
+    }
+
+    #[test]
+    fn an_autosave_is_offered_only_when_newer_than_the_project() {
+        let dir = tempfile::tempdir().unwrap();
+        let (study, project) = (dir.path().join("s.json"), dir.path().join("p.json"));
+        std::fs::write(&study, "{}").unwrap();
+        std::fs::write(&project, "{}").unwrap();
+        assert_eq!(pending_autosave(Some(&project), &study), None);
+        let autosave = autosave_path(Some(&project), &study);
+        std::fs::write(&autosave, "{}").unwrap();
+        let set_age = |p: &Path, seconds_ago: u64| {
+            let t = std::time::SystemTime::now() - std::time::Duration::from_secs(seconds_ago);
+            std::fs::File::options()
+                .write(true)
+                .open(p)
+                .unwrap()
+                .set_modified(t)
+                .unwrap();
+        };
+        set_age(&project, 60);
+        set_age(&autosave, 10);
+        assert_eq!(
+            pending_autosave(Some(&project), &study),
+            Some(autosave.clone())
+        );
+        set_age(&autosave, 120);
+        assert_eq!(
+            pending_autosave(Some(&project), &study),
+            None,
+            "saved since"
+        );
+        // Without a project the study's own autosave counts.
+        let study_autosave = autosave_path(None, &study);
+        std::fs::write(&study_autosave, "{}").unwrap();
+        set_age(&study, 60);
+        assert_eq!(pending_autosave(None, &study), Some(study_autosave));
     }
 
     #[test]

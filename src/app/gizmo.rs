@@ -3,13 +3,17 @@
 //! them, and the pose change a drag from one pixel to another means. Drawing lives in the view
 //! widget; nothing here knows about egui, so the math is unit-tested.
 //!
-//! Handles, all centred on the bone centroid in the lab: three arrows along the lab X/Y/Z axes
-//! (translation along that axis), a disc at the centre (translation in the plane through the
-//! centroid facing the camera) and three rings about the lab axes (rotation about the
-//! centroid). A drag gives a [`PoseParameters`](crate::optim::PoseParameters) delta relative to
-//! the pose at the start of the drag: rotation vector (deg) about the centroid, translation
-//! (mm), lab axes. Arrows that point nearly at the camera and rings seen nearly edge-on are
-//! left out: they cannot be dragged meaningfully in that view (the other view has them).
+//! Handles, all centred on the pivot (a point fixed to the bone, by default its centroid) in
+//! the lab: three arrows along the lab X/Y/Z axes (translation along that axis), a disc at the
+//! centre (translation in the plane through the pivot facing the camera; with Shift it moves
+//! the pivot instead) and three rings about the lab axes through the pivot (rotation about the
+//! pivot, which stays where it is in the lab). A drag gives a
+//! [`PoseParameters`](crate::optim::PoseParameters) delta relative to the pose at the start of
+//! the drag: rotation vector (deg) about the *centroid*, translation (mm), lab axes, so the
+//! app applies every drag the same way; a rotation about another pivot comes as that rotation
+//! about the centroid plus the translation that brings the pivot back. Arrows that point
+//! nearly at the camera and rings seen nearly edge-on are left out: they cannot be dragged
+//! meaningfully in that view (the other view has them).
 
 use glam::{DVec2, DVec3};
 
@@ -38,10 +42,13 @@ const DISC_FRACTION: f64 = 0.14;
 pub enum Handle {
     /// Translation along lab axis 0, 1 or 2 (X, Y, Z).
     Axis(usize),
-    /// Translation in the plane through the centroid perpendicular to the camera axis.
+    /// Translation in the plane through the pivot perpendicular to the camera axis.
     Plane,
-    /// Rotation about lab axis 0, 1 or 2 through the centroid.
+    /// Rotation about lab axis 0, 1 or 2 through the pivot.
     Ring(usize),
+    /// The pivot itself, moved in the plane through it perpendicular to the camera axis (the
+    /// centre disc dragged with Shift); the pose does not change.
+    Pivot,
 }
 
 /// The gizmo of one bone in one view, in image pixels.
@@ -49,11 +56,13 @@ pub enum Handle {
 pub struct Gizmo {
     /// The camera it is drawn through.
     pub camera: Camera,
-    /// The bone centroid in the lab (mm).
+    /// The pivot in the lab (mm): the centre of every handle.
     pub centre_lab: DVec3,
     /// Its projection (px).
     pub centre_px: DVec2,
-    /// Arrow length (mm) giving the requested on-screen size at the centroid's depth.
+    /// The bone centroid in the lab (mm), the centre of the deltas' rotations.
+    pub centroid_lab: DVec3,
+    /// Arrow length (mm) giving the requested on-screen size at the pivot's depth.
     pub length_mm: f64,
     /// Arrow tips (px) per lab axis; `None` for arrows left out.
     pub arrows: [Option<DVec2>; 3],
@@ -64,11 +73,17 @@ pub struct Gizmo {
 }
 
 impl Gizmo {
-    /// The gizmo of a bone with centroid `centroid_ct` (CT mm) placed by `pose`, seen by
-    /// `camera`, with arrows `size_px` image pixels long. `None` when the centroid is behind
-    /// the source.
-    pub fn new(camera: &Camera, pose: &Pose, centroid_ct: DVec3, size_px: f64) -> Option<Self> {
-        let centre_lab = pose.apply(centroid_ct);
+    /// The gizmo of a bone with centroid `centroid_ct` and pivot `pivot_ct` (CT mm; the
+    /// centroid for the default pivot) placed by `pose`, seen by `camera`, with arrows
+    /// `size_px` image pixels long. `None` when the pivot is behind the source.
+    pub fn new(
+        camera: &Camera,
+        pose: &Pose,
+        centroid_ct: DVec3,
+        pivot_ct: DVec3,
+        size_px: f64,
+    ) -> Option<Self> {
+        let centre_lab = pose.apply(pivot_ct);
         let centre_px = camera.project(centre_lab)?;
         let depth = camera.to_camera(centre_lab).z;
         let length_mm = size_px * depth / camera.focal_px().x;
@@ -94,6 +109,7 @@ impl Gizmo {
             camera: *camera,
             centre_lab,
             centre_px,
+            centroid_lab: pose.apply(centroid_ct),
             length_mm,
             arrows,
             rings,
@@ -130,9 +146,10 @@ impl Gizmo {
 
     /// The pose change (rotation vector deg about the centroid, translation mm; lab axes) of
     /// dragging `handle` from pixel `from` to pixel `to`. `None` when the drag cannot be
-    /// interpreted (a ray parallel to the handle's plane).
+    /// interpreted (a ray parallel to the handle's plane) or moves no pose ([`Handle::Pivot`]).
     pub fn drag_delta(&self, handle: Handle, from: DVec2, to: DVec2) -> Option<[f64; 6]> {
         match handle {
+            Handle::Pivot => None,
             Handle::Axis(a) => {
                 // Pixels per mm along the axis at the centroid (a 1 mm step: the projection is
                 // near-linear over a drag).
@@ -154,14 +171,25 @@ impl Gizmo {
                 let axis = AXES[a];
                 let v0 = self.on_plane(from, axis)? - self.centre_lab;
                 let v1 = self.on_plane(to, axis)? - self.centre_lab;
-                let angle = axis.dot(v0.cross(v1)).atan2(v0.dot(v1)).to_degrees();
-                let r = axis * angle;
-                Some([r.x, r.y, r.z, 0.0, 0.0, 0.0])
+                let angle = axis.dot(v0.cross(v1)).atan2(v0.dot(v1));
+                let r = axis * angle.to_degrees();
+                // The same rotation about the centroid moves the pivot p to
+                // R (p - c) + c; this shift brings it back.
+                let (c, p) = (self.centroid_lab, self.centre_lab);
+                let t = p - (glam::DMat3::from_axis_angle(axis, angle) * (p - c) + c);
+                Some([r.x, r.y, r.z, t.x, t.y, t.z])
             }
         }
     }
 
-    /// Where the ray through pixel `p` meets the plane through the centroid with `normal`.
+    /// Where the pivot (lab mm) goes when the centre disc is dragged with Shift from pixel
+    /// `from` to pixel `to`: along the plane through it facing the camera.
+    pub fn moved_pivot(&self, from: DVec2, to: DVec2) -> Option<DVec3> {
+        let normal = self.camera.axis();
+        Some(self.centre_lab + self.on_plane(to, normal)? - self.on_plane(from, normal)?)
+    }
+
+    /// Where the ray through pixel `p` meets the plane through the pivot with `normal`.
     fn on_plane(&self, p: DVec2, normal: DVec3) -> Option<DVec3> {
         let ray = self.camera.ray(p);
         let denom = ray.direction.dot(normal);
@@ -201,7 +229,7 @@ mod tests {
     #[test]
     fn arrows_have_the_requested_size_and_are_hit_along_their_length() {
         let (camera, pose, c) = setup();
-        let g = Gizmo::new(&camera, &pose, c, 40.0).unwrap();
+        let g = Gizmo::new(&camera, &pose, c, c, 40.0).unwrap();
         let shown: Vec<usize> = (0..3).filter(|&i| g.arrows[i].is_some()).collect();
         assert_eq!(
             shown.len(),
@@ -225,7 +253,7 @@ mod tests {
     #[test]
     fn dragging_an_arrow_moves_the_centroid_along_its_axis_under_the_pointer() {
         let (camera, pose, c) = setup();
-        let g = Gizmo::new(&camera, &pose, c, 40.0).unwrap();
+        let g = Gizmo::new(&camera, &pose, c, c, 40.0).unwrap();
         let a = (0..3).find(|&i| g.arrows[i].is_some()).unwrap();
         let dir = (g.arrows[a].unwrap() - g.centre_px).normalize();
         let d = g
@@ -246,7 +274,7 @@ mod tests {
     #[test]
     fn a_plane_drag_keeps_the_centroid_under_the_pointer_at_its_depth() {
         let (camera, pose, c) = setup();
-        let g = Gizmo::new(&camera, &pose, c, 40.0).unwrap();
+        let g = Gizmo::new(&camera, &pose, c, c, 40.0).unwrap();
         let to = g.centre_px + DVec2::new(17.0, -9.0);
         let d = g.drag_delta(Handle::Plane, g.centre_px, to).unwrap();
         let centre = moved(&pose, c, &d).apply(c);
@@ -257,7 +285,7 @@ mod tests {
     #[test]
     fn a_ring_drag_through_a_quarter_turn_rotates_ninety_degrees_about_its_axis() {
         let (camera, pose, c) = setup();
-        let g = Gizmo::new(&camera, &pose, c, 40.0).unwrap();
+        let g = Gizmo::new(&camera, &pose, c, c, 40.0).unwrap();
         let a = (0..3).find(|&i| !g.rings[i].is_empty()).unwrap();
         let ring = &g.rings[a];
         let (from, to) = (ring[0], ring[RING_POINTS / 4]);
@@ -271,5 +299,50 @@ mod tests {
         let rotated = moved(&pose, c, &d).apply(pose.inverse().apply(p0));
         assert!((camera.project(rotated).unwrap() - to).length() < 1e-6);
         assert_eq!(d[3..], [0.0; 3]);
+    }
+
+    #[test]
+    fn a_ring_drag_about_a_moved_pivot_keeps_the_pivot_fixed_in_the_lab() {
+        let (camera, pose, c) = setup();
+        let pivot_ct = c + DVec3::new(12.0, -7.0, 30.0);
+        let g = Gizmo::new(&camera, &pose, c, pivot_ct, 40.0).unwrap();
+        assert!((g.centre_lab - pose.apply(pivot_ct)).length() < 1e-12);
+        let a = (0..3).find(|&i| !g.rings[i].is_empty()).unwrap();
+        let ring = &g.rings[a];
+        let (from, to) = (ring[3], ring[3 + RING_POINTS / 6]);
+        let d = g.drag_delta(Handle::Ring(a), from, to).unwrap();
+        let r = DVec3::new(d[0], d[1], d[2]);
+        assert!((r.length() - 60.0).abs() < 1e-6, "{d:?}");
+        assert!(
+            DVec3::new(d[3], d[4], d[5]).length() > 1.0,
+            "the shift is not trivial"
+        );
+        let after = moved(&pose, c, &d);
+        assert!(
+            (after.apply(pivot_ct) - g.centre_lab).length() < 1e-9,
+            "the pivot stays put"
+        );
+        // The centroid swings around the pivot at a fixed distance.
+        let swung = after.apply(c);
+        assert!(
+            ((swung - g.centre_lab).length() - (g.centroid_lab - g.centre_lab).length()).abs()
+                < 1e-9
+        );
+        assert!((swung - g.centroid_lab).length() > 1.0);
+        // And the grabbed ring point follows the pointer.
+        let p0 = g.on_plane(from, AXES[a]).unwrap();
+        let rotated = after.apply(pose.inverse().apply(p0));
+        assert!((camera.project(rotated).unwrap() - to).length() < 1e-6);
+    }
+
+    #[test]
+    fn a_shift_drag_of_the_disc_moves_the_pivot_under_the_pointer_at_its_depth() {
+        let (camera, pose, c) = setup();
+        let g = Gizmo::new(&camera, &pose, c, c, 40.0).unwrap();
+        let to = g.centre_px + DVec2::new(-11.0, 6.0);
+        assert_eq!(g.drag_delta(Handle::Pivot, g.centre_px, to), None);
+        let p = g.moved_pivot(g.centre_px, to).unwrap();
+        assert!((camera.project(p).unwrap() - to).length() < 1e-6);
+        assert!((camera.to_camera(p).z - camera.to_camera(g.centre_lab).z).abs() < 1e-6);
     }
 }

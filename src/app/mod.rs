@@ -15,7 +15,9 @@
 
 pub mod bones_panel;
 pub mod files;
+pub mod frame_loader;
 pub mod gizmo;
+pub mod new_study;
 pub mod overlay;
 pub mod plots;
 pub mod pose_panel;
@@ -140,6 +142,8 @@ pub struct UiSettings {
     pub steps: NudgeSteps,
     /// Views one above the other instead of side by side.
     pub stacked: bool,
+    /// Share of the room given to the first view (dragged on the bar between the views).
+    pub split: f32,
     /// Whether the plots panel is shown.
     pub show_plots: bool,
     /// Whether the views follow the frame being tracked.
@@ -155,6 +159,7 @@ impl Default for UiSettings {
             opacity: 0.9,
             steps: NudgeSteps::default(),
             stacked: false,
+            split: 0.5,
             show_plots: true,
             follow: true,
             scope: TrackScope::AllUnlocked,
@@ -251,6 +256,10 @@ struct Session {
     saved_key: u64,
     /// [`Session::dirty_key`] and time of the last autosave.
     autosaved: (u64, Instant),
+    /// Gizmo pivots moved off the centroid, per bone index (CT mm, so they move with it).
+    pivots: BTreeMap<usize, DVec3>,
+    /// Decodes the X-ray frames off the UI thread.
+    frames: frame_loader::FrameLoader,
 }
 
 /// The biplane desktop app.
@@ -271,6 +280,10 @@ pub struct BiplaneApp {
     /// The window title last sent.
     title: String,
     frame_ms: VecDeque<f64>,
+    /// The "New study" window.
+    new_study: new_study::NewStudyDialog,
+    /// An autosave newer than the opened project, offered for recovery.
+    recover: Option<PathBuf>,
 }
 
 impl BiplaneApp {
@@ -288,6 +301,8 @@ impl BiplaneApp {
             close_confirmed: false,
             title: String::new(),
             frame_ms: VecDeque::new(),
+            new_study: new_study::NewStudyDialog::new(ctx),
+            recover: None,
         };
         match source {
             StudySource::Demo => app.start_loading(None),
@@ -300,6 +315,11 @@ impl BiplaneApp {
     /// Opens the study at `path` (in the background; the current one stays until it is ready).
     pub fn open(&mut self, path: &Path) {
         self.start_loading(Some(path.to_path_buf()));
+    }
+
+    /// The "New study" window (File > New study...).
+    pub fn new_study_dialog(&mut self) -> &mut new_study::NewStudyDialog {
+        &mut self.new_study
     }
 
     /// Whether a study is being loaded.
@@ -354,7 +374,7 @@ impl BiplaneApp {
         let (rect, zoom, centre) = (*s.view_layout.get(view)?)?;
         let g = s.gizmo(view, zoom)?;
         let px = match handle {
-            Handle::Plane => g.centre_px,
+            Handle::Plane | Handle::Pivot => g.centre_px,
             Handle::Axis(a) => (g.centre_px + g.arrows[a]?) / 2.0,
             Handle::Ring(a) => *g.rings[a].get(g.rings[a].len() / 8)?,
         };
@@ -461,6 +481,7 @@ impl BiplaneApp {
                 }
                 s.saved_key = s.dirty_key(&self.settings);
                 s.autosaved = (s.saved_key, Instant::now());
+                self.recover = files::pending_autosave(s.project_path.as_deref(), &s.path);
                 self.session = Some(s);
             }
             Some(Err(e)) => {
@@ -559,6 +580,10 @@ impl BiplaneApp {
     fn file_menu(&mut self, ui: &mut egui::Ui) {
         if ui.button("Open study or project...").clicked() {
             self.ask_before(Pending::Open(None));
+            ui.close();
+        }
+        if ui.button("New study from parts...").clicked() {
+            self.new_study.open();
             ui.close();
         }
         let has_study = self.session.is_some();
@@ -708,6 +733,11 @@ impl BiplaneApp {
         self.ask_before(Pending::Open(Some(path.to_path_buf())));
     }
 
+    /// The autosave offered for recovery ("Recover" / "Discard" on screen), if any.
+    pub fn offered_autosave(&self) -> Option<&Path> {
+        self.recover.as_deref()
+    }
+
     /// Whether the "unsaved changes" question is on screen.
     pub fn is_asking(&self) -> bool {
         self.confirm.is_some()
@@ -798,6 +828,50 @@ impl BiplaneApp {
         }
     }
 
+    /// The autosave question: recover its work into the session (as unsaved changes, the
+    /// project file stays the one opened) or discard it (the autosave is deleted).
+    fn recover_modal(&mut self, ctx: &egui::Context) {
+        let Some(path) = self.recover.clone() else {
+            return;
+        };
+        let mut choice = None;
+        // Escape or a click outside does not answer: the question stays until one is chosen.
+        let _ = egui::Modal::new(egui::Id::unique("recover-autosave")).show(ctx, |ui| {
+            ui.heading("Recover unsaved work?");
+            ui.label(format!("{} is newer than the last save.", path.display()));
+            ui.horizontal(|ui| {
+                if ui.button("Recover").clicked() {
+                    choice = Some(true);
+                }
+                if ui.button("Discard").clicked() {
+                    choice = Some(false);
+                }
+            });
+        });
+        let Some(recover) = choice else {
+            return;
+        };
+        self.recover = None;
+        if !recover {
+            if let Err(e) = std::fs::remove_file(&path) {
+                self.fail("Could not delete the autosave", &path, e.to_string());
+            }
+            return;
+        }
+        match read_project(&path) {
+            Ok(p) => {
+                if let Some(s) = &mut self.session {
+                    let keep = s.project_path.clone();
+                    s.apply_project(path, &p, &mut self.settings);
+                    s.project_path = keep;
+                }
+            }
+            Err(e) => {
+                self.fail("Could not recover the autosave", &path, e.to_string());
+            }
+        }
+    }
+
     /// Autosaves beside the project (or the study) when changes have waited long enough.
     fn autosave(&mut self) {
         let Some(s) = &mut self.session else {
@@ -858,7 +932,9 @@ impl BiplaneApp {
                 .filter(|p| !p.as_os_str().is_empty())
                 .collect()
         });
-        if let Some(p) = dropped.into_iter().next() {
+        if let Some(p) = dropped.into_iter().next()
+            && !self.new_study.is_open()
+        {
             self.open_asking(&p);
         }
         if ui.input(|i| i.viewport().close_requested()) && !self.close_confirmed && self.is_dirty()
@@ -929,6 +1005,10 @@ impl BiplaneApp {
             s.request_overlays(self.settings.mode);
             s.update_textures(ui.ctx(), &self.settings);
         }
+        if let Some(p) = self.new_study.show(ui.ctx()) {
+            self.open_asking(&p);
+        }
+        self.recover_modal(ui.ctx());
         self.confirm_modal(ui.ctx());
         self.autosave();
         self.update_title(ui.ctx());
@@ -1149,6 +1229,7 @@ impl Session {
             wake(ctx),
         );
         let n = state.frame_count;
+        let frames = frame_loader::FrameLoader::spawn(Arc::clone(&study), wake(ctx));
         Self {
             path: loaded.path,
             views: study.views.iter().map(|v| XrayView::new(&v.name)).collect(),
@@ -1175,6 +1256,8 @@ impl Session {
             preprocess: PreprocessOptions::default(),
             saved_key: 0,
             autosaved: (0, Instant::now()),
+            pivots: BTreeMap::new(),
+            frames,
         }
     }
 
@@ -1209,12 +1292,18 @@ impl Session {
             );
         }
         files::store_state(&self.state, &mut p);
+        p.layout = crate::io::project_file::ViewLayout {
+            stacked: settings.stacked,
+            split: f64::from(settings.split),
+        };
         p
     }
 
     /// Restores the poses, displays, frame and selection of `project` (read from `path`).
     fn apply_project(&mut self, path: PathBuf, project: &Project, settings: &mut UiSettings) {
         files::restore_state(project, &mut self.state);
+        settings.stacked = project.layout.stacked;
+        settings.split = project.layout.split as f32;
         for v in &mut self.views {
             if let Some(d) = project.views.get(&v.name) {
                 v.window = files::window_of(d);
@@ -1308,7 +1397,11 @@ impl Session {
 
     /// The gizmo of the selected bone in view `view` at `zoom` (screen points per pixel).
     fn gizmo(&self, view: usize, zoom: f32) -> Option<Gizmo> {
-        if let Some(d) = self.drag.as_ref().filter(|d| d.view == view) {
+        if let Some(d) = self
+            .drag
+            .as_ref()
+            .filter(|d| d.view == view && d.handle != Handle::Pivot)
+        {
             // The dragged view keeps its start gizmo so the drag maps consistently.
             return Some(d.gizmo.clone());
         }
@@ -1319,10 +1412,12 @@ impl Session {
         }
         let pose = self.state.pose_at(bone, self.state.current_frame)?;
         let camera = &self.study.views.get(view)?.camera;
+        let pivot = self.pivots.get(&bone).copied().unwrap_or(b.centroid_ct);
         Gizmo::new(
             camera,
             &pose,
             b.centroid_ct,
+            pivot,
             GIZMO_SCREEN_PX / f64::from(zoom),
         )
     }
@@ -1482,6 +1577,7 @@ impl Session {
                 {
                     self.refine();
                 }
+                self.pivot_row(ui);
             });
         egui::CollapsingHeader::new("Tracking")
             .default_open(true)
@@ -1506,6 +1602,31 @@ impl Session {
                 }
             });
         ui.weak(&self.start_note);
+    }
+
+    /// The selected bone's gizmo pivot: where it is and a reset (Shift+drag the centre disc
+    /// moves it).
+    fn pivot_row(&mut self, ui: &mut egui::Ui) {
+        let Some(bone) = self.state.selected else {
+            return;
+        };
+        ui.horizontal(|ui| match self.pivots.get(&bone).copied() {
+            Some(p) => {
+                let off = p - self.state.bones[bone].centroid_ct;
+                ui.label(format!(
+                    "pivot {:+.1} {:+.1} {:+.1} mm from the centroid (CT)",
+                    off.x, off.y, off.z
+                ));
+                if ui.button("reset pivot to centroid").clicked() {
+                    self.pivots.remove(&bone);
+                }
+            }
+            None => {
+                ui.weak(
+                    "rings turn about the centroid; Shift+drag the centre disc moves the pivot",
+                );
+            }
+        });
     }
 
     fn tracking_panel(&mut self, ui: &mut egui::Ui, settings: &mut UiSettings) {
@@ -1582,15 +1703,22 @@ impl Session {
         }
     }
 
-    fn views(&mut self, ui: &mut egui::Ui, settings: &UiSettings) {
+    fn views(&mut self, ui: &mut egui::Ui, settings: &mut UiSettings) {
         let count = self.study.views.len();
         let frame_index = self.state.current_frame;
         let mut outputs = vec![ViewOutput::default(); count];
+        self.frames.update(frame_index);
         let mut show_view = |s: &mut Self, ui: &mut egui::Ui, v: usize| {
-            let frame = match s.study.views[v].images.frame(frame_index) {
-                Ok(f) => f,
-                Err(e) => {
-                    ui.colored_label(Color32::LIGHT_RED, e.to_string());
+            // Decoding happens on the loader thread: meanwhile the last frame stays up.
+            let (frame, shown_index) = match s.frames.shown(v, frame_index) {
+                frame_loader::Shown::Ready(f) => (f, frame_index),
+                frame_loader::Shown::Stale(i, f) => (f, i),
+                frame_loader::Shown::Pending => {
+                    ui.label(format!("decoding frame {frame_index}..."));
+                    return;
+                }
+                frame_loader::Shown::Failed(e) => {
+                    ui.colored_label(Color32::LIGHT_RED, e);
                     return;
                 }
             };
@@ -1603,21 +1731,28 @@ impl Session {
                 .filter(|(view, _, _)| *view == v)
                 .map(|(_, q, _)| *q)
                 .collect();
-            outputs[v] = s.views[v].show(ui, &frame, frame_index, &quads, gizmo.as_ref(), hot);
+            outputs[v] = s.views[v].show(ui, &frame, shown_index, &quads, gizmo.as_ref(), hot);
             s.view_layout[v] = s.views[v].layout();
-        };
-        if settings.stacked {
-            let h = ui.available_height() / count.max(1) as f32;
-            for v in 0..count {
-                ui.allocate_ui(egui::vec2(ui.available_width(), h), |ui| {
-                    show_view(self, ui, v)
-                });
+            if shown_index != frame_index
+                && let Some((rect, _, _)) = s.view_layout[v]
+            {
+                ui.painter().text(
+                    rect.left_top() + egui::vec2(8.0, 8.0),
+                    egui::Align2::LEFT_TOP,
+                    format!("decoding frame {frame_index}... (showing {shown_index})"),
+                    egui::FontId::proportional(14.0),
+                    Color32::from_rgb(255, 220, 120),
+                );
             }
-        } else {
-            ui.columns(count.max(1), |cols| {
-                for (v, col) in cols.iter_mut().enumerate() {
-                    show_view(self, col, v);
-                }
+        };
+        let room = ui.available_rect_before_wrap();
+        let (rects, bar) = xray_view::split_rects(room, count, settings.split, settings.stacked);
+        if let Some(bar) = bar {
+            settings.split = xray_view::split_bar(ui, room, bar, settings.split, settings.stacked);
+        }
+        for (v, r) in rects.into_iter().enumerate() {
+            ui.scope_builder(egui::UiBuilder::new().max_rect(r), |ui| {
+                show_view(self, ui, v)
             });
         }
         for (v, out) in outputs.into_iter().enumerate() {
@@ -1645,7 +1780,12 @@ impl Session {
         let Some(d) = self.drag.as_ref().filter(|d| d.view == view) else {
             return;
         };
-        if let Some(to) = out.drag_px
+        if d.handle == Handle::Pivot
+            && let Some(to) = out.drag_px
+            && let Some(p) = d.gizmo.moved_pivot(d.from_px, to)
+        {
+            self.pivots.insert(d.bone, d.start_pose.inverse().apply(p));
+        } else if let Some(to) = out.drag_px
             && let Some(delta) = d.gizmo.drag_delta(d.handle, d.from_px, to)
         {
             let centroid = self.state.bones[d.bone].centroid_ct;
@@ -1726,6 +1866,13 @@ impl Session {
         for b in &self.state.bones {
             (b.colour, b.visible).hash(&mut h);
         }
+        // Difference and checkerboard need the X-ray, which may arrive after the DRRs.
+        for v in 0..self.study.views.len() {
+            self.frames
+                .ready(v, self.state.current_frame)
+                .is_some()
+                .hash(&mut h);
+        }
         let key = h.finish();
         if self.textures_key == Some(key) {
             return;
@@ -1776,12 +1923,7 @@ impl Session {
                 continue;
             }
             let xray = needs_xray
-                .then(|| {
-                    self.study.views[*view]
-                        .images
-                        .frame(self.state.current_frame)
-                        .ok()
-                })
+                .then(|| self.frames.ready(*view, self.state.current_frame))
                 .flatten();
             let look = Look {
                 mode: settings.mode,

@@ -23,6 +23,12 @@ pub const GIZMO_SCREEN_PX: f64 = 90.0;
 /// Distance (points) within which a handle counts as hit.
 pub const HANDLE_TOLERANCE_PX: f64 = 9.0;
 
+/// Thickness (points) of the draggable bar between the first view and the others.
+pub const SPLIT_BAR_PX: f32 = 8.0;
+
+/// The smallest and largest share of the room the first view can be dragged to.
+pub const SPLIT_RANGE: std::ops::RangeInclusive<f32> = 0.1..=0.9;
+
 /// Gizmo colours of the lab X, Y and Z axes.
 const AXIS_COLOURS: [Color32; 3] = [
     Color32::from_rgb(235, 64, 52),
@@ -230,6 +236,11 @@ impl XrayView {
             if let (Some(g), Some(o)) = (gizmo, origin) {
                 let px = as_px(to_image(o));
                 if let Some(h) = g.hit(px, HANDLE_TOLERANCE_PX / f64::from(zoom)) {
+                    // Shift on the centre disc moves the pivot rather than the bone.
+                    let h = match h {
+                        Handle::Plane if ui.input(|i| i.modifiers.shift) => Handle::Pivot,
+                        h => h,
+                    };
                     out.grabbed = Some((h, px));
                     self.dragging_gizmo = true;
                 }
@@ -271,6 +282,82 @@ impl XrayView {
                 id
             }
         }
+    }
+}
+
+/// Where `count` views go in `rect`: side by side (or `stacked`), the first taking `split` of
+/// the room and the others sharing the rest, with the bar between the first and the second
+/// (`None` for a single view).
+pub fn split_rects(
+    rect: Rect,
+    count: usize,
+    split: f32,
+    stacked: bool,
+) -> (Vec<Rect>, Option<Rect>) {
+    let along = |r: Rect| if stacked { r.height() } else { r.width() };
+    let cut = |r: Rect, from: f32, to: f32| {
+        if stacked {
+            Rect::from_x_y_ranges(r.x_range(), (r.top() + from)..=(r.top() + to))
+        } else {
+            Rect::from_x_y_ranges((r.left() + from)..=(r.left() + to), r.y_range())
+        }
+    };
+    if count < 2 {
+        return (vec![rect; count], None);
+    }
+    let room = (along(rect) - SPLIT_BAR_PX).max(0.0);
+    let first = room * split.clamp(*SPLIT_RANGE.start(), *SPLIT_RANGE.end());
+    let rest = (room - first) / (count - 1) as f32;
+    let mut rects = vec![cut(rect, 0.0, first)];
+    let bar = cut(rect, first, first + SPLIT_BAR_PX);
+    let mut at = first + SPLIT_BAR_PX;
+    for _ in 1..count {
+        rects.push(cut(rect, at, at + rest));
+        at += rest;
+    }
+    (rects, Some(bar))
+}
+
+/// The split bar `bar` between the views in `rect`: drawn, and dragged to a new split
+/// (returned; `split` when not dragged). Double-click puts it back to halves.
+pub fn split_bar(ui: &mut egui::Ui, rect: Rect, bar: Rect, split: f32, stacked: bool) -> f32 {
+    let response = ui
+        .interact(
+            bar,
+            ui.scope_id().with("view-split"),
+            Sense::click_and_drag(),
+        )
+        .on_hover_text("drag to share the room between the views; double-click: halves");
+    response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Splitter, true, "view split"));
+    let hot = response.hovered() || response.dragged();
+    if hot {
+        ui.ctx().set_cursor_icon(if stacked {
+            egui::CursorIcon::ResizeVertical
+        } else {
+            egui::CursorIcon::ResizeHorizontal
+        });
+    }
+    let grey = if hot { 150 } else { 70 };
+    ui.painter()
+        .rect_filled(bar.shrink(1.0), 2.0, Color32::from_gray(grey));
+    if response.double_clicked() {
+        return 0.5;
+    }
+    match response
+        .interact_pointer_pos()
+        .filter(|_| response.dragged())
+    {
+        Some(p) => {
+            let (from, length, at) = if stacked {
+                (rect.top(), rect.height(), p.y)
+            } else {
+                (rect.left(), rect.width(), p.x)
+            };
+            let room = (length - SPLIT_BAR_PX).max(1.0);
+            ((at - from - 0.5 * SPLIT_BAR_PX) / room)
+                .clamp(*SPLIT_RANGE.start(), *SPLIT_RANGE.end())
+        }
+        None => split,
     }
 }
 
@@ -357,10 +444,47 @@ fn draw_gizmo(
         }
     }
     let r = (g.disc_px as f32) * (to_screen(g.centre_px + DVec2::X) - centre).length();
+    let disc = match hot {
+        Some(Handle::Plane | Handle::Pivot) => HOT,
+        _ => Color32::WHITE,
+    };
     painter.circle_filled(centre, r, Color32::from_black_alpha(90));
-    painter.circle_stroke(
-        centre,
-        r,
-        Stroke::new(2.0, colour(Handle::Plane, Color32::WHITE)),
-    );
+    painter.circle_stroke(centre, r, Stroke::new(2.0, disc));
+    // A moved pivot: mark the centroid too, so the user sees what the rings turn about.
+    if (g.centre_lab - g.centroid_lab).length() > 1e-6
+        && let Some(c) = g.camera.project(g.centroid_lab)
+    {
+        let c = to_screen(c);
+        let s = Stroke::new(2.0, Color32::WHITE);
+        painter.line_segment([c - vec2(5.0, 5.0), c + vec2(5.0, 5.0)], s);
+        painter.line_segment([c - vec2(5.0, -5.0), c + vec2(5.0, -5.0)], s);
+        painter.line_segment(
+            [c, centre],
+            Stroke::new(1.0, Color32::from_white_alpha(120)),
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn split_rects_share_the_room_by_the_ratio_around_the_bar() {
+        let room = Rect::from_min_size(pos2(10.0, 20.0), vec2(1008.0, 500.0));
+        let (r, bar) = split_rects(room, 2, 0.25, false);
+        let bar = bar.unwrap();
+        assert_eq!(r[0].width(), 250.0);
+        assert_eq!(
+            (r[0].right(), bar.left(), bar.right()),
+            (260.0, 260.0, 268.0)
+        );
+        assert_eq!((r[1].left(), r[1].right()), (268.0, 1018.0));
+        assert_eq!(r[1].height(), 500.0);
+        let (r, _) = split_rects(room, 2, 0.99, true);
+        assert!((r[0].height() - 442.8).abs() < 1e-3, "clamped to the range");
+        assert_eq!(r[1].bottom(), 520.0);
+        let (r, bar) = split_rects(room, 1, 0.3, false);
+        assert_eq!((r, bar), (vec![room], None));
+    }
 }

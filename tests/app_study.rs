@@ -1,0 +1,454 @@
+//! The desktop app's study handling driven through egui_kittest: File > New study assembles
+//! the small demo's parts (dropped onto the fields) into a `study.json` that opens, and shows
+//! a calibration that does not fit its images with the file and the reason; closing the window
+//! with unsaved work asks Save / Discard / Cancel; an autosave newer than the project is
+//! offered at open to recover or discard. Screenshots go to `screenshots/app-*.png` when wgpu
+//! can render (llvmpipe on CI).
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, OnceLock};
+use std::time::{Duration, Instant, SystemTime};
+
+use biplane::app::files::autosave_path;
+use biplane::app::new_study::Part;
+use biplane::app::{BiplaneApp, StudySource};
+use biplane::io::project_file::{read_project, write_project};
+use biplane::io::study_file::{CameraEntry, parse_study_file};
+use biplane::model::Pose;
+use biplane::phantom::{DemoSize, Trial, write_demo};
+use egui::{Key, ViewportCommand, ViewportEvent, ViewportId, vec2};
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+
+type AppHarness = Harness<'static, Option<BiplaneApp>>;
+
+/// The small demo study, written once per build into Cargo's scratch folder for these tests.
+fn demo_study() -> PathBuf {
+    static DEMO: OnceLock<PathBuf> = OnceLock::new();
+    static LOCK: Mutex<()> = Mutex::new(());
+    DEMO.get_or_init(|| {
+        let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("app-study-demo-small");
+        let marker = dir.join(".complete");
+        if !marker.is_file() {
+            write_demo(
+                &dir,
+                Trial::PhantomRotation,
+                DemoSize::Small,
+                1,
+                &mut |_, _| {},
+            )
+            .expect("write the small demo");
+            std::fs::write(&marker, "complete\n").expect("write the marker");
+        }
+        dir.join("study.json")
+    })
+    .clone()
+}
+
+fn harness(source: StudySource) -> AppHarness {
+    let mut h = Harness::builder()
+        .with_size(vec2(1400.0, 900.0))
+        .wgpu()
+        .build_ui_state(
+            |ui, app: &mut Option<BiplaneApp>| {
+                if let Some(app) = app {
+                    app.show(ui);
+                }
+            },
+            None,
+        );
+    let ctx = h.ctx.clone();
+    *h.state_mut() = Some(BiplaneApp::new(&ctx, source));
+    h.step();
+    h
+}
+
+fn app(h: &AppHarness) -> &BiplaneApp {
+    h.state().as_ref().expect("the app exists")
+}
+
+fn app_mut(h: &mut AppHarness) -> &mut BiplaneApp {
+    h.state_mut().as_mut().expect("the app exists")
+}
+
+/// Steps the harness until `done` holds, failing after `timeout`.
+fn wait_until(
+    h: &mut AppHarness,
+    timeout: Duration,
+    what: &str,
+    done: impl Fn(&mut BiplaneApp) -> bool,
+) {
+    let start = Instant::now();
+    while !done(app_mut(h)) {
+        assert!(start.elapsed() < timeout, "timed out waiting for {what}");
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    h.step();
+}
+
+/// Renders the window into `screenshots/NAME`, or says why it cannot.
+fn screenshot(h: &mut AppHarness, name: &str) {
+    match h.render() {
+        Ok(image) => {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("screenshots")
+                .join(name);
+            image.save(&path).expect("save the screenshot");
+            println!("wrote {}", path.display());
+        }
+        Err(e) => println!("skipped screenshot {name}: no wgpu rendering ({e})"),
+    }
+}
+
+/// A file dropped from the desktop.
+#[derive(Debug)]
+struct Dropped(PathBuf);
+
+impl egui::DroppedFile for Dropped {
+    fn path(&self) -> &Path {
+        &self.0
+    }
+    fn bytes(&self) -> Result<Vec<u8>, String> {
+        std::fs::read(&self.0).map_err(|e| e.to_string())
+    }
+}
+
+/// Drops `path` onto the field labelled `label`, as a drag from the file manager would.
+fn drop_on(h: &mut AppHarness, label: &str, path: &Path) {
+    let at = h.get_by_label(label).rect().center();
+    h.hover_at(at);
+    h.step();
+    h.input_mut()
+        .dropped_files
+        .push(Arc::new(Dropped(path.to_path_buf())));
+    h.step();
+}
+
+/// The demo's inline cameras written as 3x4 projection matrices `K [R | t]` (a calibration
+/// format the study assembly reads), one file per view.
+fn projection_files(study: &Path, dir: &Path) -> Vec<PathBuf> {
+    let text = std::fs::read_to_string(study).expect("read the demo study");
+    let file = parse_study_file(study, &text).expect("parse the demo study");
+    file.views
+        .iter()
+        .map(|v| {
+            let CameraEntry::Inline { k, r, t, .. } = &v.camera else {
+                panic!("the demo's cameras are inline");
+            };
+            let rt: Vec<[f64; 4]> = (0..3).map(|i| [r[i][0], r[i][1], r[i][2], t[i]]).collect();
+            let rows: Vec<String> = (0..3)
+                .map(|i| {
+                    (0..4)
+                        .map(|j| (0..3).map(|m| k[i][m] * rt[m][j]).sum::<f64>())
+                        .map(|x| format!("{x:.17e}"))
+                        .collect::<Vec<_>>()
+                        .join(" ")
+                })
+                .collect();
+            let path = dir.join(format!("{}_projection.txt", v.name.to_lowercase()));
+            std::fs::write(&path, rows.join("\n") + "\n").expect("write a calibration");
+            path
+        })
+        .collect()
+}
+
+#[test]
+fn the_new_study_window_assembles_the_demo_parts_into_a_study_that_opens() {
+    let demo = demo_study();
+    let demo_dir = demo.parent().unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let calibrations = projection_files(&demo, scratch.path());
+    let mut h = harness(StudySource::Empty);
+
+    h.get_by_label("File").click();
+    // The menu is laid out invisibly in its first frame.
+    h.step();
+    h.step();
+    h.get_by_label("New study from parts...").click();
+    h.step();
+    h.step();
+    assert!(app_mut(&mut h).new_study_dialog().is_open());
+
+    // A calibration for other images than the AP ones is flagged with the file and reason.
+    let wrong = scratch.path().join("wrong_size.txt");
+    std::fs::write(
+        &wrong,
+        "image size\n1760,1760\n\ncamera matrix\n6000,0,880\n0,6000,880\n0,0,1\n\n\
+         rotation\n1,0,0\n0,1,0\n0,0,1\n\ntranslation\n0\n0\n900\n",
+    )
+    .unwrap();
+    drop_on(&mut h, Part::Images(0).label(), &demo_dir.join("ap"));
+    drop_on(&mut h, Part::Calibration(0).label(), &wrong);
+    let start = Instant::now();
+    while h.query_all_by_label_contains("1760x1760").next().is_none() {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "no size error shown"
+        );
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(!app_mut(&mut h).new_study_dialog().all_checked());
+    assert!(
+        h.query_all_by_label_contains(
+            "wrong_size.txt: the calibration is for 1760x1760 images but the images are 256x256"
+        )
+        .next()
+        .is_some(),
+        "the error names the calibration file and both sizes"
+    );
+
+    // The right parts, each dropped onto its field.
+    drop_on(&mut h, Part::Ct.label(), &demo_dir.join("ct.nii.gz"));
+    drop_on(
+        &mut h,
+        Part::Labels.label(),
+        &demo_dir.join("labels.nii.gz"),
+    );
+    drop_on(&mut h, Part::Images(1).label(), &demo_dir.join("lat"));
+    drop_on(&mut h, Part::Calibration(0).label(), &calibrations[0]);
+    drop_on(&mut h, Part::Calibration(1).label(), &calibrations[1]);
+    let out = scratch.path().join("assembled").join("study.json");
+    std::fs::create_dir_all(out.parent().unwrap()).unwrap();
+    {
+        let d = app_mut(&mut h).new_study_dialog();
+        d.set_bone_names("humerus=1, radius=2, ulna=3");
+        d.set_output(&out);
+    }
+    wait_until(&mut h, Duration::from_secs(60), "every part checked", |a| {
+        a.new_study_dialog().all_checked()
+    });
+    for ok in ["ok: 25 frames of 256 x 256 px", "ok: bones humerus = 1"] {
+        assert!(
+            h.query_all_by_label_contains(ok).next().is_some(),
+            "{ok} not shown"
+        );
+    }
+    screenshot(&mut h, "app-new-study.png");
+
+    h.get_by_label("Create and open").click();
+    wait_until(
+        &mut h,
+        Duration::from_secs(120),
+        "the new study to open",
+        |a| !a.is_loading() && a.state().is_some(),
+    );
+    assert!(app(&h).errors().is_empty(), "{:?}", app(&h).errors());
+    assert!(out.is_file());
+    let state = app(&h).state().unwrap();
+    let names: Vec<&str> = state.bones.iter().map(|b| b.name.as_str()).collect();
+    assert_eq!(names, ["humerus", "radius", "ulna"]);
+    assert_eq!(state.frame_count, 25);
+    assert!(!app_mut(&mut h).new_study_dialog().is_open());
+}
+
+/// A harness with the app on `source`, stepped until the study is open.
+fn open_study(source: StudySource) -> AppHarness {
+    let mut h = harness(source);
+    wait_until(&mut h, Duration::from_secs(120), "the study to open", |a| {
+        !a.is_loading() && a.state().is_some()
+    });
+    assert!(app(&h).errors().is_empty(), "{:?}", app(&h).errors());
+    h
+}
+
+fn selected_pose(h: &AppHarness) -> Pose {
+    let s = app(h).state().expect("a study is open");
+    s.pose_at(s.selected.expect("a bone is selected"), s.current_frame)
+        .expect("the bone has a pose")
+}
+
+/// Nudges the selected bone +1 mm along X (the Q key) and returns its new pose.
+fn nudge(h: &mut AppHarness) -> Pose {
+    let before = selected_pose(h);
+    h.key_press(Key::Q);
+    h.step();
+    let after = selected_pose(h);
+    assert_ne!(before, after, "the nudge moved the bone");
+    after
+}
+
+/// The window manager's close button.
+fn request_close(h: &mut AppHarness) {
+    h.input_mut()
+        .viewports
+        .entry(ViewportId::ROOT)
+        .or_default()
+        .events
+        .push(ViewportEvent::Close);
+    h.step();
+    // A new modal is laid out invisibly in its first frame.
+    h.step();
+}
+
+fn sent(h: &AppHarness, command: &ViewportCommand) -> bool {
+    h.output()
+        .viewport_output
+        .get(&ViewportId::ROOT)
+        .is_some_and(|o| o.commands.contains(command))
+}
+
+#[test]
+fn closing_with_unsaved_changes_asks_save_discard_or_cancel() {
+    let mut h = open_study(StudySource::Path(demo_study()));
+    request_close(&mut h);
+    assert!(!app(&h).is_asking(), "nothing to save: no question");
+
+    let edited = nudge(&mut h);
+    request_close(&mut h);
+    assert!(app(&h).is_asking());
+    h.get_by_label("Cancel").click();
+    h.step();
+    assert!(!app(&h).is_asking() && app(&h).is_dirty());
+    assert_eq!(selected_pose(&h), edited, "cancel keeps the work");
+
+    request_close(&mut h);
+    h.get_by_label("Discard").click();
+    h.step();
+    assert!(sent(&h, &ViewportCommand::Close), "discard closes");
+    assert!(!app(&h).is_asking());
+
+    // Save writes the project first, then closes.
+    let mut h = open_study(StudySource::Path(demo_study()));
+    let dir = tempfile::tempdir().unwrap();
+    let project = dir.path().join("arm.biplane.json");
+    nudge(&mut h);
+    assert!(app_mut(&mut h).save_project(&project));
+    let edited = nudge(&mut h);
+    request_close(&mut h);
+    assert!(app(&h).is_asking());
+    h.get_by_label("Save").click();
+    h.step();
+    assert!(sent(&h, &ViewportCommand::Close), "save, then close");
+    assert!(!app(&h).is_dirty());
+    let saved = read_project(&project).unwrap();
+    assert!(
+        saved.tracking.values().flatten().any(|r| r.pose == edited),
+        "the last edit is in the saved project"
+    );
+}
+
+#[test]
+fn a_newer_autosave_is_offered_at_open_to_recover_or_discard() {
+    let dir = tempfile::tempdir().unwrap();
+    let project = dir.path().join("arm.biplane.json");
+    let mut h = open_study(StudySource::Path(demo_study()));
+    let saved = nudge(&mut h);
+    assert!(app_mut(&mut h).save_project(&project));
+    let unsaved = nudge(&mut h);
+    // What the autosave timer would have written, a minute after the last save.
+    let autosave = autosave_path(Some(&project), &demo_study());
+    write_project(&autosave, &app(&h).project().unwrap()).unwrap();
+    let a_minute_ago = SystemTime::now() - Duration::from_secs(60);
+    std::fs::File::options()
+        .write(true)
+        .open(&project)
+        .unwrap()
+        .set_modified(a_minute_ago)
+        .unwrap();
+    drop(h);
+
+    let mut h = open_study(StudySource::Path(project.clone()));
+    assert_eq!(app(&h).offered_autosave(), Some(autosave.as_path()));
+    h.step();
+    screenshot(&mut h, "app-recover.png");
+    h.get_by_label("Recover").click();
+    h.step();
+    assert_eq!(app(&h).offered_autosave(), None);
+    assert_eq!(selected_pose(&h), unsaved, "the autosaved edit is back");
+    assert!(app(&h).is_dirty(), "recovered work is not saved yet");
+    assert_eq!(app(&h).project_path(), Some(project.as_path()));
+    drop(h);
+
+    let mut h = open_study(StudySource::Path(project.clone()));
+    assert!(
+        app(&h).offered_autosave().is_some(),
+        "still newer: offered again"
+    );
+    h.step();
+    h.get_by_label("Discard").click();
+    h.step();
+    assert_eq!(selected_pose(&h), saved, "the saved project as it was");
+    assert!(!autosave.exists(), "a discarded autosave is deleted");
+    assert!(!app(&h).is_dirty());
+    drop(h);
+    let h = open_study(StudySource::Path(project));
+    assert_eq!(app(&h).offered_autosave(), None);
+}
+
+#[test]
+fn the_real_wrist_trial_opens_with_both_views_decoded() {
+    let Some(data) = common::shared_data() else {
+        return;
+    };
+    let cfg = data.join("autoscoper-wrist").join("wrist.cfg");
+    if !cfg.is_file() {
+        println!("skipped: {} not found", cfg.display());
+        return;
+    }
+    let mut h = open_study(StudySource::Path(cfg));
+    let state = app(&h).state().unwrap();
+    assert_eq!((state.frame_count, state.bones.len()), (2, 3));
+    // The views decode on the loader thread and the overlays render on theirs: wait for
+    // both, without blocking the UI.
+    wait_until(
+        &mut h,
+        Duration::from_secs(300),
+        "the wrist overlays",
+        |a| a.overlay_level() == Some(0),
+    );
+    h.step();
+    screenshot(&mut h, "app-wrist.png");
+
+    // Stepping to the other frame (1760 x 1760 px, prefetched while frame 0 was shown):
+    // the UI thread only windows it into a texture.
+    app_mut(&mut h).frame_stats();
+    app_mut(&mut h).state_mut().unwrap().set_frame(1);
+    for _ in 0..20 {
+        h.step();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let stats = app_mut(&mut h).frame_stats();
+    println!(
+        "wrist, frame 0 -> 1: UI frame time mean {:.1} ms, max {:.1} ms over {} frames",
+        stats.mean_ms, stats.max_ms, stats.frames
+    );
+    assert!(stats.frames >= 20);
+}
+
+#[test]
+fn dragging_the_bar_between_the_views_resizes_them_and_the_project_keeps_it() {
+    let mut h = open_study(StudySource::Path(demo_study()));
+    assert_eq!(app(&h).settings.split, 0.5);
+    let bar = h.get_by_label("view split").rect().center();
+    h.drag_at(bar);
+    h.step();
+    for dx in [-40.0, -120.0, -200.0] {
+        h.hover_at(bar + vec2(dx, 0.0));
+        h.step();
+    }
+    h.drop_at(bar + vec2(-200.0, 0.0));
+    h.step();
+    let split = app(&h).settings.split;
+    assert!(split < 0.4 && split >= 0.1, "{split}");
+    let moved = h.get_by_label("view split").rect().center();
+    assert!(
+        (moved.x - (bar.x - 200.0)).abs() < 2.0,
+        "{moved:?} vs {bar:?}"
+    );
+
+    let dir = tempfile::tempdir().unwrap();
+    let project = dir.path().join("p.biplane.json");
+    app_mut(&mut h).settings.stacked = true;
+    assert!(app_mut(&mut h).save_project(&project));
+    let layout = read_project(&project).unwrap().layout;
+    assert!(layout.stacked && (layout.split - f64::from(split)).abs() < 1e-6);
+    drop(h);
+    let h = open_study(StudySource::Path(project));
+    assert!(app(&h).settings.stacked);
+    assert_eq!(app(&h).settings.split, split);
+}
