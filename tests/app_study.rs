@@ -12,13 +12,14 @@ use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant, SystemTime};
 
 use biplane::app::files::autosave_path;
+use biplane::app::gizmo::Handle;
 use biplane::app::new_study::Part;
 use biplane::app::{BiplaneApp, StudySource};
 use biplane::io::project_file::{read_project, write_project};
 use biplane::io::study_file::{CameraEntry, parse_study_file};
 use biplane::model::Pose;
 use biplane::phantom::{DemoSize, Trial, write_demo};
-use egui::{Key, ViewportCommand, ViewportEvent, ViewportId, vec2};
+use egui::{Key, Modifiers, Pos2, ViewportCommand, ViewportEvent, ViewportId, vec2};
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 
@@ -434,7 +435,7 @@ fn dragging_the_bar_between_the_views_resizes_them_and_the_project_keeps_it() {
     h.drop_at(bar + vec2(-200.0, 0.0));
     h.step();
     let split = app(&h).settings.split;
-    assert!(split < 0.4 && split >= 0.1, "{split}");
+    assert!((0.1..0.4).contains(&split), "{split}");
     let moved = h.get_by_label("view split").rect().center();
     assert!(
         (moved.x - (bar.x - 200.0)).abs() < 2.0,
@@ -451,4 +452,68 @@ fn dragging_the_bar_between_the_views_resizes_them_and_the_project_keeps_it() {
     let h = open_study(StudySource::Path(project));
     assert!(app(&h).settings.stacked);
     assert_eq!(app(&h).settings.split, split);
+}
+
+/// Drags with the primary button from `from` to `to` in small steps.
+fn drag(h: &mut AppHarness, from: Pos2, to: Pos2) {
+    h.hover_at(from);
+    h.step();
+    h.drag_at(from);
+    h.step();
+    for k in 1..=8 {
+        h.hover_at(from + (to - from) * (k as f32 / 8.0));
+        h.step();
+    }
+    h.drop_at(to);
+    h.step();
+    h.step();
+}
+
+#[test]
+fn shift_dragging_the_disc_moves_the_pivot_and_the_rings_turn_about_it() {
+    let mut h = open_study(StudySource::Path(demo_study()));
+    let start = selected_pose(&h);
+    let centre = app(&h).handle_screen_pos(0, Handle::Plane).unwrap();
+
+    // Shift+drag the centre disc: the pivot moves, the bone does not.
+    h.input_mut()
+        .events
+        .push(egui::Event::ModifiersChanged(Modifiers::SHIFT));
+    let target = centre + vec2(-30.0, 20.0);
+    drag(&mut h, centre, target);
+    h.input_mut()
+        .events
+        .push(egui::Event::ModifiersChanged(Modifiers::NONE));
+    h.step();
+    assert_eq!(selected_pose(&h), start, "moving the pivot moves no bone");
+    let pivot = app(&h).handle_screen_pos(0, Handle::Pivot).unwrap();
+    assert!((pivot - target).length() < 1.0, "{pivot:?} vs {target:?}");
+    assert!(h.query_by_label("reset pivot to centroid").is_some());
+
+    // A ring drag turns the bone about the pivot: the pivot stays where it is on screen.
+    let ring = (0..3)
+        .map(Handle::Ring)
+        .find(|&r| app(&h).handle_screen_pos(0, r).is_some())
+        .expect("a ring in the AP view");
+    let on_ring = app(&h).handle_screen_pos(0, ring).unwrap();
+    let pivot_lat = app(&h).handle_screen_pos(1, Handle::Pivot).unwrap();
+    drag(&mut h, on_ring, on_ring + vec2(25.0, 35.0));
+    let turned = selected_pose(&h);
+    assert!(
+        start.rotation_angle_to_deg(&turned) > 5.0,
+        "the ring turned the bone"
+    );
+    let after = app(&h).handle_screen_pos(0, Handle::Pivot).unwrap();
+    assert!((after - pivot).length() < 0.05, "{after:?} vs {pivot:?}");
+    // It is fixed in the lab, not just along the AP line of sight: the LAT view agrees.
+    let after_lat = app(&h).handle_screen_pos(1, Handle::Pivot).unwrap();
+    assert!(
+        (after_lat - pivot_lat).length() < 0.05,
+        "{after_lat:?} vs {pivot_lat:?}"
+    );
+
+    h.get_by_label("reset pivot to centroid").click();
+    h.step();
+    h.step();
+    assert!(h.query_by_label("reset pivot to centroid").is_none());
 }

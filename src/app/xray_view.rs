@@ -367,8 +367,11 @@ pub fn auto_window(frame: &XrayFrame) -> [f32; 2] {
     if v.is_empty() {
         return [0.0, frame.max_value.max(1.0)];
     }
-    v.sort_by(f32::total_cmp);
-    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    // Two selections instead of a sort: this runs on the UI thread at every new frame.
+    let mut at = |q: f64| {
+        let k = ((v.len() - 1) as f64 * q).round() as usize;
+        *v.select_nth_unstable_by(k, f32::total_cmp).1
+    };
     let (lo, hi) = (at(0.005), at(0.995));
     if hi > lo { [lo, hi] } else { [lo, lo + 1.0] }
 }
@@ -468,6 +471,23 @@ fn draw_gizmo(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn auto_window_takes_the_half_percent_tails() {
+        let data: Vec<f32> = (0..7000).rev().map(|i| i as f32).collect();
+        let frame = XrayFrame {
+            width: 7000,
+            height: 1,
+            max_value: 65535.0,
+            data,
+        };
+        let [lo, hi] = auto_window(&frame);
+        // Every 7th value is sampled: 1000 values 6 .. 6999; the 0.5 % and 99.5 % of them.
+        assert!(
+            (lo - 41.0).abs() <= 7.0 && (hi - 6964.0).abs() <= 7.0,
+            "{lo} {hi}"
+        );
+    }
 
     #[test]
     fn split_rects_share_the_room_by_the_ratio_around_the_bar() {
