@@ -4,14 +4,16 @@
 //! [`state::AppState`]; its [`BiplaneApp::show`] draws one frame into any [`egui::Ui`], so the
 //! tests drive the real app with egui_kittest and `main.rs` only opens the window.
 //!
-//! The UI thread never waits: loading a study (and generating the demo), rendering overlays,
-//! refining a frame and tracking all run on their own threads and report over channels that
-//! the UI drains under a time budget each frame.
+//! The UI thread never waits: loading a study (and generating the demo), decoding X-ray
+//! frames ([`frame_loader`]), rendering overlays, refining a frame and tracking all run on
+//! their own threads and report over channels that the UI drains under a time budget each
+//! frame.
 //!
 //! The File menu opens studies and project files (`biplane-project/1`, reopened where they
-//! were saved), saves the project (and autosaves it while there are unsaved changes), asks
-//! before unsaved work is dropped (closing the window, opening another study), and exports
-//! pose CSVs, Autoscoper `.tra` files and the views as PNG ([`files`]).
+//! were saved), assembles a new study from its parts ([`new_study`]), saves the project (and
+//! autosaves it while there are unsaved changes; a newer autosave is offered back at open),
+//! asks before unsaved work is dropped (closing the window, opening another study), and
+//! exports pose CSVs, Autoscoper `.tra` files and the views as PNG ([`files`]).
 
 pub mod bones_panel;
 pub mod files;
