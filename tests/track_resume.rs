@@ -31,7 +31,7 @@ fn cancel_keeps_finished_frames_and_resume_continues() {
         init: None,
         out: out.clone(),
         resume: false,
-        keep_beads: false,
+        preprocess: Default::default(),
     };
     let settings = RegistrationSettings {
         restarts: 0,

@@ -10,7 +10,7 @@ pub mod tracker;
 
 pub use objective::{Objective, ViewFrame, simultaneous_views};
 pub use protocol::{FrameResult, FrameStatus, TrackEvent, TrackJob};
-pub use register::{Registration, RegistrationSettings, RotationUnits, register};
+pub use register::{FrameStart, Registration, RegistrationSettings, RotationUnits, register};
 pub use tracker::{TrackContext, bone_models, track};
 
 use crate::drr::DrrError;

@@ -44,12 +44,23 @@ pub struct RegistrationSettings {
     pub seed: u64,
     /// How the three rotation parameters are scaled (see [`RotationUnits`]).
     pub rotation_units: RotationUnits,
-    /// Tracking only: start each frame from the constant-velocity prediction (true) or from
-    /// the last good pose (false; the velocity still compensates the later views' delay).
-    /// Off by default: on the full phantom-rotation demo (25 frames, beads removed) the
-    /// extrapolation carried the errors of the weakly seen long-axis rotation forward (radius
-    /// 25.6 deg mean against 12.5 deg without, ulna 2.1 against 1.4 deg).
-    pub extrapolate: bool,
+    /// Tracking only: where each frame's search starts (see [`FrameStart`]).
+    pub start: FrameStart,
+}
+
+/// Where tracking starts the search in a frame once the bone's velocity is known (the
+/// velocity compensates the later views' exposure delay in every case).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FrameStart {
+    /// The last good pose.
+    LastPose,
+    /// The constant-velocity prediction from the last two good poses.
+    Extrapolate,
+    /// Whichever of the two scores better at the coarsest level (two evaluations): the
+    /// prediction keeps up with a steady turn that the cost barely pulls along (a bone
+    /// turning about its own axis), the last pose guards against a velocity that was wrong.
+    BetterOfBoth,
 }
 
 impl Default for RegistrationSettings {
@@ -67,7 +78,7 @@ impl Default for RegistrationSettings {
             roi_margin_px: 24.0,
             restarts: 0,
             seed: 1,
-            extrapolate: false,
+            start: FrameStart::BetterOfBoth,
             rotation_units: RotationUnits::Degrees,
         }
     }

@@ -1,6 +1,7 @@
 //! Frame-by-frame tracking of several bones: each frame's views are loaded and pre-processed
-//! once, every bone starts from its last good pose, or its constant-velocity prediction when
-//! `RegistrationSettings::extrapolate` is on (or its start pose / keyframe),
+//! once, every bone starts from its last good pose, its constant-velocity prediction, or the
+//! better scoring of the two (`RegistrationSettings::start`; the first frame from its start
+//! pose / keyframe),
 //! later views are compensated for the bone's motion during their exposure delay, and every
 //! result gets a status. A suspect or failed frame is retried once with a wide search from the
 //! last good pose.
@@ -26,9 +27,11 @@ use crate::rsa::{
 };
 
 use super::motion::{fraction_of_motion, motion_between, motion_size};
+use super::objective::Objective;
 use super::preprocess::{PreprocessOptions, Preprocessed};
-use super::register::{RegistrationSettings, register};
+use super::register::{FrameStart, RegistrationSettings, register};
 use super::{FrameResult, FrameStatus, TrackError, TrackEvent, TrackJob, ViewFrame};
+use crate::optim::PoseParameters;
 
 /// Cost per view above which a frame counts as failed: similarity below 0.1, i.e. no match at
 /// all. (On the demo phantom a one-bone DRR reaches only 0.3-0.45 gradient correlation at the
@@ -400,7 +403,7 @@ fn other_bones<'m>(
                     .or(job.start_poses.get(other))
                     .copied();
                 let Some(p) =
-                    Prediction::new(history, start, frame, pivot, ctx.settings.extrapolate)
+                    Prediction::new(history, start, frame, pivot, extrapolates(ctx.settings))
                 else {
                     continue;
                 };
@@ -434,11 +437,11 @@ fn track_one(
         .collect();
     let pivot_ct = model.centroid_ct();
     let Some(predicted) =
-        Prediction::new(history, start, frame, pivot_ct, ctx.settings.extrapolate)
+        Prediction::new(history, start, frame, pivot_ct, extrapolates(ctx.settings))
     else {
         return Err(TrackError::Setup(format!("no start pose at frame {frame}")));
     };
-    let (prediction, first) = (predicted.pose, predicted.first);
+    let first = predicted.first;
     let views: Vec<ViewFrame<'_>> = ctx
         .study
         .views
@@ -457,6 +460,20 @@ fn track_one(
         ctx.settings.wide()
     } else {
         ctx.settings.clone()
+    };
+    let prediction = match (ctx.settings.start, predicted.velocity) {
+        (FrameStart::BetterOfBoth, Some(velocity)) if !first => {
+            let last = predicted.pose;
+            let steps = good.last().map_or(1.0, |r| frame as f64 - r.frame as f64);
+            let ahead =
+                fraction_of_motion(&velocity, steps, last.apply(pivot_ct)).then_after(&last);
+            match better_start(model, ctx, &views, last, ahead) {
+                Ok(pose) => pose,
+                Err(TrackError::OutOfView) => return Ok(Some(failed(frame, last))),
+                Err(e) => return Err(e),
+            }
+        }
+        _ => predicted.pose,
     };
     let attempt =
         |start: Pose, s: &RegistrationSettings, on_gen: &mut dyn FnMut(f64)| match register(
@@ -515,6 +532,37 @@ fn track_one(
         ms: 0.0,
         status,
     }))
+}
+
+/// Whether predictions extrapolate the velocity outright.
+fn extrapolates(settings: &RegistrationSettings) -> bool {
+    settings.start == FrameStart::Extrapolate
+}
+
+/// Of `last` and `ahead`, the pose with the lower cost at the coarsest level, both scored on
+/// the ROI at `last`.
+fn better_start(
+    model: &BoneModel,
+    ctx: &TrackContext<'_>,
+    views: &[ViewFrame<'_>],
+    last: Pose,
+    ahead: Pose,
+) -> Result<Pose, TrackError> {
+    let settings = ctx.settings;
+    let level = settings.levels.first().copied().unwrap_or(0);
+    let mut objective = Objective::new(
+        model,
+        ctx.renderer,
+        views,
+        PoseParameters::new(last, model.centroid_ct()),
+        level,
+        settings.similarity,
+        settings.roi_margin_px,
+    )?;
+    let n = objective.view_count();
+    let s = objective.similarities(&[last, ahead])?;
+    let cost = |k: usize| s[k * n..(k + 1) * n].iter().map(|v| 1.0 - v).sum::<f64>();
+    Ok(if cost(1) < cost(0) { ahead } else { last })
 }
 
 fn failed(frame: usize, pose: Pose) -> FrameResult {
