@@ -106,7 +106,8 @@ enum Command {
         /// Frame index (0-based).
         #[arg(long, default_value_t = 0)]
         frame: usize,
-        /// Start pose: a pose CSV, `truth` (demo), or `perturb:DEG,MM` (demo truth moved).
+        /// Start pose: a pose CSV, `truth` (demo), or `perturb:DEG,MM[@CSV]` (the CSV's pose,
+        /// else the demo truth, moved).
         #[arg(long, default_value = "truth")]
         init: String,
         /// Seed of the perturbation and the optimiser.
@@ -408,7 +409,7 @@ fn registration_settings(
                 .with_context(|| format!("{}: not valid registration settings", f.display()))
         }
         None => {
-            let width = load_study(study)?
+            let width = biplane::cli::open::open_study(study)?
                 .views
                 .first()
                 .map_or(1024, |v| v.camera.width);

@@ -5,10 +5,10 @@ use std::path::{Path, PathBuf};
 
 use glam::DMat3;
 
+use super::open::open_study;
 use crate::drr::{BoneModelOptions, DrrRenderer, Roi};
 use crate::error::LoadError;
 use crate::io::pose_csv::{PoseTable, read_pose_csv};
-use crate::io::study_file::load_study;
 use crate::metric::sobel;
 use crate::model::{Camera, Study};
 use crate::track::{TrackError, bone_models};
@@ -44,7 +44,7 @@ pub fn default_pose_file(study: &Path) -> Option<PathBuf> {
 
 /// Renders and writes the image; returns the largest line integral rendered.
 pub fn run_drr(args: &DrrArgs, renderer: &dyn DrrRenderer) -> Result<f32, TrackError> {
-    let study = load_study(&args.study)?;
+    let study = open_study(&args.study)?;
     let pose_path = match &args.poses {
         Some(p) => p.clone(),
         None => default_pose_file(&args.study).ok_or_else(|| {
@@ -138,10 +138,27 @@ fn render_bones(
     Ok(image)
 }
 
-/// The X-ray frame in grey (log scale, windowed to the 1st-99th percentiles of the exposed
-/// pixels) with the DRR's strongest
-/// edges (top 8% of its gradient magnitude where it is not zero) in yellow.
+/// Writes [`overlay_rgb`] of the frame and the DRR as an 8-bit RGB PNG.
 fn write_overlay(path: &Path, xray: &[f32], drr: &[f32], w: u32, h: u32) -> Result<(), LoadError> {
+    let rgb = overlay_rgb(xray, drr, w, h);
+    let mut bytes = Vec::new();
+    image::write_buffer_with_format(
+        &mut std::io::Cursor::new(&mut bytes),
+        &rgb,
+        w,
+        h,
+        image::ExtendedColorType::Rgb8,
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| LoadError::format(path, format!("cannot encode the PNG: {e}")))?;
+    crate::io::atomic::write_atomic(path, &bytes)
+}
+
+/// The X-ray frame `xray` (stored intensities, `w x h` row-major) in grey (log scale, windowed
+/// to the 1st-99th percentiles of the exposed pixels) with the strongest edges of `drr` (same
+/// grid; top 8% of its gradient magnitude where it is not zero) in yellow: RGB bytes,
+/// row-major.
+pub fn overlay_rgb(xray: &[f32], drr: &[f32], w: u32, h: u32) -> Vec<u8> {
     let g = sobel(drr, w as usize, h as usize);
     let magnitude: Vec<f32> = g.gx.iter().zip(&g.gy).map(|(x, y)| x.hypot(*y)).collect();
     let mut nonzero: Vec<f32> = magnitude.iter().copied().filter(|m| *m > 0.0).collect();
@@ -166,15 +183,5 @@ fn write_overlay(path: &Path, xray: &[f32], drr: &[f32], w: u32, h: u32) -> Resu
             rgb.extend_from_slice(&[grey, grey, grey]);
         }
     }
-    let mut bytes = Vec::new();
-    image::write_buffer_with_format(
-        &mut std::io::Cursor::new(&mut bytes),
-        &rgb,
-        w,
-        h,
-        image::ExtendedColorType::Rgb8,
-        image::ImageFormat::Png,
-    )
-    .map_err(|e| LoadError::format(path, format!("cannot encode the PNG: {e}")))?;
-    crate::io::atomic::write_atomic(path, &bytes)
+    rgb
 }

@@ -19,6 +19,19 @@ pub enum Opened {
     Frames(XraySequence),
 }
 
+/// Loads the study at `path`: an Autoscoper trial when the name ends in `.cfg` (any case),
+/// else a `study.json`, so that every subcommand taking a study also takes a trial.
+pub fn open_study(path: &Path) -> Result<Study, LoadError> {
+    let cfg = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("cfg"));
+    if cfg {
+        autoscoper::load_autoscoper_cfg(path)
+    } else {
+        study_file::load_study(path)
+    }
+}
+
 /// Opens `path`: `.json` -> study, `.cfg` -> Autoscoper trial, a folder with TIFF/PNG files ->
 /// image sequence, another folder -> DICOM series, `.dcm` -> multi-frame X-ray if it has more
 /// than one frame else a volume, other files -> volume by extension.
@@ -27,11 +40,8 @@ pub fn open_path(path: &Path) -> Result<Opened, LoadError> {
         .file_name()
         .map(|n| n.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
-    if name.ends_with(".json") {
-        return study_file::load_study(path).map(|s| Opened::Study(Box::new(s)));
-    }
-    if name.ends_with(".cfg") {
-        return autoscoper::load_autoscoper_cfg(path).map(|s| Opened::Study(Box::new(s)));
+    if name.ends_with(".json") || name.ends_with(".cfg") {
+        return open_study(path).map(|s| Opened::Study(Box::new(s)));
     }
     if path.is_dir() {
         return match image_sequence::ImageFolder::open(path) {

@@ -12,9 +12,9 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use rand_distr::{Distribution, UnitSphere};
 
+use super::open::open_study;
 use crate::drr::{BoneModelOptions, DrrRenderer};
 use crate::io::pose_csv::{PoseCsvAppender, PoseRecord, PoseTable, read_pose_csv};
-use crate::io::study_file::load_study;
 use crate::model::Pose;
 use crate::track::preprocess::PreprocessOptions;
 use crate::track::tracker::load_frame;
@@ -30,24 +30,33 @@ pub enum Init {
     Csv(PathBuf),
     /// The demo truth (`truth.csv` beside the study).
     Truth,
-    /// The demo truth moved by a random rotation of `deg` degrees about a random axis through
-    /// the centroid and a random translation of `mm` millimetres (seeded).
+    /// A pose moved by a random rotation of `deg` degrees about a random axis through the
+    /// centroid and a random translation of `mm` millimetres (seeded): the pose of the bone in
+    /// the CSV `around` at the frame, else the demo truth.
     Perturb {
         /// Rotation angle (deg).
         deg: f64,
         /// Translation length (mm).
         mm: f64,
+        /// Pose CSV holding the pose to perturb; `None` for the demo truth.
+        around: Option<PathBuf>,
     },
 }
 
 impl Init {
-    /// Parses `truth`, `perturb:DEG,MM` or a CSV path.
+    /// Parses `truth`, `perturb:DEG,MM`, `perturb:DEG,MM@CSV` or a CSV path.
     pub fn parse(text: &str) -> Result<Self, String> {
         if text == "truth" {
             return Ok(Self::Truth);
         }
         if let Some(rest) = text.strip_prefix("perturb:") {
-            let (a, b) = rest.split_once(',').ok_or("expected perturb:DEG,MM")?;
+            let (rest, around) = match rest.split_once('@') {
+                Some((r, csv)) => (r, Some(PathBuf::from(csv))),
+                None => (rest, None),
+            };
+            let (a, b) = rest
+                .split_once(',')
+                .ok_or("expected perturb:DEG,MM[@CSV]")?;
             let num = |s: &str| {
                 s.trim()
                     .parse::<f64>()
@@ -56,6 +65,7 @@ impl Init {
             return Ok(Self::Perturb {
                 deg: num(a)?,
                 mm: num(b)?,
+                around,
             });
         }
         Ok(Self::Csv(PathBuf::from(text)))
@@ -124,26 +134,30 @@ pub fn run_register(
     settings: &RegistrationSettings,
     renderer: &dyn DrrRenderer,
 ) -> Result<RegisterReport, TrackError> {
-    let study = load_study(study_path)?;
+    let study = open_study(study_path)?;
     let models = bone_models(&study, &[bone.to_string()], &BoneModelOptions::default())?;
     let model = &models[bone];
     let truth_file = truth_path(study_path);
     let truth = read_pose_csv(&truth_file)
         .ok()
         .and_then(|t| t.pose(bone, frame).map(|r| r.pose));
+    let truth_pose = || {
+        truth.ok_or_else(|| {
+            TrackError::Setup(format!(
+                "--init truth needs {} with bone {bone} at frame {frame}",
+                truth_file.display()
+            ))
+        })
+    };
     let start = match init {
         Init::Csv(p) => pose_from(&read_pose_csv(p)?, p, bone, frame)?,
-        Init::Truth | Init::Perturb { .. } => {
-            let t = truth.ok_or_else(|| {
-                TrackError::Setup(format!(
-                    "--init truth needs {} with bone {bone} at frame {frame}",
-                    truth_file.display()
-                ))
-            })?;
-            match init {
-                Init::Perturb { deg, mm } => perturb(&t, model.centroid_ct(), *deg, *mm, seed),
-                _ => t,
-            }
+        Init::Truth => truth_pose()?,
+        Init::Perturb { deg, mm, around } => {
+            let base = match around {
+                Some(p) => pose_from(&read_pose_csv(p)?, p, bone, frame)?,
+                None => truth_pose()?,
+            };
+            perturb(&base, model.centroid_ct(), *deg, *mm, seed)
         }
     };
     let ctx = TrackContext::new(
@@ -225,7 +239,7 @@ pub fn run_track(
     cancel: &AtomicBool,
     progress: &mut dyn FnMut(&TrackEvent),
 ) -> Result<TrackSummary, TrackError> {
-    let study = load_study(&args.study)?;
+    let study = open_study(&args.study)?;
     let last = study.frame_count().saturating_sub(1);
     let to = args.to.unwrap_or(last);
     let init_path = args.init.clone().unwrap_or_else(|| truth_path(&args.study));
