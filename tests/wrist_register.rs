@@ -103,10 +103,11 @@ fn apart(model: &BoneModel, a: &[f64; 16], b: &[f64; 16]) -> (f64, f64) {
     )
 }
 
-/// The settings of the study: coarse levels 3 and 2 (220 and 440 px of the 1760 px frames).
+/// The settings of the table: the coarse level 3 only (220 px of the 1760 px frames), so that
+/// ten widened runs fit in minutes on two shared cores.
 fn wrist_settings() -> RegistrationSettings {
     RegistrationSettings {
-        levels: vec![3, 2],
+        levels: vec![3],
         ..RegistrationSettings::default()
     }
 }
@@ -142,7 +143,11 @@ fn wrist_radius_ten_starts_table() {
     let settings = wrist_settings();
     let frame = 0;
     let runs: Vec<RegisterReport> = (1..=10)
-        .map(|seed| register_seed(&cfg, frame, seed, &settings))
+        .map(|seed| {
+            let r = register_seed(&cfg, frame, seed, &settings);
+            println!("seed {seed}: cost {:.4}, {:.1} s", r.cost, r.seconds);
+            r
+        })
         .collect();
     let best = runs
         .iter()
@@ -165,6 +170,22 @@ fn wrist_radius_ten_starts_table() {
     }
     println!("converged to the best-cost pose within 0.5 deg / 0.5 mm: {converged} of 10");
     let pose = Pose::from_row_major(&best.pose).unwrap();
+    // Where the best pose is wanted as a new start (how radius_start.csv was locked in).
+    if let Some(out) = std::env::var_os("WRIST_BEST") {
+        use biplane::io::pose_csv::{PoseRecord, PoseTable, write_pose_csv};
+        let record = PoseRecord {
+            frame,
+            time_s: 0.0,
+            bone: RADIUS.into(),
+            pose,
+            extra: vec![],
+        };
+        let table = PoseTable {
+            extra_columns: vec![],
+            rows: vec![record],
+        };
+        write_pose_csv(Path::new(&out), &table).unwrap();
+    }
     for view in 0..2 {
         let path = PathBuf::from(format!(
             "{}/screenshots/wrist-radius-cam0{}.png",
@@ -191,7 +212,12 @@ fn wrist_radius_start_search() {
     let Some(cfg) = trial() else { return };
     let study = open_study(&cfg).unwrap();
     let bone = std::env::var("WRIST_BONE").unwrap_or(RADIUS.into());
-    let mut models = bone_models(&study, &[bone.clone()], &BoneModelOptions::default()).unwrap();
+    let mut models = bone_models(
+        &study,
+        std::slice::from_ref(&bone),
+        &BoneModelOptions::default(),
+    )
+    .unwrap();
     if let Ok(flip) = std::env::var("WRIST_FLIP") {
         let flip = [0, 1, 2].map(|a| flip.contains(&a.to_string()));
         let file = cfg.with_file_name(format!("Models/{bone}.tif"));
