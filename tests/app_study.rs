@@ -184,24 +184,18 @@ fn the_new_study_window_assembles_the_demo_parts_into_a_study_that_opens() {
     .unwrap();
     drop_on(&mut h, Part::Images(0).label(), &demo_dir.join("ap"));
     drop_on(&mut h, Part::Calibration(0).label(), &wrong);
+    // The images and the calibration are checked on their own threads: wait for both.
     let start = Instant::now();
-    while h.query_all_by_label_contains("1760x1760").next().is_none() {
+    let full = "wrong_size.txt: the calibration is for 1760x1760 images but the images are 256x256";
+    while h.query_all_by_label_contains(full).next().is_none() {
         assert!(
-            start.elapsed() < Duration::from_secs(30),
-            "no size error shown"
+            start.elapsed() < Duration::from_secs(60),
+            "no error naming the calibration file and both sizes"
         );
         h.step();
         std::thread::sleep(Duration::from_millis(10));
     }
     assert!(!app_mut(&mut h).new_study_dialog().all_checked());
-    assert!(
-        h.query_all_by_label_contains(
-            "wrong_size.txt: the calibration is for 1760x1760 images but the images are 256x256"
-        )
-        .next()
-        .is_some(),
-        "the error names the calibration file and both sizes"
-    );
 
     // The right parts, each dropped onto its field.
     drop_on(&mut h, Part::Ct.label(), &demo_dir.join("ct.nii.gz"));

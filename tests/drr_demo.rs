@@ -120,8 +120,15 @@ fn tracking_removes_the_demo_beads_from_models_and_frames() {
     };
     let (with_steel, _) = peak(false);
     let (clean, models) = peak(true);
-    // Steel is 30000 HU, cortical bone 350 HU: 20x the attenuation at least.
-    assert!(with_steel > 10.0 * clean, "peak {with_steel} vs {clean}");
+    // Steel is 30000 HU, cortical bone 350 HU, but a 1.5 mm bead shares its coarse voxels
+    // with bone in the small demo CT (partial volume): its peak reads ~8x cortical bone. The
+    // clean model holds nothing above bone (plus CT noise).
+    let cortical = biplane::drr::bone_model::hu_to_mu(350.0);
+    assert!(with_steel > 4.0 * clean, "peak {with_steel} vs {clean}");
+    assert!(
+        clean < 1.5 * cortical,
+        "clean peak {clean} vs bone {cortical}"
+    );
 
     let renderer = CpuRenderer::new();
     let settings = RegistrationSettings::for_image_width(256);

@@ -105,12 +105,12 @@ pub fn humerus() -> Shape {
 pub fn radius() -> Shape {
     let c = RADIAL_HEAD_CENTRE;
     let head = Shape::Subtract {
-        // Wider side to side than front to back (about 23 x 21 mm), like a real radial head.
+        // Wider side to side than front to back (about 21 x 19 mm), like a real radial head.
         base: Box::new(Shape::Scaled {
             inner: Box::new(Shape::Cylinder {
                 a: v(c.x, c.y, -11.5),
                 b: v(c.x, c.y, -23.0),
-                r: 11.5,
+                r: 10.5,
             }),
             centre: c,
             scale: v(1.0, 0.9, 1.0),
@@ -170,8 +170,8 @@ pub fn radius() -> Shape {
 }
 
 /// The ulna: olecranon behind the trochlea, coronoid process in front, the trochlear and
-/// radial notches carved out, a tapering shaft of triangular section (a sharp interosseous
-/// crest facing the radius, the subcutaneous posterior border), the distal head and the ulnar styloid (posteromedial).
+/// radial notches carved out, a tapering shaft with a sharp interosseous crest facing the
+/// radius, the distal head and the ulnar styloid (posteromedial).
 pub fn ulna() -> Shape {
     let proximal = Shape::Union(
         vec![
@@ -190,15 +190,12 @@ pub fn ulna() -> Shape {
     let (w0, w1, w2, w3) = (10.0, 7.0, 5.5, 5.5);
     let (e1, f1) = along(u0, w0, u1, w1, 0.65);
     let (e2, f2) = along(u2, w2, u3, w3, 0.5);
-    let (e3, f3) = along(u0, w0, u1, w1, 0.3);
     let shaft = Shape::Union(
         vec![
             cone(u1, w1, u2, w2),
             cone(u2, w2, u3, w3),
             // Interosseous crest, sharp and facing the radius.
             border(e1, f1, e2, f2, [-1.0, -0.27], 2.5, 1.0),
-            // The subcutaneous posterior border.
-            border(e3, f3, e2, f2, [0.25, 1.0], 1.5, 1.2),
         ],
         3.0,
     );
