@@ -9,42 +9,23 @@
 //! adapter they are skipped with the reason.
 
 use std::path::{Path, PathBuf};
-use std::sync::{Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
 use biplane::app::plots::PointChoice;
-use biplane::app::{BiplaneApp, StudySource, TrackScope};
+use biplane::app::{StudySource, TrackScope};
 use biplane::cli::kinematics::{KinematicsOptions, kinematics};
 use biplane::io::pose_csv::read_pose_csv;
 use biplane::kinematics::LandmarkSource;
 use biplane::kinematics::landmarks::{RADIAL_HEAD_CENTRE, read_landmarks};
 use biplane::model::Pose;
-use biplane::phantom::{DemoSize, Trial, write_demo};
-use egui::{Event, PointerButton, Pos2, vec2};
-use egui_kittest::Harness;
+use biplane::phantom::Trial;
+use egui::{Event, PointerButton, Pos2};
 use egui_kittest::kittest::Queryable;
 use glam::DVec3;
 
-type AppHarness = Harness<'static, Option<BiplaneApp>>;
+mod app_common;
 
-/// The small demo of `trial`, written once per build into Cargo's scratch folder for tests.
-fn demo_study(trial: Trial) -> PathBuf {
-    static DEMOS: OnceLock<Mutex<Vec<(Trial, PathBuf)>>> = OnceLock::new();
-    let demos = DEMOS.get_or_init(|| Mutex::new(Vec::new()));
-    let mut demos = demos.lock().unwrap_or_else(|e| e.into_inner());
-    if let Some((_, p)) = demos.iter().find(|(t, _)| *t == trial) {
-        return p.clone();
-    }
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("app-kin-{}", trial.name()));
-    let marker = dir.join(".complete");
-    if !marker.is_file() {
-        write_demo(&dir, trial, DemoSize::Small, 1, &mut |_, _| {}).expect("write the demo");
-        std::fs::write(&marker, "complete\n").expect("write the marker");
-    }
-    let study = dir.join("study.json");
-    demos.push((trial, study.clone()));
-    study
-}
+use app_common::{AppHarness, app, app_mut, screenshot, small_demo, wait_until};
 
 /// A copy of the folder of `study` in `to` (for tests that write into the study).
 fn copy_study(study: &Path, to: &Path) -> PathBuf {
@@ -64,76 +45,16 @@ fn copy_study(study: &Path, to: &Path) -> PathBuf {
     to.join(study.file_name().expect("the study's file name"))
 }
 
-/// A harness around the app opened on `study`, stepped until it is loaded and the
-/// full-resolution overlays are on screen.
+/// The small demo of `trial`.
+fn demo_study(trial: Trial) -> PathBuf {
+    small_demo(trial)
+}
+
+/// The app opened on `study`, loaded and showing its full-resolution overlays.
 fn open_app(study: &Path) -> AppHarness {
-    let mut h = Harness::builder()
-        .with_size(vec2(1400.0, 900.0))
-        .wgpu()
-        .build_ui_state(
-            |ui, app: &mut Option<BiplaneApp>| {
-                if let Some(app) = app {
-                    app.show(ui);
-                }
-            },
-            None,
-        );
-    let ctx = h.ctx.clone();
-    *h.state_mut() = Some(BiplaneApp::new(
-        &ctx,
-        StudySource::Path(study.to_path_buf()),
-    ));
-    wait_until(
-        &mut h,
-        Duration::from_secs(120),
-        "the study to load",
-        |app| !app.is_loading() && app.overlay_level() == Some(0),
-    );
-    assert!(app(&h).errors().is_empty(), "{:?}", app(&h).errors());
-    h
+    app_common::open_app(StudySource::Path(study.to_path_buf()))
 }
 
-fn app(h: &AppHarness) -> &BiplaneApp {
-    h.state().as_ref().expect("the app exists")
-}
-
-fn app_mut(h: &mut AppHarness) -> &mut BiplaneApp {
-    h.state_mut().as_mut().expect("the app exists")
-}
-
-/// Steps the harness until `done` holds, failing after `timeout`.
-fn wait_until(
-    h: &mut AppHarness,
-    timeout: Duration,
-    what: &str,
-    done: impl Fn(&BiplaneApp) -> bool,
-) {
-    let start = Instant::now();
-    while !done(app(h)) {
-        assert!(start.elapsed() < timeout, "timed out waiting for {what}");
-        h.step();
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    h.step();
-}
-
-/// Renders the window into `screenshots/NAME`, or says why it cannot.
-fn screenshot(h: &mut AppHarness, name: &str) {
-    h.remove_cursor();
-    h.step();
-    match h.render() {
-        Ok(image) => {
-            let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("screenshots")
-                .join(name);
-            image.save(&path).expect("save the screenshot");
-            println!("wrote {}", path.display());
-        }
-        Err(e) => println!("skipped screenshot {name}: no wgpu rendering ({e})"),
-    }
-}
-
-/// Selects the bone called `name` in the Bones panel.
 fn select(h: &mut AppHarness, name: &str) {
     h.get_all_by_label(name)
         .next()

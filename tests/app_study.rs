@@ -8,101 +8,27 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime};
 
 use biplane::app::files::autosave_path;
 use biplane::app::gizmo::Handle;
 use biplane::app::new_study::Part;
-use biplane::app::{BiplaneApp, StudySource};
+use biplane::app::StudySource;
 use biplane::io::project_file::{read_project, write_project};
 use biplane::io::study_file::{CameraEntry, parse_study_file};
 use biplane::model::Pose;
-use biplane::phantom::{DemoSize, Trial, write_demo};
+use biplane::phantom::Trial;
 use egui::{Key, Modifiers, Pos2, ViewportCommand, ViewportEvent, ViewportId, vec2};
-use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 
-type AppHarness = Harness<'static, Option<BiplaneApp>>;
+mod app_common;
 
-/// The small demo study, written once per build into Cargo's scratch folder for these tests.
+use app_common::{AppHarness, app, app_mut, harness, screenshot, small_demo, wait_until};
+
+/// The small phantom-rotation demo.
 fn demo_study() -> PathBuf {
-    static DEMO: OnceLock<PathBuf> = OnceLock::new();
-    static LOCK: Mutex<()> = Mutex::new(());
-    DEMO.get_or_init(|| {
-        let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
-        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("app-study-demo-small");
-        let marker = dir.join(".complete");
-        if !marker.is_file() {
-            write_demo(
-                &dir,
-                Trial::PhantomRotation,
-                DemoSize::Small,
-                1,
-                &mut |_, _| {},
-            )
-            .expect("write the small demo");
-            std::fs::write(&marker, "complete\n").expect("write the marker");
-        }
-        dir.join("study.json")
-    })
-    .clone()
-}
-
-fn harness(source: StudySource) -> AppHarness {
-    let mut h = Harness::builder()
-        .with_size(vec2(1400.0, 900.0))
-        .wgpu()
-        .build_ui_state(
-            |ui, app: &mut Option<BiplaneApp>| {
-                if let Some(app) = app {
-                    app.show(ui);
-                }
-            },
-            None,
-        );
-    let ctx = h.ctx.clone();
-    *h.state_mut() = Some(BiplaneApp::new(&ctx, source));
-    h.step();
-    h
-}
-
-fn app(h: &AppHarness) -> &BiplaneApp {
-    h.state().as_ref().expect("the app exists")
-}
-
-fn app_mut(h: &mut AppHarness) -> &mut BiplaneApp {
-    h.state_mut().as_mut().expect("the app exists")
-}
-
-/// Steps the harness until `done` holds, failing after `timeout`.
-fn wait_until(
-    h: &mut AppHarness,
-    timeout: Duration,
-    what: &str,
-    done: impl Fn(&mut BiplaneApp) -> bool,
-) {
-    let start = Instant::now();
-    while !done(app_mut(h)) {
-        assert!(start.elapsed() < timeout, "timed out waiting for {what}");
-        h.step();
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    h.step();
-}
-
-/// Renders the window into `screenshots/NAME`, or says why it cannot.
-fn screenshot(h: &mut AppHarness, name: &str) {
-    match h.render() {
-        Ok(image) => {
-            let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("screenshots")
-                .join(name);
-            image.save(&path).expect("save the screenshot");
-            println!("wrote {}", path.display());
-        }
-        Err(e) => println!("skipped screenshot {name}: no wgpu rendering ({e})"),
-    }
+    small_demo(Trial::PhantomRotation)
 }
 
 /// A file dropped from the desktop.

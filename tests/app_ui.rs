@@ -6,46 +6,22 @@
 //! and PNG exports; a missing study shows an error that names the file. Screenshots of the real app (wgpu, llvmpipe on
 //! CI) go to `screenshots/app-*.png`; without a wgpu adapter they are skipped with the reason.
 
-use std::path::{Path, PathBuf};
-use std::sync::{Mutex, OnceLock};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use biplane::app::gizmo::Handle;
 use biplane::app::{BiplaneApp, StudySource, TrackScope};
 use biplane::io::pose_csv::read_pose_csv;
 use biplane::model::Pose;
-use biplane::phantom::{DemoSize, Trial, write_demo};
+use biplane::phantom::Trial;
 use biplane::track::FrameStatus;
 use egui::{Key, Modifiers, vec2};
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 
-type AppHarness = Harness<'static, Option<BiplaneApp>>;
+mod app_common;
 
-/// The small demo study, written once per build into Cargo's scratch folder for tests.
-fn demo_study() -> PathBuf {
-    static DEMO: OnceLock<PathBuf> = OnceLock::new();
-    static LOCK: Mutex<()> = Mutex::new(());
-    DEMO.get_or_init(|| {
-        let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
-        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("app-demo-small");
-        let marker = dir.join(".complete");
-        if !marker.is_file() {
-            let summary = write_demo(
-                &dir,
-                Trial::PhantomRotation,
-                DemoSize::Small,
-                1,
-                &mut |_, _| {},
-            )
-            .expect("write the small demo");
-            assert!(summary.study_file.is_file());
-            std::fs::write(&marker, "complete\n").expect("write the marker");
-        }
-        dir.join("study.json")
-    })
-    .clone()
-}
+use app_common::{AppHarness, app, app_mut, open_app, screenshot, small_demo, wait_until};
 
 /// A harness around the app opened on the demo, stepped until the study is loaded and the
 /// full-resolution overlays are on screen.
@@ -53,68 +29,9 @@ fn open_demo() -> AppHarness {
     open_app(StudySource::Path(demo_study()))
 }
 
-/// A harness around the app opened on `source` (a study or project), stepped until it is
-/// loaded and the full-resolution overlays are on screen.
-fn open_app(source: StudySource) -> AppHarness {
-    let mut h = Harness::builder()
-        .with_size(vec2(1400.0, 900.0))
-        .wgpu()
-        .build_ui_state(
-            |ui, app: &mut Option<BiplaneApp>| {
-                if let Some(app) = app {
-                    app.show(ui);
-                }
-            },
-            None,
-        );
-    let ctx = h.ctx.clone();
-    *h.state_mut() = Some(BiplaneApp::new(&ctx, source));
-    wait_until(
-        &mut h,
-        Duration::from_secs(120),
-        "the study to load",
-        |app| !app.is_loading() && app.overlay_level() == Some(0),
-    );
-    assert!(app(&h).errors().is_empty(), "{:?}", app(&h).errors());
-    h
-}
-
-fn app(h: &AppHarness) -> &BiplaneApp {
-    h.state().as_ref().expect("the app exists")
-}
-
-fn app_mut(h: &mut AppHarness) -> &mut BiplaneApp {
-    h.state_mut().as_mut().expect("the app exists")
-}
-
-/// Steps the harness until `done` holds, failing after `timeout`.
-fn wait_until(
-    h: &mut AppHarness,
-    timeout: Duration,
-    what: &str,
-    done: impl Fn(&BiplaneApp) -> bool,
-) {
-    let start = Instant::now();
-    while !done(app(h)) {
-        assert!(start.elapsed() < timeout, "timed out waiting for {what}");
-        h.step();
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    h.step();
-}
-
-/// Renders the window into `screenshots/NAME`, or says why it cannot.
-fn screenshot(h: &mut AppHarness, name: &str) {
-    match h.render() {
-        Ok(image) => {
-            let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("screenshots")
-                .join(name);
-            image.save(&path).expect("save the screenshot");
-            println!("wrote {}", path.display());
-        }
-        Err(e) => println!("skipped screenshot {name}: no wgpu rendering ({e})"),
-    }
+/// The small phantom-rotation demo.
+fn demo_study() -> PathBuf {
+    small_demo(Trial::PhantomRotation)
 }
 
 fn selected_pose(h: &AppHarness) -> Pose {

@@ -8,12 +8,9 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use glam::DVec3;
-
 use crate::drr::{BoneModel, BoneModelOptions};
 use crate::io::pose_csv::{PoseTable, read_pose_csv};
 use crate::io::study_file::load_study;
-use crate::kinematics::fit::principal_axes;
 use crate::kinematics::frames::{isb_frame, principal_axes_frame};
 use crate::kinematics::landmarks::read_landmarks;
 use crate::kinematics::{
@@ -107,24 +104,10 @@ pub(crate) fn voxel_axes_frame(
     model: &BoneModel,
     missing: Vec<String>,
 ) -> Result<AnatomicalFrame, TrackError> {
-    let v = model.volume();
-    let [nx, ny, _] = v.dims;
-    let points: Vec<_> = v
-        .data
-        .iter()
-        .enumerate()
-        .filter(|&(_, &mu)| mu > 0.0)
-        .map(|(n, _)| {
-            v.ct_point(DVec3::new(
-                (n % nx) as f64,
-                ((n / nx) % ny) as f64,
-                (n / (nx * ny)) as f64,
-            ))
-        })
-        .collect();
-    let axes = principal_axes(&points)
-        .map_err(|e| TrackError::Setup(format!("principal axes of {name}: {e}")))?;
-    Ok(principal_axes_frame(name, &axes, missing))
+    let axes = model
+        .principal_axes()
+        .ok_or_else(|| TrackError::Setup(format!("principal axes of {name}: too few voxels")))?;
+    Ok(principal_axes_frame(name, axes, missing))
 }
 
 /// Reads both pose tables of a trial, failing when they share no bone.

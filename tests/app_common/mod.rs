@@ -1,0 +1,114 @@
+//! Helpers shared by the app's egui_kittest tests: the small demo studies they open (written
+//! once per build into Cargo's scratch folder), a harness around the real app, stepping until
+//! a condition holds, and screenshots into `screenshots/`.
+
+#![allow(dead_code)] // each test file uses its own subset
+
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, OnceLock};
+use std::time::{Duration, Instant};
+
+use biplane::app::{BiplaneApp, StudySource};
+use biplane::phantom::{DemoSize, Trial, write_demo};
+use egui::vec2;
+use egui_kittest::Harness;
+
+/// The harness type of the app tests.
+pub type AppHarness = Harness<'static, Option<BiplaneApp>>;
+
+/// The small demo of `trial`, written once per build into Cargo's scratch folder (a marker
+/// file says it is complete, so an interrupted write is redone).
+pub fn small_demo(trial: Trial) -> PathBuf {
+    static DEMOS: OnceLock<Mutex<Vec<(Trial, PathBuf)>>> = OnceLock::new();
+    let demos = DEMOS.get_or_init(|| Mutex::new(Vec::new()));
+    let mut demos = demos.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((_, p)) = demos.iter().find(|(t, _)| *t == trial) {
+        return p.clone();
+    }
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("app-demo-{}", trial.name()));
+    let marker = dir.join(".complete");
+    if !marker.is_file() {
+        let summary =
+            write_demo(&dir, trial, DemoSize::Small, 1, &mut |_, _| {}).expect("write the demo");
+        assert!(summary.study_file.is_file());
+        std::fs::write(&marker, "complete\n").expect("write the marker");
+    }
+    let study = dir.join("study.json");
+    demos.push((trial, study.clone()));
+    study
+}
+
+/// A 1400 x 900 harness (rendered through wgpu) around the app opening `source`, stepped once.
+pub fn harness(source: StudySource) -> AppHarness {
+    let mut h = Harness::builder()
+        .with_size(vec2(1400.0, 900.0))
+        .wgpu()
+        .build_ui_state(
+            |ui, app: &mut Option<BiplaneApp>| {
+                if let Some(app) = app {
+                    app.show(ui);
+                }
+            },
+            None,
+        );
+    let ctx = h.ctx.clone();
+    *h.state_mut() = Some(BiplaneApp::new(&ctx, source));
+    h.step();
+    h
+}
+
+/// [`harness`] stepped until the study is loaded and the full-resolution overlays are on
+/// screen, with no error shown.
+pub fn open_app(source: StudySource) -> AppHarness {
+    let mut h = harness(source);
+    wait_until(
+        &mut h,
+        Duration::from_secs(120),
+        "the study to load",
+        |app| !app.is_loading() && app.overlay_level() == Some(0),
+    );
+    assert!(app(&h).errors().is_empty(), "{:?}", app(&h).errors());
+    h
+}
+
+/// The app inside the harness.
+pub fn app(h: &AppHarness) -> &BiplaneApp {
+    h.state().as_ref().expect("the app exists")
+}
+
+/// The app inside the harness, mutably.
+pub fn app_mut(h: &mut AppHarness) -> &mut BiplaneApp {
+    h.state_mut().as_mut().expect("the app exists")
+}
+
+/// Steps the harness until `done` holds, failing after `timeout`.
+pub fn wait_until(
+    h: &mut AppHarness,
+    timeout: Duration,
+    what: &str,
+    done: impl Fn(&mut BiplaneApp) -> bool,
+) {
+    let start = Instant::now();
+    while !done(app_mut(h)) {
+        assert!(start.elapsed() < timeout, "timed out waiting for {what}");
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    h.step();
+}
+
+/// Renders the window (without the pointer) into `screenshots/NAME`, or says why it cannot.
+pub fn screenshot(h: &mut AppHarness, name: &str) {
+    h.remove_cursor();
+    h.step();
+    match h.render() {
+        Ok(image) => {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("screenshots")
+                .join(name);
+            image.save(&path).expect("save the screenshot");
+            println!("wrote {}", path.display());
+        }
+        Err(e) => println!("skipped screenshot {name}: no wgpu rendering ({e})"),
+    }
+}
