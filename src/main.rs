@@ -360,46 +360,20 @@ enum BenchCommand {
     /// Capture range of single-frame registration: success rate from seeded starts moved by
     /// each size (deg and mm) away from the demo truth.
     Capture {
-        /// A demo study (it needs `truth.csv` beside it).
-        study: PathBuf,
-        /// Bone to register.
-        #[arg(long, default_value = "radius")]
-        bone: String,
-        /// Frame to register.
-        #[arg(long, default_value_t = 0)]
-        frame: usize,
+        #[command(flatten)]
+        demo: DemoFrameArgs,
         /// Start perturbations, deg and mm alike, comma-separated.
         #[arg(long, default_value = "2,4,6,8,10", value_delimiter = ',')]
         sizes: Vec<f64>,
         /// Trials per size.
         #[arg(long, default_value_t = 20)]
         trials: usize,
-        /// X-ray pre-processing (JSON; fields left out keep their defaults), e.g.
-        /// `{"inpaint_beads": false}` to leave the beads in, `{"background_sigma_px": 60}`.
-        #[arg(long)]
-        preprocess: Option<PathBuf>,
-        /// DRR backend.
-        #[arg(long, value_enum, default_value_t = Backend::Auto)]
-        backend: Backend,
-        /// Registration settings (JSON; fields left out keep their defaults). Default: the
-        /// defaults for the study's image width.
-        #[arg(long)]
-        settings: Option<PathBuf>,
-        /// Print JSON.
-        #[arg(long)]
-        json: bool,
     },
     /// The cost of one demo frame along each degree of freedom through the truth: the rise
     /// one step away per view and the fitted minimum (how well each DOF is seen).
     Scan {
-        /// A demo study (it needs `truth.csv` beside it).
-        study: PathBuf,
-        /// Bone to scan.
-        #[arg(long, default_value = "radius")]
-        bone: String,
-        /// Frame to scan.
-        #[arg(long, default_value_t = 0)]
-        frame: usize,
+        #[command(flatten)]
+        demo: DemoFrameArgs,
         /// Step along each cut (deg and mm).
         #[arg(long, default_value_t = 0.5)]
         step: f64,
@@ -409,20 +383,51 @@ enum BenchCommand {
         /// Model the other bones at their true poses in every view, as tracking does.
         #[arg(long)]
         others: bool,
-        /// X-ray pre-processing (JSON; fields left out keep their defaults), e.g.
-        /// `{"inpaint_beads": false}` to leave the beads in, `{"background_sigma_px": 60}`.
-        #[arg(long)]
-        preprocess: Option<PathBuf>,
-        /// DRR backend.
-        #[arg(long, value_enum, default_value_t = Backend::Auto)]
-        backend: Backend,
-        /// Registration settings (JSON), for the similarity, levels and ROI margin.
-        #[arg(long)]
-        settings: Option<PathBuf>,
-        /// Print JSON.
-        #[arg(long)]
-        json: bool,
     },
+}
+
+/// What the single-frame demo benchmarks (`bench capture`, `bench scan`) share.
+#[derive(Debug, clap::Args)]
+struct DemoFrameArgs {
+    /// A demo study (it needs `truth.csv` beside it).
+    study: PathBuf,
+    /// Bone.
+    #[arg(long, default_value = "radius")]
+    bone: String,
+    /// Frame.
+    #[arg(long, default_value_t = 0)]
+    frame: usize,
+    /// X-ray pre-processing (JSON; fields left out keep their defaults), e.g.
+    /// `{"inpaint_beads": false}` to leave the beads in, `{"background_sigma_px": 60}`.
+    #[arg(long)]
+    preprocess: Option<PathBuf>,
+    /// DRR backend.
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    backend: Backend,
+    /// Registration settings (JSON; fields left out keep their defaults). Default: the
+    /// defaults for the study's image width.
+    #[arg(long)]
+    settings: Option<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+impl DemoFrameArgs {
+    /// The renderer, registration settings and pre-processing options these name.
+    fn setup(
+        &self,
+    ) -> anyhow::Result<(
+        Box<dyn biplane::drr::DrrRenderer>,
+        RegistrationSettings,
+        PreprocessOptions,
+    )> {
+        Ok((
+            create_renderer(self.backend)?,
+            registration_settings(&self.study, self.settings.as_deref())?,
+            preprocess_options(self.preprocess.as_deref())?,
+        ))
+    }
 }
 
 /// A one-line terminal progress bar for tracking: bone-frames done, seconds per bone-frame, ETA.
@@ -504,12 +509,7 @@ fn registration_settings(
     file: Option<&Path>,
 ) -> anyhow::Result<RegistrationSettings> {
     match file {
-        Some(f) => {
-            let text = std::fs::read_to_string(f)
-                .with_context(|| format!("cannot read {}", f.display()))?;
-            serde_json::from_str(&text)
-                .with_context(|| format!("{}: not valid registration settings", f.display()))
-        }
+        Some(f) => read_json(f, "registration settings"),
         None => {
             let width = biplane::cli::open::open_study(study)?
                 .views
@@ -522,13 +522,17 @@ fn registration_settings(
 
 /// The pre-processing options from a JSON file, or the defaults.
 fn preprocess_options(file: Option<&Path>) -> anyhow::Result<PreprocessOptions> {
-    let Some(f) = file else {
-        return Ok(PreprocessOptions::default());
-    };
+    file.map_or_else(
+        || Ok(PreprocessOptions::default()),
+        |f| read_json(f, "pre-processing options"),
+    )
+}
+
+/// `T` from the JSON file `f`; errors name the file and say it is not valid `what`.
+fn read_json<T: serde::de::DeserializeOwned>(f: &Path, what: &str) -> anyhow::Result<T> {
     let text =
         std::fs::read_to_string(f).with_context(|| format!("cannot read {}", f.display()))?;
-    serde_json::from_str(&text)
-        .with_context(|| format!("{}: not valid pre-processing options", f.display()))
+    serde_json::from_str(&text).with_context(|| format!("{}: not valid {what}", f.display()))
 }
 
 fn print_json(value: &impl serde::Serialize) -> anyhow::Result<()> {
@@ -837,63 +841,49 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bench {
             what:
                 BenchCommand::Capture {
-                    study,
-                    bone,
-                    frame,
+                    demo,
                     sizes,
                     trials,
-                    preprocess,
-                    backend,
-                    settings,
-                    json,
                 },
         } => {
-            let renderer = create_renderer(backend)?;
-            let settings = registration_settings(&study, settings.as_deref())?;
+            let (renderer, settings, preprocess) = demo.setup()?;
             let config = capture::CaptureConfig {
-                bone,
-                frame,
+                bone: demo.bone,
+                frame: demo.frame,
                 sizes,
                 trials,
-                preprocess: preprocess_options(preprocess.as_deref())?,
+                preprocess,
             };
             let rows = capture::run_capture(
-                &study,
+                &demo.study,
                 &config,
                 &settings,
                 renderer.as_ref(),
                 &mut |done, total| eprint!("\rtrial {done}/{total}"),
             )?;
             eprintln!();
-            print_report(&rows, json, |r| capture::format_capture(r))?;
+            print_report(&rows, demo.json, |r| capture::format_capture(r))?;
         }
         Command::Bench {
             what:
                 BenchCommand::Scan {
-                    study,
-                    bone,
-                    frame,
+                    demo,
                     step,
                     level,
                     others,
-                    preprocess,
-                    backend,
-                    settings,
-                    json,
                 },
         } => {
-            let renderer = create_renderer(backend)?;
-            let settings = registration_settings(&study, settings.as_deref())?;
+            let (renderer, settings, preprocess) = demo.setup()?;
             let config = scan::ScanConfig {
-                bone,
-                frame,
+                bone: demo.bone,
+                frame: demo.frame,
                 step,
                 level,
                 others,
-                preprocess: preprocess_options(preprocess.as_deref())?,
+                preprocess,
             };
-            let rows = scan::run_scan(&study, &config, &settings, renderer.as_ref())?;
-            print_report(&rows, json, |r| scan::format_scan(r, step))?;
+            let rows = scan::run_scan(&demo.study, &config, &settings, renderer.as_ref())?;
+            print_report(&rows, demo.json, |r| scan::format_scan(r, step))?;
         }
         Command::Kinematics {
             study,

@@ -11,10 +11,10 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime};
 
+use biplane::app::StudySource;
 use biplane::app::files::autosave_path;
 use biplane::app::gizmo::Handle;
 use biplane::app::new_study::Part;
-use biplane::app::StudySource;
 use biplane::io::project_file::{read_project, write_project};
 use biplane::io::study_file::{CameraEntry, parse_study_file};
 use biplane::model::Pose;

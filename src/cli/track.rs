@@ -218,15 +218,6 @@ pub struct TrackArgs {
     pub preprocess: PreprocessOptions,
 }
 
-/// The bone-model options that go with `preprocess`: beads are taken out of the CT exactly
-/// when they are taken out of the frames.
-pub fn model_options(preprocess: &PreprocessOptions) -> BoneModelOptions {
-    BoneModelOptions {
-        inpaint_beads: preprocess.inpaint_beads,
-        ..BoneModelOptions::default()
-    }
-}
-
 /// Summary of a tracking run.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct TrackSummary {
@@ -261,7 +252,7 @@ pub fn run_track(
         &["cost", "status", "evaluations", "ms"],
         args.resume,
     )?;
-    let models = bone_models(&study, &args.bones, &model_options(&args.preprocess))?;
+    let models = bone_models(&study, &args.bones, &args.preprocess.bone_model_options())?;
     // Resume: each bone restarts after its last written frame, from that pose.
     let mut start_poses = BTreeMap::new();
     let mut from = args.from;

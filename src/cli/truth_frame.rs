@@ -17,12 +17,12 @@ use crate::drr::{BoneModel, DrrRenderer};
 use crate::io::pose_csv::{PoseTable, read_pose_csv};
 use crate::io::study_file::load_study;
 use crate::model::{Pose, Study};
-use crate::track::motion::{fraction_of_motion, motion_between};
+use crate::track::motion::{exposure_lags, motion_between};
 use crate::track::preprocess::{PreprocessOptions, Preprocessed};
 use crate::track::tracker::load_frame;
 use crate::track::{RegistrationSettings, TrackContext, TrackError, ViewFrame, bone_models};
 
-use super::track::{model_options, pose_from, truth_path};
+use super::track::{pose_from, truth_path};
 
 /// A demo frame of one bone, posed by the truth.
 pub struct TruthFrame {
@@ -70,20 +70,15 @@ impl TruthFrame {
                     .filter(|n| n != bone && table.pose(n, frame).is_some()),
             );
         }
-        let models = bone_models(&study, &names, &model_options(&preprocess))?;
+        let models = bone_models(&study, &names, &preprocess.bone_model_options())?;
         let (truth, velocity) = truth_and_velocity(&table, &truth_file, bone, frame)?;
-        let t0 = study.views.first().map_or(0.0, |v| v.time_offset_s);
-        let mut other_poses = Vec::new();
-        for v in &study.views {
-            let mut seen = Vec::new();
-            for name in &names[1..] {
-                let (pose, step) = truth_and_velocity(&table, &truth_file, name, frame)?;
-                let pivot = pose.apply(models[name].centroid_ct());
-                let lag =
-                    fraction_of_motion(&step, (v.time_offset_s - t0) * study.frame_rate_hz, pivot);
+        let mut other_poses = vec![Vec::new(); study.views.len()];
+        for name in &names[1..] {
+            let (pose, step) = truth_and_velocity(&table, &truth_file, name, frame)?;
+            let lags = exposure_lags(&study, &step, pose.apply(models[name].centroid_ct()));
+            for (seen, lag) in other_poses.iter_mut().zip(lags) {
                 seen.push((name.clone(), lag.then_after(&pose)));
             }
-            other_poses.push(seen);
         }
         let images = {
             let ctx = TrackContext::new(&study, &models, renderer, settings, preprocess);
@@ -120,21 +115,17 @@ impl TruthFrame {
     /// first view's exposure and its own, and the other bones of `others` (from
     /// [`TruthFrame::others`]; an empty slice models none).
     pub fn views<'a>(&'a self, others: &'a [Vec<(&'a BoneModel, Pose)>]) -> Vec<ViewFrame<'a>> {
-        let study = &self.study;
-        let t0 = study.views.first().map_or(0.0, |v| v.time_offset_s);
-        study
+        let lags = exposure_lags(&self.study, &self.velocity, self.truth.apply(self.pivot_ct));
+        self.study
             .views
             .iter()
             .zip(&self.images)
+            .zip(lags)
             .enumerate()
-            .map(|(i, (v, image))| ViewFrame {
+            .map(|(i, ((v, image), lag))| ViewFrame {
                 camera: &v.camera,
                 image,
-                lag: fraction_of_motion(
-                    &self.velocity,
-                    (v.time_offset_s - t0) * study.frame_rate_hz,
-                    self.truth.apply(self.pivot_ct),
-                ),
+                lag,
                 others: others.get(i).map_or(&[], Vec::as_slice),
             })
             .collect()

@@ -4,7 +4,7 @@
 
 use glam::{DMat3, DQuat, DVec3};
 
-use crate::model::Pose;
+use crate::model::{Pose, Study};
 
 /// The lab-frame motion `D` with `D * from = to`.
 pub fn motion_between(from: &Pose, to: &Pose) -> Pose {
@@ -26,6 +26,23 @@ pub fn fraction_of_motion(d: &Pose, s: f64, pivot: DVec3) -> Pose {
         rotation,
         translation: pivot - rotation * pivot + shift,
     }
+}
+
+/// Per view of `study`, the motion of a bone moving by `velocity` per frame (centroid at
+/// `pivot`, lab mm) between the first view's exposure and that view's.
+pub fn exposure_lags(study: &Study, velocity: &Pose, pivot: DVec3) -> Vec<Pose> {
+    let t0 = study.views.first().map_or(0.0, |v| v.time_offset_s);
+    study
+        .views
+        .iter()
+        .map(|v| {
+            fraction_of_motion(
+                velocity,
+                (v.time_offset_s - t0) * study.frame_rate_hz,
+                pivot,
+            )
+        })
+        .collect()
 }
 
 /// The size of a motion for a bone with centroid `pivot`: rotation angle (deg) and the pivot's

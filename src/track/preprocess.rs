@@ -3,6 +3,7 @@
 //! the circular field-of-view and border masks, and the image pyramid (2x2 block means) whose
 //! pixel grid matches the DRR resolution levels of `crate::drr`.
 
+use crate::drr::BoneModelOptions;
 use crate::model::XrayFrame;
 use crate::phantom::blur::gaussian_blur;
 
@@ -43,6 +44,17 @@ impl Default for PreprocessOptions {
             inpaint_beads: true,
             bead_mm: 1.5,
             background_sigma_px: 0.0,
+        }
+    }
+}
+
+impl PreprocessOptions {
+    /// The bone-model options that go with these: beads are taken out of the CT exactly when
+    /// they are taken out of the frames.
+    pub fn bone_model_options(&self) -> BoneModelOptions {
+        BoneModelOptions {
+            inpaint_beads: self.inpaint_beads,
+            ..BoneModelOptions::default()
         }
     }
 }

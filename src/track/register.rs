@@ -38,7 +38,8 @@ pub struct RegistrationSettings {
     pub tol_fun: f64,
     /// ROI margin around the projected bone box (full-resolution px).
     pub roi_margin_px: f64,
-    /// Extra runs of the first level from the start with other seeds (the best is kept).
+    /// Extra runs of the first level from the start with other seeds; each run's result and
+    /// the start are refined through the finer levels and the best at the finest is kept.
     pub restarts: usize,
     /// Seed of the first run; restart `k` uses `seed + k`.
     pub seed: u64,

@@ -26,7 +26,7 @@ use crate::rsa::{
     inpaint_radius_px,
 };
 
-use super::motion::{fraction_of_motion, motion_between, motion_size};
+use super::motion::{exposure_lags, fraction_of_motion, motion_between, motion_size};
 use super::objective::Objective;
 use super::preprocess::{PreprocessOptions, Preprocessed};
 use super::register::{FrameStart, RegistrationSettings, register};
@@ -353,17 +353,10 @@ impl Prediction {
     /// Per view of `study`, the bone's motion from the frame's reference time to that view's
     /// exposure (identity without a known velocity).
     fn lags(&self, study: &Study, pivot_ct: DVec3) -> Vec<Pose> {
-        let t0 = study.views.first().map_or(0.0, |v| v.time_offset_s);
-        study
-            .views
-            .iter()
-            .map(|v| {
-                self.velocity.map_or(Pose::IDENTITY, |vel| {
-                    let frames = (v.time_offset_s - t0) * study.frame_rate_hz;
-                    fraction_of_motion(&vel, frames, self.pose.apply(pivot_ct))
-                })
-            })
-            .collect()
+        match &self.velocity {
+            Some(v) => exposure_lags(study, v, self.pose.apply(pivot_ct)),
+            None => vec![Pose::IDENTITY; study.views.len()],
+        }
     }
 }
 
