@@ -1,6 +1,8 @@
 //! Registration and tracking: X-ray pre-processing, the objective that scores candidate poses
-//! by rendering their DRRs in one batch, single-frame registration and frame-by-frame tracking.
+//! by rendering their DRRs in one batch, single-frame registration (CMA-ES, then a 1-D polish
+//! about the long axis) and frame-by-frame tracking.
 
+pub mod axis_polish;
 pub mod motion;
 pub mod objective;
 pub mod preprocess;

@@ -11,6 +11,7 @@ use crate::model::Pose;
 use crate::optim::{CmaOptions, PoseParameters, StopCriteria, StopReason, minimize};
 
 use super::TrackError;
+use super::axis_polish::polish_about_axis;
 use super::objective::{Objective, ViewFrame};
 
 /// Settings of one registration (stored with the study/project; all angles deg, lengths mm).
@@ -47,6 +48,9 @@ pub struct RegistrationSettings {
     pub rotation_units: RotationUnits,
     /// Tracking only: where each frame's search starts (see [`FrameStart`]).
     pub start: FrameStart,
+    /// Half-width (deg) of the final 1-D search of the turn about the bone's long axis at
+    /// the finest level ([`super::axis_polish`]); 0 turns it off.
+    pub axis_polish_deg: f64,
 }
 
 /// Where tracking starts the search in a frame once the bone's velocity is known (the
@@ -81,6 +85,7 @@ impl Default for RegistrationSettings {
             seed: 1,
             start: FrameStart::BetterOfBoth,
             rotation_units: RotationUnits::Degrees,
+            axis_polish_deg: 6.0,
         }
     }
 }
@@ -169,9 +174,13 @@ pub fn register(
     };
     let first = search.level(0, start, settings.sigma, 1 + settings.restarts)?;
     let mut candidates = first.candidates;
-    if first.cancelled || levels.len() == 1 {
+    if first.cancelled {
         let (pose, cost) = candidates[0];
-        return Ok(search.finish(pose, cost, first.views, first.cancelled));
+        return Ok(search.finish(pose, cost, first.views, true));
+    }
+    if levels.len() == 1 {
+        let (pose, cost) = candidates[0];
+        return search.polish(pose, cost, first.views);
     }
     if settings.restarts > 0 {
         candidates.push((start, f64::INFINITY));
@@ -216,7 +225,7 @@ pub fn register(
         .into_iter()
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .unwrap_or((start, f64::INFINITY));
-    Ok(search.finish(pose, cost, view_count, false))
+    search.polish(pose, cost, view_count)
 }
 
 /// What one level of the search left: its runs' results, best first.
@@ -321,6 +330,27 @@ impl Search<'_, '_> {
             views: objective.view_count(),
             cancelled,
         })
+    }
+
+    /// The outcome after the long-axis polish at the finest level (when it is on and the
+    /// bone has principal axes); `cost` is that of `pose` before it.
+    fn polish(mut self, pose: Pose, cost: f64, views: usize) -> Result<Registration, TrackError> {
+        let half_width = self.settings.axis_polish_deg;
+        let Some(axes) = self.model.principal_axes().filter(|_| half_width > 0.0) else {
+            return Ok(self.finish(pose, cost, views, false));
+        };
+        let mut objective = Objective::new(
+            self.model,
+            self.renderer,
+            self.views,
+            PoseParameters::new(pose, self.model.centroid_ct()),
+            self.levels[self.levels.len() - 1],
+            self.settings.similarity,
+            self.settings.roi_margin_px,
+        )?;
+        let polished = polish_about_axis(&mut objective, pose.rotation * axes.axes[0], half_width)?;
+        self.evaluations += polished.evaluations;
+        Ok(self.finish(polished.pose, polished.cost, objective.view_count(), false))
     }
 
     /// The registration's outcome.

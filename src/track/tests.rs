@@ -351,3 +351,57 @@ fn other_bones_in_the_background_explain_the_overlap() {
     );
     assert!(off > modelled + 0.02, "1 mm off {off} vs truth {modelled}");
 }
+
+#[test]
+fn the_long_axis_polish_finds_a_turn_the_search_left() {
+    let model = bone();
+    let axes = *model.principal_axes().expect("the bar has principal axes");
+    let cams = cameras();
+    let truth = truth();
+    let images = [
+        xray(&model, &truth, &cams[0]),
+        xray(&model, &truth, &cams[1]),
+    ];
+    let views = simultaneous_views(&cams, &images);
+    // 4 degrees off about the bar's own axis, and a CMA-ES that barely moves (one generation
+    // of tiny steps): what is put right is the polish's doing.
+    let long_axis = truth.rotation * axes.axes[0];
+    let start = crate::optim::PoseParameters::new(truth, model.centroid_ct()).pose(
+        &(long_axis * 4.0)
+            .to_array()
+            .iter()
+            .copied()
+            .chain([0.0; 3])
+            .collect::<Vec<_>>(),
+    );
+    let settings = RegistrationSettings {
+        levels: vec![0],
+        sigma: 0.01,
+        max_generations: 1,
+        ..Default::default()
+    };
+    let renderer = CpuRenderer::new();
+    let run = |settings: &RegistrationSettings| {
+        register(
+            &model,
+            &renderer,
+            &views,
+            start,
+            settings,
+            None,
+            &mut |_| {},
+        )
+        .unwrap()
+    };
+    let polished = run(&settings);
+    let err = polished.pose.rotation_angle_to_deg(&truth);
+    assert!(err < 0.5, "polished: {err:.2} deg, {polished:?}");
+    let unpolished = run(&RegistrationSettings {
+        axis_polish_deg: 0.0,
+        ..settings.clone()
+    });
+    let err0 = unpolished.pose.rotation_angle_to_deg(&truth);
+    assert!(err0 > 3.0, "without the polish: {err0:.2} deg");
+    assert!(polished.cost < unpolished.cost);
+    assert!(polished.evaluations <= unpolished.evaluations + 12);
+}

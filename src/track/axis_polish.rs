@@ -1,0 +1,131 @@
+//! The final 1-D search of a registration about the bone's own long axis. A slender bone's
+//! turn about that axis changes its projections a hundred times less than the other five
+//! degrees of freedom (`biplane bench scan`), so CMA-ES, started with one step for all six,
+//! stops long before it has walked down that flat valley. A grid of turns at the finest level
+//! and a least-squares parabola through the best of them find the valley's floor in about ten
+//! evaluations.
+
+use glam::DVec3;
+
+use crate::model::Pose;
+
+use super::TrackError;
+use super::objective::Objective;
+
+/// Grid points either side of the centre.
+const HALF_GRID: usize = 4;
+
+/// A pose and its cost after the polish, and the evaluations it took.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Polished {
+    /// Best pose found (CT -> lab); the start when nothing beat it.
+    pub pose: Pose,
+    /// Its cost on `objective`.
+    pub cost: f64,
+    /// Objective evaluations spent.
+    pub evaluations: usize,
+}
+
+/// Turns about `axis_lab` (unit, lab) through the objective's pivot, `half_width_deg` either
+/// side of the objective's start pose, and returns the best pose seen. `objective` must use
+/// plain degree parameters about lab axes ([`crate::optim::PoseParameters::new`]).
+pub fn polish_about_axis(
+    objective: &mut Objective<'_>,
+    axis_lab: DVec3,
+    half_width_deg: f64,
+) -> Result<Polished, TrackError> {
+    let step = half_width_deg / HALF_GRID as f64;
+    let offsets: Vec<f64> = (-(HALF_GRID as i32)..=HALF_GRID as i32)
+        .map(|i| f64::from(i) * step)
+        .collect();
+    let costs = turn_costs(objective, axis_lab, &offsets)?;
+    let best = argmin(&costs);
+    let mut tried: Vec<(f64, f64)> = offsets.iter().copied().zip(costs.iter().copied()).collect();
+    // The five grid points nearest the best one (fewer at the ends of the grid).
+    let lo = best.saturating_sub(2).min(offsets.len() - 5);
+    if let Some(vertex) = parabola_vertex(&offsets[lo..lo + 5], &costs[lo..lo + 5]) {
+        let vertex = vertex.clamp(offsets[0] - step, offsets[offsets.len() - 1] + step);
+        let cost = turn_costs(objective, axis_lab, &[vertex])?[0];
+        tried.push((vertex, cost));
+    }
+    let (offset, cost) = tried
+        .iter()
+        .copied()
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap_or((0.0, f64::INFINITY));
+    Ok(Polished {
+        pose: objective.params().pose(&turn(axis_lab, offset)),
+        cost,
+        evaluations: tried.len(),
+    })
+}
+
+/// The parameter vector of a turn of `deg` about `axis` (degree parameters).
+fn turn(axis: DVec3, deg: f64) -> Vec<f64> {
+    let r = axis * deg;
+    vec![r.x, r.y, r.z, 0.0, 0.0, 0.0]
+}
+
+/// Costs of the turns `offsets` (deg) about `axis`, as one batch.
+fn turn_costs(
+    objective: &mut Objective<'_>,
+    axis: DVec3,
+    offsets: &[f64],
+) -> Result<Vec<f64>, TrackError> {
+    let population: Vec<Vec<f64>> = offsets.iter().map(|&d| turn(axis, d)).collect();
+    objective.costs(&population)
+}
+
+/// Index of the smallest value (NaN never wins).
+fn argmin(values: &[f64]) -> usize {
+    values
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |(i, _)| i)
+}
+
+/// The vertex of the least-squares parabola through `(x, y)`, when it opens upwards.
+fn parabola_vertex(x: &[f64], y: &[f64]) -> Option<f64> {
+    // Normal equations of y = a + b x + c x^2, centred on the mean x for conditioning.
+    let n = x.len() as f64;
+    let mx = x.iter().sum::<f64>() / n;
+    let mut s = [0.0; 5];
+    let mut t = [0.0; 3];
+    for (&xi, &yi) in x.iter().zip(y) {
+        let u = xi - mx;
+        let mut p = 1.0;
+        for (k, sk) in s.iter_mut().enumerate() {
+            *sk += p;
+            if k < 3 {
+                t[k] += p * yi;
+            }
+            p *= u;
+        }
+    }
+    let m = glam::DMat3::from_cols_array(&[s[0], s[1], s[2], s[1], s[2], s[3], s[2], s[3], s[4]]);
+    if m.determinant().abs() < 1e-12 {
+        return None;
+    }
+    let abc = m.inverse() * DVec3::from_array(t);
+    (abc.z > 0.0).then(|| mx - abc.y / (2.0 * abc.z))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_parabola_vertex_is_found_and_a_hill_is_refused() {
+        let x = [-2.0, -1.0, 0.0, 1.0, 2.0];
+        let y: Vec<f64> = x
+            .iter()
+            .map(|v| 3.0 + 0.5 * (v - 0.7) * (v - 0.7))
+            .collect();
+        let v = parabola_vertex(&x, &y).expect("opens upwards");
+        assert!((v - 0.7).abs() < 1e-9, "{v}");
+        let hill: Vec<f64> = y.iter().map(|v| -v).collect();
+        assert_eq!(parabola_vertex(&x, &hill), None);
+        assert_eq!(argmin(&[3.0, f64::NAN, 1.0, 2.0]), 2);
+    }
+}
