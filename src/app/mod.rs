@@ -1373,7 +1373,7 @@ impl Session {
     }
 
     fn start_run(&mut self, command: WorkerCommand, refine: bool) -> bool {
-        let started = self.worker.start(command);
+        let started = self.worker.start(command, self.preprocess);
         if started {
             self.run = Some(Run {
                 refine,

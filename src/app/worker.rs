@@ -55,7 +55,7 @@ pub struct WorkerInputs {
 
 /// The handle of the worker thread.
 pub struct TrackWorker {
-    commands: Option<Sender<WorkerCommand>>,
+    commands: Option<Sender<(WorkerCommand, PreprocessOptions)>>,
     events: Receiver<TrackEvent>,
     cancel: Arc<AtomicBool>,
     busy: bool,
@@ -66,7 +66,7 @@ impl TrackWorker {
     /// Starts the worker thread; `wake` is called after every event sent (to request a
     /// repaint of the window).
     pub fn spawn(inputs: WorkerInputs, wake: impl Fn() + Send + 'static) -> Self {
-        let (cmd_tx, cmd_rx) = mpsc::channel::<WorkerCommand>();
+        let (cmd_tx, cmd_rx) = mpsc::channel::<(WorkerCommand, PreprocessOptions)>();
         let (ev_tx, ev_rx) = mpsc::sync_channel::<TrackEvent>(EVENT_CAPACITY);
         let cancel = Arc::new(AtomicBool::new(false));
         let flag = Arc::clone(&cancel);
@@ -77,8 +77,8 @@ impl TrackWorker {
                     deliver(&ev_tx, e);
                     wake();
                 };
-                for command in cmd_rx {
-                    let outcome = run(&inputs, &command, &flag, &mut |e| send(e));
+                for (command, preprocess) in cmd_rx {
+                    let outcome = run(&inputs, &command, preprocess, &flag, &mut |e| send(e));
                     if let Err(e) = outcome {
                         send(TrackEvent::Finished {
                             cancelled: false,
@@ -97,8 +97,9 @@ impl TrackWorker {
         }
     }
 
-    /// Starts `command` unless a run is in progress; returns whether it was started.
-    pub fn start(&mut self, command: WorkerCommand) -> bool {
+    /// Starts `command`, on frames pre-processed by `preprocess` (the project's options),
+    /// unless a run is in progress; returns whether it was started.
+    pub fn start(&mut self, command: WorkerCommand, preprocess: PreprocessOptions) -> bool {
         if self.busy {
             return false;
         }
@@ -106,7 +107,7 @@ impl TrackWorker {
         let sent = self
             .commands
             .as_ref()
-            .is_some_and(|c| c.send(command).is_ok());
+            .is_some_and(|c| c.send((command, preprocess)).is_ok());
         self.busy = sent;
         sent
     }
@@ -173,10 +174,11 @@ fn deliver(tx: &SyncSender<TrackEvent>, e: TrackEvent) {
     }
 }
 
-/// Runs one command, sending its events.
+/// Runs one command on frames pre-processed by `preprocess`, sending its events.
 fn run(
     inputs: &WorkerInputs,
     command: &WorkerCommand,
+    preprocess: PreprocessOptions,
     cancel: &AtomicBool,
     on_event: &mut dyn FnMut(TrackEvent),
 ) -> Result<(), TrackError> {
@@ -185,7 +187,7 @@ fn run(
         &inputs.models,
         inputs.renderer.as_ref(),
         &inputs.settings,
-        PreprocessOptions::default(),
+        preprocess,
     );
     match command {
         WorkerCommand::Track(job) => track(&ctx, job, cancel, on_event).map(|_| ()),
