@@ -2,8 +2,8 @@
 //! turn about that axis changes its projections a hundred times less than the other five
 //! degrees of freedom (`biplane bench scan`), so CMA-ES, started with one step for all six,
 //! stops long before it has walked down that flat valley. A grid of turns at the finest level
-//! and a least-squares parabola through the best of them find the valley's floor in about ten
-//! evaluations.
+//! (extended past an end that holds the minimum) and a least-squares parabola through the
+//! best of them find the valley's floor in about ten evaluations.
 
 use glam::DVec3;
 
@@ -15,6 +15,9 @@ use super::objective::Objective;
 /// Grid points either side of the centre.
 const HALF_GRID: usize = 4;
 
+/// Times the grid is extended by [`HALF_GRID`] points past an end that holds the minimum.
+const EXTENSIONS: usize = 2;
+
 /// A pose and its cost after the polish, and the evaluations it took.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Polished {
@@ -24,28 +27,58 @@ pub struct Polished {
     pub cost: f64,
     /// Objective evaluations spent.
     pub evaluations: usize,
+    /// Whether the minimum still lay at an end of the extended grid: the turn about the
+    /// axis is not pinned down (the valley has no floor within reach, or the search that
+    /// came before it went far astray).
+    pub unresolved: bool,
 }
 
-/// Turns about `axis_lab` (unit, lab) through the objective's pivot, `half_width_deg` either
-/// side of the objective's start pose, and returns the best pose seen. `objective` must use
-/// plain degree parameters about lab axes ([`crate::optim::PoseParameters::new`]).
+/// Turns about `axis_lab` (unit, lab) through the objective's pivot on a grid `half_width_deg`
+/// either side of the objective's start pose, extends the grid past an end that holds the
+/// minimum, and returns the best pose seen. `objective` must use plain degree parameters
+/// about lab axes ([`crate::optim::PoseParameters::new`]).
 pub fn polish_about_axis(
     objective: &mut Objective<'_>,
     axis_lab: DVec3,
     half_width_deg: f64,
 ) -> Result<Polished, TrackError> {
     let step = half_width_deg / HALF_GRID as f64;
-    let offsets: Vec<f64> = (-(HALF_GRID as i32)..=HALF_GRID as i32)
+    let mut offsets: Vec<f64> = (-(HALF_GRID as i32)..=HALF_GRID as i32)
         .map(|i| f64::from(i) * step)
         .collect();
-    let costs = turn_costs(objective, axis_lab, &offsets)?;
+    let mut costs = turn_costs(objective, axis_lab, &offsets)?;
+    let mut evaluations = offsets.len();
+    for _ in 0..EXTENSIONS {
+        let best = argmin(&costs);
+        let more: Vec<f64> = if best == 0 {
+            (1..=HALF_GRID)
+                .map(|i| offsets[0] - i as f64 * step)
+                .collect()
+        } else if best == offsets.len() - 1 {
+            (1..=HALF_GRID)
+                .map(|i| offsets[best] + i as f64 * step)
+                .collect()
+        } else {
+            break;
+        };
+        let more_costs = turn_costs(objective, axis_lab, &more)?;
+        evaluations += more.len();
+        offsets.extend(more);
+        costs.extend(more_costs);
+        let mut pairs: Vec<(f64, f64)> =
+            offsets.iter().copied().zip(costs.iter().copied()).collect();
+        pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        (offsets, costs) = pairs.into_iter().unzip();
+    }
     let best = argmin(&costs);
+    let unresolved = best == 0 || best == offsets.len() - 1;
     let mut tried: Vec<(f64, f64)> = offsets.iter().copied().zip(costs.iter().copied()).collect();
     // The five grid points nearest the best one (fewer at the ends of the grid).
     let lo = best.saturating_sub(2).min(offsets.len() - 5);
     if let Some(vertex) = parabola_vertex(&offsets[lo..lo + 5], &costs[lo..lo + 5]) {
         let vertex = vertex.clamp(offsets[0] - step, offsets[offsets.len() - 1] + step);
         let cost = turn_costs(objective, axis_lab, &[vertex])?[0];
+        evaluations += 1;
         tried.push((vertex, cost));
     }
     let (offset, cost) = tried
@@ -56,7 +89,8 @@ pub fn polish_about_axis(
     Ok(Polished {
         pose: objective.params().pose(&turn(axis_lab, offset)),
         cost,
-        evaluations: tried.len(),
+        evaluations,
+        unresolved,
     })
 }
 

@@ -139,6 +139,10 @@ pub struct Registration {
     pub evaluations: usize,
     /// Whether a cancel request ended it early.
     pub cancelled: bool,
+    /// Whether the final polish about the long axis found its minimum at the end of its
+    /// search: the turn about the axis is not pinned down (see
+    /// [`super::axis_polish::Polished::unresolved`]).
+    pub axis_unresolved: bool,
 }
 
 /// Registers `model` to `views` starting from `start`. `on_generation` receives the best cost
@@ -350,7 +354,9 @@ impl Search<'_, '_> {
         )?;
         let polished = polish_about_axis(&mut objective, pose.rotation * axes.axes[0], half_width)?;
         self.evaluations += polished.evaluations;
-        Ok(self.finish(polished.pose, polished.cost, objective.view_count(), false))
+        let mut reg = self.finish(polished.pose, polished.cost, objective.view_count(), false);
+        reg.axis_unresolved = polished.unresolved;
+        Ok(reg)
     }
 
     /// The registration's outcome.
@@ -361,6 +367,7 @@ impl Search<'_, '_> {
             views,
             evaluations: self.evaluations,
             cancelled,
+            axis_unresolved: false,
         }
     }
 }

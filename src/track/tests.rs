@@ -363,17 +363,14 @@ fn the_long_axis_polish_finds_a_turn_the_search_left() {
         xray(&model, &truth, &cams[1]),
     ];
     let views = simultaneous_views(&cams, &images);
-    // 4 degrees off about the bar's own axis, and a CMA-ES that barely moves (one generation
-    // of tiny steps): what is put right is the polish's doing.
     let long_axis = truth.rotation * axes.axes[0];
-    let start = crate::optim::PoseParameters::new(truth, model.centroid_ct()).pose(
-        &(long_axis * 4.0)
-            .to_array()
-            .iter()
-            .copied()
-            .chain([0.0; 3])
-            .collect::<Vec<_>>(),
-    );
+    let params = crate::optim::PoseParameters::new(truth, model.centroid_ct());
+    let turned = |deg: f64| {
+        let r = long_axis * deg;
+        params.pose(&[r.x, r.y, r.z, 0.0, 0.0, 0.0])
+    };
+    // A CMA-ES that barely moves (one generation of tiny steps): what is put right is the
+    // polish's doing.
     let settings = RegistrationSettings {
         levels: vec![0],
         sigma: 0.01,
@@ -381,7 +378,7 @@ fn the_long_axis_polish_finds_a_turn_the_search_left() {
         ..Default::default()
     };
     let renderer = CpuRenderer::new();
-    let run = |settings: &RegistrationSettings| {
+    let run = |start: Pose, settings: &RegistrationSettings| {
         register(
             &model,
             &renderer,
@@ -393,15 +390,27 @@ fn the_long_axis_polish_finds_a_turn_the_search_left() {
         )
         .unwrap()
     };
-    let polished = run(&settings);
+    // 4 deg off: inside the first grid.
+    let polished = run(turned(4.0), &settings);
     let err = polished.pose.rotation_angle_to_deg(&truth);
     assert!(err < 0.5, "polished: {err:.2} deg, {polished:?}");
-    let unpolished = run(&RegistrationSettings {
-        axis_polish_deg: 0.0,
-        ..settings.clone()
-    });
+    assert!(!polished.axis_unresolved);
+    let unpolished = run(
+        turned(4.0),
+        &RegistrationSettings {
+            axis_polish_deg: 0.0,
+            ..settings.clone()
+        },
+    );
     let err0 = unpolished.pose.rotation_angle_to_deg(&truth);
     assert!(err0 > 3.0, "without the polish: {err0:.2} deg");
     assert!(polished.cost < unpolished.cost);
     assert!(polished.evaluations <= unpolished.evaluations + 12);
+    // 11 deg off: past the first grid's end, found by extending it.
+    let far = run(turned(-11.0), &settings);
+    let err = far.pose.rotation_angle_to_deg(&truth);
+    assert!(err < 0.5 && !far.axis_unresolved, "{err:.2} deg, {far:?}");
+    // 40 deg off: beyond every extension, and said so.
+    let lost = run(turned(40.0), &settings);
+    assert!(lost.axis_unresolved, "{lost:?}");
 }

@@ -9,8 +9,11 @@
 //! The "suspect" rule: a frame is suspect when its cost exceeds `1.5 x` the median of the last
 //! eight costs plus 0.02 (the optimiser fell into another basin: the match got visibly worse),
 //! or when it moved more than `4 x` the median recent step plus 2 deg / 2 mm away from its
-//! starting prediction (a jump no smooth motion explains). It is failed when its cost exceeds
-//! [`FAIL_COST_PER_VIEW`] per view (no real match) or the bone left every view.
+//! starting prediction (a jump no smooth motion explains), or when the final search about the
+//! bone's long axis found no floor within its reach (`Registration::axis_unresolved`: the
+//! turn about its own axis, the one the cost barely sees, is not pinned down). It is failed
+//! when its cost exceeds [`FAIL_COST_PER_VIEW`] per view (no real match) or the bone left
+//! every view.
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -29,7 +32,7 @@ use crate::rsa::{
 use super::motion::{exposure_lags, fraction_of_motion, motion_between, motion_size};
 use super::objective::Objective;
 use super::preprocess::{PreprocessOptions, Preprocessed};
-use super::register::{FrameStart, RegistrationSettings, register};
+use super::register::{FrameStart, Registration, RegistrationSettings, register};
 use super::{FrameResult, FrameStatus, TrackError, TrackEvent, TrackJob, ViewFrame};
 use crate::optim::PoseParameters;
 
@@ -488,14 +491,7 @@ fn track_one(
     if reg.cancelled {
         return Ok(None);
     }
-    let mut status = judge(
-        &reg.pose,
-        reg.cost,
-        reg.views,
-        &prediction,
-        good.as_slice(),
-        pivot_ct,
-    );
+    let mut status = judge(&reg, &prediction, good.as_slice(), pivot_ct);
     if matches!(status, FrameStatus::Suspect | FrameStatus::Failed) && !first {
         let from = good.last().map_or(prediction, |r| r.pose);
         if let Some(retry) = attempt(from, &ctx.settings.wide(), on_generation)? {
@@ -503,14 +499,7 @@ fn track_one(
                 return Ok(None);
             }
             if retry.cost < reg.cost {
-                status = judge(
-                    &retry.pose,
-                    retry.cost,
-                    retry.views,
-                    &prediction,
-                    good.as_slice(),
-                    pivot_ct,
-                );
+                status = judge(&retry, &prediction, good.as_slice(), pivot_ct);
                 let evaluations = reg.evaluations + retry.evaluations;
                 reg = retry;
                 reg.evaluations = evaluations;
@@ -571,15 +560,17 @@ fn failed(frame: usize, pose: Pose) -> FrameResult {
 
 /// The status of a result by the rule in the module documentation.
 fn judge(
-    pose: &Pose,
-    cost: f64,
-    views: usize,
+    reg: &Registration,
     prediction: &Pose,
     good: &[&FrameResult],
     pivot_ct: DVec3,
 ) -> FrameStatus {
-    if cost.is_nan() || cost > FAIL_COST_PER_VIEW * views as f64 {
+    let (pose, cost) = (&reg.pose, reg.cost);
+    if cost.is_nan() || cost > FAIL_COST_PER_VIEW * reg.views as f64 {
         return FrameStatus::Failed;
+    }
+    if reg.axis_unresolved {
+        return FrameStatus::Suspect;
     }
     let recent = &good[good.len().saturating_sub(8)..];
     let costs: Vec<f64> = recent
