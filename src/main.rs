@@ -185,9 +185,14 @@ enum Command {
         /// Last frame (inclusive; default the last); smaller than --from tracks backwards.
         #[arg(long)]
         to: Option<usize>,
-        /// Pose CSV holding the start frame (default: truth.csv beside a demo study).
+        /// Start poses at --from: a pose CSV, `truth` (demo), or `perturb:DEG,MM[@CSV]` (the
+        /// CSV's poses, else the demo truth, each bone moved by a seeded random turn and
+        /// shift). Default: truth.csv beside a demo study.
         #[arg(long)]
-        init: Option<PathBuf>,
+        init: Option<String>,
+        /// Seed of a perturbed start (bone k of --bones draws from seed + k).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
         /// Output pose CSV.
         #[arg(long, default_value = "poses.csv")]
         out: PathBuf,
@@ -726,6 +731,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             from,
             to,
             init,
+            seed,
             out,
             resume,
             preprocess,
@@ -738,7 +744,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 bones: track::parse_bones(&bones),
                 from,
                 to,
-                init,
+                init: init
+                    .map(|i| track::Init::parse(&i))
+                    .transpose()
+                    .map_err(anyhow::Error::msg)?,
+                seed,
                 out,
                 resume,
                 preprocess: preprocess_options(preprocess.as_deref())?,

@@ -1,15 +1,17 @@
 //! `biplane track` as a library call on the small demo: a cancel after the first bone-frame
-//! leaves exactly that row on disk, and `--resume` continues from it without redoing it.
+//! leaves exactly that row on disk, and `--resume` continues from it without redoing it; a
+//! perturbed start (`--init perturb:DEG,MM`) is the truth moved by exactly that much.
 
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] fns panic on purpose
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use biplane::cli::track::{TrackArgs, run_track};
+use biplane::cli::track::{Init, TrackArgs, run_track};
 use biplane::drr::CpuRenderer;
 use biplane::io::pose_csv::read_pose_csv;
 use biplane::phantom::{DemoSize, Trial, write_demo};
 use biplane::track::{RegistrationSettings, TrackEvent};
+use glam::DVec3;
 
 #[test]
 fn cancel_keeps_finished_frames_and_resume_continues() {
@@ -29,6 +31,7 @@ fn cancel_keeps_finished_frames_and_resume_continues() {
         from: 0,
         to: Some(2),
         init: None,
+        seed: 1,
         out: out.clone(),
         resume: false,
         preprocess: Default::default(),
@@ -81,4 +84,20 @@ fn cancel_keeps_finished_frames_and_resume_continues() {
         assert!(deg < 3.0, "frame {}: {deg} deg from the truth", r.frame);
         assert_ne!(table.extra(r, "status"), Some("failed"));
     }
+    // A perturbed start (`--init perturb:2,2`): the truth turned by exactly 2 deg about the
+    // pivot and shifted 2 mm, the same for the same seed, another for another seed.
+    let init = Init::parse("perturb:2,2").unwrap();
+    let pivot = DVec3::new(5.0, -3.0, 40.0);
+    let t0 = truth.pose("ulna", 0).unwrap().pose;
+    let start = |seed| {
+        init.start_pose(&summary.study_file, "ulna", 0, pivot, seed)
+            .unwrap()
+    };
+    let a = start(7);
+    assert!((t0.rotation_angle_to_deg(&a) - 2.0).abs() < 1e-9);
+    assert!(((a.apply(pivot) - t0.apply(pivot)).length() - 2.0).abs() < 1e-9);
+    assert_eq!(a, start(7));
+    assert_ne!(a, start(8));
+    let missing = init.start_pose(&summary.study_file, "ulna", 999, pivot, 7);
+    assert!(missing.unwrap_err().to_string().contains("frame 999"));
 }

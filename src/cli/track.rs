@@ -1,6 +1,7 @@
 //! `biplane register` (one bone, one frame) and `biplane track` (bones over a frame range,
 //! written row by row to a pose CSV, resumable). Start poses come from `--init` (a pose CSV
-//! holding the start frame), else, for demo studies, from `truth.csv` beside the study.
+//! holding the start frame, `truth`, or a seeded perturbation of either), else, for demo
+//! studies, from `truth.csv` beside the study.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -44,6 +45,31 @@ pub enum Init {
 }
 
 impl Init {
+    /// The start pose of `bone` at `frame` of the study at `study_path`; `centroid_ct` (CT mm)
+    /// is the pivot of a perturbation drawn from `seed`.
+    pub fn start_pose(
+        &self,
+        study_path: &Path,
+        bone: &str,
+        frame: usize,
+        centroid_ct: DVec3,
+        seed: u64,
+    ) -> Result<Pose, TrackError> {
+        let from_csv = |p: &Path| pose_from(&read_pose_csv(p)?, p, bone, frame);
+        let truth = || from_csv(&truth_path(study_path));
+        match self {
+            Self::Csv(p) => from_csv(p),
+            Self::Truth => truth(),
+            Self::Perturb { deg, mm, around } => {
+                let base = match around {
+                    Some(p) => from_csv(p)?,
+                    None => truth()?,
+                };
+                Ok(perturb(&base, centroid_ct, *deg, *mm, seed))
+            }
+        }
+    }
+
     /// Parses `truth`, `perturb:DEG,MM`, `perturb:DEG,MM@CSV` or a CSV path.
     pub fn parse(text: &str) -> Result<Self, String> {
         if text == "truth" {
@@ -137,29 +163,10 @@ pub fn run_register(
     let study = open_study(study_path)?;
     let models = bone_models(&study, &[bone.to_string()], &BoneModelOptions::default())?;
     let model = &models[bone];
-    let truth_file = truth_path(study_path);
-    let truth = read_pose_csv(&truth_file)
+    let truth = read_pose_csv(&truth_path(study_path))
         .ok()
         .and_then(|t| t.pose(bone, frame).map(|r| r.pose));
-    let truth_pose = || {
-        truth.ok_or_else(|| {
-            TrackError::Setup(format!(
-                "--init truth needs {} with bone {bone} at frame {frame}",
-                truth_file.display()
-            ))
-        })
-    };
-    let start = match init {
-        Init::Csv(p) => pose_from(&read_pose_csv(p)?, p, bone, frame)?,
-        Init::Truth => truth_pose()?,
-        Init::Perturb { deg, mm, around } => {
-            let base = match around {
-                Some(p) => pose_from(&read_pose_csv(p)?, p, bone, frame)?,
-                None => truth_pose()?,
-            };
-            perturb(&base, model.centroid_ct(), *deg, *mm, seed)
-        }
-    };
+    let start = init.start_pose(study_path, bone, frame, model.centroid_ct(), seed)?;
     let ctx = TrackContext::new(
         &study,
         &models,
@@ -207,8 +214,11 @@ pub struct TrackArgs {
     pub from: usize,
     /// Last frame (inclusive); `None` for the last frame of the study.
     pub to: Option<usize>,
-    /// Start poses; `None` takes `truth.csv` beside the study (demo studies).
-    pub init: Option<PathBuf>,
+    /// Start poses at `from` (see [`Init`]); `None` takes `truth.csv` beside the study (demo
+    /// studies).
+    pub init: Option<Init>,
+    /// Seed of a perturbed start (`Init::Perturb`); bone `k` of `bones` draws from `seed + k`.
+    pub seed: u64,
     /// Output pose CSV.
     pub out: PathBuf,
     /// Continue an interrupted run in `out`.
@@ -245,8 +255,7 @@ pub fn run_track(
     let study = open_study(&args.study)?;
     let last = study.frame_count().saturating_sub(1);
     let to = args.to.unwrap_or(last);
-    let init_path = args.init.clone().unwrap_or_else(|| truth_path(&args.study));
-    let init = read_pose_csv(&init_path)?;
+    let init = args.init.clone().unwrap_or(Init::Truth);
     let (mut writer, existing) = PoseCsvAppender::open(
         &args.out,
         &["cost", "status", "evaluations", "ms"],
@@ -256,7 +265,7 @@ pub fn run_track(
     // Resume: each bone restarts after its last written frame, from that pose.
     let mut start_poses = BTreeMap::new();
     let mut from = args.from;
-    for bone in &args.bones {
+    for (k, bone) in args.bones.iter().enumerate() {
         let done = existing
             .rows
             .iter()
@@ -269,7 +278,10 @@ pub fn run_track(
                 from = from.max(f);
             }
             _ => {
-                start_poses.insert(bone.clone(), pose_from(&init, &init_path, bone, args.from)?);
+                let centroid = models[bone].centroid_ct();
+                let seed = args.seed.wrapping_add(k as u64);
+                let pose = init.start_pose(&args.study, bone, args.from, centroid, seed)?;
+                start_poses.insert(bone.clone(), pose);
             }
         }
     }
