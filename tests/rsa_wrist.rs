@@ -1,22 +1,26 @@
-//! RSA on the real Autoscoper wrist trial: the six radius beads found automatically in both
-//! radiographs of frames 0002 and 0099 (against the hand-picked pixels of
-//! `calibration_real_data.rs`), triangulated, identified between the frames by rigidity alone,
-//! and the radius's motion between the frames by Horn's method. Also the before/after
-//! screenshots of inpainting them. Skips without the shared data. Tables with `--nocapture`.
+//! RSA on the real Autoscoper wrist trial: the beads found automatically in both radiographs
+//! of frames 0002 and 0099, triangulated, assigned to the radius or the ulna by the radius
+//! model at its start pose, identified between the frames by rigidity alone, and each bone's
+//! motion between the frames by Horn's method (`wrist_rsa`). The six hand-picked beads of
+//! `docs/CALIBRATION.md` turn out to be the ulna's. Also the before/after screenshots of
+//! inpainting those. Skips without the shared data. Tables with `--nocapture`.
 
 mod common;
+mod wrist_rsa;
 
 use biplane::io::autoscoper::load_autoscoper_cfg;
 use biplane::io::tiff_stack::load_tiff_stack;
-use biplane::rsa::study::{bead_diameters_px, observe_frames, study_cameras};
+use biplane::rsa::study::study_cameras;
 use biplane::rsa::{
-    CtBeadSettings, DetectSettings, detect_beads, find_ct_beads, horn_fit, inpaint_frame,
-    inpaint_radius_px, match_layout, stereo_candidates, triangulate,
+    CtBeadSettings, DetectSettings, detect_beads, find_ct_beads, inpaint_frame, inpaint_radius_px,
+    triangulate,
 };
 use glam::{DVec2, DVec3};
+use wrist_rsa::{REACH_MM, wrist_beads};
 
-/// The hand-picked, centroid-refined bead pixels of `docs/CALIBRATION.md`: per bead, camera 1
-/// then camera 2 `(u, v)`; index i is the same bead in both frames.
+/// The hand-picked, centroid-refined bead pixels of `docs/CALIBRATION.md` (called radius beads
+/// there; they are the ulna's): per bead, camera 1 then camera 2 `(u, v)`; index i is the same
+/// bead in both frames.
 const HAND: [[[f64; 4]; 6]; 2] = [
     [
         [859.62, 1293.83, 799.48, 1338.94],
@@ -39,151 +43,137 @@ const HAND: [[[f64; 4]; 6]; 2] = [
 const FRAMES: [&str; 2] = ["0002", "0099"];
 
 #[test]
-fn wrist_radius_beads_are_found_triangulated_and_give_the_motion() {
+fn wrist_beads_are_found_assigned_to_their_bones_and_give_the_radius_motion() {
     let Some(data) = common::shared_data() else {
         return;
     };
     let root = data.join("autoscoper-wrist");
     let study = load_autoscoper_cfg(&root.join("wrist.cfg")).unwrap();
     let cams = study_cameras(&study).unwrap();
-    // The sample's beads are ~1 mm balls.
-    let d = bead_diameters_px(cams, 1.0).unwrap();
+    let beads = wrist_beads(&study);
+    let d = beads.diameters_px;
     println!(
         "bead diameter at the beams' crossing: {:.2} / {:.2} px",
         d[0], d[1]
     );
-    let frames = observe_frames(&study, 0..2, d, &mut |_, _| {}).unwrap();
-
-    // Each hand-picked bead has a detection within 1 px in each view; those triangulate.
-    println!(
-        "| frame | bead | camera 1 auto (u, v) | off px | camera 2 auto (u, v) | off px | ray distance mm |"
-    );
-    println!("| --- | --- | --- | --- | --- | --- | --- |");
-    let mut beads_lab = [[DVec3::ZERO; 6]; 2];
-    let mut auto_px = [[[DVec2::ZERO; 2]; 6]; 2];
-    for (f, obs) in frames.iter().enumerate() {
+    for (f, obs) in beads.frames.iter().enumerate() {
         println!(
-            "frame {}: {} / {} detections",
+            "frame {}: {} / {} detections, {} stereo pairs within 0.5 mm (with ghosts)",
             FRAMES[f],
             obs.detections[0].len(),
-            obs.detections[1].len()
+            obs.detections[1].len(),
+            beads.stereo[f].len()
         );
+    }
+
+    // The hand-picked beads of docs/CALIBRATION.md: each has a detection within 1 px in each
+    // view, and they are the cluster that lies outside the radius model: the ulna's.
+    let mut auto_px = [[[DVec2::ZERO; 2]; 6]; 2];
+    for (f, obs) in beads.frames.iter().enumerate() {
         for (i, hand) in HAND[f].iter().enumerate() {
-            let mut found = [DVec2::ZERO; 2];
-            let mut off = [0.0; 2];
             for v in 0..2 {
                 let want = DVec2::new(hand[2 * v], hand[2 * v + 1]);
                 let best = obs.detections[v]
                     .iter()
-                    .min_by(|a, b| {
-                        (a.centre - want)
-                            .length()
-                            .total_cmp(&(b.centre - want).length())
-                    })
+                    .map(|b| b.centre)
+                    .min_by(|a, b| (*a - want).length().total_cmp(&(*b - want).length()))
                     .unwrap();
-                found[v] = best.centre;
-                off[v] = (best.centre - want).length();
+                let off = (best - want).length();
+                assert!(off < 1.0, "frame {} bead {}: {off} px", FRAMES[f], i + 1);
+                auto_px[f][i][v] = best;
             }
-            let (x, ray) = triangulate(cams, found[0], found[1]).unwrap();
-            println!(
-                "| {} | {} | ({:.2}, {:.2}) | {:.2} | ({:.2}, {:.2}) | {:.2} | {ray:.3} |",
-                FRAMES[f],
+            let (x, _) = triangulate(cams, auto_px[f][i][0], auto_px[f][i][1]).unwrap();
+            let nearest = beads.ulna.lab[f]
+                .iter()
+                .map(|b| (*b - x).length())
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                nearest < 0.3,
+                "hand-picked bead {} of {} is not an ulna bead ({nearest} mm)",
                 i + 1,
-                found[0].x,
-                found[0].y,
-                off[0],
-                found[1].x,
-                found[1].y,
-                off[1],
+                FRAMES[f]
             );
-            assert!(
-                off[0] < 1.0 && off[1] < 1.0,
-                "frame {} bead {}: {off:?} px",
-                FRAMES[f],
-                i + 1
-            );
-            assert!(
-                ray < 0.5,
-                "frame {} bead {}: rays {ray:.3} mm apart",
-                FRAMES[f],
-                i + 1
-            );
-            beads_lab[f][i] = x;
-            auto_px[f][i] = found;
         }
     }
 
-    // Without the hand-picked list: every stereo pair within 0.5 mm in each frame, and the
-    // largest set that moves rigidly (distances kept within 0.25 mm; the radius's change by
-    // at most 0.12 mm) from frame 0002 to 0099.
-    let points: Vec<Vec<DVec3>> = frames
-        .iter()
-        .map(|o| {
-            stereo_candidates(cams, [&o.detections[0], &o.detections[1]], 0.5)
-                .iter()
-                .map(|s| s.lab)
-                .collect()
-        })
-        .collect();
+    let cams_of = |x: DVec3| cams.map(|c| c.project(x).unwrap());
     println!(
-        "stereo candidates within 0.5 mm: {} and {}",
-        points[0].len(),
-        points[1].len()
+        "| bone | frame | bead | lab (mm) | camera 1 (u, v) | camera 2 (u, v) | ray distance mm | depth in radius model at start pose mm |"
     );
-    let m = match_layout(&points[0], &points[1], 0.25).expect("a rigid set");
-    println!(
-        "largest rigid set between the frames: {} beads, FRE {:.3} mm",
-        m.matched(),
-        m.fit.fre_mm
-    );
-    for (i, (before, after)) in beads_lab[0].iter().zip(&beads_lab[1]).enumerate() {
-        let a = points[0]
-            .iter()
-            .position(|p| (*p - *before).length() < 0.3)
-            .expect("the bead is a stereo candidate in 0002");
-        let b = m.assignment[a].expect("the bead is in the rigid set");
-        assert!(
-            (points[1][b] - *after).length() < 0.3,
-            "bead {} paired wrongly",
-            i + 1
-        );
-    }
-
-    // The radius's motion 0002 -> 0099 from its six beads.
-    let fit = horn_fit(&beads_lab[0], &beads_lab[1]).unwrap();
-    let (axis, angle) = glam::DQuat::from_mat3(&fit.pose.rotation).to_axis_angle();
-    let centroid = beads_lab[0].iter().sum::<DVec3>() / 6.0;
-    let moved = fit.pose.apply(centroid) - centroid;
-    println!(
-        "radius 0002 -> 0099: rotation {:.2} deg about ({:.3}, {:.3}, {:.3}), bead centroid moved ({:.2}, {:.2}, {:.2}) mm = {:.2} mm, FRE {:.3} mm, residuals {:?} mm",
-        angle.to_degrees(),
-        axis.x,
-        axis.y,
-        axis.z,
-        moved.x,
-        moved.y,
-        moved.z,
-        moved.length(),
-        fit.fre_mm,
-        fit.residuals_mm
-            .iter()
-            .map(|r| (r * 1000.0).round() / 1000.0)
-            .collect::<Vec<_>>()
-    );
-    println!("motion matrix (lab mm):");
-    for row in fit.pose.to_row_major().chunks(4) {
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
+    for (name, set) in [("radius", &beads.radius), ("ulna", &beads.ulna)] {
+        for f in 0..2 {
+            for (i, x) in set.lab[f].iter().enumerate() {
+                let [a, b] = cams_of(*x);
+                let depth = if f == 0 {
+                    format!("{:.1}", set.radius_depth_mm[i])
+                } else {
+                    "-".into()
+                };
+                println!(
+                    "| {name} | {} | {} | ({:.1}, {:.1}, {:.1}) | ({:.1}, {:.1}) | ({:.1}, {:.1}) | {:.3} | {depth} |",
+                    FRAMES[f],
+                    i + 1,
+                    x.x,
+                    x.y,
+                    x.z,
+                    a.x,
+                    a.y,
+                    b.x,
+                    b.y,
+                    set.ray_mm[f][i]
+                );
+            }
+        }
+        let fit = &set.motion;
+        let (axis, angle) = glam::DQuat::from_mat3(&fit.pose.rotation).to_axis_angle();
+        let centroid = set.lab[0].iter().sum::<DVec3>() / set.lab[0].len() as f64;
+        let moved = fit.pose.apply(centroid) - centroid;
+        let worst_ray = set.ray_mm.iter().flatten().fold(0.0f64, |m, r| m.max(*r));
         println!(
-            "  {:>10.6} {:>10.6} {:>10.6} {:>10.3}",
-            row[0], row[1], row[2], row[3]
+            "{name} 0002 -> 0099 from {} beads: rotation {:.2} deg about ({:.3}, {:.3}, {:.3}), bead centroid moved ({:.2}, {:.2}, {:.2}) mm = {:.2} mm, FRE {:.3} mm, worst ray distance {worst_ray:.3} mm",
+            set.lab[0].len(),
+            angle.to_degrees(),
+            axis.x,
+            axis.y,
+            axis.z,
+            moved.x,
+            moved.y,
+            moved.z,
+            moved.length(),
+            fit.fre_mm,
         );
+        println!("motion matrix (lab mm):");
+        for row in fit.pose.to_row_major().chunks(4) {
+            println!(
+                "  {:>10.6} {:>10.6} {:>10.6} {:>10.3}",
+                row[0], row[1], row[2], row[3]
+            );
+        }
+        assert_eq!(set.lab[0].len(), 6, "{name}: six beads in both frames");
+        assert!(worst_ray < 0.5, "{name}: rays {worst_ray} mm apart");
+        assert!(fit.fre_mm < 0.2, "{name}: FRE {}", fit.fre_mm);
+        assert!(moved.length() > 10.0, "{name} moved {moved}");
     }
-    assert!(fit.fre_mm < 0.2, "FRE {}", fit.fre_mm);
-    assert!(moved.length() > 10.0);
+    // The radius cluster lies in or beside the radius model (the start pose is a few mm off),
+    // the ulna cluster beyond the search reach of it, across the interosseous gap.
+    let worst = |s: &[f64]| s.iter().fold(f64::NEG_INFINITY, |m, d| m.max(*d));
+    let nearest = |s: &[f64]| s.iter().fold(f64::INFINITY, |m, d| m.min(*d));
+    assert!(worst(&beads.radius.radius_depth_mm) < REACH_MM);
+    assert!(nearest(&beads.ulna.radius_depth_mm) >= REACH_MM);
+    let gap = (beads.radius.lab[0].iter().sum::<DVec3>() - beads.ulna.lab[0].iter().sum::<DVec3>())
+        .length()
+        / 6.0;
+    println!(
+        "radius and ulna bead centroids {gap:.1} mm apart; the start pose puts the radius beads {:.1} to {:.1} mm from the radius model's surface",
+        nearest(&beads.radius.radius_depth_mm),
+        worst(&beads.radius.radius_depth_mm)
+    );
 
     write_inpaint_screenshots(&study, &auto_px[0], d[0]);
 }
 
-/// Crops camera 1 of frame 0002 around the six radius beads, before and after inpainting
+/// Crops camera 1 of frame 0002 around the six hand-picked (ulna) beads, before and after inpainting
 /// them, 4x enlarged, into `screenshots/rsa-inpaint-{before,after}.png`; checks that the
 /// beads are no longer detected after.
 fn write_inpaint_screenshots(study: &biplane::model::Study, beads: &[[DVec2; 2]; 6], d: f64) {
