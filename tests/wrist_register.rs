@@ -6,17 +6,24 @@
 //! Skips without the shared data.
 
 mod common;
+// Shared with `rsa_wrist.rs`, which reads the bead fields this test does not.
+#[allow(dead_code)]
+mod wrist_rsa;
 
 use std::path::{Path, PathBuf};
 
 use biplane::cli::drr::overlay_rgb;
 use biplane::cli::open::open_study;
-use biplane::cli::track::{Init, RegisterReport, run_register};
+use biplane::cli::track::{Init, RegisterReport, perturb, run_register};
 use biplane::drr::{BoneModel, BoneModelOptions, CpuRenderer, DrrRenderer, Roi, default_roi};
+use biplane::io::pose_csv::read_pose_csv;
 use biplane::model::{Pose, Study};
-use biplane::track::{RegistrationSettings, bone_models};
-
-const RADIUS: &str = "rad_dcm_cropped";
+use biplane::track::preprocess::PreprocessOptions;
+use biplane::track::tracker::load_frame;
+use biplane::track::{
+    RegistrationSettings, TrackContext, bone_models, register, simultaneous_views,
+};
+use wrist_rsa::{RADIUS, WristBeads, bone_depth_mm, bone_volume, radius_start, wrist_beads};
 
 fn trial() -> Option<PathBuf> {
     Some(common::shared_data()?.join("autoscoper-wrist/wrist.cfg"))
@@ -133,6 +140,78 @@ fn wrist_radius_two_coarse_starts_agree() {
     assert!(deg < 0.5 && mm < 0.5, "{deg} deg, {mm} mm apart");
 }
 
+/// A JSON file named by the environment variable `var` (fields left out keep their
+/// defaults), else the defaults.
+fn json_env<T: serde::de::DeserializeOwned + Default>(var: &str) -> T {
+    std::env::var_os(var).map_or_else(T::default, |p| {
+        serde_json::from_slice(&std::fs::read(&p).expect("the JSON file reads"))
+            .expect("the JSON parses")
+    })
+}
+
+/// One `biplane register`-style run: its pose, cost, evaluations and wall time (s).
+struct Run {
+    pose: Pose,
+    cost: f64,
+    evaluations: usize,
+    seconds: f64,
+}
+
+/// Registers the radius in `frame` from `seeds` starts 3 deg / 3 mm from `start`, as `biplane
+/// register --init perturb:3,3@...` does (the widened settings), but with the pre-processing
+/// `pre`; the frame is loaded once.
+fn runs_from(
+    study: &Study,
+    model: &BoneModel,
+    frame: usize,
+    start: &Pose,
+    seeds: std::ops::RangeInclusive<u64>,
+    settings: &RegistrationSettings,
+    pre: PreprocessOptions,
+) -> Vec<Run> {
+    let renderer = CpuRenderer::new();
+    let models = std::collections::BTreeMap::from([(RADIUS.to_string(), model.clone())]);
+    let ctx = TrackContext::new(study, &models, &renderer, settings, pre);
+    let images = load_frame(&ctx, frame).expect("the frame loads");
+    let views = simultaneous_views(study.views.iter().map(|v| &v.camera), &images);
+    seeds
+        .map(|seed| {
+            let from = perturb(start, model.centroid_ct(), 3.0, 3.0, seed);
+            let wide = RegistrationSettings {
+                seed,
+                ..settings.wide()
+            };
+            let t0 = std::time::Instant::now();
+            let reg = register(model, &renderer, &views, from, &wide, None, &mut |_| {})
+                .expect("the registration runs");
+            let run = Run {
+                pose: reg.pose,
+                cost: reg.cost,
+                evaluations: reg.evaluations,
+                seconds: t0.elapsed().as_secs_f64(),
+            };
+            println!("seed {seed}: cost {:.4}, {:.1} s", run.cost, run.seconds);
+            run
+        })
+        .collect()
+}
+
+/// The signed depths (mm) of the radius beads of `frame` in the radius model at `pose`
+/// (negative: inside the bone).
+fn bead_depths(study: &Study, beads: &WristBeads, frame: usize, pose: &Pose) -> Vec<f64> {
+    let volume = bone_volume(study, RADIUS);
+    let to_ct = pose.inverse();
+    beads.radius.lab[frame]
+        .iter()
+        .map(|x| bone_depth_mm(volume, to_ct.apply(*x)))
+        .collect()
+}
+
+/// Ten starts 3 deg / 3 mm from the start pose (`WRIST_START`, default
+/// `assets/wrist/radius_start.csv`) in frame `WRIST_FRAME` (default 0), with the settings
+/// `WRIST_SETTINGS` (default [`wrist_settings`]) and pre-processing `WRIST_PRE` (JSON files):
+/// the table of costs and distances from the best-cost pose, the radius beads' depth in the
+/// model at that pose, and the overlays at it.
 #[test]
 #[ignore]
 fn wrist_radius_ten_starts_table() {
@@ -140,36 +219,60 @@ fn wrist_radius_ten_starts_table() {
     let study = open_study(&cfg).unwrap();
     let models = bone_models(&study, &[RADIUS.into()], &BoneModelOptions::default()).unwrap();
     let model = &models[RADIUS];
-    let settings = wrist_settings();
-    let frame = 0;
-    let runs: Vec<RegisterReport> = (1..=10)
-        .map(|seed| {
-            let r = register_seed(&cfg, frame, seed, &settings);
-            println!("seed {seed}: cost {:.4}, {:.1} s", r.cost, r.seconds);
-            r
-        })
-        .collect();
+    let settings = std::env::var_os("WRIST_SETTINGS").map_or_else(wrist_settings, |_| {
+        json_env::<RegistrationSettings>("WRIST_SETTINGS")
+    });
+    let pre: PreprocessOptions = json_env("WRIST_PRE");
+    let frame: usize = std::env::var("WRIST_FRAME").map_or(0, |f| f.parse().unwrap());
+    let seeds: u64 = std::env::var("WRIST_SEEDS").map_or(10, |f| f.parse().unwrap());
+    let start = std::env::var_os("WRIST_START").map_or_else(radius_start, |p| {
+        read_pose_csv(Path::new(&p))
+            .unwrap()
+            .rows
+            .iter()
+            .find(|r| r.bone == RADIUS)
+            .expect("the start CSV has the radius")
+            .pose
+    });
+    println!(
+        "levels {:?}, {:?}, {pre:?}",
+        settings.levels, settings.similarity
+    );
+    let beads = wrist_beads(&study);
+    let runs = runs_from(&study, model, frame, &start, 1..=seeds, &settings, pre);
     let best = runs
         .iter()
         .min_by(|a, b| a.cost.total_cmp(&b.cost))
         .unwrap();
-    println!("| seed | cost | evaluations | s | deg from best | mm from best | converged |");
-    println!("| --- | --- | --- | --- | --- | --- | --- |");
+    let c = model.centroid_ct();
+    let apart = |a: &Pose, b: &Pose| {
+        (
+            a.rotation_angle_to_deg(b),
+            (a.apply(c) - b.apply(c)).length(),
+        )
+    };
+    println!(
+        "| seed | cost | evaluations | s | deg from best | mm from best | deg / mm from start | worst bead depth mm | converged |"
+    );
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     let mut converged = 0;
     for (i, r) in runs.iter().enumerate() {
-        let (deg, mm) = apart(model, &r.pose, &best.pose);
+        let (deg, mm) = apart(&r.pose, &best.pose);
+        let (sd, sm) = apart(&r.pose, &start);
+        let depth = bead_depths(&study, &beads, frame, &r.pose)
+            .into_iter()
+            .fold(f64::NEG_INFINITY, f64::max);
         let ok = deg < 0.5 && mm < 0.5;
         converged += usize::from(ok);
         println!(
-            "| {} | {:.4} | {} | {:.1} | {deg:.2} | {mm:.2} | {ok} |",
+            "| {} | {:.4} | {} | {:.1} | {deg:.2} | {mm:.2} | {sd:.1} / {sm:.1} | {depth:.1} | {ok} |",
             i + 1,
             r.cost,
             r.evaluations,
             r.seconds
         );
     }
-    println!("converged to the best-cost pose within 0.5 deg / 0.5 mm: {converged} of 10");
-    let pose = Pose::from_row_major(&best.pose).unwrap();
+    println!("converged to the best-cost pose within 0.5 deg / 0.5 mm: {converged} of {seeds}");
     // Where the best pose is wanted as a new start (how radius_start.csv was locked in).
     if let Some(out) = std::env::var_os("WRIST_BEST") {
         use biplane::io::pose_csv::{PoseRecord, PoseTable, write_pose_csv};
@@ -177,7 +280,7 @@ fn wrist_radius_ten_starts_table() {
             frame,
             time_s: 0.0,
             bone: RADIUS.into(),
-            pose,
+            pose: best.pose,
             extra: vec![],
         };
         let table = PoseTable {
@@ -186,13 +289,25 @@ fn wrist_radius_ten_starts_table() {
         };
         write_pose_csv(Path::new(&out), &table).unwrap();
     }
+    let dir = std::env::var_os("WRIST_OUT").map_or_else(
+        || PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/screenshots")),
+        PathBuf::from,
+    );
     for view in 0..2 {
-        let path = PathBuf::from(format!(
-            "{}/screenshots/wrist-radius-cam0{}.png",
-            env!("CARGO_MANIFEST_DIR"),
-            view + 1
-        ));
-        save_overlay(&study, model, &pose, view, frame, 120.0, &path);
+        let name = if frame == 0 {
+            format!("wrist-radius-cam0{}.png", view + 1)
+        } else {
+            format!("wrist-radius-f{frame}-cam0{}.png", view + 1)
+        };
+        save_overlay(
+            &study,
+            model,
+            &best.pose,
+            view,
+            frame,
+            120.0,
+            &dir.join(name),
+        );
     }
 }
 
@@ -205,9 +320,6 @@ fn wrist_radius_start_search() {
     use biplane::io::tiff_stack::load_tiff_stack;
     use biplane::rsa::study::study_cameras;
     use biplane::rsa::triangulate;
-    use biplane::track::preprocess::PreprocessOptions;
-    use biplane::track::tracker::load_frame;
-    use biplane::track::{TrackContext, register, simultaneous_views};
     use glam::{DMat3, DVec2, DVec3};
     let Some(cfg) = trial() else { return };
     let study = open_study(&cfg).unwrap();
@@ -218,15 +330,26 @@ fn wrist_radius_start_search() {
         &BoneModelOptions::default(),
     )
     .unwrap();
-    if let Ok(flip) = std::env::var("WRIST_FLIP") {
-        let flip = [0, 1, 2].map(|a| flip.contains(&a.to_string()));
-        let file = cfg.with_file_name(format!("Models/{bone}.tif"));
-        let v = load_tiff_stack(&file, DVec3::new(0.39625, 0.39625, 0.625), flip).unwrap();
+    // The bone's voxels, mirrored along the axes named in `WRIST_FLIP` (e.g. "1" for y) to
+    // test the volume's handedness; the beads' depth is measured in the same voxels.
+    let flip = std::env::var("WRIST_FLIP").unwrap_or_default();
+    let flip = [0, 1, 2].map(|a| flip.contains(&a.to_string()));
+    let file = cfg.with_file_name(format!("Models/{bone}.tif"));
+    let voxels = load_tiff_stack(&file, DVec3::new(0.39625, 0.39625, 0.625), flip).unwrap();
+    if flip.iter().any(|&f| f) {
         models.insert(
             bone.clone(),
-            BoneModel::from_raw_volume(&v, 0.02 / 1000.0, &BoneModelOptions::default()).unwrap(),
+            BoneModel::from_raw_volume(&voxels, 0.02 / 1000.0, &BoneModelOptions::default())
+                .unwrap(),
         );
     }
+    let beads = wrist_beads(&study);
+    let worst_depth = |p: &Pose| {
+        beads.radius.lab[0]
+            .iter()
+            .map(|x| bone_depth_mm(&voxels, p.inverse().apply(*x)))
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
     let model = &models[&bone];
     let c = model.centroid_ct();
     // Pixels (cam01 u, v, cam02 u, v) on the shaft axis: distal then proximal; CT z of the first.
@@ -242,7 +365,7 @@ fn wrist_radius_start_search() {
     println!("axis points {p1:?} ({d1:.2} mm) {p2:?} ({d2:.2} mm)");
     let axis = (p2 - p1).normalize();
     let renderer = CpuRenderer::new();
-    let settings = RegistrationSettings {
+    let search = RegistrationSettings {
         levels: vec![3, 2],
         sigma: 6.0,
         bound: 25.0,
@@ -250,6 +373,8 @@ fn wrist_radius_start_search() {
         roi_margin_px: 150.0,
         ..RegistrationSettings::default()
     };
+    let settings =
+        std::env::var_os("WRIST_SETTINGS").map_or(search, |_| json_env("WRIST_SETTINGS"));
     let ctx = TrackContext::new(
         &study,
         &models,
@@ -273,20 +398,32 @@ fn wrist_radius_start_search() {
         let t0 = std::time::Instant::now();
         let reg = register(model, &renderer, &views, pose, &settings, None, &mut |_| {}).unwrap();
         println!(
-            "roll {:>3}: cost {:.4} ({} evals, {:.1} s) moved {:.1} deg {:.1} mm",
+            "roll {:>3}: cost {:.4} ({} evals, {:.1} s) moved {:.1} deg {:.1} mm, worst radius bead depth {:.1} mm",
             k * 30,
             reg.cost,
             reg.evaluations,
             t0.elapsed().as_secs_f64(),
             pose.rotation_angle_to_deg(&reg.pose),
-            (pose.apply(c) - reg.pose.apply(c)).length()
+            (pose.apply(c) - reg.pose.apply(c)).length(),
+            worst_depth(&reg.pose)
         );
         if best.as_ref().is_none_or(|(b, _)| reg.cost < *b) {
             best = Some((reg.cost, reg.pose));
         }
     }
     let (cost, pose) = best.unwrap();
-    println!("best cost {cost:.4}");
+    // The best refined as `biplane register` would, so that its cost compares with the table's.
+    let plain = wrist_settings().wide();
+    let pose = register(model, &renderer, &views, pose, &plain, None, &mut |_| {})
+        .map(|r| {
+            println!(
+                "best cost {cost:.4}; refined at level 3: cost {:.4}",
+                r.cost
+            );
+            r.pose
+        })
+        .unwrap();
+    println!("worst radius bead depth {:.1} mm", worst_depth(&pose));
     let out = PathBuf::from(std::env::var("WRIST_OUT").unwrap());
     let table = PoseTable {
         extra_columns: vec![],
@@ -302,5 +439,208 @@ fn wrist_radius_start_search() {
     for view in 0..2 {
         let path = out.join(format!("{bone}-search-f{frame}-v{}.png", view + 1));
         save_overlay(&study, model, &pose, view, frame, 120.0, &path);
+    }
+}
+
+/// The long-axis roll suspected in the start pose: rolls about the radius model's own z axis
+/// (through its centroid) of `WRIST_ROLLS` degrees (comma separated), each registered from
+/// that roll at pyramid level 3 (widened settings, seed 1), with the radius beads' depth in the
+/// model before and after (the beads are implanted: at the true pose they lie inside).
+#[test]
+#[ignore]
+fn wrist_radius_roll_scan() {
+    let Some(cfg) = trial() else { return };
+    let study = open_study(&cfg).unwrap();
+    let models = bone_models(&study, &[RADIUS.into()], &BoneModelOptions::default()).unwrap();
+    let model = &models[RADIUS];
+    let beads = wrist_beads(&study);
+    let start = radius_start();
+    let c = model.centroid_ct();
+    let rolls: Vec<f64> = std::env::var("WRIST_ROLLS")
+        .unwrap_or("-30,-20,-10,0,10,20,30".into())
+        .split(',')
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let renderer = CpuRenderer::new();
+    let settings = wrist_settings();
+    let ctx = TrackContext::new(
+        &study,
+        &models,
+        &renderer,
+        &settings,
+        PreprocessOptions::default(),
+    );
+    let images = load_frame(&ctx, 0).unwrap();
+    let views = simultaneous_views(study.views.iter().map(|v| &v.camera), &images);
+    let worst = |p: &Pose| {
+        bead_depths(&study, &beads, 0, p)
+            .into_iter()
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    println!(
+        "| roll deg | worst bead depth before mm | cost | worst bead depth after mm | deg / mm from start |"
+    );
+    println!("| --- | --- | --- | --- | --- |");
+    for roll in rolls {
+        let spin = Pose::rotation_about(glam::DVec3::Z, roll.to_radians(), c);
+        // First the roll in the CT frame, then the start pose.
+        let from = start.then_after(&spin);
+        let reg = register(
+            model,
+            &renderer,
+            &views,
+            from,
+            &settings.wide(),
+            None,
+            &mut |_| {},
+        )
+        .unwrap();
+        println!(
+            "| {roll} | {:.1} | {:.4} | {:.1} | {:.1} / {:.1} |",
+            worst(&from),
+            reg.cost,
+            worst(&reg.pose),
+            start.rotation_angle_to_deg(&reg.pose),
+            (start.apply(c) - reg.pose.apply(c)).length()
+        );
+    }
+}
+
+/// The radius's motion 0002 -> 0099 by 2D-3D registration against RSA (issue 8). Frame 0002's
+/// pose is the best of the ten-start table (`WRIST_POSE0`, default the frame-0 row of
+/// `assets/wrist/radius_poses.csv`); frame 0099 is registered from `WRIST_SEEDS` (default 5)
+/// starts 3 deg / 3 mm from that pose carried by the RSA motion (no pose was published for
+/// 0099; how far the result moves from it, and whether the starts agree, is printed), with the
+/// settings `WRIST_SETTINGS` (default levels 3 and 2). Prints the difference of the motions
+/// (rotation angle deg, translation mm at the radius beads' centroid and the bone centroid),
+/// writes both frames' poses to `WRIST_POSES` when set and the 0099 overlays to `WRIST_OUT`
+/// (default `screenshots/`).
+#[test]
+#[ignore]
+fn wrist_radius_motion_against_rsa() {
+    use biplane::io::pose_csv::{PoseRecord, PoseTable, write_pose_csv};
+    let Some(cfg) = trial() else { return };
+    let study = open_study(&cfg).unwrap();
+    let models = bone_models(&study, &[RADIUS.into()], &BoneModelOptions::default()).unwrap();
+    let model = &models[RADIUS];
+    let settings = std::env::var_os("WRIST_SETTINGS").map_or_else(
+        || RegistrationSettings {
+            levels: vec![3, 2],
+            ..RegistrationSettings::default()
+        },
+        |_| json_env("WRIST_SETTINGS"),
+    );
+    let seeds: u64 = std::env::var("WRIST_SEEDS").map_or(5, |f| f.parse().unwrap());
+    let poses_csv = std::env::var_os("WRIST_POSE0").map_or_else(
+        || {
+            PathBuf::from(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/assets/wrist/radius_poses.csv"
+            ))
+        },
+        PathBuf::from,
+    );
+    let p02 = read_pose_csv(&poses_csv)
+        .unwrap()
+        .pose(RADIUS, 0)
+        .expect("a frame-0 radius pose")
+        .pose;
+    let beads = wrist_beads(&study);
+    let rsa = beads.radius.motion.pose;
+    let start = rsa.then_after(&p02);
+    let runs = runs_from(
+        &study,
+        model,
+        1,
+        &start,
+        1..=seeds,
+        &settings,
+        PreprocessOptions::default(),
+    );
+    let best = runs
+        .iter()
+        .min_by(|a, b| a.cost.total_cmp(&b.cost))
+        .unwrap();
+    let c = model.centroid_ct();
+    let apart = |a: &Pose, b: &Pose| {
+        (
+            a.rotation_angle_to_deg(b),
+            (a.apply(c) - b.apply(c)).length(),
+        )
+    };
+    let mut agree = 0;
+    for r in &runs {
+        let (deg, mm) = apart(&r.pose, &best.pose);
+        agree += usize::from(deg < 0.5 && mm < 0.5);
+        println!(
+            "cost {:.4}, {} evals, {deg:.2} deg / {mm:.2} mm from best",
+            r.cost, r.evaluations
+        );
+    }
+    let p99 = best.pose;
+    let (sd, sm) = apart(&p99, &start);
+    println!(
+        "0099: {agree} of {seeds} starts within 0.5 deg / 0.5 mm of the best (cost {:.4}); it lies {sd:.2} deg / {sm:.2} mm from the RSA-carried start",
+        best.cost
+    );
+    let depth = |f: usize, p: &Pose| {
+        bead_depths(&study, &beads, f, p)
+            .into_iter()
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    println!(
+        "worst radius bead depth in the model: {:.1} mm (0002), {:.1} mm (0099)",
+        depth(0, &p02),
+        depth(1, &p99)
+    );
+    let motion = p99.then_after(&p02.inverse());
+    let beads0 = beads.radius.lab[0].iter().sum::<glam::DVec3>() / beads.radius.lab[0].len() as f64;
+    let bone0 = p02.apply(c);
+    let describe = |m: &Pose| {
+        let (_, angle) = glam::DQuat::from_mat3(&m.rotation).to_axis_angle();
+        (angle.to_degrees(), (m.apply(beads0) - beads0).length())
+    };
+    let (a2, t2) = describe(&motion);
+    let (ar, tr) = describe(&rsa);
+    println!("| motion 0002 -> 0099 | rotation deg | bead-centroid translation mm |");
+    println!("| --- | --- | --- |");
+    println!(
+        "| RSA (6 radius beads, FRE {:.3} mm) | {ar:.2} | {tr:.2} |",
+        beads.radius.motion.fre_mm
+    );
+    println!(
+        "| 2D-3D (levels {:?}) | {a2:.2} | {t2:.2} |",
+        settings.levels
+    );
+    println!(
+        "difference: rotation {:.2} deg; translation {:.2} mm at the bead centroid, {:.2} mm at the bone centroid",
+        motion.rotation_angle_to_deg(&rsa),
+        (motion.apply(beads0) - rsa.apply(beads0)).length(),
+        (motion.apply(bone0) - rsa.apply(bone0)).length()
+    );
+    if let Some(out) = std::env::var_os("WRIST_POSES") {
+        let rows = [(0, p02), (1, p99)]
+            .into_iter()
+            .map(|(frame, pose)| PoseRecord {
+                frame,
+                time_s: study.frame_time_s(0, frame),
+                bone: RADIUS.into(),
+                pose,
+                extra: vec![],
+            })
+            .collect();
+        let table = PoseTable {
+            extra_columns: vec![],
+            rows,
+        };
+        write_pose_csv(Path::new(&out), &table).unwrap();
+    }
+    let dir = std::env::var_os("WRIST_OUT").map_or_else(
+        || PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/screenshots")),
+        PathBuf::from,
+    );
+    for view in 0..2 {
+        let name = format!("wrist-radius-f1-cam0{}.png", view + 1);
+        save_overlay(&study, model, &p99, view, 1, 120.0, &dir.join(name));
     }
 }
