@@ -102,7 +102,7 @@ fn wrist_beads_are_found_assigned_to_their_bones_and_give_the_radius_motion() {
     );
     println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
     for (name, set) in [("radius", &beads.radius), ("ulna", &beads.ulna)] {
-        for f in 0..2 {
+        for (f, frame) in FRAMES.iter().enumerate() {
             for (i, x) in set.lab[f].iter().enumerate() {
                 let [a, b] = cams_of(*x);
                 let depth = if f == 0 {
@@ -111,8 +111,7 @@ fn wrist_beads_are_found_assigned_to_their_bones_and_give_the_radius_motion() {
                     "-".into()
                 };
                 println!(
-                    "| {name} | {} | {} | ({:.1}, {:.1}, {:.1}) | ({:.1}, {:.1}) | ({:.1}, {:.1}) | {:.3} | {depth} |",
-                    FRAMES[f],
+                    "| {name} | {frame} | {} | ({:.1}, {:.1}, {:.1}) | ({:.1}, {:.1}) | ({:.1}, {:.1}) | {:.3} | {depth} |",
                     i + 1,
                     x.x,
                     x.y,

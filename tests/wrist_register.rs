@@ -1,9 +1,12 @@
 //! 2D-3D registration of the radius on the real Autoscoper wrist trial (issue 5 real-data goal,
 //! issue 8 comparison with RSA). The start pose is `assets/wrist/radius_start.csv` (how it was
 //! found: `assets/wrist/README.md`; `wrist_radius_start_search` reproduces the search).
-//! `cargo test --release --test wrist_register -- --ignored --nocapture` prints the table of
-//! ten starts 3 deg / 3 mm away and writes the overlays `screenshots/wrist-radius-cam0{1,2}.png`.
-//! Skips without the shared data.
+//! Ignored (slow, minutes each; `cargo test --release --test wrist_register -- --ignored
+//! --nocapture NAME`): `wrist_radius_ten_starts_table` (ten starts 3 deg / 3 mm away, the
+//! overlays `screenshots/wrist-radius-cam0{1,2}.png`), `wrist_radius_motion_against_rsa`
+//! (frame 0099 and the motion against the beads), `wrist_radius_roll_scan` and
+//! `wrist_radius_bead_shift` (tests of the start pose against the radius beads). Skips without
+//! the shared data.
 
 mod common;
 // Shared with `rsa_wrist.rs`, which reads the bead fields this test does not.
@@ -23,7 +26,9 @@ use biplane::track::tracker::load_frame;
 use biplane::track::{
     RegistrationSettings, TrackContext, bone_models, register, simultaneous_views,
 };
-use wrist_rsa::{RADIUS, WristBeads, bone_depth_mm, bone_volume, radius_start, wrist_beads};
+use wrist_rsa::{
+    RADIUS, WristBeads, bone_depth_mm, bone_surface, bone_volume, radius_start, wrist_beads,
+};
 
 fn trial() -> Option<PathBuf> {
     Some(common::shared_data()?.join("autoscoper-wrist/wrist.cfg"))
@@ -110,9 +115,18 @@ fn apart(model: &BoneModel, a: &[f64; 16], b: &[f64; 16]) -> (f64, f64) {
     )
 }
 
-/// The settings of the table: the coarse level 3 only (220 px of the 1760 px frames), so that
-/// ten widened runs fit in minutes on two shared cores.
+/// The settings of the table: pyramid levels 3 and 2 (220 and 440 px of the 1760 px frames),
+/// the finest pair measured to hold (ten starts agree within 0.06 deg / 0.01 mm; each run takes
+/// ~1.5 min on two shared cores, so level 1 was not tabled).
 fn wrist_settings() -> RegistrationSettings {
+    RegistrationSettings {
+        levels: vec![3, 2],
+        ..RegistrationSettings::default()
+    }
+}
+
+/// Pyramid level 3 only (220 px): ~10 s a run, for CI and the scans.
+fn coarse_settings() -> RegistrationSettings {
     RegistrationSettings {
         levels: vec![3],
         ..RegistrationSettings::default()
@@ -126,10 +140,7 @@ fn wrist_radius_two_coarse_starts_agree() {
     let Some(cfg) = trial() else { return };
     let study = open_study(&cfg).unwrap();
     let models = bone_models(&study, &[RADIUS.into()], &BoneModelOptions::default()).unwrap();
-    let settings = RegistrationSettings {
-        levels: vec![3],
-        ..RegistrationSettings::default()
-    };
+    let settings = coarse_settings();
     let a = register_seed(&cfg, 0, 1, &settings);
     let b = register_seed(&cfg, 0, 2, &settings);
     let (deg, mm) = apart(&models[RADIUS], &a.pose, &b.pose);
@@ -273,6 +284,7 @@ fn wrist_radius_ten_starts_table() {
         );
     }
     println!("converged to the best-cost pose within 0.5 deg / 0.5 mm: {converged} of {seeds}");
+    assert_eq!(converged as u64, seeds, "not every start converged");
     // Where the best pose is wanted as a new start (how radius_start.csv was locked in).
     if let Some(out) = std::env::var_os("WRIST_BEST") {
         use biplane::io::pose_csv::{PoseRecord, PoseTable, write_pose_csv};
@@ -413,7 +425,7 @@ fn wrist_radius_start_search() {
     }
     let (cost, pose) = best.unwrap();
     // The best refined as `biplane register` would, so that its cost compares with the table's.
-    let plain = wrist_settings().wide();
+    let plain = coarse_settings().wide();
     let pose = register(model, &renderer, &views, pose, &plain, None, &mut |_| {})
         .map(|r| {
             println!(
@@ -462,7 +474,7 @@ fn wrist_radius_roll_scan() {
         .map(|s| s.parse().unwrap())
         .collect();
     let renderer = CpuRenderer::new();
-    let settings = wrist_settings();
+    let settings = coarse_settings();
     let ctx = TrackContext::new(
         &study,
         &models,
@@ -523,13 +535,8 @@ fn wrist_radius_motion_against_rsa() {
     let study = open_study(&cfg).unwrap();
     let models = bone_models(&study, &[RADIUS.into()], &BoneModelOptions::default()).unwrap();
     let model = &models[RADIUS];
-    let settings = std::env::var_os("WRIST_SETTINGS").map_or_else(
-        || RegistrationSettings {
-            levels: vec![3, 2],
-            ..RegistrationSettings::default()
-        },
-        |_| json_env("WRIST_SETTINGS"),
-    );
+    let settings = std::env::var_os("WRIST_SETTINGS")
+        .map_or_else(wrist_settings, |_| json_env("WRIST_SETTINGS"));
     let seeds: u64 = std::env::var("WRIST_SEEDS").map_or(5, |f| f.parse().unwrap());
     let poses_csv = std::env::var_os("WRIST_POSE0").map_or_else(
         || {
@@ -642,5 +649,77 @@ fn wrist_radius_motion_against_rsa() {
     for view in 0..2 {
         let name = format!("wrist-radius-f1-cam0{}.png", view + 1);
         save_overlay(&study, model, &p99, view, 1, 120.0, &dir.join(name));
+    }
+}
+
+/// Whether a pose that puts the radius beads inside the bone is a better fit: the frame-0002
+/// pose (`WRIST_POSE0`, default the start pose) moved in the lab by the beads' mean offset
+/// from the bone's surface plus `WRIST_INSET` mm (default 2) along it, then registered at
+/// levels 3 and 2 (seed 1, widened): costs and bead depths before and after, and the overlays
+/// to `WRIST_OUT` when set.
+#[test]
+#[ignore]
+fn wrist_radius_bead_shift() {
+    let Some(cfg) = trial() else { return };
+    let study = open_study(&cfg).unwrap();
+    let models = bone_models(&study, &[RADIUS.into()], &BoneModelOptions::default()).unwrap();
+    let model = &models[RADIUS];
+    let beads = wrist_beads(&study);
+    let start = std::env::var_os("WRIST_POSE0").map_or_else(radius_start, |p| {
+        read_pose_csv(Path::new(&p))
+            .unwrap()
+            .pose(RADIUS, 0)
+            .unwrap()
+            .pose
+    });
+    let inset: f64 = std::env::var("WRIST_INSET").map_or(2.0, |f| f.parse().unwrap());
+    let volume = bone_volume(&study, RADIUS);
+    let to_ct = start.inverse();
+    let offsets: Vec<glam::DVec3> = beads.radius.lab[0]
+        .iter()
+        .map(|x| {
+            let (_, surface) = bone_surface(volume, to_ct.apply(*x));
+            *x - start.apply(surface)
+        })
+        .collect();
+    let mean = offsets.iter().sum::<glam::DVec3>() / offsets.len() as f64;
+    let shift = mean + mean.normalize_or_zero() * inset;
+    let from = Pose::from_translation(shift).then_after(&start);
+    let settings = wrist_settings();
+    let renderer = CpuRenderer::new();
+    let ctx = TrackContext::new(
+        &study,
+        &models,
+        &renderer,
+        &settings,
+        PreprocessOptions::default(),
+    );
+    let images = load_frame(&ctx, 0).unwrap();
+    let views = simultaneous_views(study.views.iter().map(|v| &v.camera), &images);
+    let worst = |p: &Pose| {
+        bead_depths(&study, &beads, 0, p)
+            .into_iter()
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let wide = settings.wide();
+    let at_start = register(model, &renderer, &views, start, &wide, None, &mut |_| {}).unwrap();
+    let moved = register(model, &renderer, &views, from, &wide, None, &mut |_| {}).unwrap();
+    let c = model.centroid_ct();
+    println!("shift ({:.1}, {:.1}, {:.1}) mm", shift.x, shift.y, shift.z);
+    for (name, p, r) in [("start", start, &at_start), ("shifted", from, &moved)] {
+        println!(
+            "{name}: worst bead depth {:.1} mm -> registered cost {:.4}, worst bead depth {:.1} mm, {:.2} deg / {:.2} mm from the start pose",
+            worst(&p),
+            r.cost,
+            worst(&r.pose),
+            start.rotation_angle_to_deg(&r.pose),
+            (start.apply(c) - r.pose.apply(c)).length()
+        );
+    }
+    if let Some(dir) = std::env::var_os("WRIST_OUT") {
+        for view in 0..2 {
+            let path = PathBuf::from(&dir).join(format!("shifted-cam0{}.png", view + 1));
+            save_overlay(&study, model, &moved.pose, view, 0, 120.0, &path);
+        }
     }
 }

@@ -53,6 +53,12 @@ pub fn bone_volume<'a>(study: &'a Study, name: &str) -> &'a Volume {
 /// (non-zero: the models' soft tissue is zeroed): negative inside. Searched up to
 /// [`REACH_MM`]; farther surfaces give `REACH_MM` (outside) or `-REACH_MM` (inside).
 pub fn bone_depth_mm(v: &Volume, x_ct: DVec3) -> f64 {
+    bone_surface(v, x_ct).0
+}
+
+/// [`bone_depth_mm`] and the nearest voxel centre across the surface (CT mm; `x_ct` itself
+/// when none is within reach).
+pub fn bone_surface(v: &Volume, x_ct: DVec3) -> (f64, DVec3) {
     let ijk = v.voxel_index(x_ct).round();
     let bone = |i: i64, j: i64, k: i64| -> bool {
         let within = [i, j, k]
@@ -65,18 +71,21 @@ pub fn bone_depth_mm(v: &Volume, x_ct: DVec3) -> f64 {
     let inside = bone(ci, cj, ck);
     let r = (REACH_MM / v.spacing).ceil();
     let (ri, rj, rk) = (r.x as i64, r.y as i64, r.z as i64);
-    let mut best = REACH_MM;
+    let (mut best, mut at) = (REACH_MM, x_ct);
     for k in ck - rk..=ck + rk {
         for j in cj - rj..=cj + rj {
             for i in ci - ri..=ci + ri {
                 if bone(i, j, k) != inside {
                     let p = v.ct_point(DVec3::new(i as f64, j as f64, k as f64));
-                    best = best.min((p - x_ct).length());
+                    let d = (p - x_ct).length();
+                    if d < best {
+                        (best, at) = (d, p);
+                    }
                 }
             }
         }
     }
-    if inside { -best } else { best }
+    (if inside { -best } else { best }, at)
 }
 
 /// The beads of one bone in both frames.
