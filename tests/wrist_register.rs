@@ -108,11 +108,7 @@ fn apart(model: &BoneModel, a: &[f64; 16], b: &[f64; 16]) -> (f64, f64) {
         Pose::from_row_major(a).expect("wrist data"),
         Pose::from_row_major(b).expect("wrist data"),
     );
-    let c = model.centroid_ct();
-    (
-        a.rotation_angle_to_deg(&b),
-        (a.apply(c) - b.apply(c)).length(),
-    )
+    apart_at(model.centroid_ct(), &a, &b)
 }
 
 /// The settings of the table: pyramid levels 3 and 2 (220 and 440 px of the 1760 px frames),
@@ -182,8 +178,7 @@ fn runs_from(
 ) -> Vec<Run> {
     let renderer = CpuRenderer::new();
     let models = std::collections::BTreeMap::from([(RADIUS.to_string(), model.clone())]);
-    let ctx = TrackContext::new(study, &models, &renderer, settings, pre);
-    let images = load_frame(&ctx, frame).expect("the frame loads");
+    let images = frame_images(study, &models, settings, frame, pre);
     let views = simultaneous_views(study.views.iter().map(|v| &v.camera), &images);
     seeds
         .map(|seed| {
@@ -207,15 +202,43 @@ fn runs_from(
         .collect()
 }
 
-/// The signed depths (mm) of the radius beads of `frame` in the radius model at `pose`
-/// (negative: inside the bone).
-fn bead_depths(study: &Study, beads: &WristBeads, frame: usize, pose: &Pose) -> Vec<f64> {
+/// The run of lowest cost.
+fn lowest_cost(runs: &[Run]) -> &Run {
+    runs.iter()
+        .min_by(|a, b| a.cost.total_cmp(&b.cost))
+        .expect("at least one run")
+}
+
+/// Rotation (deg) between `a` and `b` and the distance (mm) between where they put `c` (CT).
+fn apart_at(c: glam::DVec3, a: &Pose, b: &Pose) -> (f64, f64) {
+    (
+        a.rotation_angle_to_deg(b),
+        (a.apply(c) - b.apply(c)).length(),
+    )
+}
+
+/// The largest signed depth (mm) of the radius beads of `frame` in the radius model at
+/// `pose` (negative: all inside the bone).
+fn worst_bead_depth(study: &Study, beads: &WristBeads, frame: usize, pose: &Pose) -> f64 {
     let volume = bone_volume(study, RADIUS);
     let to_ct = pose.inverse();
     beads.radius.lab[frame]
         .iter()
         .map(|x| bone_depth_mm(volume, to_ct.apply(*x)))
-        .collect()
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// The pre-processed views of `frame` (default pre-processing unless `pre`).
+fn frame_images(
+    study: &Study,
+    models: &std::collections::BTreeMap<String, BoneModel>,
+    settings: &RegistrationSettings,
+    frame: usize,
+    pre: PreprocessOptions,
+) -> Vec<biplane::track::preprocess::Preprocessed> {
+    let renderer = CpuRenderer::new();
+    let ctx = TrackContext::new(study, models, &renderer, settings, pre);
+    load_frame(&ctx, frame).expect("the frame loads")
 }
 
 /// Ten starts 3 deg / 3 mm from the start pose (`WRIST_START`, default
@@ -251,17 +274,8 @@ fn wrist_radius_ten_starts_table() {
     );
     let beads = wrist_beads(&study);
     let runs = runs_from(&study, model, frame, &start, 1..=seeds, &settings, pre);
-    let best = runs
-        .iter()
-        .min_by(|a, b| a.cost.total_cmp(&b.cost))
-        .unwrap();
-    let c = model.centroid_ct();
-    let apart = |a: &Pose, b: &Pose| {
-        (
-            a.rotation_angle_to_deg(b),
-            (a.apply(c) - b.apply(c)).length(),
-        )
-    };
+    let best = lowest_cost(&runs);
+    let apart = |a: &Pose, b: &Pose| apart_at(model.centroid_ct(), a, b);
     println!(
         "| seed | cost | evaluations | s | deg from best | mm from best | deg / mm from start | worst bead depth mm | converged |"
     );
@@ -270,9 +284,7 @@ fn wrist_radius_ten_starts_table() {
     for (i, r) in runs.iter().enumerate() {
         let (deg, mm) = apart(&r.pose, &best.pose);
         let (sd, sm) = apart(&r.pose, &start);
-        let depth = bead_depths(&study, &beads, frame, &r.pose)
-            .into_iter()
-            .fold(f64::NEG_INFINITY, f64::max);
+        let depth = worst_bead_depth(&study, &beads, frame, &r.pose);
         let ok = deg < 0.5 && mm < 0.5;
         converged += usize::from(ok);
         println!(
@@ -387,14 +399,13 @@ fn wrist_radius_start_search() {
     };
     let settings =
         std::env::var_os("WRIST_SETTINGS").map_or(search, |_| json_env("WRIST_SETTINGS"));
-    let ctx = TrackContext::new(
+    let images = frame_images(
         &study,
         &models,
-        &renderer,
         &settings,
+        frame,
         PreprocessOptions::default(),
     );
-    let images = load_frame(&ctx, frame).unwrap();
     let views = simultaneous_views(study.views.iter().map(|v| &v.camera), &images);
     // CT +z onto the axis.
     let align = glam::DQuat::from_rotation_arc(DVec3::Z, axis);
@@ -475,20 +486,9 @@ fn wrist_radius_roll_scan() {
         .collect();
     let renderer = CpuRenderer::new();
     let settings = coarse_settings();
-    let ctx = TrackContext::new(
-        &study,
-        &models,
-        &renderer,
-        &settings,
-        PreprocessOptions::default(),
-    );
-    let images = load_frame(&ctx, 0).unwrap();
+    let images = frame_images(&study, &models, &settings, 0, PreprocessOptions::default());
     let views = simultaneous_views(study.views.iter().map(|v| &v.camera), &images);
-    let worst = |p: &Pose| {
-        bead_depths(&study, &beads, 0, p)
-            .into_iter()
-            .fold(f64::NEG_INFINITY, f64::max)
-    };
+    let worst = |p: &Pose| worst_bead_depth(&study, &beads, 0, p);
     println!(
         "| roll deg | worst bead depth before mm | cost | worst bead depth after mm | deg / mm from start |"
     );
@@ -564,17 +564,8 @@ fn wrist_radius_motion_against_rsa() {
         &settings,
         PreprocessOptions::default(),
     );
-    let best = runs
-        .iter()
-        .min_by(|a, b| a.cost.total_cmp(&b.cost))
-        .unwrap();
-    let c = model.centroid_ct();
-    let apart = |a: &Pose, b: &Pose| {
-        (
-            a.rotation_angle_to_deg(b),
-            (a.apply(c) - b.apply(c)).length(),
-        )
-    };
+    let best = lowest_cost(&runs);
+    let apart = |a: &Pose, b: &Pose| apart_at(model.centroid_ct(), a, b);
     let mut agree = 0;
     for r in &runs {
         let (deg, mm) = apart(&r.pose, &best.pose);
@@ -590,11 +581,7 @@ fn wrist_radius_motion_against_rsa() {
         "0099: {agree} of {seeds} starts within 0.5 deg / 0.5 mm of the best (cost {:.4}); it lies {sd:.2} deg / {sm:.2} mm from the RSA-carried start",
         best.cost
     );
-    let depth = |f: usize, p: &Pose| {
-        bead_depths(&study, &beads, f, p)
-            .into_iter()
-            .fold(f64::NEG_INFINITY, f64::max)
-    };
+    let depth = |f: usize, p: &Pose| worst_bead_depth(&study, &beads, f, p);
     println!(
         "worst radius bead depth in the model: {:.1} mm (0002), {:.1} mm (0099)",
         depth(0, &p02),
@@ -602,7 +589,7 @@ fn wrist_radius_motion_against_rsa() {
     );
     let motion = p99.then_after(&p02.inverse());
     let beads0 = beads.radius.lab[0].iter().sum::<glam::DVec3>() / beads.radius.lab[0].len() as f64;
-    let bone0 = p02.apply(c);
+    let bone0 = p02.apply(model.centroid_ct());
     let describe = |m: &Pose| {
         let (_, angle) = glam::DQuat::from_mat3(&m.rotation).to_axis_angle();
         (angle.to_degrees(), (m.apply(beads0) - beads0).length())
@@ -687,20 +674,9 @@ fn wrist_radius_bead_shift() {
     let from = Pose::from_translation(shift).then_after(&start);
     let settings = wrist_settings();
     let renderer = CpuRenderer::new();
-    let ctx = TrackContext::new(
-        &study,
-        &models,
-        &renderer,
-        &settings,
-        PreprocessOptions::default(),
-    );
-    let images = load_frame(&ctx, 0).unwrap();
+    let images = frame_images(&study, &models, &settings, 0, PreprocessOptions::default());
     let views = simultaneous_views(study.views.iter().map(|v| &v.camera), &images);
-    let worst = |p: &Pose| {
-        bead_depths(&study, &beads, 0, p)
-            .into_iter()
-            .fold(f64::NEG_INFINITY, f64::max)
-    };
+    let worst = |p: &Pose| worst_bead_depth(&study, &beads, 0, p);
     let wide = settings.wide();
     let at_start = register(model, &renderer, &views, start, &wide, None, &mut |_| {}).unwrap();
     let moved = register(model, &renderer, &views, from, &wide, None, &mut |_| {}).unwrap();

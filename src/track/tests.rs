@@ -75,6 +75,11 @@ fn xray(model: &BoneModel, pose: &Pose, camera: &Camera) -> Preprocessed {
     )
 }
 
+/// The pre-processed X-rays of `model` at `pose` in both views.
+fn both_xrays(model: &BoneModel, pose: &Pose, cams: &[Camera; 2]) -> [Preprocessed; 2] {
+    [xray(model, pose, &cams[0]), xray(model, pose, &cams[1])]
+}
+
 fn truth() -> Pose {
     Pose::new(
         DMat3::from_euler(glam::EulerRot::XYZ, 0.3, -0.2, 0.5),
@@ -88,10 +93,7 @@ fn registration_recovers_a_perturbed_pose() {
     let model = bone();
     let cams = cameras();
     let truth = truth();
-    let images = [
-        xray(&model, &truth, &cams[0]),
-        xray(&model, &truth, &cams[1]),
-    ];
+    let images = both_xrays(&model, &truth, &cams);
     let views = simultaneous_views(&cams, &images);
     let params = crate::optim::PoseParameters::new(truth, model.centroid_ct());
     let start = params.pose(&[3.0, -2.0, 2.5, 2.0, -2.5, 1.5]);
@@ -358,10 +360,7 @@ fn the_long_axis_polish_finds_a_turn_the_search_left() {
     let axes = *model.principal_axes().expect("the bar has principal axes");
     let cams = cameras();
     let truth = truth();
-    let images = [
-        xray(&model, &truth, &cams[0]),
-        xray(&model, &truth, &cams[1]),
-    ];
+    let images = both_xrays(&model, &truth, &cams);
     let views = simultaneous_views(&cams, &images);
     let long_axis = truth.rotation * axes.axes[0];
     let params = crate::optim::PoseParameters::new(truth, model.centroid_ct());
