@@ -1,9 +1,9 @@
 //! The final 1-D search of a registration about the bone's own long axis. A slender bone's
 //! turn about that axis changes its projections a hundred times less than the other five
 //! degrees of freedom (`biplane bench scan`), so CMA-ES, started with one step for all six,
-//! stops long before it has walked down that flat valley. A grid of turns at the finest level
-//! (extended past an end that holds the minimum) and a least-squares parabola through the
-//! best of them find the valley's floor in about ten evaluations.
+//! stops long before it has walked down that flat valley. A grid of turns on a fine pyramid
+//! level (extended past an end that holds the minimum) and a least-squares parabola through
+//! the best of them find the valley's floor in about ten evaluations.
 
 use glam::DVec3;
 

@@ -49,8 +49,13 @@ pub struct RegistrationSettings {
     /// Tracking only: where each frame's search starts (see [`FrameStart`]).
     pub start: FrameStart,
     /// Half-width (deg) of the final 1-D search of the turn about the bone's long axis at
-    /// the finest level ([`super::axis_polish`]); 0 turns it off.
+    /// the end ([`super::axis_polish`]); 0 turns it off.
     pub axis_polish_deg: f64,
+    /// Pyramid level of that polish; `None` for one level finer than the search's finest
+    /// (full resolution stays full): the finer image sees the weak turn more sharply, at a
+    /// few times the cost of the polish's ~15 evaluations (full demo, frames 5-10: ulna
+    /// 0.2-0.3 deg against 0.5-1.0 at the search's own level).
+    pub axis_polish_level: Option<u32>,
 }
 
 /// Where tracking starts the search in a frame once the bone's velocity is known (the
@@ -86,6 +91,7 @@ impl Default for RegistrationSettings {
             start: FrameStart::BetterOfBoth,
             rotation_units: RotationUnits::Degrees,
             axis_polish_deg: 6.0,
+            axis_polish_level: None,
         }
     }
 }
@@ -131,7 +137,8 @@ impl RegistrationSettings {
 pub struct Registration {
     /// Best pose (CT -> lab).
     pub pose: Pose,
-    /// Its cost at the finest level: sum over views of `1 - similarity`.
+    /// Its cost at the finest level (the polish's level when it ran): sum over views of
+    /// `1 - similarity`.
     pub cost: f64,
     /// Number of views that took part at the finest level.
     pub views: usize,
@@ -336,7 +343,7 @@ impl Search<'_, '_> {
         })
     }
 
-    /// The outcome after the long-axis polish at the finest level (when it is on and the
+    /// The outcome after the long-axis polish (when it is on and the
     /// bone has principal axes); `cost` is that of `pose` before it.
     fn polish(mut self, pose: Pose, cost: f64, views: usize) -> Result<Registration, TrackError> {
         let half_width = self.settings.axis_polish_deg;
@@ -348,7 +355,9 @@ impl Search<'_, '_> {
             self.renderer,
             self.views,
             PoseParameters::new(pose, self.model.centroid_ct()),
-            self.levels[self.levels.len() - 1],
+            self.settings
+                .axis_polish_level
+                .unwrap_or(self.levels[self.levels.len() - 1].saturating_sub(1)),
             self.settings.similarity,
             self.settings.roi_margin_px,
         )?;
