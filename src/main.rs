@@ -185,11 +185,11 @@ enum Command {
         /// Last frame (inclusive; default the last); smaller than --from tracks backwards.
         #[arg(long)]
         to: Option<usize>,
-        /// Start poses at --from: a pose CSV, `truth` (demo), or `perturb:DEG,MM[@CSV]` (the
-        /// CSV's poses, else the demo truth, each bone moved by a seeded random turn and
-        /// shift). Default: truth.csv beside a demo study.
-        #[arg(long)]
-        init: Option<String>,
+        /// Start poses at --from: a pose CSV, `truth` (truth.csv beside a demo study), or
+        /// `perturb:DEG,MM[@CSV]` (the CSV's poses, else the demo truth, each bone moved by a
+        /// seeded random turn and shift).
+        #[arg(long, default_value = "truth")]
+        init: String,
         /// Seed of a perturbed start (bone k of --bones draws from seed + k).
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -199,17 +199,8 @@ enum Command {
         /// Continue an interrupted run in --out.
         #[arg(long)]
         resume: bool,
-        /// X-ray pre-processing (JSON; fields left out keep their defaults), e.g.
-        /// `{"inpaint_beads": false}` to leave the beads in, `{"background_sigma_px": 60}`.
-        #[arg(long)]
-        preprocess: Option<PathBuf>,
-        /// DRR backend.
-        #[arg(long, value_enum, default_value_t = Backend::Auto)]
-        backend: Backend,
-        /// Registration settings (JSON; fields left out keep their defaults). Default: the
-        /// defaults for the study's image width.
-        #[arg(long)]
-        settings: Option<PathBuf>,
+        #[command(flatten)]
+        engine: EngineArgs,
     },
     /// Radiostereometric analysis: bone poses from the beads seen in both views.
     Rsa {
@@ -402,6 +393,16 @@ struct DemoFrameArgs {
     /// Frame.
     #[arg(long, default_value_t = 0)]
     frame: usize,
+    #[command(flatten)]
+    engine: EngineArgs,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// How registration runs, shared by `track` and the demo benchmarks.
+#[derive(Debug, clap::Args)]
+struct EngineArgs {
     /// X-ray pre-processing (JSON; fields left out keep their defaults), e.g.
     /// `{"inpaint_beads": false}` to leave the beads in, `{"background_sigma_px": 60}`.
     #[arg(long)]
@@ -413,15 +414,14 @@ struct DemoFrameArgs {
     /// defaults for the study's image width.
     #[arg(long)]
     settings: Option<PathBuf>,
-    /// Print JSON.
-    #[arg(long)]
-    json: bool,
 }
 
-impl DemoFrameArgs {
-    /// The renderer, registration settings and pre-processing options these name.
+impl EngineArgs {
+    /// The renderer, registration settings (defaults from `study`) and pre-processing
+    /// options these name.
     fn setup(
         &self,
+        study: &Path,
     ) -> anyhow::Result<(
         Box<dyn biplane::drr::DrrRenderer>,
         RegistrationSettings,
@@ -429,7 +429,7 @@ impl DemoFrameArgs {
     )> {
         Ok((
             create_renderer(self.backend)?,
-            registration_settings(&self.study, self.settings.as_deref())?,
+            registration_settings(study, self.settings.as_deref())?,
             preprocess_options(self.preprocess.as_deref())?,
         ))
     }
@@ -726,7 +726,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Track {
             study,
-            settings,
             bones,
             from,
             to,
@@ -734,24 +733,19 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             seed,
             out,
             resume,
-            preprocess,
-            backend,
+            engine,
         } => {
-            let renderer = create_renderer(backend)?;
-            let settings = registration_settings(&study, settings.as_deref())?;
+            let (renderer, settings, preprocess) = engine.setup(&study)?;
             let args = track::TrackArgs {
                 study,
                 bones: track::parse_bones(&bones),
                 from,
                 to,
-                init: init
-                    .map(|i| track::Init::parse(&i))
-                    .transpose()
-                    .map_err(anyhow::Error::msg)?,
+                init: track::Init::parse(&init).map_err(anyhow::Error::msg)?,
                 seed,
                 out,
                 resume,
-                preprocess: preprocess_options(preprocess.as_deref())?,
+                preprocess,
             };
             let cancel = AtomicBool::new(false);
             let mut bar = ProgressBar::default();
@@ -856,7 +850,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     trials,
                 },
         } => {
-            let (renderer, settings, preprocess) = demo.setup()?;
+            let (renderer, settings, preprocess) = demo.engine.setup(&demo.study)?;
             let config = capture::CaptureConfig {
                 bone: demo.bone,
                 frame: demo.frame,
@@ -883,7 +877,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     others,
                 },
         } => {
-            let (renderer, settings, preprocess) = demo.setup()?;
+            let (renderer, settings, preprocess) = demo.engine.setup(&demo.study)?;
             let config = scan::ScanConfig {
                 bone: demo.bone,
                 frame: demo.frame,

@@ -30,7 +30,7 @@ fn cancel_keeps_finished_frames_and_resume_continues() {
         bones: vec!["ulna".into()],
         from: 0,
         to: Some(2),
-        init: None,
+        init: Init::Truth,
         seed: 1,
         out: out.clone(),
         resume: false,
@@ -89,8 +89,10 @@ fn cancel_keeps_finished_frames_and_resume_continues() {
     let init = Init::parse("perturb:2,2").unwrap();
     let pivot = DVec3::new(5.0, -3.0, 40.0);
     let t0 = truth.pose("ulna", 0).unwrap().pose;
+    let init_path = init.table_path(&summary.study_file);
+    let init_table = read_pose_csv(&init_path).unwrap();
     let start = |seed| {
-        init.start_pose(&summary.study_file, "ulna", 0, pivot, seed)
+        init.start_pose(&init_table, &init_path, "ulna", 0, pivot, seed)
             .unwrap()
     };
     let a = start(7);
@@ -98,6 +100,6 @@ fn cancel_keeps_finished_frames_and_resume_continues() {
     assert!(((a.apply(pivot) - t0.apply(pivot)).length() - 2.0).abs() < 1e-9);
     assert_eq!(a, start(7));
     assert_ne!(a, start(8));
-    let missing = init.start_pose(&summary.study_file, "ulna", 999, pivot, 7);
+    let missing = init.start_pose(&init_table, &init_path, "ulna", 999, pivot, 7);
     assert!(missing.unwrap_err().to_string().contains("frame 999"));
 }

@@ -45,29 +45,35 @@ pub enum Init {
 }
 
 impl Init {
-    /// The start pose of `bone` at `frame` of the study at `study_path`; `centroid_ct` (CT mm)
-    /// is the pivot of a perturbation drawn from `seed`.
+    /// The pose CSV this start reads: the `--init` CSV, the one a perturbation moves, else
+    /// `truth.csv` beside the study at `study_path`.
+    pub fn table_path(&self, study_path: &Path) -> PathBuf {
+        match self {
+            Self::Csv(p)
+            | Self::Perturb {
+                around: Some(p), ..
+            } => p.clone(),
+            Self::Truth | Self::Perturb { around: None, .. } => truth_path(study_path),
+        }
+    }
+
+    /// The start pose of `bone` at `frame` from `table` (read from [`Init::table_path`],
+    /// named `path` in errors); `centroid_ct` (CT mm) is the pivot of a perturbation drawn
+    /// from `seed`.
     pub fn start_pose(
         &self,
-        study_path: &Path,
+        table: &PoseTable,
+        path: &Path,
         bone: &str,
         frame: usize,
         centroid_ct: DVec3,
         seed: u64,
     ) -> Result<Pose, TrackError> {
-        let from_csv = |p: &Path| pose_from(&read_pose_csv(p)?, p, bone, frame);
-        let truth = || from_csv(&truth_path(study_path));
-        match self {
-            Self::Csv(p) => from_csv(p),
-            Self::Truth => truth(),
-            Self::Perturb { deg, mm, around } => {
-                let base = match around {
-                    Some(p) => from_csv(p)?,
-                    None => truth()?,
-                };
-                Ok(perturb(&base, centroid_ct, *deg, *mm, seed))
-            }
-        }
+        let base = pose_from(table, path, bone, frame)?;
+        Ok(match self {
+            Self::Perturb { deg, mm, .. } => perturb(&base, centroid_ct, *deg, *mm, seed),
+            Self::Csv(_) | Self::Truth => base,
+        })
     }
 
     /// Parses `truth`, `perturb:DEG,MM`, `perturb:DEG,MM@CSV` or a CSV path.
@@ -166,7 +172,15 @@ pub fn run_register(
     let truth = read_pose_csv(&truth_path(study_path))
         .ok()
         .and_then(|t| t.pose(bone, frame).map(|r| r.pose));
-    let start = init.start_pose(study_path, bone, frame, model.centroid_ct(), seed)?;
+    let init_path = init.table_path(study_path);
+    let start = init.start_pose(
+        &read_pose_csv(&init_path)?,
+        &init_path,
+        bone,
+        frame,
+        model.centroid_ct(),
+        seed,
+    )?;
     let ctx = TrackContext::new(
         &study,
         &models,
@@ -214,9 +228,8 @@ pub struct TrackArgs {
     pub from: usize,
     /// Last frame (inclusive); `None` for the last frame of the study.
     pub to: Option<usize>,
-    /// Start poses at `from` (see [`Init`]); `None` takes `truth.csv` beside the study (demo
-    /// studies).
-    pub init: Option<Init>,
+    /// Start poses at `from` (see [`Init`]).
+    pub init: Init,
     /// Seed of a perturbed start (`Init::Perturb`); bone `k` of `bones` draws from `seed + k`.
     pub seed: u64,
     /// Output pose CSV.
@@ -255,7 +268,8 @@ pub fn run_track(
     let study = open_study(&args.study)?;
     let last = study.frame_count().saturating_sub(1);
     let to = args.to.unwrap_or(last);
-    let init = args.init.clone().unwrap_or(Init::Truth);
+    let init_path = args.init.table_path(&args.study);
+    let init_table = read_pose_csv(&init_path)?;
     let (mut writer, existing) = PoseCsvAppender::open(
         &args.out,
         &["cost", "status", "evaluations", "ms"],
@@ -280,7 +294,14 @@ pub fn run_track(
             _ => {
                 let centroid = models[bone].centroid_ct();
                 let seed = args.seed.wrapping_add(k as u64);
-                let pose = init.start_pose(&args.study, bone, args.from, centroid, seed)?;
+                let pose = args.init.start_pose(
+                    &init_table,
+                    &init_path,
+                    bone,
+                    args.from,
+                    centroid,
+                    seed,
+                )?;
                 start_poses.insert(bone.clone(), pose);
             }
         }

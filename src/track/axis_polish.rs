@@ -43,49 +43,38 @@ pub fn polish_about_axis(
     half_width_deg: f64,
 ) -> Result<Polished, TrackError> {
     let step = half_width_deg / HALF_GRID as f64;
-    let mut offsets: Vec<f64> = (-(HALF_GRID as i32)..=HALF_GRID as i32)
+    let grid: Vec<f64> = (-(HALF_GRID as i32)..=HALF_GRID as i32)
         .map(|i| f64::from(i) * step)
         .collect();
-    let mut costs = turn_costs(objective, axis_lab, &offsets)?;
-    let mut evaluations = offsets.len();
+    // (offset deg, cost), kept sorted by offset.
+    let mut tried = turn_costs(objective, axis_lab, &grid)?;
     for _ in 0..EXTENSIONS {
-        let best = argmin(&costs);
-        let more: Vec<f64> = if best == 0 {
-            (1..=HALF_GRID)
-                .map(|i| offsets[0] - i as f64 * step)
-                .collect()
-        } else if best == offsets.len() - 1 {
-            (1..=HALF_GRID)
-                .map(|i| offsets[best] + i as f64 * step)
-                .collect()
-        } else {
-            break;
+        let best = argmin(&tried);
+        let dir = match best {
+            0 => -1.0,
+            b if b == tried.len() - 1 => 1.0,
+            _ => break,
         };
-        let more_costs = turn_costs(objective, axis_lab, &more)?;
-        evaluations += more.len();
-        offsets.extend(more);
-        costs.extend(more_costs);
-        let mut pairs: Vec<(f64, f64)> =
-            offsets.iter().copied().zip(costs.iter().copied()).collect();
-        pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
-        (offsets, costs) = pairs.into_iter().unzip();
+        let edge = tried[best].0;
+        let more: Vec<f64> = (1..=HALF_GRID)
+            .map(|i| edge + dir * i as f64 * step)
+            .collect();
+        tried.extend(turn_costs(objective, axis_lab, &more)?);
+        tried.sort_by(|a, b| a.0.total_cmp(&b.0));
     }
-    let best = argmin(&costs);
-    let unresolved = best == 0 || best == offsets.len() - 1;
-    let mut tried: Vec<(f64, f64)> = offsets.iter().copied().zip(costs.iter().copied()).collect();
+    let best = argmin(&tried);
+    let unresolved = best == 0 || best == tried.len() - 1;
+    let mut evaluations = tried.len();
     // The five grid points nearest the best one (fewer at the ends of the grid).
-    let lo = best.saturating_sub(2).min(offsets.len() - 5);
-    if let Some(vertex) = parabola_vertex(&offsets[lo..lo + 5], &costs[lo..lo + 5]) {
-        let vertex = vertex.clamp(offsets[0] - step, offsets[offsets.len() - 1] + step);
-        let cost = turn_costs(objective, axis_lab, &[vertex])?[0];
+    let lo = best.saturating_sub(2).min(tried.len() - 5);
+    let (xs, ys): (Vec<f64>, Vec<f64>) = tried[lo..lo + 5].iter().copied().unzip();
+    if let Some(vertex) = parabola_vertex(&xs, &ys) {
+        let (first, last) = (tried[0].0, tried[tried.len() - 1].0);
+        let vertex = vertex.clamp(first - step, last + step);
+        tried.extend(turn_costs(objective, axis_lab, &[vertex])?);
         evaluations += 1;
-        tried.push((vertex, cost));
     }
-    let (offset, cost) = tried
-        .iter()
-        .copied()
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .unwrap_or((0.0, f64::INFINITY));
+    let (offset, cost) = tried[argmin(&tried)];
     Ok(Polished {
         pose: objective.params().pose(&turn(axis_lab, offset)),
         cost,
@@ -100,22 +89,23 @@ fn turn(axis: DVec3, deg: f64) -> Vec<f64> {
     vec![r.x, r.y, r.z, 0.0, 0.0, 0.0]
 }
 
-/// Costs of the turns `offsets` (deg) about `axis`, as one batch.
+/// `(offset, cost)` of the turns `offsets` (deg) about `axis`, rendered as one batch.
 fn turn_costs(
     objective: &mut Objective<'_>,
     axis: DVec3,
     offsets: &[f64],
-) -> Result<Vec<f64>, TrackError> {
+) -> Result<Vec<(f64, f64)>, TrackError> {
     let population: Vec<Vec<f64>> = offsets.iter().map(|&d| turn(axis, d)).collect();
-    objective.costs(&population)
+    let costs = objective.costs(&population)?;
+    Ok(offsets.iter().copied().zip(costs).collect())
 }
 
-/// Index of the smallest value (NaN never wins).
-fn argmin(values: &[f64]) -> usize {
-    values
+/// Index of the `(offset, cost)` of smallest cost (NaN never wins).
+fn argmin(tried: &[(f64, f64)]) -> usize {
+    tried
         .iter()
         .enumerate()
-        .min_by(|a, b| a.1.total_cmp(b.1))
+        .min_by(|a, b| a.1.1.total_cmp(&b.1.1))
         .map_or(0, |(i, _)| i)
 }
 
@@ -160,6 +150,9 @@ mod tests {
         assert!((v - 0.7).abs() < 1e-9, "{v}");
         let hill: Vec<f64> = y.iter().map(|v| -v).collect();
         assert_eq!(parabola_vertex(&x, &hill), None);
-        assert_eq!(argmin(&[3.0, f64::NAN, 1.0, 2.0]), 2);
+        assert_eq!(
+            argmin(&[(0.0, 3.0), (1.0, f64::NAN), (2.0, 1.0), (3.0, 2.0)]),
+            2
+        );
     }
 }

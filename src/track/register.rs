@@ -214,15 +214,8 @@ pub fn register(
     if finals.len() > 1 {
         // Judge every refined candidate on the same pixels: the ROI at the start pose.
         let finest = levels[levels.len() - 1];
-        let mut judge = Objective::new(
-            model,
-            renderer,
-            views,
-            PoseParameters::new(start, model.centroid_ct()),
-            finest,
-            settings.similarity,
-            settings.roi_margin_px,
-        )?;
+        let mut judge =
+            search.objective(PoseParameters::new(start, model.centroid_ct()), finest)?;
         let poses: Vec<Pose> = finals.iter().map(|f| f.0).collect();
         let n = judge.view_count();
         let similarities = judge.similarities(&poses)?;
@@ -258,7 +251,7 @@ struct Search<'a, 'v> {
     evaluations: usize,
 }
 
-impl Search<'_, '_> {
+impl<'a> Search<'a, '_> {
     /// Runs CMA-ES `runs` times (seeds `seed + k`) at level index `li` from `pose` with step
     /// `sigma`; a cancelled run ends the level.
     fn level(
@@ -275,15 +268,7 @@ impl Search<'_, '_> {
             }
             _ => PoseParameters::new(pose, self.model.centroid_ct()),
         };
-        let mut objective = Objective::new(
-            self.model,
-            self.renderer,
-            self.views,
-            params,
-            self.levels[li],
-            settings.similarity,
-            settings.roi_margin_px,
-        )?;
+        let mut objective = self.objective(params, self.levels[li])?;
         let bound = if li == 0 {
             settings.bound
         } else {
@@ -350,22 +335,31 @@ impl Search<'_, '_> {
         let Some(axes) = self.model.principal_axes().filter(|_| half_width > 0.0) else {
             return Ok(self.finish(pose, cost, views, false));
         };
-        let mut objective = Objective::new(
+        let level = self
+            .settings
+            .axis_polish_level
+            .unwrap_or(self.levels[self.levels.len() - 1].saturating_sub(1));
+        let mut objective =
+            self.objective(PoseParameters::new(pose, self.model.centroid_ct()), level)?;
+        let polished = polish_about_axis(&mut objective, pose.rotation * axes.axes[0], half_width)?;
+        self.evaluations += polished.evaluations;
+        Ok(Registration {
+            axis_unresolved: polished.unresolved,
+            ..self.finish(polished.pose, polished.cost, objective.view_count(), false)
+        })
+    }
+
+    /// The objective of this registration at pyramid `level` with parameters `params`.
+    fn objective(&self, params: PoseParameters, level: u32) -> Result<Objective<'a>, TrackError> {
+        Objective::new(
             self.model,
             self.renderer,
             self.views,
-            PoseParameters::new(pose, self.model.centroid_ct()),
-            self.settings
-                .axis_polish_level
-                .unwrap_or(self.levels[self.levels.len() - 1].saturating_sub(1)),
+            params,
+            level,
             self.settings.similarity,
             self.settings.roi_margin_px,
-        )?;
-        let polished = polish_about_axis(&mut objective, pose.rotation * axes.axes[0], half_width)?;
-        self.evaluations += polished.evaluations;
-        let mut reg = self.finish(polished.pose, polished.cost, objective.view_count(), false);
-        reg.axis_unresolved = polished.unresolved;
-        Ok(reg)
+        )
     }
 
     /// The registration's outcome.
