@@ -42,7 +42,7 @@ use egui::{Color32, Pos2, Rect, TextureHandle, TextureOptions, pos2};
 use glam::{DVec2, DVec3};
 
 use crate::cli::open::{Opened, open_path};
-use crate::drr::{Backend, BoneModel, BoneModelOptions, DrrImage, DrrRenderer, create_renderer};
+use crate::drr::{Backend, BoneModel, DrrImage, DrrRenderer, create_renderer};
 use crate::io::pose_csv::{read_pose_csv, write_pose_csv};
 use crate::io::project_file::{PROJECT_FORMAT, Project, read_project, write_project};
 use crate::kinematics::LandmarkSet;
@@ -1137,7 +1137,12 @@ fn load(path: Option<&Path>, progress: &mut dyn FnMut(&str, f32)) -> Result<Load
     }
     progress("building bone models", 0.85);
     let names: Vec<String> = study.bones.iter().map(|b| b.name.clone()).collect();
-    let models = bone_models(&study, &names, &BoneModelOptions::default()).map_err(|e| {
+    // The models go with the project's pre-processing: beads leave the CT exactly when the
+    // tracker takes them out of the frames.
+    let preprocess = project
+        .as_ref()
+        .map_or_else(PreprocessOptions::default, |(_, p)| p.preprocess);
+    let models = bone_models(&study, &names, &preprocess.bone_model_options()).map_err(|e| {
         fail(
             "Could not build the bone models",
             Some(&path),
