@@ -20,7 +20,9 @@ use crate::model::{Pose, Study};
 use crate::track::motion::{exposure_lags, motion_between};
 use crate::track::preprocess::{PreprocessOptions, Preprocessed};
 use crate::track::tracker::load_frame;
-use crate::track::{RegistrationSettings, TrackContext, TrackError, ViewFrame, bone_models};
+use crate::track::{
+    ExposureLag, RegistrationSettings, TrackContext, TrackError, ViewFrame, bone_models,
+};
 
 use super::track::{pose_from, truth_path};
 
@@ -125,7 +127,7 @@ impl TruthFrame {
             .map(|(i, ((v, image), lag))| ViewFrame {
                 camera: &v.camera,
                 image,
-                lag,
+                lag: ExposureLag::Fixed(lag),
                 others: others.get(i).map_or(&[], Vec::as_slice),
             })
             .collect()

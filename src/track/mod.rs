@@ -10,9 +10,11 @@ pub mod protocol;
 pub mod register;
 pub mod tracker;
 
-pub use objective::{Objective, ViewFrame, simultaneous_views};
+pub use objective::{ExposureLag, Objective, ViewFrame, simultaneous_views};
 pub use protocol::{FrameResult, FrameStatus, TrackEvent, TrackJob};
-pub use register::{FrameStart, Registration, RegistrationSettings, RotationUnits, register};
+pub use register::{
+    FrameStart, LagSource, Registration, RegistrationSettings, RotationUnits, register,
+};
 pub use tracker::{TrackContext, bone_models, track};
 
 use crate::drr::DrrError;

@@ -28,21 +28,35 @@ pub fn fraction_of_motion(d: &Pose, s: f64, pivot: DVec3) -> Pose {
     }
 }
 
-/// Per view of `study`, the motion of a bone moving by `velocity` per frame (centroid at
-/// `pivot`, lab mm) between the first view's exposure and that view's.
-pub fn exposure_lags(study: &Study, velocity: &Pose, pivot: DVec3) -> Vec<Pose> {
+/// Per view of `study`, the time from the first view's exposure to that view's, in frame
+/// periods (0 for the first view; 0.5 for a view exposed half a frame later).
+pub fn exposure_fractions(study: &Study) -> Vec<f64> {
     let t0 = study.views.first().map_or(0.0, |v| v.time_offset_s);
     study
         .views
         .iter()
-        .map(|v| {
-            fraction_of_motion(
-                velocity,
-                (v.time_offset_s - t0) * study.frame_rate_hz,
-                pivot,
-            )
-        })
+        .map(|v| (v.time_offset_s - t0) * study.frame_rate_hz)
         .collect()
+}
+
+/// Per view of `study`, the motion of a bone moving by `velocity` per frame (centroid at
+/// `pivot`, lab mm) between the first view's exposure and that view's.
+pub fn exposure_lags(study: &Study, velocity: &Pose, pivot: DVec3) -> Vec<Pose> {
+    exposure_fractions(study)
+        .into_iter()
+        .map(|f| fraction_of_motion(velocity, f, pivot))
+        .collect()
+}
+
+/// The motion per frame (forward in time) of a bone that moved from `earlier` to `later`
+/// over `frames` frame periods (negative when `earlier` is the later frame, as when tracking
+/// backwards); `pivot_ct` is its centroid (CT mm).
+pub fn velocity_between(earlier: &Pose, later: &Pose, frames: f64, pivot_ct: DVec3) -> Pose {
+    fraction_of_motion(
+        &motion_between(earlier, later),
+        1.0 / frames,
+        earlier.apply(pivot_ct),
+    )
 }
 
 /// The size of a motion for a bone with centroid `pivot`: rotation angle (deg) and the pivot's

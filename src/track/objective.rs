@@ -4,12 +4,15 @@
 //! optimisation (so every candidate is judged on the same pixels). Cost = sum over views of
 //! `1 - similarity`.
 
+use glam::DVec3;
+
 use crate::drr::{BoneModel, DrrBatch, DrrRenderer, DrrRequest, Roi, default_roi};
 use crate::metric::{MaskedImage, PreparedFixed, Similarity};
 use crate::model::{Camera, Pose};
 use crate::optim::PoseParameters;
 
 use super::TrackError;
+use super::motion::{fraction_of_motion, velocity_between};
 use super::preprocess::Preprocessed;
 
 /// One view's data for a frame: its camera, its pre-processed X-ray, and the bone's motion
@@ -20,12 +23,54 @@ pub struct ViewFrame<'a> {
     pub camera: &'a Camera,
     /// The frame in the line-integral domain, with its pyramid.
     pub image: &'a Preprocessed,
-    /// Lab-frame motion from the reference time to this view's exposure: the view sees the
-    /// bone at `lag * pose`. Identity when the views are simultaneous or no motion is known.
-    pub lag: Pose,
+    /// The bone's motion from the reference time to this view's exposure.
+    pub lag: ExposureLag,
     /// Other bones in the view with their poses as this view sees them: their DRRs are added
     /// to every candidate's, so overlapping bones are modelled instead of read as mismatch.
     pub others: &'a [(&'a BoneModel, Pose)],
+}
+
+/// How a view exposed after the frame's reference time sees the bone: the lab-frame motion
+/// in between, applied to each candidate pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ExposureLag {
+    /// A known motion: the view sees the bone at `lag * pose`. Identity when the views are
+    /// simultaneous or no motion is known.
+    Fixed(Pose),
+    /// The motion the candidate itself implies: the bone keeps the velocity it had from
+    /// `previous` (its pose `frames` frame periods before this frame; negative when tracking
+    /// backwards) to the candidate pose, for `fraction` of a frame period. A lag taken from
+    /// older frames is stale when the bone accelerates, and its error feeds back: a turn
+    /// misjudged in frame n-1 tilts the velocity, hence the later view's pose, in frame n.
+    /// Here the lag agrees with the pose being tried.
+    Implied {
+        /// The bone's pose in the earlier frame (CT -> lab).
+        previous: Pose,
+        /// Frame periods from that frame to this one.
+        frames: f64,
+        /// Frame periods from the reference time to this view's exposure.
+        fraction: f64,
+        /// The bone's centroid (CT mm), the pivot of the motion.
+        pivot_ct: DVec3,
+    },
+}
+
+impl ExposureLag {
+    /// The pose this view sees when the bone is at `pose` at the reference time.
+    pub fn seen(&self, pose: &Pose) -> Pose {
+        match *self {
+            Self::Fixed(lag) => lag.then_after(pose),
+            Self::Implied {
+                previous,
+                frames,
+                fraction,
+                pivot_ct,
+            } => {
+                let velocity = velocity_between(&previous, pose, frames, pivot_ct);
+                fraction_of_motion(&velocity, fraction, pose.apply(pivot_ct)).then_after(pose)
+            }
+        }
+    }
 }
 
 /// Views of one frame that see the bone at the same pose (no exposure delay): `cameras[i]`
@@ -40,7 +85,7 @@ pub fn simultaneous_views<'a>(
         .map(|(camera, image)| ViewFrame {
             camera,
             image,
-            lag: Pose::IDENTITY,
+            lag: ExposureLag::Fixed(Pose::IDENTITY),
             others: &[],
         })
         .collect()
@@ -49,7 +94,7 @@ pub fn simultaneous_views<'a>(
 /// A view as the objective uses it: camera, ROI and the X-ray crop prepared for scoring.
 struct ScoredView {
     camera: Camera,
-    lag: Pose,
+    lag: ExposureLag,
     roi: Roi,
     fixed: PreparedFixed,
     /// The other bones' DRR over the ROI, when there are any.
@@ -91,7 +136,7 @@ impl<'a> Objective<'a> {
                     view.image.levels.len()
                 )));
             };
-            let seen = view.lag.then_after(&params.start);
+            let seen = view.lag.seen(&params.start);
             let Some(roi) = default_roi(model, &seen, view.camera, level, margin_px) else {
                 continue;
             };
@@ -156,7 +201,7 @@ impl<'a> Objective<'a> {
         for pose in poses {
             for v in &self.views {
                 self.requests.push(DrrRequest {
-                    pose: v.lag.then_after(pose),
+                    pose: v.lag.seen(pose),
                     camera: v.camera,
                     roi: v.roi,
                     level: self.level,

@@ -48,6 +48,8 @@ pub struct RegistrationSettings {
     pub rotation_units: RotationUnits,
     /// Tracking only: where each frame's search starts (see [`FrameStart`]).
     pub start: FrameStart,
+    /// Tracking only: where the later views' exposure lag comes from (see [`LagSource`]).
+    pub lag_from: LagSource,
     /// Half-width (deg) of the final 1-D search of the turn about the bone's long axis at
     /// the end ([`super::axis_polish`]); 0 turns it off.
     pub axis_polish_deg: f64,
@@ -73,6 +75,18 @@ pub enum FrameStart {
     BetterOfBoth,
 }
 
+/// Where tracking takes the bone's motion between the views' exposures from, once the bone
+/// has a good pose in an earlier frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LagSource {
+    /// The velocity of the last two good frames, fixed for the whole search.
+    History,
+    /// The velocity from the last good frame to each candidate pose
+    /// ([`super::ExposureLag::Implied`]).
+    Candidate,
+}
+
 impl Default for RegistrationSettings {
     fn default() -> Self {
         Self {
@@ -89,6 +103,7 @@ impl Default for RegistrationSettings {
             restarts: 0,
             seed: 1,
             start: FrameStart::BetterOfBoth,
+            lag_from: LagSource::Candidate,
             rotation_units: RotationUnits::Degrees,
             axis_polish_deg: 6.0,
             axis_polish_level: None,

@@ -225,19 +225,34 @@ fn tracker_follows_motion_with_a_delayed_lat_view() {
         landmarks: None,
     };
     let models = BTreeMap::from([("bone".to_string(), model.clone())]);
-    let settings = RegistrationSettings {
-        levels: vec![1, 0],
-        ..Default::default()
-    };
+    for lag_from in [LagSource::History, LagSource::Candidate] {
+        let settings = RegistrationSettings {
+            levels: vec![1, 0],
+            lag_from,
+            ..Default::default()
+        };
+        track_the_moving_bone(&study, &models, &settings);
+    }
+}
+
+/// Tracks `moving` over frames 0-3 of `study` from its true pose and checks every frame.
+fn track_the_moving_bone(
+    study: &crate::model::Study,
+    models: &std::collections::BTreeMap<String, BoneModel>,
+    settings: &RegistrationSettings,
+) {
+    use std::collections::BTreeMap;
+    let model = &models["bone"];
+    let rate = study.frame_rate_hz;
     let renderer = CpuRenderer::new();
     let ctx = TrackContext::new(
-        &study,
-        &models,
+        study,
+        models,
         &renderer,
-        &settings,
+        settings,
         PreprocessOptions::default(),
     );
-    let start = moving(&model, 0.0);
+    let start = moving(model, 0.0);
     let job = TrackJob {
         bones: vec!["bone".into()],
         from: 0,
@@ -261,19 +276,66 @@ fn tracker_follows_motion_with_a_delayed_lat_view() {
     assert_eq!(results[0].1.status, FrameStatus::Keyframe);
     let c = model.centroid_ct();
     for (_, r) in &results[1..] {
-        let want = moving(&model, r.frame as f64 / rate);
+        let want = moving(model, r.frame as f64 / rate);
         let deg = want.rotation_angle_to_deg(&r.pose);
         let mm = (want.apply(c) - r.pose.apply(c)).length();
-        // Frame 1 has no velocity estimate yet, so its LAT view (half a frame later) is not
-        // compensated; from frame 2 on it is.
-        let limit = if r.frame == 1 { 0.6 } else { 0.3 };
+        // With the lag from the history, frame 1 has no velocity yet, so its LAT view (half a
+        // frame later) is not compensated; from frame 2 on it is (0.41, 0.14, 0.27 deg when
+        // written). The lag each candidate implies compensates every frame (0.01-0.08 deg).
+        let limit = match settings.lag_from {
+            LagSource::History if r.frame == 1 => 0.6,
+            LagSource::History => 0.3,
+            LagSource::Candidate => 0.15,
+        };
+        println!(
+            "{:?} frame {}: {deg:.3} deg, {mm:.3} mm",
+            settings.lag_from, r.frame
+        );
         assert!(
             deg < limit && mm < limit,
-            "frame {}: {deg:.3} deg, {mm:.3} mm, {r:?}",
+            "{:?} frame {}: {deg:.3} deg, {mm:.3} mm, {r:?}",
+            settings.lag_from,
             r.frame
         );
         assert_eq!(r.status, FrameStatus::Converged, "{r:?}");
     }
+}
+
+/// The lag a candidate implies: the bone keeps the velocity from its earlier pose to the
+/// candidate, forwards or backwards in time, and the first view sees the candidate itself.
+#[test]
+fn the_implied_lag_carries_the_candidates_own_velocity() {
+    let model = bone();
+    let c = model.centroid_ct();
+    let at = |t: f64| moving(&model, t / 12.5);
+    let implied = |previous: f64, fraction: f64| ExposureLag::Implied {
+        previous: at(previous),
+        frames: 2.0 - previous,
+        fraction,
+        pivot_ct: c,
+    };
+    // Frame 2 with the previous pose at frame 1 (or 3, tracking backwards): half a frame
+    // later the bone is near its pose at frame 2.5 (the motion is a steady screw).
+    for previous in [1.0, 3.0] {
+        let seen = implied(previous, 0.5).seen(&at(2.0));
+        let want = at(2.5);
+        assert!(want.rotation_angle_to_deg(&seen) < 0.05, "{previous}");
+        assert!(
+            (want.apply(c) - seen.apply(c)).length() < 0.05,
+            "{previous}"
+        );
+        let first = implied(previous, 0.0).seen(&at(2.0));
+        assert!(first.matrix().abs_diff_eq(at(2.0).matrix(), 1e-9));
+    }
+    // A candidate that has not moved implies no lag.
+    let still = ExposureLag::Implied {
+        previous: at(2.0),
+        frames: 1.0,
+        fraction: 0.5,
+        pivot_ct: c,
+    }
+    .seen(&at(2.0));
+    assert!(still.matrix().abs_diff_eq(at(2.0).matrix(), 1e-9));
 }
 
 /// Two overlapping bones in the X-rays: scored alone, the first bone's DRR explains only part
@@ -321,7 +383,7 @@ fn other_bones_in_the_background_explain_the_overlap() {
             .map(|(camera, image)| ViewFrame {
                 camera,
                 image,
-                lag: Pose::IDENTITY,
+                lag: ExposureLag::Fixed(Pose::IDENTITY),
                 others: if with_others { &others[..] } else { &[] },
             })
             .collect();

@@ -29,10 +29,13 @@ use crate::rsa::{
     inpaint_radius_px,
 };
 
-use super::motion::{exposure_lags, fraction_of_motion, motion_between, motion_size};
-use super::objective::Objective;
+use super::motion::{
+    exposure_fractions, exposure_lags, fraction_of_motion, motion_between, motion_size,
+    velocity_between,
+};
+use super::objective::{ExposureLag, Objective};
 use super::preprocess::{PreprocessOptions, Preprocessed};
-use super::register::{FrameStart, Registration, RegistrationSettings, register};
+use super::register::{FrameStart, LagSource, Registration, RegistrationSettings, register};
 use super::{FrameResult, FrameStatus, TrackError, TrackEvent, TrackJob, ViewFrame};
 use crate::optim::PoseParameters;
 
@@ -326,11 +329,12 @@ impl Prediction {
             .filter(|r| r.status != FrameStatus::Failed)
             .collect();
         let velocity = match good.as_slice() {
-            [.., a, b] if a.frame != b.frame => {
-                let d = motion_between(&a.pose, &b.pose);
-                let frames = b.frame as f64 - a.frame as f64;
-                Some(fraction_of_motion(&d, 1.0 / frames, a.pose.apply(pivot_ct)))
-            }
+            [.., a, b] if a.frame != b.frame => Some(velocity_between(
+                &a.pose,
+                &b.pose,
+                b.frame as f64 - a.frame as f64,
+                pivot_ct,
+            )),
             _ => None,
         };
         match good.last() {
@@ -355,12 +359,50 @@ impl Prediction {
 
     /// Per view of `study`, the bone's motion from the frame's reference time to that view's
     /// exposure (identity without a known velocity).
-    fn lags(&self, study: &Study, pivot_ct: DVec3) -> Vec<Pose> {
+    fn lags(&self, study: &Study, pivot_ct: DVec3) -> Vec<ExposureLag> {
         match &self.velocity {
-            Some(v) => exposure_lags(study, v, self.pose.apply(pivot_ct)),
-            None => vec![Pose::IDENTITY; study.views.len()],
+            Some(v) => exposure_lags(study, v, self.pose.apply(pivot_ct))
+                .into_iter()
+                .map(ExposureLag::Fixed)
+                .collect(),
+            None => vec![ExposureLag::Fixed(Pose::IDENTITY); study.views.len()],
         }
     }
+}
+
+/// Per view of `study`, the exposure lag of a bone in `frame` that the candidate poses imply
+/// ([`ExposureLag::Implied`]) from its last good result `previous`, when `settings` ask for
+/// it and there is one; else `fallback`'s.
+fn candidate_lags(
+    settings: &RegistrationSettings,
+    study: &Study,
+    previous: Option<&FrameResult>,
+    frame: usize,
+    pivot_ct: DVec3,
+    fallback: impl FnOnce() -> Vec<ExposureLag>,
+) -> Vec<ExposureLag> {
+    match previous {
+        Some(p) if settings.lag_from == LagSource::Candidate && p.frame != frame => {
+            exposure_fractions(study)
+                .into_iter()
+                .map(|fraction| ExposureLag::Implied {
+                    previous: p.pose,
+                    frames: frame as f64 - p.frame as f64,
+                    fraction,
+                    pivot_ct,
+                })
+                .collect()
+        }
+        _ => fallback(),
+    }
+}
+
+/// The last result of `history` that is not a failure.
+fn last_good(history: &[FrameResult]) -> Option<&FrameResult> {
+    history
+        .iter()
+        .rev()
+        .find(|r| r.status != FrameStatus::Failed)
 }
 
 /// The other tracked bones as each view sees them while `bone` is registered in `frame`: at
@@ -383,11 +425,21 @@ fn other_bones<'m>(
         let (pose, lags) = match done {
             Some(r) if r.status == FrameStatus::Failed => continue,
             Some(r) => {
-                // Its lag comes from the history before this frame.
+                // Its lag comes from its motion since its last good frame, else from the
+                // history before this frame.
                 let before = &history[..history.len() - 1];
-                let lags = Prediction::new(before, Some(r.pose), frame, pivot, true).map_or_else(
-                    || vec![Pose::IDENTITY; per_view.len()],
-                    |p| Prediction { pose: r.pose, ..p }.lags(ctx.study, pivot),
+                let lags = candidate_lags(
+                    ctx.settings,
+                    ctx.study,
+                    last_good(before),
+                    frame,
+                    pivot,
+                    || {
+                        Prediction::new(before, Some(r.pose), frame, pivot, true).map_or_else(
+                            || vec![ExposureLag::Fixed(Pose::IDENTITY); per_view.len()],
+                            |p| Prediction { pose: r.pose, ..p }.lags(ctx.study, pivot),
+                        )
+                    },
                 );
                 (r.pose, lags)
             }
@@ -407,7 +459,7 @@ fn other_bones<'m>(
             }
         };
         for (view, lag) in per_view.iter_mut().zip(lags) {
-            view.push((model, lag.then_after(&pose)));
+            view.push((model, lag.seen(&pose)));
         }
     }
     per_view
@@ -438,12 +490,20 @@ fn track_one(
         return Err(TrackError::Setup(format!("no start pose at frame {frame}")));
     };
     let first = predicted.first;
+    let lags = candidate_lags(
+        ctx.settings,
+        ctx.study,
+        good.last().copied().filter(|_| !first),
+        frame,
+        pivot_ct,
+        || predicted.lags(ctx.study, pivot_ct),
+    );
     let views: Vec<ViewFrame<'_>> = ctx
         .study
         .views
         .iter()
         .zip(images)
-        .zip(predicted.lags(ctx.study, pivot_ct))
+        .zip(lags)
         .zip(others)
         .map(|(((v, image), lag), others)| ViewFrame {
             camera: &v.camera,
