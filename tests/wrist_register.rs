@@ -20,15 +20,20 @@ use biplane::cli::open::open_study;
 use biplane::cli::track::{Init, RegisterReport, perturb, run_register};
 use biplane::drr::{BoneModel, BoneModelOptions, CpuRenderer, DrrRenderer, Roi, default_roi};
 use biplane::io::pose_csv::read_pose_csv;
-use biplane::model::{Pose, Study};
+use biplane::model::{BoneData, Pose, Study, Volume};
 use biplane::track::preprocess::PreprocessOptions;
 use biplane::track::tracker::load_frame;
 use biplane::track::{
     RegistrationSettings, TrackContext, bone_models, register, simultaneous_views,
 };
+use glam::{DMat4, DVec3};
 use wrist_rsa::{
-    RADIUS, WristBeads, bone_depth_mm, bone_surface, bone_volume, radius_start, wrist_beads,
+    BeadSet, RADIUS, WristBeads, bone_depth_mm, bone_surface, bone_volume, radius_start,
+    wrist_beads,
 };
+
+/// The ulna model's name in `wrist.cfg`.
+const ULNA: &str = "uln_dcm_cropped";
 
 fn trial() -> Option<PathBuf> {
     Some(common::shared_data()?.join("autoscoper-wrist/wrist.cfg"))
@@ -164,11 +169,13 @@ struct Run {
     seconds: f64,
 }
 
-/// Registers the radius in `frame` from `seeds` starts 3 deg / 3 mm from `start`, as `biplane
-/// register --init perturb:3,3@...` does (the widened settings), but with the pre-processing
-/// `pre`; the frame is loaded once.
+/// Registers `bone` (its model `model`) in `frame` from `seeds` starts 3 deg / 3 mm from
+/// `start`, as `biplane register --init perturb:3,3@...` does (the widened settings, unless
+/// `WRIST_NARROW` is set), but with the pre-processing `pre`; the frame is loaded once.
+#[allow(clippy::too_many_arguments)]
 fn runs_from(
     study: &Study,
+    bone: &str,
     model: &BoneModel,
     frame: usize,
     start: &Pose,
@@ -177,16 +184,20 @@ fn runs_from(
     pre: PreprocessOptions,
 ) -> Vec<Run> {
     let renderer = CpuRenderer::new();
-    let models = std::collections::BTreeMap::from([(RADIUS.to_string(), model.clone())]);
+    let models = std::collections::BTreeMap::from([(bone.to_string(), model.clone())]);
     let images = frame_images(study, &models, settings, frame, pre);
     let views = simultaneous_views(study.views.iter().map(|v| &v.camera), &images);
     seeds
         .map(|seed| {
             let from = perturb(start, model.centroid_ct(), 3.0, 3.0, seed);
-            let wide = RegistrationSettings {
-                seed,
-                ..settings.wide()
+            // Widened as `biplane register` does, unless `WRIST_NARROW` is set: a wide search
+            // lets a thin bone's model (the ulna) jump onto its neighbour.
+            let search = if std::env::var_os("WRIST_NARROW").is_some() {
+                settings.clone()
+            } else {
+                settings.wide()
             };
+            let wide = RegistrationSettings { seed, ..search };
             let t0 = std::time::Instant::now();
             let reg = register(model, &renderer, &views, from, &wide, None, &mut |_| {})
                 .expect("the registration runs");
@@ -210,22 +221,101 @@ fn lowest_cost(runs: &[Run]) -> &Run {
 }
 
 /// Rotation (deg) between `a` and `b` and the distance (mm) between where they put `c` (CT).
-fn apart_at(c: glam::DVec3, a: &Pose, b: &Pose) -> (f64, f64) {
+fn apart_at(c: DVec3, a: &Pose, b: &Pose) -> (f64, f64) {
     (
         a.rotation_angle_to_deg(b),
         (a.apply(c) - b.apply(c)).length(),
     )
 }
 
-/// The largest signed depth (mm) of the radius beads of `frame` in the radius model at
-/// `pose` (negative: all inside the bone).
-fn worst_bead_depth(study: &Study, beads: &WristBeads, frame: usize, pose: &Pose) -> f64 {
-    let volume = bone_volume(study, RADIUS);
+/// The bone that `WRIST_BONE` names (default the radius).
+fn bone_env() -> String {
+    std::env::var("WRIST_BONE").unwrap_or(RADIUS.into())
+}
+
+/// `bone`'s short name for file names (`radius`, `ulna`).
+fn short_name(bone: &str) -> &'static str {
+    match bone {
+        RADIUS => "radius",
+        ULNA => "ulna",
+        _ => panic!("no beads are known for {bone}"),
+    }
+}
+
+/// The bead cluster of `bone` (the radius's or the ulna's).
+fn bead_set<'a>(beads: &'a WristBeads, bone: &str) -> &'a BeadSet {
+    if short_name(bone) == "radius" {
+        &beads.radius
+    } else {
+        &beads.ulna
+    }
+}
+
+/// Signed depths (mm; negative inside) of the lab points `points` in the voxels of `bone` of
+/// `study` at `pose`.
+fn bead_depths(study: &Study, bone: &str, points: &[DVec3], pose: &Pose) -> Vec<f64> {
+    let volume = bone_volume(study, bone);
     let to_ct = pose.inverse();
-    beads.radius.lab[frame]
+    points
         .iter()
         .map(|x| bone_depth_mm(volume, to_ct.apply(*x)))
+        .collect()
+}
+
+/// The largest signed depth (mm) of `bone`'s beads of `frame` in its model at `pose`
+/// (negative: all inside the bone).
+fn worst_bead_depth(
+    study: &Study,
+    bone: &str,
+    beads: &WristBeads,
+    frame: usize,
+    pose: &Pose,
+) -> f64 {
+    bead_depths(study, bone, &bead_set(beads, bone).lab[frame], pose)
+        .into_iter()
         .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// Replaces the voxels of `bone` in `study` by `volume` (a test of the volume's conventions:
+/// mirrored, rescaled); the models and bead depths made from `study` afterwards use it.
+fn set_volume(study: &mut Study, bone: &str, volume: Volume) {
+    let b = study
+        .bones
+        .iter_mut()
+        .find(|b| b.name == bone)
+        .expect("the trial has the bone");
+    b.data = BoneData::Volume(volume);
+}
+
+/// `v` with its voxel size multiplied by `k` per CT axis about its box centre, so that a pose
+/// of `v` still puts the rescaled bone where it was: what a wrong `VoxelSize` in `wrist.cfg`
+/// would do, or (for equal `k`) a common scale error of `1 / k` in the camera calibrations.
+fn rescaled(v: &Volume, k: DVec3) -> Volume {
+    let [lo, hi] = v.bbox_ct();
+    let c = (lo + hi) / 2.0;
+    let about = DMat4::from_translation(c) * DMat4::from_scale(k) * DMat4::from_translation(-c);
+    Volume::from_affine(v.dims, about * v.index_to_ct, v.data.clone()).expect("same voxels")
+}
+
+/// The settings that `WRIST_SETTINGS` names (a JSON file), else [`wrist_settings`].
+fn settings_env() -> RegistrationSettings {
+    std::env::var_os("WRIST_SETTINGS").map_or_else(wrist_settings, |_| json_env("WRIST_SETTINGS"))
+}
+
+/// `bone`'s pose in `frame` from the pose CSV `WRIST_START`, else (the radius only) the start
+/// pose `assets/wrist/radius_start.csv`.
+fn start_env(bone: &str, frame: usize) -> Pose {
+    match std::env::var_os("WRIST_START") {
+        Some(p) => {
+            let table = read_pose_csv(Path::new(&p)).unwrap();
+            let row = table.pose(bone, frame);
+            row.or_else(|| table.rows.iter().find(|r| r.bone == bone))
+                .expect("the start CSV has the bone")
+                .pose
+        }
+        None if bone == RADIUS => radius_start(),
+        None => panic!("WRIST_START must name a start pose CSV for {bone}"),
+    }
 }
 
 /// The pre-processed views of `frame` (default pre-processing unless `pre`).
@@ -241,39 +331,39 @@ fn frame_images(
     load_frame(&ctx, frame).expect("the frame loads")
 }
 
-/// Ten starts 3 deg / 3 mm from the start pose (`WRIST_START`, default
-/// `assets/wrist/radius_start.csv`) in frame `WRIST_FRAME` (default 0), with the settings
-/// `WRIST_SETTINGS` (default [`wrist_settings`]) and pre-processing `WRIST_PRE` (JSON files):
-/// the table of costs and distances from the best-cost pose, the radius beads' depth in the
-/// model at that pose, and the overlays at it.
+/// Ten starts 3 deg / 3 mm from the start pose of bone `WRIST_BONE` (default the radius; the
+/// pose is the one in `WRIST_START`, default `assets/wrist/radius_start.csv`) in frame
+/// `WRIST_FRAME` (default 0), with the settings `WRIST_SETTINGS` (default [`wrist_settings`])
+/// and pre-processing `WRIST_PRE` (JSON files): the table of costs and distances from the
+/// best-cost pose, the bone's beads' depth in the model at that pose, and the overlays at it.
 #[test]
 #[ignore]
 fn wrist_radius_ten_starts_table() {
     let Some(cfg) = trial() else { return };
     let study = open_study(&cfg).unwrap();
-    let models = bone_models(&study, &[RADIUS.into()], &BoneModelOptions::default()).unwrap();
-    let model = &models[RADIUS];
-    let settings = std::env::var_os("WRIST_SETTINGS").map_or_else(wrist_settings, |_| {
-        json_env::<RegistrationSettings>("WRIST_SETTINGS")
-    });
+    let bone = bone_env();
+    let models = bone_models(&study, std::slice::from_ref(&bone), &Default::default()).unwrap();
+    let model = &models[&bone];
+    let settings = settings_env();
     let pre: PreprocessOptions = json_env("WRIST_PRE");
     let frame: usize = std::env::var("WRIST_FRAME").map_or(0, |f| f.parse().unwrap());
     let seeds: u64 = std::env::var("WRIST_SEEDS").map_or(10, |f| f.parse().unwrap());
-    let start = std::env::var_os("WRIST_START").map_or_else(radius_start, |p| {
-        read_pose_csv(Path::new(&p))
-            .unwrap()
-            .rows
-            .iter()
-            .find(|r| r.bone == RADIUS)
-            .expect("the start CSV has the radius")
-            .pose
-    });
+    let start = start_env(&bone, frame);
     println!(
-        "levels {:?}, {:?}, {pre:?}",
+        "{bone}: levels {:?}, {:?}, {pre:?}",
         settings.levels, settings.similarity
     );
     let beads = wrist_beads(&study);
-    let runs = runs_from(&study, model, frame, &start, 1..=seeds, &settings, pre);
+    let runs = runs_from(
+        &study,
+        &bone,
+        model,
+        frame,
+        &start,
+        1..=seeds,
+        &settings,
+        pre,
+    );
     let best = lowest_cost(&runs);
     let apart = |a: &Pose, b: &Pose| apart_at(model.centroid_ct(), a, b);
     println!(
@@ -284,7 +374,7 @@ fn wrist_radius_ten_starts_table() {
     for (i, r) in runs.iter().enumerate() {
         let (deg, mm) = apart(&r.pose, &best.pose);
         let (sd, sm) = apart(&r.pose, &start);
-        let depth = worst_bead_depth(&study, &beads, frame, &r.pose);
+        let depth = worst_bead_depth(&study, &bone, &beads, frame, &r.pose);
         let ok = deg < 0.5 && mm < 0.5;
         converged += usize::from(ok);
         println!(
@@ -303,7 +393,7 @@ fn wrist_radius_ten_starts_table() {
         let record = PoseRecord {
             frame,
             time_s: 0.0,
-            bone: RADIUS.into(),
+            bone: bone.clone(),
             pose: best.pose,
             extra: vec![],
         };
@@ -318,10 +408,11 @@ fn wrist_radius_ten_starts_table() {
         PathBuf::from,
     );
     for view in 0..2 {
+        let short = short_name(&bone);
         let name = if frame == 0 {
-            format!("wrist-radius-cam0{}.png", view + 1)
+            format!("wrist-{short}-cam0{}.png", view + 1)
         } else {
-            format!("wrist-radius-f{frame}-cam0{}.png", view + 1)
+            format!("wrist-{short}-f{frame}-cam0{}.png", view + 1)
         };
         save_overlay(
             &study,
@@ -335,8 +426,10 @@ fn wrist_radius_ten_starts_table() {
     }
 }
 
-/// The coarse search behind `assets/wrist/radius_start.csv`: the shaft axis triangulated from
-/// hand-picked pixels (`WRIST_AT`), twelve rolls about it, each registered with a wide ROI.
+/// The coarse search behind `assets/wrist/radius_start.csv`, for bone `WRIST_BONE` (default the
+/// radius): the shaft axis triangulated from hand-picked pixels (`WRIST_AT`), twelve rolls
+/// about it, each registered with a wide ROI, the best refined at level 3; the bone's beads'
+/// depth at each.
 #[test]
 #[ignore]
 fn wrist_radius_start_search() {
@@ -344,36 +437,31 @@ fn wrist_radius_start_search() {
     use biplane::io::tiff_stack::load_tiff_stack;
     use biplane::rsa::study::study_cameras;
     use biplane::rsa::triangulate;
-    use glam::{DMat3, DVec2, DVec3};
+    use glam::{DMat3, DVec2};
     let Some(cfg) = trial() else { return };
-    let study = open_study(&cfg).unwrap();
-    let bone = std::env::var("WRIST_BONE").unwrap_or(RADIUS.into());
-    let mut models = bone_models(
+    let mut study = open_study(&cfg).unwrap();
+    // Before any change to the voxels: the clusters are told apart by the radius model.
+    let beads = wrist_beads(&study);
+    let bone = bone_env();
+    // The bone's voxels mirrored along the axes named in `WRIST_FLIP` (e.g. "1" for y), to
+    // test the volume's handedness.
+    let flip = std::env::var("WRIST_FLIP").unwrap_or_default();
+    let flip = [0, 1, 2].map(|a| flip.contains(&a.to_string()));
+    if flip.iter().any(|&f| f) {
+        let file = cfg.with_file_name(format!("Models/{bone}.tif"));
+        let spacing = bone_volume(&study, &bone).spacing;
+        set_volume(
+            &mut study,
+            &bone,
+            load_tiff_stack(&file, spacing, flip).unwrap(),
+        );
+    }
+    let models = bone_models(
         &study,
         std::slice::from_ref(&bone),
         &BoneModelOptions::default(),
     )
     .unwrap();
-    // The bone's voxels, mirrored along the axes named in `WRIST_FLIP` (e.g. "1" for y) to
-    // test the volume's handedness; the beads' depth is measured in the same voxels.
-    let flip = std::env::var("WRIST_FLIP").unwrap_or_default();
-    let flip = [0, 1, 2].map(|a| flip.contains(&a.to_string()));
-    let file = cfg.with_file_name(format!("Models/{bone}.tif"));
-    let voxels = load_tiff_stack(&file, DVec3::new(0.39625, 0.39625, 0.625), flip).unwrap();
-    if flip.iter().any(|&f| f) {
-        models.insert(
-            bone.clone(),
-            BoneModel::from_raw_volume(&voxels, 0.02 / 1000.0, &BoneModelOptions::default())
-                .unwrap(),
-        );
-    }
-    let beads = wrist_beads(&study);
-    let worst_depth = |p: &Pose| {
-        beads.radius.lab[0]
-            .iter()
-            .map(|x| bone_depth_mm(&voxels, p.inverse().apply(*x)))
-            .fold(f64::NEG_INFINITY, f64::max)
-    };
     let model = &models[&bone];
     let c = model.centroid_ct();
     // Pixels (cam01 u, v, cam02 u, v) on the shaft axis: distal then proximal; CT z of the first.
@@ -383,6 +471,7 @@ fn wrist_radius_start_search() {
         .map(|s| s.parse().unwrap())
         .collect();
     let frame = f[9] as usize;
+    let worst_depth = |p: &Pose| worst_bead_depth(&study, &bone, &beads, frame, p);
     let cams = study_cameras(&study).unwrap();
     let (p1, d1) = triangulate(cams, DVec2::new(f[0], f[1]), DVec2::new(f[2], f[3])).unwrap();
     let (p2, d2) = triangulate(cams, DVec2::new(f[4], f[5]), DVec2::new(f[6], f[7])).unwrap();
@@ -397,8 +486,7 @@ fn wrist_radius_start_search() {
         roi_margin_px: 150.0,
         ..RegistrationSettings::default()
     };
-    let settings =
-        std::env::var_os("WRIST_SETTINGS").map_or(search, |_| json_env("WRIST_SETTINGS"));
+    let settings = std::env::var_os("WRIST_SETTINGS").map_or(search, |_| settings_env());
     let images = frame_images(
         &study,
         &models,
@@ -421,7 +509,7 @@ fn wrist_radius_start_search() {
         let t0 = std::time::Instant::now();
         let reg = register(model, &renderer, &views, pose, &settings, None, &mut |_| {}).unwrap();
         println!(
-            "roll {:>3}: cost {:.4} ({} evals, {:.1} s) moved {:.1} deg {:.1} mm, worst radius bead depth {:.1} mm",
+            "roll {:>3}: cost {:.4} ({} evals, {:.1} s) moved {:.1} deg {:.1} mm, worst bead depth {:.1} mm",
             k * 30,
             reg.cost,
             reg.evaluations,
@@ -446,7 +534,7 @@ fn wrist_radius_start_search() {
             r.pose
         })
         .unwrap();
-    println!("worst radius bead depth {:.1} mm", worst_depth(&pose));
+    println!("worst bead depth {:.1} mm", worst_depth(&pose));
     let out = PathBuf::from(std::env::var("WRIST_OUT").unwrap());
     let table = PoseTable {
         extra_columns: vec![],
@@ -488,13 +576,13 @@ fn wrist_radius_roll_scan() {
     let settings = coarse_settings();
     let images = frame_images(&study, &models, &settings, 0, PreprocessOptions::default());
     let views = simultaneous_views(study.views.iter().map(|v| &v.camera), &images);
-    let worst = |p: &Pose| worst_bead_depth(&study, &beads, 0, p);
+    let worst = |p: &Pose| worst_bead_depth(&study, RADIUS, &beads, 0, p);
     println!(
         "| roll deg | worst bead depth before mm | cost | worst bead depth after mm | deg / mm from start |"
     );
     println!("| --- | --- | --- | --- | --- |");
     for roll in rolls {
-        let spin = Pose::rotation_about(glam::DVec3::Z, roll.to_radians(), c);
+        let spin = Pose::rotation_about(DVec3::Z, roll.to_radians(), c);
         // First the roll in the CT frame, then the start pose.
         let from = start.then_after(&spin);
         let reg = register(
@@ -518,45 +606,51 @@ fn wrist_radius_roll_scan() {
     }
 }
 
-/// The radius's motion 0002 -> 0099 by 2D-3D registration against RSA (issue 8). Frame 0002's
-/// pose is the best of the ten-start table (`WRIST_POSE0`, default the frame-0 row of
-/// `assets/wrist/radius_poses.csv`); frame 0099 is registered from `WRIST_SEEDS` (default 5)
-/// starts 3 deg / 3 mm from that pose carried by the RSA motion (no pose was published for
-/// 0099; how far the result moves from it, and whether the starts agree, is printed), with the
-/// settings `WRIST_SETTINGS` (default levels 3 and 2). Prints the difference of the motions
-/// (rotation angle deg, translation mm at the radius beads' centroid and the bone centroid),
-/// writes both frames' poses to `WRIST_POSES` when set and the 0099 overlays to `WRIST_OUT`
-/// (default `screenshots/`).
+/// A bone's motion 0002 -> 0099 by 2D-3D registration against RSA (issue 8), for bone
+/// `WRIST_BONE` (default the radius). Frame 0002's pose is the best of the ten-start table
+/// (`WRIST_POSE0`, default the frame-0 row of `assets/wrist/{radius,ulna}_poses.csv`); frame
+/// 0099 is registered from `WRIST_SEEDS` (default 5) starts 3 deg / 3 mm from that pose carried
+/// by the RSA motion (no pose was published for 0099; how far the result moves from it, and
+/// whether the starts agree, is printed), with the settings `WRIST_SETTINGS` (default levels 3
+/// and 2). Prints the difference of the motions (rotation angle deg, translation mm at the
+/// bone's beads' centroid and the bone centroid), writes both frames' poses to `WRIST_POSES`
+/// when set and the 0099 overlays to `WRIST_OUT` (default `screenshots/`).
 #[test]
 #[ignore]
 fn wrist_radius_motion_against_rsa() {
     use biplane::io::pose_csv::{PoseRecord, PoseTable, write_pose_csv};
     let Some(cfg) = trial() else { return };
     let study = open_study(&cfg).unwrap();
-    let models = bone_models(&study, &[RADIUS.into()], &BoneModelOptions::default()).unwrap();
-    let model = &models[RADIUS];
-    let settings = std::env::var_os("WRIST_SETTINGS")
-        .map_or_else(wrist_settings, |_| json_env("WRIST_SETTINGS"));
+    let bone = bone_env();
+    let short = short_name(&bone);
+    let models = bone_models(
+        &study,
+        std::slice::from_ref(&bone),
+        &BoneModelOptions::default(),
+    )
+    .unwrap();
+    let model = &models[&bone];
+    let settings = settings_env();
     let seeds: u64 = std::env::var("WRIST_SEEDS").map_or(5, |f| f.parse().unwrap());
     let poses_csv = std::env::var_os("WRIST_POSE0").map_or_else(
         || {
-            PathBuf::from(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/assets/wrist/radius_poses.csv"
-            ))
+            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/wrist"))
+                .join(format!("{short}_poses.csv"))
         },
         PathBuf::from,
     );
     let p02 = read_pose_csv(&poses_csv)
         .unwrap()
-        .pose(RADIUS, 0)
-        .expect("a frame-0 radius pose")
+        .pose(&bone, 0)
+        .expect("a frame-0 pose of the bone")
         .pose;
     let beads = wrist_beads(&study);
-    let rsa = beads.radius.motion.pose;
+    let set = bead_set(&beads, &bone);
+    let rsa = set.motion.pose;
     let start = rsa.then_after(&p02);
     let runs = runs_from(
         &study,
+        &bone,
         model,
         1,
         &start,
@@ -581,14 +675,14 @@ fn wrist_radius_motion_against_rsa() {
         "0099: {agree} of {seeds} starts within 0.5 deg / 0.5 mm of the best (cost {:.4}); it lies {sd:.2} deg / {sm:.2} mm from the RSA-carried start",
         best.cost
     );
-    let depth = |f: usize, p: &Pose| worst_bead_depth(&study, &beads, f, p);
+    let depth = |f: usize, p: &Pose| worst_bead_depth(&study, &bone, &beads, f, p);
     println!(
-        "worst radius bead depth in the model: {:.1} mm (0002), {:.1} mm (0099)",
+        "worst bead depth in the model: {:.1} mm (0002), {:.1} mm (0099)",
         depth(0, &p02),
         depth(1, &p99)
     );
     let motion = p99.then_after(&p02.inverse());
-    let beads0 = beads.radius.lab[0].iter().sum::<glam::DVec3>() / beads.radius.lab[0].len() as f64;
+    let beads0 = set.lab[0].iter().sum::<DVec3>() / set.lab[0].len() as f64;
     let bone0 = p02.apply(model.centroid_ct());
     let describe = |m: &Pose| {
         let (_, angle) = glam::DQuat::from_mat3(&m.rotation).to_axis_angle();
@@ -599,8 +693,9 @@ fn wrist_radius_motion_against_rsa() {
     println!("| motion 0002 -> 0099 | rotation deg | bead-centroid translation mm |");
     println!("| --- | --- | --- |");
     println!(
-        "| RSA (6 radius beads, FRE {:.3} mm) | {ar:.2} | {tr:.2} |",
-        beads.radius.motion.fre_mm
+        "| RSA ({} {short} beads, FRE {:.3} mm) | {ar:.2} | {tr:.2} |",
+        set.lab[0].len(),
+        set.motion.fre_mm
     );
     println!(
         "| 2D-3D (levels {:?}) | {a2:.2} | {t2:.2} |",
@@ -618,7 +713,7 @@ fn wrist_radius_motion_against_rsa() {
             .map(|(frame, pose)| PoseRecord {
                 frame,
                 time_s: study.frame_time_s(0, frame),
-                bone: RADIUS.into(),
+                bone: bone.clone(),
                 pose,
                 extra: vec![],
             })
@@ -634,7 +729,7 @@ fn wrist_radius_motion_against_rsa() {
         PathBuf::from,
     );
     for view in 0..2 {
-        let name = format!("wrist-radius-f1-cam0{}.png", view + 1);
+        let name = format!("wrist-{short}-f1-cam0{}.png", view + 1);
         save_overlay(&study, model, &p99, view, 1, 120.0, &dir.join(name));
     }
 }
@@ -662,21 +757,21 @@ fn wrist_radius_bead_shift() {
     let inset: f64 = std::env::var("WRIST_INSET").map_or(2.0, |f| f.parse().unwrap());
     let volume = bone_volume(&study, RADIUS);
     let to_ct = start.inverse();
-    let offsets: Vec<glam::DVec3> = beads.radius.lab[0]
+    let offsets: Vec<DVec3> = beads.radius.lab[0]
         .iter()
         .map(|x| {
             let (_, surface) = bone_surface(volume, to_ct.apply(*x));
             *x - start.apply(surface)
         })
         .collect();
-    let mean = offsets.iter().sum::<glam::DVec3>() / offsets.len() as f64;
+    let mean = offsets.iter().sum::<DVec3>() / offsets.len() as f64;
     let shift = mean + mean.normalize_or_zero() * inset;
     let from = Pose::from_translation(shift).then_after(&start);
     let settings = wrist_settings();
     let renderer = CpuRenderer::new();
     let images = frame_images(&study, &models, &settings, 0, PreprocessOptions::default());
     let views = simultaneous_views(study.views.iter().map(|v| &v.camera), &images);
-    let worst = |p: &Pose| worst_bead_depth(&study, &beads, 0, p);
+    let worst = |p: &Pose| worst_bead_depth(&study, RADIUS, &beads, 0, p);
     let wide = settings.wide();
     let at_start = register(model, &renderer, &views, start, &wide, None, &mut |_| {}).unwrap();
     let moved = register(model, &renderer, &views, from, &wide, None, &mut |_| {}).unwrap();
@@ -696,6 +791,194 @@ fn wrist_radius_bead_shift() {
         for view in 0..2 {
             let path = PathBuf::from(&dir).join(format!("shifted-cam0{}.png", view + 1));
             save_overlay(&study, model, &moved.pose, view, 0, 120.0, &path);
+        }
+    }
+}
+
+/// The scale test: bone `WRIST_BONE` (default the radius) in frame 0002 registered (levels 3
+/// and 2 or `WRIST_SETTINGS`; `WRIST_SEEDS` starts, default 2, 3 deg / 3 mm from `WRIST_START`,
+/// default the frame-0 row of `assets/wrist/radius_poses.csv`) with its voxel size multiplied
+/// by each `k` of `WRIST_SCALES` along the CT axes named in `WRIST_SCALE_AXES` (default `xyz`).
+/// A common scale error of the lab frame (the calibration cube) or of the voxel size moves a
+/// DRR fit toward or away from both sources while the bead rays still meet: if some `k` puts
+/// the beads inside the bone at an equal or lower cost, that is the offset's cause. Prints per
+/// `k` the costs, the beads' worst and mean depth (mm) and how far the bone centroid moved
+/// from the start pose (in all and toward each source).
+#[test]
+#[ignore]
+fn wrist_voxel_scale_test() {
+    let Some(cfg) = trial() else { return };
+    let mut study = open_study(&cfg).unwrap();
+    let beads = wrist_beads(&study);
+    let bone = bone_env();
+    let original = bone_volume(&study, &bone).clone();
+    let scales: Vec<f64> = std::env::var("WRIST_SCALES")
+        .unwrap_or("0.98,0.99,0.995,1,1.005,1.01,1.02".into())
+        .split(',')
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let axes = std::env::var("WRIST_SCALE_AXES").unwrap_or("xyz".into());
+    let seeds: u64 = std::env::var("WRIST_SEEDS").map_or(2, |f| f.parse().unwrap());
+    let settings = settings_env();
+    let start = match std::env::var_os("WRIST_START") {
+        Some(_) => start_env(&bone, 0),
+        None => {
+            read_pose_csv(Path::new(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/assets/wrist/radius_poses.csv"
+            )))
+            .unwrap()
+            .pose(RADIUS, 0)
+            .expect("a frame-0 radius pose")
+            .pose
+        }
+    };
+    let points = &bead_set(&beads, &bone).lab[0];
+    println!("{bone}, levels {:?}, axes {axes}", settings.levels);
+    println!(
+        "| k | costs | deg / mm between starts | worst bead depth mm | mean bead depth mm | deg / mm from start | toward cam01 / cam02 source mm |"
+    );
+    println!("| --- | --- | --- | --- | --- | --- | --- |");
+    for k in scales {
+        let per_axis = DVec3::from_array([0, 1, 2].map(|a| {
+            if axes.contains(["x", "y", "z"][a]) {
+                k
+            } else {
+                1.0
+            }
+        }));
+        set_volume(&mut study, &bone, rescaled(&original, per_axis));
+        let models = bone_models(
+            &study,
+            std::slice::from_ref(&bone),
+            &BoneModelOptions::default(),
+        )
+        .unwrap();
+        let model = &models[&bone];
+        let pre = PreprocessOptions::default();
+        let runs = runs_from(&study, &bone, model, 0, &start, 1..=seeds, &settings, pre);
+        let best = lowest_cost(&runs);
+        let c = model.centroid_ct();
+        let (spread_deg, spread_mm) = runs
+            .iter()
+            .map(|r| apart_at(c, &r.pose, &best.pose))
+            .fold((0.0, 0.0), |(d, m), (a, b)| {
+                (f64::max(d, a), f64::max(m, b))
+            });
+        let depths = bead_depths(&study, &bone, points, &best.pose);
+        let worst = depths.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let mean = depths.iter().sum::<f64>() / depths.len() as f64;
+        let (deg, mm) = apart_at(c, &start, &best.pose);
+        let moved = best.pose.apply(c) - start.apply(c);
+        let toward: Vec<String> = study
+            .views
+            .iter()
+            .map(|v| {
+                let to_source = (v.camera.center() - start.apply(c)).normalize();
+                format!("{:.2}", moved.dot(to_source))
+            })
+            .collect();
+        let costs: Vec<String> = runs.iter().map(|r| format!("{:.4}", r.cost)).collect();
+        println!(
+            "| {k} | {} | {spread_deg:.2} / {spread_mm:.2} | {worst:.2} | {mean:.2} | {deg:.2} / {mm:.2} | {} |",
+            costs.join(", "),
+            toward.join(" / ")
+        );
+    }
+}
+
+/// How far (px) from column `u` along image row `v` of the image `img` (`width` columns),
+/// walking in direction `dir` (+1 or -1) up to `reach` px, the strongest darkening step lies:
+/// the edge of a bone's shadow in a radiograph (bone is dark). The row is the median of the 21
+/// rows about `v`, so that a bead (~6 px) is not taken for an edge; the step is taken over 4 px,
+/// so that a cortex's sharp edge stands out from the soft tissue's slope.
+fn darkening_edge_px(img: &[f32], width: usize, u: f64, v: f64, dir: i64, reach: i64) -> i64 {
+    let (u0, v0) = (u.round() as i64, v.round() as i64);
+    let at = |x: i64| -> f32 {
+        let mut column: Vec<f32> = (v0 - 10..=v0 + 10)
+            .map(|y| img[y as usize * width + x as usize])
+            .collect();
+        column.sort_by(f32::total_cmp);
+        column[10]
+    };
+    let step = |s: i64| at(u0 + dir * s) - at(u0 + dir * (s + 4));
+    (0..reach)
+        .max_by(|&a, &b| step(a).total_cmp(&step(b)))
+        .expect("reach > 0")
+        + 2
+}
+
+/// Whether the beads lie inside their bone's shadow in the radiographs themselves, which no
+/// calibration or registration enters: for each bead of the radius and ulna clusters in frame
+/// `WRIST_FRAME` (default 0) and each view, how far (px and mm at the bead) along its image row
+/// toward the bone the radiograph's bone edge lies (the strongest darkening step), and where
+/// the model's DRR shadow begins at the bone's pose in `assets/wrist/{radius,ulna}_poses.csv`
+/// (0: the bead's pixel is in it). A bead inside a bone lies inside its shadow in every view.
+#[test]
+#[ignore]
+fn wrist_beads_against_edges() {
+    let Some(cfg) = trial() else { return };
+    let study = open_study(&cfg).unwrap();
+    let frame: usize = std::env::var("WRIST_FRAME").map_or(0, |f| f.parse().unwrap());
+    let beads = wrist_beads(&study);
+    println!(
+        "| bone | bead | view | u, v px | radiograph edge px (mm) | model shadow px (mm) | depth in model mm |"
+    );
+    println!("| --- | --- | --- | --- | --- | --- | --- |");
+    for bone in [RADIUS, ULNA] {
+        let csv = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/wrist"))
+            .join(format!("{}_poses.csv", short_name(bone)));
+        let Ok(table) = read_pose_csv(&csv) else {
+            println!("no {} (skipped)", csv.display());
+            continue;
+        };
+        let pose = table.pose(bone, frame).expect("the frame's pose").pose;
+        let models = bone_models(&study, &[bone.into()], &BoneModelOptions::default()).unwrap();
+        let model = &models[bone];
+        let points = &bead_set(&beads, bone).lab[frame];
+        // The layout itself (lab mm), to tell a manufactured carrier from beads set by hand.
+        println!("{} beads (lab mm): {points:.2?}", short_name(bone));
+        let depths = bead_depths(&study, bone, points, &pose);
+        for (view, v) in study.views.iter().enumerate() {
+            let cam = &v.camera;
+            let width = cam.width as usize;
+            let xray = v.images.frame(frame).expect("the frame loads");
+            let drr = CpuRenderer::new()
+                .render_one(model, &pose, cam, Some(Roi::full(cam, 0)))
+                .expect("the DRR renders");
+            let centre = cam
+                .project(pose.apply(model.centroid_ct()))
+                .expect("in view");
+            for (i, x) in points.iter().enumerate() {
+                let p = cam.project(*x).expect("the bead is in view");
+                let dir = if centre.x > p.x { 1 } else { -1 };
+                let mm = |px: i64| px as f64 * cam.to_camera(*x).z / cam.focal_px().x;
+
+                let shadow = (0..200)
+                    .find(|s| {
+                        let u = (p.x.round() as i64 + dir * s) as usize;
+                        drr.values[p.y.round() as usize * width + u] > 0.0
+                    })
+                    .unwrap_or(200);
+                // Where the bead is in the model's shadow, the strongest step beside it is some
+                // edge inside the bones, not the one the bead lies outside of.
+                let edge = if shadow == 0 {
+                    "in shadow".to_string()
+                } else {
+                    let px = darkening_edge_px(&xray.data, width, p.x, p.y, dir, 80);
+                    format!("{px} ({:.1})", mm(px))
+                };
+                println!(
+                    "| {} | {} | cam0{} | {:.0}, {:.0} | {edge} | {shadow} ({:.1}) | {:.1} |",
+                    short_name(bone),
+                    i + 1,
+                    view + 1,
+                    p.x,
+                    p.y,
+                    mm(shadow),
+                    depths[i]
+                );
+            }
         }
     }
 }
