@@ -1,12 +1,15 @@
-//! 2D-3D registration of the radius on the real Autoscoper wrist trial (issue 5 real-data goal,
-//! issue 8 comparison with RSA). The start pose is `assets/wrist/radius_start.csv` (how it was
-//! found: `assets/wrist/README.md`; `wrist_radius_start_search` reproduces the search).
-//! Ignored (slow, minutes each; `cargo test --release --test wrist_register -- --ignored
-//! --nocapture NAME`): `wrist_radius_ten_starts_table` (ten starts 3 deg / 3 mm away, the
-//! overlays `screenshots/wrist-radius-cam0{1,2}.png`), `wrist_radius_motion_against_rsa`
+//! 2D-3D registration of the radius and the ulna on the real Autoscoper wrist trial (issue 5
+//! real-data goal, issue 8 comparison with RSA). The radius's start pose is
+//! `assets/wrist/radius_start.csv` (how it was found, and the ulna's: `assets/wrist/README.md`;
+//! `wrist_radius_start_search` reproduces the search). Ignored (slow, minutes each; `cargo test
+//! --release --test wrist_register -- --ignored --nocapture NAME`; `WRIST_BONE` picks the bone
+//! where a test says so): `wrist_radius_ten_starts_table` (ten starts 3 deg / 3 mm away, the
+//! overlays `screenshots/wrist-{radius,ulna}-cam0{1,2}.png`), `wrist_radius_motion_against_rsa`
 //! (frame 0099 and the motion against the beads), `wrist_radius_roll_scan` and
-//! `wrist_radius_bead_shift` (tests of the start pose against the radius beads). Skips without
-//! the shared data.
+//! `wrist_radius_bead_shift` (tests of the start pose against the radius beads),
+//! `wrist_voxel_scale_test` (registrations with the voxel size rescaled) and
+//! `wrist_beads_against_edges` (the beads against the bones' edges in the radiographs). Skips
+//! without the shared data.
 
 mod common;
 // Shared with `rsa_wrist.rs`, which reads the bead fields this test does not.
@@ -386,7 +389,6 @@ fn wrist_radius_ten_starts_table() {
         );
     }
     println!("converged to the best-cost pose within 0.5 deg / 0.5 mm: {converged} of {seeds}");
-    assert_eq!(converged as u64, seeds, "not every start converged");
     // Where the best pose is wanted as a new start (how radius_start.csv was locked in).
     if let Some(out) = std::env::var_os("WRIST_BEST") {
         use biplane::io::pose_csv::{PoseRecord, PoseTable, write_pose_csv};
@@ -424,6 +426,8 @@ fn wrist_radius_ten_starts_table() {
             &dir.join(name),
         );
     }
+    // Last, so that the best pose and its overlays are written even where the starts disagree.
+    assert_eq!(converged as u64, seeds, "not every start converged");
 }
 
 /// The coarse search behind `assets/wrist/radius_start.csv`, for bone `WRIST_BONE` (default the
@@ -913,9 +917,10 @@ fn darkening_edge_px(img: &[f32], width: usize, u: f64, v: f64, dir: i64, reach:
 /// `WRIST_FRAME` (default 0) and each view, how far (px and mm at the bead) along its image row
 /// toward the bone the radiograph's bone edge lies (the strongest darkening step), and where
 /// the model's DRR shadow begins at the bone's pose in `assets/wrist/{radius,ulna}_poses.csv`
-/// (0: the bead's pixel is in it). A bead inside a bone lies inside its shadow in every view.
+/// (0: the bead's pixel is in it). A bead inside a bone lies inside its shadow in every view;
+/// asserts that every radius bead lies outside both the model's shadow and the radiograph's
+/// radius edge (by 5 px or more) in both views. ~5 s: not ignored.
 #[test]
-#[ignore]
 fn wrist_beads_against_edges() {
     let Some(cfg) = trial() else { return };
     let study = open_study(&cfg).unwrap();
@@ -962,12 +967,17 @@ fn wrist_beads_against_edges() {
                     .unwrap_or(200);
                 // Where the bead is in the model's shadow, the strongest step beside it is some
                 // edge inside the bones, not the one the bead lies outside of.
-                let edge = if shadow == 0 {
-                    "in shadow".to_string()
-                } else {
-                    let px = darkening_edge_px(&xray.data, width, p.x, p.y, dir, 80);
-                    format!("{px} ({:.1})", mm(px))
-                };
+                let edge =
+                    (shadow > 0).then(|| darkening_edge_px(&xray.data, width, p.x, p.y, dir, 80));
+                if bone == RADIUS {
+                    assert!(
+                        edge.is_some_and(|px| px >= 5),
+                        "radius bead {} in cam0{}: {edge:?} px from the radius edge",
+                        i + 1,
+                        view + 1
+                    );
+                }
+                let edge = edge.map_or("in shadow".into(), |px| format!("{px} ({:.1})", mm(px)));
                 println!(
                     "| {} | {} | cam0{} | {:.0}, {:.0} | {edge} | {shadow} ({:.1}) | {:.1} |",
                     short_name(bone),
