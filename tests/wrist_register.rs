@@ -310,7 +310,7 @@ fn settings_env() -> RegistrationSettings {
 fn start_env(bone: &str, frame: usize) -> Pose {
     match std::env::var_os("WRIST_START") {
         Some(p) => {
-            let table = read_pose_csv(Path::new(&p)).unwrap();
+            let table = read_pose_csv(Path::new(&p)).expect("the start CSV reads");
             let row = table.pose(bone, frame);
             row.or_else(|| table.rows.iter().find(|r| r.bone == bone))
                 .expect("the start CSV has the bone")
@@ -917,9 +917,10 @@ fn darkening_edge_px(img: &[f32], width: usize, u: f64, v: f64, dir: i64, reach:
 /// `WRIST_FRAME` (default 0) and each view, how far (px and mm at the bead) along its image row
 /// toward the bone the radiograph's bone edge lies (the strongest darkening step), and where
 /// the model's DRR shadow begins at the bone's pose in `assets/wrist/{radius,ulna}_poses.csv`
-/// (0: the bead's pixel is in it). A bead inside a bone lies inside its shadow in every view;
-/// asserts that every radius bead lies outside both the model's shadow and the radiograph's
-/// radius edge (by 5 px or more) in both views. ~5 s: not ignored.
+/// (0: the bead's pixel is in it). A bead inside a bone lies inside its shadow in every view, so
+/// one view with the bead outside puts it outside the bone: asserts that each radius bead lies
+/// outside the model's shadow and 5 px or more outside the radiograph's edge in some view (in
+/// 0002 all do in both). ~5 s: not ignored.
 #[test]
 fn wrist_beads_against_edges() {
     let Some(cfg) = trial() else { return };
@@ -930,6 +931,9 @@ fn wrist_beads_against_edges() {
         "| bone | bead | view | u, v px | radiograph edge px (mm) | model shadow px (mm) | depth in model mm |"
     );
     println!("| --- | --- | --- | --- | --- | --- | --- |");
+    // Per radius bead, whether some view shows it 5 px or more outside the radiograph's edge:
+    // one such view puts it outside the bone.
+    let mut outside = vec![false; bead_set(&beads, RADIUS).lab[frame].len()];
     for bone in [RADIUS, ULNA] {
         let csv = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/wrist"))
             .join(format!("{}_poses.csv", short_name(bone)));
@@ -969,13 +973,8 @@ fn wrist_beads_against_edges() {
                 // edge inside the bones, not the one the bead lies outside of.
                 let edge =
                     (shadow > 0).then(|| darkening_edge_px(&xray.data, width, p.x, p.y, dir, 80));
-                if bone == RADIUS {
-                    assert!(
-                        edge.is_some_and(|px| px >= 5),
-                        "radius bead {} in cam0{}: {edge:?} px from the radius edge",
-                        i + 1,
-                        view + 1
-                    );
+                if bone == RADIUS && edge.is_some_and(|px| px >= 5) {
+                    outside[i] = true;
                 }
                 let edge = edge.map_or("in shadow".into(), |px| format!("{px} ({:.1})", mm(px)));
                 println!(
@@ -991,4 +990,8 @@ fn wrist_beads_against_edges() {
             }
         }
     }
+    assert!(
+        outside.iter().all(|&o| o),
+        "radius beads outside in some view: {outside:?}"
+    );
 }
