@@ -231,6 +231,12 @@ fn apart_at(c: DVec3, a: &Pose, b: &Pose) -> (f64, f64) {
     )
 }
 
+/// The model of `bone` in `study` (default options), keyed by its name.
+fn models_of(study: &Study, bone: &str) -> std::collections::BTreeMap<String, BoneModel> {
+    bone_models(study, &[bone.to_string()], &BoneModelOptions::default())
+        .expect("the bone model builds")
+}
+
 /// The bone that `WRIST_BONE` names (default the radius).
 fn bone_env() -> String {
     std::env::var("WRIST_BONE").unwrap_or(RADIUS.into())
@@ -345,7 +351,7 @@ fn wrist_radius_ten_starts_table() {
     let Some(cfg) = trial() else { return };
     let study = open_study(&cfg).unwrap();
     let bone = bone_env();
-    let models = bone_models(&study, std::slice::from_ref(&bone), &Default::default()).unwrap();
+    let models = models_of(&study, &bone);
     let model = &models[&bone];
     let settings = settings_env();
     let pre: PreprocessOptions = json_env("WRIST_PRE");
@@ -460,12 +466,7 @@ fn wrist_radius_start_search() {
             load_tiff_stack(&file, spacing, flip).unwrap(),
         );
     }
-    let models = bone_models(
-        &study,
-        std::slice::from_ref(&bone),
-        &BoneModelOptions::default(),
-    )
-    .unwrap();
+    let models = models_of(&study, &bone);
     let model = &models[&bone];
     let c = model.centroid_ct();
     // Pixels (cam01 u, v, cam02 u, v) on the shaft axis: distal then proximal; CT z of the first.
@@ -627,12 +628,7 @@ fn wrist_radius_motion_against_rsa() {
     let study = open_study(&cfg).unwrap();
     let bone = bone_env();
     let short = short_name(&bone);
-    let models = bone_models(
-        &study,
-        std::slice::from_ref(&bone),
-        &BoneModelOptions::default(),
-    )
-    .unwrap();
+    let models = models_of(&study, &bone);
     let model = &models[&bone];
     let settings = settings_env();
     let seeds: u64 = std::env::var("WRIST_SEEDS").map_or(5, |f| f.parse().unwrap());
@@ -852,12 +848,7 @@ fn wrist_voxel_scale_test() {
             }
         }));
         set_volume(&mut study, &bone, rescaled(&original, per_axis));
-        let models = bone_models(
-            &study,
-            std::slice::from_ref(&bone),
-            &BoneModelOptions::default(),
-        )
-        .unwrap();
+        let models = models_of(&study, &bone);
         let model = &models[&bone];
         let pre = PreprocessOptions::default();
         let runs = runs_from(&study, &bone, model, 0, &start, 1..=seeds, &settings, pre);
