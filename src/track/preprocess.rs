@@ -3,8 +3,6 @@
 //! the circular field-of-view and border masks, and the image pyramid (2x2 block means) whose
 //! pixel grid matches the DRR resolution levels of `crate::drr`.
 
-use glam::DVec2;
-
 use crate::drr::BoneModelOptions;
 use crate::model::XrayFrame;
 use crate::phantom::blur::gaussian_blur;
@@ -141,49 +139,6 @@ impl Preprocessed {
     }
 }
 
-impl Preprocessed {
-    /// Marks the pixels within `radius_px` (full-resolution px) of each of `centres` unusable
-    /// at every level (a coarse pixel is usable when all its source pixels are, as in the
-    /// pyramid). Used for filled-in beads: the fill is smooth where the bone behind the bead
-    /// has edges and texture, so scoring those pixels would pull the match.
-    pub fn exclude_discs(&mut self, centres: &[DVec2], radius_px: f64) {
-        let Some(full) = self.levels.first_mut() else {
-            return;
-        };
-        let (w, h) = (full.width, full.height);
-        for c in centres {
-            let (u0, u1) = span(c.x, radius_px, w);
-            let (v0, v1) = span(c.y, radius_px, h);
-            for v in v0..v1 {
-                for u in u0..u1 {
-                    if in_circle((c.x, c.y, radius_px), u, v) {
-                        full.mask[u + w * v] = false;
-                    }
-                }
-            }
-        }
-        for l in 1..self.levels.len() {
-            let (finer, coarser) = self.levels.split_at_mut(l);
-            let (fine, coarse) = (&finer[l - 1], &mut coarser[0]);
-            for q in 0..coarse.height {
-                for p in 0..coarse.width {
-                    let usable = (2 * q..(2 * q + 2).min(fine.height)).all(|v| {
-                        (2 * p..(2 * p + 2).min(fine.width)).all(|u| fine.mask[u + fine.width * v])
-                    });
-                    coarse.mask[p + coarse.width * q] &= usable;
-                }
-            }
-        }
-    }
-}
-
-/// The pixel range `[lo, hi)` within `n` pixels that covers `centre +- radius`.
-fn span(centre: f64, radius: f64, n: usize) -> (usize, usize) {
-    let lo = (centre - radius).floor().max(0.0) as usize;
-    let hi = ((centre + radius).ceil() + 1.0).clamp(0.0, n as f64) as usize;
-    (lo.min(n), hi)
-}
-
 /// Subtracts from `values` (w x h) its Gaussian-weighted local mean over the `mask`ed pixels
 /// (normalised convolution), with standard deviation `sigma_px`; pixels outside the mask
 /// are left as they are.
@@ -318,28 +273,6 @@ mod tests {
         assert_eq!((pre.levels[2].width, pre.levels[2].height), (16, 12));
         let l1 = &pre.levels[1];
         assert!((l1.values[15 + 32 * 11] - 4.0f32.ln()).abs() < 1e-6);
-    }
-
-    #[test]
-    fn excluded_discs_leave_every_level_and_nothing_else() {
-        let mut pre = Preprocessed::new(&frame(), 3, &PreprocessOptions::default());
-        let before = pre.clone();
-        pre.exclude_discs(&[DVec2::new(30.0, 22.0)], 2.0);
-        let l0 = &pre.levels[0];
-        let changed: Vec<usize> = (0..l0.mask.len())
-            .filter(|&i| l0.mask[i] != before.levels[0].mask[i])
-            .collect();
-        // The 13 pixel centres within 2 px of (30, 22), all inside the field before.
-        assert_eq!(changed.len(), 13, "{changed:?}");
-        assert!(changed.iter().all(|&i| {
-            let (u, v) = ((i % 64) as f64, (i / 64) as f64);
-            (u - 30.0).powi(2) + (v - 22.0).powi(2) <= 4.0
-        }));
-        // Coarser pixels over the disc go too ((15, 11) at level 1, (7, 5) at level 2); their
-        // neighbours away from it stay.
-        assert!(!pre.levels[1].mask[15 + 32 * 11] && pre.levels[1].mask[17 + 32 * 11]);
-        assert!(!pre.levels[2].mask[7 + 16 * 5] && pre.levels[2].mask[9 + 16 * 5]);
-        assert_eq!(pre.levels[1].values, before.levels[1].values);
     }
 
     #[test]

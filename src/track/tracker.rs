@@ -155,14 +155,10 @@ pub fn load_frame(ctx: &TrackContext<'_>, frame: usize) -> Result<Vec<Preprocess
         .enumerate()
         .map(|(i, v)| {
             let mut f = v.images.frame(frame)?;
-            let Some((px, count)) = ctx.beads else {
-                return Ok(Preprocessed::new(&f, levels, &ctx.preprocess));
-            };
-            let diameter_px = px[i.min(1)];
-            let beads = remove_beads(std::sync::Arc::make_mut(&mut f), diameter_px, count);
-            let mut pre = Preprocessed::new(&f, levels, &ctx.preprocess);
-            pre.exclude_discs(&beads, inpaint_radius_px(diameter_px));
-            Ok(pre)
+            if let Some((px, count)) = ctx.beads {
+                remove_beads(std::sync::Arc::make_mut(&mut f), px[i.min(1)], count);
+            }
+            Ok(Preprocessed::new(&f, levels, &ctx.preprocess))
         })
         .collect()
 }
@@ -283,8 +279,8 @@ pub fn track(
 /// surroundings. Steel beads of one size stand out alike, hundreds of noise levels above
 /// their surroundings, while bone texture reaches tens: a detection counts as a bead when it
 /// is at least a third as strong as the strongest one (on the demo the sixth bead is at 0.6
-/// of the first and the best non-bead at 0.2-0.3). Returns the filled centres (px).
-fn remove_beads(frame: &mut XrayFrame, diameter_px: f64, count: usize) -> Vec<DVec2> {
+/// of the first and the best non-bead at 0.2-0.3).
+fn remove_beads(frame: &mut XrayFrame, diameter_px: f64, count: usize) {
     let (w, h) = (frame.width as usize, frame.height as usize);
     let found = detect_beads(
         &frame.data,
@@ -306,7 +302,6 @@ fn remove_beads(frame: &mut XrayFrame, diameter_px: f64, count: usize) -> Vec<DV
         &centres,
         inpaint_radius_px(diameter_px),
     );
-    centres
 }
 
 /// Where a bone is expected in a frame, from its history (constant velocity) or its start.
