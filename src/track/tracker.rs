@@ -2,8 +2,9 @@
 //! once, every bone starts from its last good pose, its constant-velocity prediction, or the
 //! better scoring of the two (`RegistrationSettings::start`; the first frame from its start
 //! pose / keyframe),
-//! later views are compensated for the bone's motion during their exposure delay, and every
-//! result gets a status. A suspect or failed frame is retried once with a wide search from the
+//! later views are compensated for the bone's motion during their exposure delay (by default
+//! the velocity each candidate implies since the bone's last good frame:
+//! `RegistrationSettings::lag_from`), and every result gets a status. A suspect or failed frame is retried once with a wide search from the
 //! last good pose.
 //!
 //! The "suspect" rule: a frame is suspect when its cost exceeds `1.5 x` the median of the last
@@ -493,7 +494,7 @@ fn track_one(
     let lags = candidate_lags(
         ctx.settings,
         ctx.study,
-        good.last().copied().filter(|_| !first),
+        last_good(history),
         frame,
         pivot_ct,
         || predicted.lags(ctx.study, pivot_ct),
