@@ -10,7 +10,7 @@ use std::path::Path;
 use glam::DVec3;
 
 use crate::drr::DrrRenderer;
-use crate::optim::PoseParameters;
+use crate::optim::{PoseParameters, parabola_vertex};
 use crate::track::preprocess::PreprocessOptions;
 use crate::track::{Objective, RegistrationSettings, TrackError};
 
@@ -116,7 +116,7 @@ pub fn run_scan(
                 cost_at_truth: costs[mid],
                 rise: rise_per_view.iter().sum(),
                 rise_per_view,
-                minimum_at: parabola_minimum(&offsets, &costs),
+                minimum_at: parabola_vertex(&offsets, &costs),
             });
         }
     }
@@ -128,24 +128,6 @@ fn parameters(v: DVec3, rotation: bool) -> Vec<f64> {
     let zero = DVec3::ZERO;
     let (r, t) = if rotation { (v, zero) } else { (zero, v) };
     vec![r.x, r.y, r.z, t.x, t.y, t.z]
-}
-
-/// Where the least-squares parabola through `(x, y)` has its minimum, for `x` symmetric
-/// about zero; `None` when it opens downwards or is flat.
-fn parabola_minimum(x: &[f64], y: &[f64]) -> Option<f64> {
-    let n = x.len() as f64;
-    let sum = |f: &dyn Fn(f64, f64) -> f64| x.iter().zip(y).map(|(&a, &b)| f(a, b)).sum::<f64>();
-    let (s2, s4) = (sum(&|a, _| a * a), sum(&|a, _| a.powi(4)));
-    let (sy, sxy, sx2y) = (sum(&|_, b| b), sum(&|a, b| a * b), sum(&|a, b| a * a * b));
-    // With odd moments zero: y = a x^2 + b x + c, b = sxy / s2, and (a, c) from
-    // [s4 s2; s2 n] [a c]^T = [sx2y sy]^T.
-    let det = s4 * n - s2 * s2;
-    if det.abs() < f64::EPSILON || s2 <= 0.0 {
-        return None;
-    }
-    let a = (sx2y * n - s2 * sy) / det;
-    let b = sxy / s2;
-    (a > 1e-12).then(|| -b / (2.0 * a))
 }
 
 /// The scan as a text table.
@@ -168,19 +150,4 @@ pub fn format_scan(rows: &[ScanRow], step: f64) -> String {
         let _ = writeln!(out, " {:>10.5} {min:>10}", r.rise);
     }
     out
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_parabola_minimum_is_found_off_centre() {
-        let x: Vec<f64> = (-3..=3).map(f64::from).collect();
-        let y: Vec<f64> = x.iter().map(|v| 2.0 * (v - 0.4).powi(2) + 1.0).collect();
-        let m = parabola_minimum(&x, &y).unwrap();
-        assert!((m - 0.4).abs() < 1e-9, "{m}");
-        let flat: Vec<f64> = x.iter().map(|v| -v * v).collect();
-        assert_eq!(parabola_minimum(&x, &flat), None);
-    }
 }

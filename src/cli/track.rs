@@ -14,7 +14,7 @@ use rand_chacha::rand_core::SeedableRng;
 use rand_distr::{Distribution, UnitSphere};
 
 use super::open::open_study;
-use crate::drr::{BoneModelOptions, DrrRenderer};
+use crate::drr::DrrRenderer;
 use crate::io::pose_csv::{PoseCsvAppender, PoseRecord, PoseTable, read_pose_csv};
 use crate::model::Pose;
 use crate::track::preprocess::PreprocessOptions;
@@ -167,27 +167,32 @@ pub fn run_register(
     renderer: &dyn DrrRenderer,
 ) -> Result<RegisterReport, TrackError> {
     let study = open_study(study_path)?;
-    let models = bone_models(&study, &[bone.to_string()], &BoneModelOptions::default())?;
+    let preprocess = PreprocessOptions::default();
+    let models = bone_models(
+        &study,
+        &[bone.to_string()],
+        &preprocess.bone_model_options(),
+    )?;
     let model = &models[bone];
-    let truth = read_pose_csv(&truth_path(study_path))
-        .ok()
-        .and_then(|t| t.pose(bone, frame).map(|r| r.pose));
     let init_path = init.table_path(study_path);
+    let init_table = read_pose_csv(&init_path)?;
+    // The demo truth, for the errors; it is often the start's own table.
+    let truth_file = truth_path(study_path);
+    let pose_in = |t: &PoseTable| t.pose(bone, frame).map(|r| r.pose);
+    let truth = if init_path == truth_file {
+        pose_in(&init_table)
+    } else {
+        read_pose_csv(&truth_file).ok().as_ref().and_then(pose_in)
+    };
     let start = init.start_pose(
-        &read_pose_csv(&init_path)?,
+        &init_table,
         &init_path,
         bone,
         frame,
         model.centroid_ct(),
         seed,
     )?;
-    let ctx = TrackContext::new(
-        &study,
-        &models,
-        renderer,
-        settings,
-        PreprocessOptions::default(),
-    );
+    let ctx = TrackContext::new(&study, &models, renderer, settings, preprocess);
     let images = load_frame(&ctx, frame)?;
     let views = simultaneous_views(study.views.iter().map(|v| &v.camera), &images);
     let started = Instant::now();

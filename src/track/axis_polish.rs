@@ -8,6 +8,7 @@
 use glam::DVec3;
 
 use crate::model::Pose;
+use crate::optim::parabola_vertex;
 
 use super::TrackError;
 use super::objective::Objective;
@@ -109,47 +110,12 @@ fn argmin(tried: &[(f64, f64)]) -> usize {
         .map_or(0, |(i, _)| i)
 }
 
-/// The vertex of the least-squares parabola through `(x, y)`, when it opens upwards.
-fn parabola_vertex(x: &[f64], y: &[f64]) -> Option<f64> {
-    // Normal equations of y = a + b x + c x^2, centred on the mean x for conditioning.
-    let n = x.len() as f64;
-    let mx = x.iter().sum::<f64>() / n;
-    let mut s = [0.0; 5];
-    let mut t = [0.0; 3];
-    for (&xi, &yi) in x.iter().zip(y) {
-        let u = xi - mx;
-        let mut p = 1.0;
-        for (k, sk) in s.iter_mut().enumerate() {
-            *sk += p;
-            if k < 3 {
-                t[k] += p * yi;
-            }
-            p *= u;
-        }
-    }
-    let m = glam::DMat3::from_cols_array(&[s[0], s[1], s[2], s[1], s[2], s[3], s[2], s[3], s[4]]);
-    if m.determinant().abs() < 1e-12 {
-        return None;
-    }
-    let abc = m.inverse() * DVec3::from_array(t);
-    (abc.z > 0.0).then(|| mx - abc.y / (2.0 * abc.z))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn the_parabola_vertex_is_found_and_a_hill_is_refused() {
-        let x = [-2.0, -1.0, 0.0, 1.0, 2.0];
-        let y: Vec<f64> = x
-            .iter()
-            .map(|v| 3.0 + 0.5 * (v - 0.7) * (v - 0.7))
-            .collect();
-        let v = parabola_vertex(&x, &y).expect("opens upwards");
-        assert!((v - 0.7).abs() < 1e-9, "{v}");
-        let hill: Vec<f64> = y.iter().map(|v| -v).collect();
-        assert_eq!(parabola_vertex(&x, &hill), None);
+    fn argmin_skips_nan() {
         assert_eq!(
             argmin(&[(0.0, 3.0), (1.0, f64::NAN), (2.0, 1.0), (3.0, 2.0)]),
             2

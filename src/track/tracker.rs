@@ -4,8 +4,8 @@
 //! pose / keyframe),
 //! later views are compensated for the bone's motion during their exposure delay (by default
 //! the velocity each candidate implies since the bone's last good frame:
-//! `RegistrationSettings::lag_from`), and every result gets a status. A suspect or failed frame is retried once with a wide search from the
-//! last good pose.
+//! `RegistrationSettings::lag_from`), and every result gets a status. A suspect or failed
+//! frame is retried once with a wide search from the last good pose.
 //!
 //! The "suspect" rule: a frame is suspect when its cost exceeds `1.5 x` the median of the last
 //! eight costs plus 0.02 (the optimiser fell into another basin: the match got visibly worse),
