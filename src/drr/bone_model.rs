@@ -38,6 +38,25 @@ pub struct BoneModelOptions {
     /// Replace metal beads found in the CT by the surrounding tissue before cutting out the
     /// bone (done by `track::bone_models`, which knows how to find them).
     pub inpaint_beads: bool,
+    /// The tissue the bone displaces (see [`DisplacedTissue`]).
+    pub displaced: DisplacedTissue,
+}
+
+/// What a bone model subtracts from its voxels: in a radiograph the bone takes the place of
+/// soft tissue, so the contrast it adds is its attenuation in excess of that tissue. With a
+/// tissue value, each bone voxel carries only that excess, and so do the unlabelled voxels
+/// touching the bone and no other bone (its partial-volume rim, which majority labels leave
+/// out), where the excess is positive.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DisplacedTissue {
+    /// Nothing: the bone's own attenuation (its rim left out).
+    None,
+    /// The median CT value of the soft tissue around the bone: the unlabelled voxels of its
+    /// box and margin beyond the rim, above -500 HU (not air).
+    Auto,
+    /// This CT value (HU).
+    Hu(f32),
 }
 
 impl Default for BoneModelOptions {
@@ -47,6 +66,7 @@ impl Default for BoneModelOptions {
             keep_soft_tissue: false,
             bone_boost: 1.0,
             inpaint_beads: true,
+            displaced: DisplacedTissue::None,
         }
     }
 }
@@ -82,6 +102,36 @@ fn check_len(v: &Volume) -> Result<(), DrrError> {
     Ok(())
 }
 
+/// The index box `lo..=hi` grown by `margin_mm` (at least one voxel) and clipped to `v`, as
+/// start and end (exclusive) indices.
+fn grown_box(
+    v: &Volume,
+    lo: [usize; 3],
+    hi: [usize; 3],
+    margin_mm: f64,
+) -> ([usize; 3], [usize; 3]) {
+    let grow = margin_voxels(v, margin_mm);
+    (
+        std::array::from_fn(|a| lo[a].saturating_sub(grow[a])),
+        std::array::from_fn(|a| (hi[a] + grow[a] + 1).min(v.dims[a])),
+    )
+}
+
+/// A margin of `margin_mm` in voxels of `v` along each axis, at least one (so the trilinear
+/// profile reaches zero inside a crop and every axis has the two voxels interpolation needs).
+fn margin_voxels(v: &Volume, margin_mm: f64) -> [usize; 3] {
+    std::array::from_fn(|a| ((margin_mm / v.spacing[a]).ceil() as usize).max(1))
+}
+
+/// The median of `values` (reordered), `None` when empty.
+fn median(values: &mut [f32]) -> Option<f32> {
+    if values.is_empty() {
+        return None;
+    }
+    let mid = values.len() / 2;
+    Some(*values.select_nth_unstable_by(mid, f32::total_cmp).1)
+}
+
 /// Source of unique model ids, so a GPU renderer can keep a model's upload while it lives.
 static NEXT_MODEL_ID: AtomicU64 = AtomicU64::new(1);
 
@@ -115,12 +165,54 @@ impl BoneModel {
         let ((lo, hi), _) = labels
             .index_box(label)
             .ok_or(DrrError::LabelNotFound { label })?;
+        let [nx, ny, nz] = ct.dims;
+        // Whether unlabelled voxel `n` touches (26-neighbourhood) a voxel of the bone and none
+        // of another bone (a voxel between two bones holds some of each).
+        let rim = |n: usize| {
+            let (i, j, k) = (n % nx, (n / nx) % ny, n / (nx * ny));
+            let near = |c: usize, d: usize| c.saturating_sub(1)..=(c + 1).min(d - 1);
+            let mut touches = false;
+            for kk in near(k, nz) {
+                for jj in near(j, ny) {
+                    for ii in near(i, nx) {
+                        match labels.data[ii + nx * (jj + ny * kk)] {
+                            0 => {}
+                            l if l == label => touches = true,
+                            _ => return false,
+                        }
+                    }
+                }
+            }
+            touches
+        };
+        let tissue_hu = match options.displaced {
+            DisplacedTissue::None => None,
+            DisplacedTissue::Hu(hu) => Some(hu),
+            DisplacedTissue::Auto => {
+                let (start, end) = grown_box(ct, lo, hi, options.margin_mm);
+                let mut around = Vec::new();
+                for k in start[2]..end[2] {
+                    for j in start[1]..end[1] {
+                        for i in start[0]..end[0] {
+                            let n = i + nx * (j + ny * k);
+                            if labels.data[n] == 0 && ct.data[n] > -500.0 && !rim(n) {
+                                around.push(ct.data[n]);
+                            }
+                        }
+                    }
+                }
+                median(&mut around)
+            }
+        };
+        let base = tissue_hu.map_or(0.0, hu_to_mu);
         Self::crop(ct, lo, hi, options, |n| {
             let mu = hu_to_mu(ct.data[n]);
             if labels.data[n] == label {
-                (mu * options.bone_boost, true)
+                ((mu - base).max(0.0) * options.bone_boost, true)
             } else if options.keep_soft_tissue {
                 (mu, false)
+            } else if tissue_hu.is_some() && labels.data[n] == 0 && rim(n) {
+                ((mu - base).max(0.0) * options.bone_boost, false)
             } else {
                 (0.0, false)
             }
@@ -204,10 +296,7 @@ impl BoneModel {
         options: &BoneModelOptions,
         voxel: impl Fn(usize) -> (f32, bool),
     ) -> Result<Self, DrrError> {
-        // At least one voxel of margin, so the trilinear profile reaches zero inside the box
-        // and every axis has the two voxels trilinear interpolation needs.
-        let margin: [i64; 3] =
-            std::array::from_fn(|a| ((options.margin_mm / source.spacing[a]).ceil() as i64).max(1));
+        let margin = margin_voxels(source, options.margin_mm).map(|m| m as i64);
         let start: [i64; 3] = std::array::from_fn(|a| lo[a] as i64 - margin[a]);
         let dims: [usize; 3] =
             std::array::from_fn(|a| (hi[a] - lo[a]) + 1 + 2 * margin[a] as usize);

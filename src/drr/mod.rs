@@ -29,7 +29,7 @@ mod siddon;
 #[cfg(test)]
 mod tests;
 
-pub use bone_model::{BoneModel, BoneModelOptions};
+pub use bone_model::{BoneModel, BoneModelOptions, DisplacedTissue};
 pub use cpu::CpuRenderer;
 pub use gpu::GpuRenderer;
 

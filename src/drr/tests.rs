@@ -190,6 +190,67 @@ fn crops_the_labelled_voxels_plus_margin_on_the_ct_grid() {
 }
 
 #[test]
+fn displaced_tissue_leaves_the_excess_and_takes_in_the_rim() {
+    let (mut ct, mut labels) = labelled_ct();
+    let at = |i: usize, j: usize, k: usize| i + 20 * (j + 16 * k);
+    ct.data[at(10, 5, 4)] = 500.0; // rim: half bone
+    ct.data[at(4, 5, 4)] = 500.0; // rim, but touching another bone too
+    labels.data[at(3, 5, 4)] = 5;
+    ct.data[at(7, 8, 4)] = -50.0; // rim, below the displaced tissue
+    let options = BoneModelOptions {
+        margin_mm: 1.0,
+        displaced: DisplacedTissue::Hu(0.0),
+        ..Default::default()
+    };
+    let m = BoneModel::from_labels(&ct, &labels, 3, &options).unwrap();
+    // Model index = CT index - (3, 2, 2).
+    let v = |i: usize, j: usize, k: usize| m.volume().get(i - 3, j - 2, k - 2);
+    assert!(
+        (v(7, 5, 4) - 0.02).abs() < 1e-8,
+        "bone: 0.04 - 0.02 of tissue"
+    );
+    assert!((v(10, 5, 4) - 0.01).abs() < 1e-8, "rim: its excess");
+    assert_eq!(v(4, 5, 4), 0.0, "a rim voxel shared with another bone");
+    assert_eq!(v(7, 8, 4), 0.0, "no negative excess");
+    assert_eq!(v(11, 5, 4), 0.0, "beyond the rim");
+    // The centroid is still that of the labelled voxels.
+    assert!((m.centroid_ct() - ct.ct_point(DVec3::new(7.0, 5.5, 4.5))).length() < 1e-9);
+    let plain = BoneModel::from_labels(
+        &ct,
+        &labels,
+        3,
+        &BoneModelOptions {
+            margin_mm: 1.0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let p = |i: usize, j: usize, k: usize| plain.volume().get(i - 3, j - 2, k - 2);
+    assert!((p(7, 5, 4) - 0.04).abs() < 1e-8);
+    assert_eq!(p(10, 5, 4), 0.0, "without it the rim is left out");
+    // Auto: soft tissue of 40 HU around the bone, one voxel of air in it.
+    for (n, hu) in ct.data.iter_mut().enumerate() {
+        if labels.data[n] == 0 && *hu == 0.0 {
+            *hu = 40.0;
+        }
+    }
+    ct.data[at(11, 6, 4)] = -1000.0;
+    let auto = BoneModel::from_labels(
+        &ct,
+        &labels,
+        3,
+        &BoneModelOptions {
+            margin_mm: 1.0,
+            displaced: DisplacedTissue::Auto,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let bone = auto.volume().get(7 - 3, 5 - 2, 4 - 2);
+    assert!((bone - (0.04 - hu_to_mu(40.0))).abs() < 1e-7, "{bone}");
+}
+
+#[test]
 fn a_crop_reaching_past_the_ct_reads_zero_there() {
     let (ct, mut labels) = labelled_ct();
     labels.data[0] = 9; // voxel (0, 0, 0), at the CT corner
