@@ -24,6 +24,12 @@ pub struct CmaOptions {
     pub lower: Vec<f64>,
     /// Per-parameter upper bounds (empty: unbounded).
     pub upper: Vec<f64>,
+    /// Starting shape of the search distribution, an `n x n` covariance (row-major, e.g. the
+    /// [`Minimum::shape`] of an earlier run on a similar problem: a warm start that need not
+    /// learn the problem's conditioning again); scaled to trace `n`, so `sigma` keeps its
+    /// meaning as the mean step. `None` (or one that is not symmetric positive definite): the
+    /// identity.
+    pub shape: Option<Vec<f64>>,
 }
 
 impl Default for CmaOptions {
@@ -33,6 +39,7 @@ impl Default for CmaOptions {
             seed: 1,
             lower: Vec::new(),
             upper: Vec::new(),
+            shape: None,
         }
     }
 }
@@ -84,6 +91,9 @@ pub struct Minimum {
     pub evaluations: usize,
     /// Why it stopped.
     pub reason: StopReason,
+    /// The final covariance of the search distribution, row-major, scaled to trace `n` (see
+    /// [`CmaOptions::shape`]).
+    pub shape: Vec<f64>,
 }
 
 /// State of a CMA-ES run. Call [`CmaEs::ask`] for a population, evaluate it, then
@@ -138,7 +148,7 @@ impl CmaEs {
         let cmu = (1.0 - c1).min(2.0 * (mueff - 2.0 + 1.0 / mueff) / ((nf + 2.0).powi(2) + mueff));
         let damps = 1.0 + 2.0 * (((mueff - 1.0) / (nf + 1.0)).sqrt() - 1.0).max(0.0) + cs;
         let chi_n = nf.sqrt() * (1.0 - 1.0 / (4.0 * nf) + 1.0 / (21.0 * nf * nf));
-        Self {
+        let mut es = Self {
             n,
             lambda,
             weights,
@@ -164,7 +174,20 @@ impl CmaEs {
             evaluations: 0,
             best: None,
             recent_best: Vec::new(),
+        };
+        if let Some(c) = options.shape.as_deref().and_then(|c| trace_scaled(c, n)) {
+            es.c = c;
+            es.decompose();
         }
+        es
+    }
+
+    /// The covariance of the search distribution, row-major, scaled to trace `n`.
+    pub fn shape(&self) -> Vec<f64> {
+        trace_scaled(self.c.transpose().as_slice(), self.n).map_or_else(
+            || DMatrix::<f64>::identity(self.n, self.n).as_slice().to_vec(),
+            |c| c.as_slice().to_vec(),
+        )
     }
 
     /// Population size.
@@ -314,6 +337,21 @@ impl CmaEs {
     }
 }
 
+/// `c` (`n x n`, row-major) as a matrix scaled to trace `n`, if it is finite, symmetric and
+/// positive definite.
+fn trace_scaled(c: &[f64], n: usize) -> Option<DMatrix<f64>> {
+    if c.len() != n * n || c.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let m = DMatrix::from_row_slice(n, n, c);
+    let scale = m.trace();
+    let symmetric = (&m - m.transpose()).amax() <= 1e-9 * m.amax();
+    if !(scale > 0.0 && symmetric && SymmetricEigen::new(m.clone()).eigenvalues.min() > 0.0) {
+        return None;
+    }
+    Some(m * (n as f64 / scale))
+}
+
 /// Minimises a batch objective (`f` gets a whole population, returns one value per member)
 /// from `start` with step `sigma`. `cancel` is checked before every generation, so a raised
 /// flag ends the run within one generation.
@@ -345,6 +383,7 @@ pub fn minimize(
         generations: es.generation(),
         evaluations: es.evaluations(),
         reason,
+        shape: es.shape(),
     }
 }
 
@@ -386,6 +425,65 @@ mod tests {
         );
         assert!(m.value < 1e-8, "{m:?}");
         assert!(m.reason != StopReason::MaxGenerations, "{m:?}");
+    }
+
+    #[test]
+    fn a_warm_start_from_the_learned_shape_converges_sooner() {
+        // Like frame-to-frame tracking: the same ill-conditioned (1e4) cost each time, the
+        // start off by the same cost along every axis (far along the weak ones).
+        let weight = |i: usize| 1e4f64.powf(i as f64 / 5.0);
+        let cost = |x: &[f64]| -> f64 {
+            x.iter()
+                .enumerate()
+                .map(|(i, v)| weight(i) * (v - 1.0).powi(2))
+                .sum()
+        };
+        let start: Vec<f64> = (0..6).map(|i| 1.0 + 1.0 / weight(i).sqrt()).collect();
+        let until = |target: f64, shape: Option<Vec<f64>>| {
+            let mut es = CmaEs::new(
+                &start,
+                1.0,
+                &CmaOptions {
+                    shape,
+                    ..CmaOptions::default()
+                },
+            );
+            while es.best().is_none_or(|b| b.1 > target) && es.generation() < 2000 {
+                let values: Vec<f64> = es.ask().iter().map(|x| cost(x)).collect();
+                es.tell(&values);
+            }
+            es
+        };
+        let cold = until(1e-6, None);
+        let trace: f64 = (0..6).map(|i| cold.shape()[i * 7]).sum();
+        assert!((trace - 6.0).abs() < 1e-9, "{trace}");
+        let warm = until(1e-6, Some(cold.shape()));
+        assert!(
+            2 * warm.generation() < cold.generation(),
+            "warm {} against cold {} generations",
+            warm.generation(),
+            cold.generation()
+        );
+    }
+
+    #[test]
+    fn a_shape_that_is_not_a_covariance_is_the_identity() {
+        for bad in [
+            vec![1.0; 4],
+            vec![1.0, 2.0, 0.0, 1.0],
+            vec![f64::NAN; 4],
+            vec![1.0; 3],
+        ] {
+            let es = CmaEs::new(
+                &[0.0, 0.0],
+                1.0,
+                &CmaOptions {
+                    shape: Some(bad.clone()),
+                    ..CmaOptions::default()
+                },
+            );
+            assert_eq!(es.shape(), vec![1.0, 0.0, 0.0, 1.0], "{bad:?}");
+        }
     }
 
     #[test]

@@ -14,6 +14,7 @@ pub use objective::{ExposureLag, Objective, ViewFrame, simultaneous_views};
 pub use protocol::{FrameResult, FrameStatus, TrackEvent, TrackJob};
 pub use register::{
     FrameStart, LagSource, Registration, RegistrationSettings, RotationUnits, register,
+    register_warm,
 };
 pub use tracker::{TrackContext, bone_models, track};
 

@@ -3,7 +3,7 @@
 //! the circular field-of-view and border masks, and the image pyramid (2x2 block means) whose
 //! pixel grid matches the DRR resolution levels of `crate::drr`.
 
-use crate::drr::BoneModelOptions;
+use crate::drr::{BoneModelOptions, DisplacedTissue};
 use crate::model::XrayFrame;
 use crate::phantom::blur::gaussian_blur;
 
@@ -32,6 +32,9 @@ pub struct PreprocessOptions {
     /// It takes out what the bone DRRs do not model and that varies slowly across the
     /// image: soft-tissue thickness, scatter, the heel effect.
     pub background_sigma_px: f64,
+    /// The soft tissue the bones displace: with one, the bone models carry only their
+    /// attenuation in excess of it, with their partial-volume rim ([`DisplacedTissue`]).
+    pub displaced: DisplacedTissue,
 }
 
 impl Default for PreprocessOptions {
@@ -44,6 +47,7 @@ impl Default for PreprocessOptions {
             inpaint_beads: true,
             bead_mm: 1.5,
             background_sigma_px: 0.0,
+            displaced: DisplacedTissue::None,
         }
     }
 }
@@ -54,6 +58,7 @@ impl PreprocessOptions {
     pub fn bone_model_options(&self) -> BoneModelOptions {
         BoneModelOptions {
             inpaint_beads: self.inpaint_beads,
+            displaced: self.displaced,
             ..BoneModelOptions::default()
         }
     }

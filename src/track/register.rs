@@ -58,6 +58,11 @@ pub struct RegistrationSettings {
     /// few times the cost of the polish's ~15 evaluations (full demo, frames 5-10: ulna
     /// 0.2-0.3 deg against 0.5-1.0 at the search's own level).
     pub axis_polish_level: Option<u32>,
+    /// Tracking only: start each level's search in a frame with the shape its search
+    /// distribution had at the end of the same level in the bone's last good frame (CMA-ES
+    /// warm start), so the search need not learn again how weakly the cost holds the turn
+    /// about a long bone's axis.
+    pub warm_start: bool,
 }
 
 /// Where tracking starts the search in a frame once the bone's velocity is known (the
@@ -107,6 +112,7 @@ impl Default for RegistrationSettings {
             rotation_units: RotationUnits::Degrees,
             axis_polish_deg: 6.0,
             axis_polish_level: None,
+            warm_start: false,
         }
     }
 }
@@ -165,6 +171,11 @@ pub struct Registration {
     /// search: the turn about the axis is not pinned down (see
     /// [`super::axis_polish::Polished::unresolved`]).
     pub axis_unresolved: bool,
+    /// The search distribution's final shape at each pyramid level (in the order of
+    /// `settings.levels`; at a level of several runs the best run's, and with restarts the
+    /// finer levels hold the last candidate's refinement), for a warm start of the next
+    /// frame ([`register_warm`]).
+    pub shapes: Vec<Vec<f64>>,
 }
 
 /// Registers `model` to `views` starting from `start`. `on_generation` receives the best cost
@@ -183,6 +194,31 @@ pub fn register(
     cancel: Option<&AtomicBool>,
     on_generation: &mut dyn FnMut(f64),
 ) -> Result<Registration, TrackError> {
+    register_warm(
+        model,
+        renderer,
+        views,
+        start,
+        settings,
+        &[],
+        cancel,
+        on_generation,
+    )
+}
+
+/// [`register`] with each level's search starting from `shapes[level index]` (an earlier
+/// [`Registration::shapes`]) where one is given.
+#[allow(clippy::too_many_arguments)]
+pub fn register_warm(
+    model: &BoneModel,
+    renderer: &dyn DrrRenderer,
+    views: &[ViewFrame<'_>],
+    start: Pose,
+    settings: &RegistrationSettings,
+    shapes: &[Vec<f64>],
+    cancel: Option<&AtomicBool>,
+    on_generation: &mut dyn FnMut(f64),
+) -> Result<Registration, TrackError> {
     let levels = if settings.levels.is_empty() {
         vec![0]
     } else {
@@ -197,6 +233,8 @@ pub fn register(
         cancel,
         on_generation,
         evaluations: 0,
+        prior: shapes,
+        shapes: vec![Vec::new(); levels.len()],
     };
     let first = search.level(0, start, settings.sigma, 1 + settings.restarts)?;
     let mut candidates = first.candidates;
@@ -264,6 +302,10 @@ struct Search<'a, 'v> {
     cancel: Option<&'a AtomicBool>,
     on_generation: &'a mut dyn FnMut(f64),
     evaluations: usize,
+    /// The starting shape of each level's search distribution (may be short or empty).
+    prior: &'a [Vec<f64>],
+    /// The final shape of each level's search (the best run's).
+    shapes: Vec<Vec<f64>>,
 }
 
 impl<'a> Search<'a, '_> {
@@ -303,6 +345,7 @@ impl<'a> Search<'a, '_> {
                 seed: settings.seed.wrapping_add(run as u64),
                 lower: vec![-bound; 6],
                 upper: vec![bound; 6],
+                shape: self.prior.get(li).filter(|s| !s.is_empty()).cloned(),
             };
             let mut failure = None;
             let mut best_so_far = f64::INFINITY;
@@ -329,6 +372,9 @@ impl<'a> Search<'a, '_> {
                 return Err(e);
             }
             self.evaluations += result.evaluations;
+            if candidates.iter().all(|c: &(Pose, f64)| result.value < c.1) {
+                self.shapes[li] = result.shape;
+            }
             candidates.push((objective.params().pose(&result.point), result.value));
             if result.reason == StopReason::Cancelled {
                 cancelled = true;
@@ -386,6 +432,7 @@ impl<'a> Search<'a, '_> {
             evaluations: self.evaluations,
             cancelled,
             axis_unresolved: false,
+            shapes: self.shapes.clone(),
         }
     }
 }

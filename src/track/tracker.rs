@@ -36,7 +36,7 @@ use super::motion::{
 };
 use super::objective::{ExposureLag, Objective};
 use super::preprocess::{PreprocessOptions, Preprocessed};
-use super::register::{FrameStart, LagSource, Registration, RegistrationSettings, register};
+use super::register::{FrameStart, LagSource, Registration, RegistrationSettings, register_warm};
 use super::{FrameResult, FrameStatus, TrackError, TrackEvent, TrackJob, ViewFrame};
 use crate::optim::PoseParameters;
 
@@ -205,6 +205,8 @@ pub fn track(
         total: frames.len() * job.bones.len(),
     });
     let mut histories: BTreeMap<&str, Vec<FrameResult>> = BTreeMap::new();
+    // Per bone, the search shapes of its last converged frame (for the warm start).
+    let mut shapes: BTreeMap<&str, SearchShapes> = BTreeMap::new();
     let mut out = Vec::new();
     for &frame in &frames {
         let images = load_frame(ctx, frame)?;
@@ -239,6 +241,7 @@ pub fn track(
                     };
                     let others = other_bones(ctx, job, bone, frame, &histories);
                     let history = histories.entry(bone.as_str()).or_default();
+                    let prior = shapes.get(bone.as_str()).map_or(&[][..], Vec::as_slice);
                     let r = track_one(
                         ctx,
                         model,
@@ -247,10 +250,11 @@ pub fn track(
                         frame,
                         history,
                         start,
+                        prior,
                         cancel,
                         &mut on_gen,
                     )?;
-                    let Some(mut r) = r else {
+                    let Some((mut r, last_shapes)) = r else {
                         on_event(TrackEvent::Finished {
                             cancelled: true,
                             error: None,
@@ -258,6 +262,9 @@ pub fn track(
                         return Ok(out);
                     };
                     r.ms = started.elapsed().as_secs_f64() * 1e3;
+                    if r.status == FrameStatus::Converged {
+                        shapes.insert(bone.as_str(), last_shapes);
+                    }
                     r
                 }
             };
@@ -466,8 +473,13 @@ fn other_bones<'m>(
     per_view
 }
 
-/// Registers one bone in one frame; `None` when cancelled. `others` holds, per view, the
-/// other bones' models and poses as that view sees them.
+/// The search distribution's shape at each pyramid level ([`Registration::shapes`]).
+type SearchShapes = Vec<Vec<f64>>;
+
+/// Registers one bone in one frame, with the search shapes it ended with; `None` when
+/// cancelled. `others` holds, per view, the other bones' models and poses as that view sees
+/// them; `prior` the search shapes of the bone's last converged frame (used when the
+/// settings ask for a warm start).
 #[allow(clippy::too_many_arguments)]
 fn track_one(
     ctx: &TrackContext<'_>,
@@ -477,9 +489,10 @@ fn track_one(
     frame: usize,
     history: &[FrameResult],
     start: Option<Pose>,
+    prior: &[Vec<f64>],
     cancel: &AtomicBool,
     on_generation: &mut dyn FnMut(f64),
-) -> Result<Option<FrameResult>, TrackError> {
+) -> Result<Option<(FrameResult, SearchShapes)>, TrackError> {
     let good: Vec<&FrameResult> = history
         .iter()
         .filter(|r| r.status != FrameStatus::Failed)
@@ -526,28 +539,38 @@ fn track_one(
                 fraction_of_motion(&velocity, steps, last.apply(pivot_ct)).then_after(&last);
             match better_start(model, ctx, &views, last, ahead) {
                 Ok(pose) => pose,
-                Err(TrackError::OutOfView) => return Ok(Some(failed(frame, last))),
+                Err(TrackError::OutOfView) => return Ok(Some((failed(frame, last), Vec::new()))),
                 Err(e) => return Err(e),
             }
         }
         _ => predicted.pose,
     };
-    let attempt =
-        |start: Pose, s: &RegistrationSettings, on_gen: &mut dyn FnMut(f64)| match register(
+    let attempt = |start: Pose,
+                   s: &RegistrationSettings,
+                   shapes: &[Vec<f64>],
+                   on_gen: &mut dyn FnMut(f64)| {
+        match register_warm(
             model,
             ctx.renderer,
             &views,
             start,
             s,
+            shapes,
             Some(cancel),
             on_gen,
         ) {
             Ok(r) => Ok(Some(r)),
             Err(TrackError::OutOfView) => Ok(None),
             Err(e) => Err(e),
-        };
-    let Some(mut reg) = attempt(prediction, &settings, on_generation)? else {
-        return Ok(Some(failed(frame, prediction)));
+        }
+    };
+    let warm = if settings.warm_start && !first {
+        prior
+    } else {
+        &[]
+    };
+    let Some(mut reg) = attempt(prediction, &settings, warm, on_generation)? else {
+        return Ok(Some((failed(frame, prediction), Vec::new())));
     };
     if reg.cancelled {
         return Ok(None);
@@ -555,7 +578,7 @@ fn track_one(
     let mut status = judge(&reg, &prediction, good.as_slice(), pivot_ct);
     if matches!(status, FrameStatus::Suspect | FrameStatus::Failed) && !first {
         let from = good.last().map_or(prediction, |r| r.pose);
-        if let Some(retry) = attempt(from, &ctx.settings.wide(), on_generation)? {
+        if let Some(retry) = attempt(from, &ctx.settings.wide(), &[], on_generation)? {
             if retry.cancelled {
                 return Ok(None);
             }
@@ -567,14 +590,15 @@ fn track_one(
             }
         }
     }
-    Ok(Some(FrameResult {
+    let result = FrameResult {
         frame,
         pose: reg.pose,
         cost: reg.cost,
         evaluations: reg.evaluations,
         ms: 0.0,
         status,
-    }))
+    };
+    Ok(Some((result, reg.shapes)))
 }
 
 /// Whether predictions extrapolate the velocity outright.
