@@ -47,7 +47,7 @@ impl Default for PreprocessOptions {
             inpaint_beads: true,
             bead_mm: 1.5,
             background_sigma_px: 0.0,
-            displaced: DisplacedTissue::None,
+            displaced: DisplacedTissue::Auto,
         }
     }
 }

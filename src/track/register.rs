@@ -112,7 +112,7 @@ impl Default for RegistrationSettings {
             rotation_units: RotationUnits::Degrees,
             axis_polish_deg: 6.0,
             axis_polish_level: None,
-            warm_start: false,
+            warm_start: true,
         }
     }
 }
