@@ -130,13 +130,19 @@ pub enum RotationUnits {
 }
 
 impl RegistrationSettings {
-    /// The default settings with pyramid levels suited to images `width` pixels wide: the
-    /// finest level keeps at least 512 pixels across (full resolution below that), and one
-    /// coarser level starts the search.
+    /// The settings for images `width` pixels wide, as measured on the 1024 px demo: the
+    /// finest pyramid level keeps at least 256 pixels across (full resolution below that) and
+    /// one coarser level starts the search, each level stops after 25 generations or when its
+    /// best cost has moved less than 2e-4 over ten. With the warm start that is as accurate
+    /// as 40 generations (frames 0-24 from the truth: radius 0.30 against 0.33 deg, ulna 0.16
+    /// both) in 460 instead of 600 evaluations; level 1 as the finest costs four times as
+    /// much per evaluation.
     pub fn for_image_width(width: u32) -> Self {
-        let finest = (width / 512).max(1).ilog2();
+        let finest = (width / 256).max(1).ilog2();
         Self {
             levels: vec![finest + 1, finest],
+            max_generations: 25,
+            tol_fun: 2e-4,
             ..Self::default()
         }
     }
