@@ -59,7 +59,7 @@ pub struct RegistrationSettings {
     /// 0.2-0.3 deg against 0.5-1.0 at the search's own level).
     pub axis_polish_level: Option<u32>,
     /// Tracking only: start each level's search in a frame with the shape its search
-    /// distribution had at the end of the same level in the bone's last good frame (CMA-ES
+    /// distribution had at the end of the same level in the bone's last converged frame (CMA-ES
     /// warm start), so the search need not learn again how weakly the cost holds the turn
     /// about a long bone's axis.
     pub warm_start: bool,
@@ -135,8 +135,8 @@ impl RegistrationSettings {
     /// one coarser level starts the search, each level stops after 25 generations or when its
     /// best cost has moved less than 2e-4 over ten. With the warm start that is as accurate
     /// as 40 generations (frames 0-24 from the truth: radius 0.30 against 0.33 deg, ulna 0.16
-    /// both) in 460 instead of 600 evaluations; level 1 as the finest costs four times as
-    /// much per evaluation.
+    /// both) in 460 instead of 600 evaluations; level 1 as the finest renders four times the
+    /// rays per evaluation.
     pub fn for_image_width(width: u32) -> Self {
         let finest = (width / 256).max(1).ilog2();
         Self {
