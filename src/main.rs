@@ -161,13 +161,8 @@ enum Command {
         /// Seed of the perturbation and the optimiser.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// DRR backend.
-        #[arg(long, value_enum, default_value_t = Backend::Auto)]
-        backend: Backend,
-        /// Registration settings (JSON; fields left out keep their defaults). Default: the
-        /// defaults for the study's image width.
-        #[arg(long)]
-        settings: Option<PathBuf>,
+        #[command(flatten)]
+        engine: EngineArgs,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -400,7 +395,7 @@ struct DemoFrameArgs {
     json: bool,
 }
 
-/// How registration runs, shared by `track` and the demo benchmarks.
+/// How registration runs, shared by `register`, `track` and the demo benchmarks.
 #[derive(Debug, clap::Args)]
 struct EngineArgs {
     /// X-ray pre-processing (JSON; fields left out keep their defaults), e.g.
@@ -683,17 +678,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Register {
             study,
-            settings,
             bone,
             frame,
             init,
             seed,
-            backend,
+            engine,
             json,
         } => {
-            let renderer = create_renderer(backend)?;
+            let (renderer, settings, preprocess) = engine.setup(&study)?;
             let init = track::Init::parse(&init).map_err(anyhow::Error::msg)?;
-            let settings = registration_settings(&study, settings.as_deref())?;
             let r = track::run_register(
                 &study,
                 &bone,
@@ -701,6 +694,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 &init,
                 seed,
                 &settings,
+                preprocess,
                 renderer.as_ref(),
             )?;
             if json {

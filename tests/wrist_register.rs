@@ -105,6 +105,7 @@ fn register_seed(
         &init,
         seed,
         settings,
+        PreprocessOptions::default(),
         &CpuRenderer::new(),
     )
     .expect("wrist data")

@@ -156,7 +156,8 @@ pub struct RegisterReport {
     pub error: Option<[f64; 2]>,
 }
 
-/// Registers one bone in one frame.
+/// Registers one bone in one frame (frames and bone models pre-processed by `preprocess`).
+#[allow(clippy::too_many_arguments)]
 pub fn run_register(
     study_path: &Path,
     bone: &str,
@@ -164,10 +165,10 @@ pub fn run_register(
     init: &Init,
     seed: u64,
     settings: &RegistrationSettings,
+    preprocess: PreprocessOptions,
     renderer: &dyn DrrRenderer,
 ) -> Result<RegisterReport, TrackError> {
     let study = open_study(study_path)?;
-    let preprocess = PreprocessOptions::default();
     let models = bone_models(
         &study,
         &[bone.to_string()],
