@@ -46,14 +46,16 @@ pub struct BoneModelOptions {
 /// soft tissue, so the contrast it adds is its attenuation in excess of that tissue. With a
 /// tissue value, each bone voxel carries only that excess, and so do the unlabelled voxels
 /// touching the bone and no other bone (its partial-volume rim, which majority labels leave
-/// out), where the excess is positive.
+/// out), where the excess is positive. Ignored with `keep_soft_tissue` (the kept tissue is
+/// the displaced one).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum DisplacedTissue {
     /// Nothing: the bone's own attenuation (its rim left out).
     None,
     /// The median CT value of the soft tissue around the bone: the unlabelled voxels of its
-    /// box and margin beyond the rim, above -500 HU (not air).
+    /// box and margin that touch no labelled voxel, above -500 HU (not air); nothing is
+    /// subtracted (and no rim taken in) when there are none.
     Auto,
     /// This CT value (HU).
     Hu(f32),
@@ -166,26 +168,35 @@ impl BoneModel {
             .index_box(label)
             .ok_or(DrrError::LabelNotFound { label })?;
         let [nx, ny, nz] = ct.dims;
-        // Whether unlabelled voxel `n` touches (26-neighbourhood) a voxel of the bone and none
-        // of another bone (a voxel between two bones holds some of each).
-        let rim = |n: usize| {
+        // Whether voxel `n`'s 26-neighbourhood (itself included) holds a voxel of the bone,
+        // and one of another bone.
+        let neighbours = |n: usize| {
             let (i, j, k) = (n % nx, (n / nx) % ny, n / (nx * ny));
             let near = |c: usize, d: usize| c.saturating_sub(1)..=(c + 1).min(d - 1);
-            let mut touches = false;
+            let (mut own, mut other) = (false, false);
             for kk in near(k, nz) {
                 for jj in near(j, ny) {
                     for ii in near(i, nx) {
                         match labels.data[ii + nx * (jj + ny * kk)] {
                             0 => {}
-                            l if l == label => touches = true,
-                            _ => return false,
+                            l if l == label => own = true,
+                            _ => other = true,
                         }
                     }
                 }
             }
-            touches
+            (own, other)
         };
-        let tissue_hu = match options.displaced {
+        // An unlabelled voxel touching the bone and no other bone (a voxel between two bones
+        // holds some of each).
+        let rim = |n: usize| labels.data[n] == 0 && neighbours(n) == (true, false);
+        // Kept soft tissue is the tissue the bone displaced: nothing to subtract then.
+        let displaced = if options.keep_soft_tissue {
+            DisplacedTissue::None
+        } else {
+            options.displaced
+        };
+        let tissue_hu = match displaced {
             DisplacedTissue::None => None,
             DisplacedTissue::Hu(hu) => Some(hu),
             DisplacedTissue::Auto => {
@@ -195,7 +206,8 @@ impl BoneModel {
                     for j in start[1]..end[1] {
                         for i in start[0]..end[0] {
                             let n = i + nx * (j + ny * k);
-                            if labels.data[n] == 0 && ct.data[n] > -500.0 && !rim(n) {
+                            let clear = labels.data[n] == 0 && neighbours(n) == (false, false);
+                            if clear && ct.data[n] > -500.0 {
                                 around.push(ct.data[n]);
                             }
                         }
@@ -211,7 +223,7 @@ impl BoneModel {
                 ((mu - base).max(0.0) * options.bone_boost, true)
             } else if options.keep_soft_tissue {
                 (mu, false)
-            } else if tissue_hu.is_some() && labels.data[n] == 0 && rim(n) {
+            } else if tissue_hu.is_some() && rim(n) {
                 ((mu - base).max(0.0) * options.bone_boost, false)
             } else {
                 (0.0, false)

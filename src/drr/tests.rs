@@ -197,6 +197,7 @@ fn displaced_tissue_leaves_the_excess_and_takes_in_the_rim() {
     ct.data[at(4, 5, 4)] = 500.0; // rim, but touching another bone too
     labels.data[at(3, 5, 4)] = 5;
     ct.data[at(7, 8, 4)] = -50.0; // rim, below the displaced tissue
+    ct.data[at(11, 5, 4)] = 500.0; // two voxels away: not rim
     let options = BoneModelOptions {
         margin_mm: 1.0,
         displaced: DisplacedTissue::Hu(0.0),
@@ -228,13 +229,25 @@ fn displaced_tissue_leaves_the_excess_and_takes_in_the_rim() {
     let p = |i: usize, j: usize, k: usize| plain.volume().get(i - 3, j - 2, k - 2);
     assert!((p(7, 5, 4) - 0.04).abs() < 1e-8);
     assert_eq!(p(10, 5, 4), 0.0, "without it the rim is left out");
-    // Auto: soft tissue of 40 HU around the bone, one voxel of air in it.
-    for (n, hu) in ct.data.iter_mut().enumerate() {
-        if labels.data[n] == 0 && *hu == 0.0 {
-            *hu = 40.0;
+    // Auto: the rim (the shell one voxel around the bone) at 500 HU, one plane of soft tissue
+    // at 40 HU beyond it, air in the rest of the margin: the median must skip both the rim
+    // and the air to find 40.
+    for k in 0..12 {
+        for j in 0..16 {
+            for i in 0..20 {
+                let n = at(i, j, k);
+                if labels.data[n] != 0 {
+                    continue;
+                }
+                let shell = (4..=10).contains(&i) && (3..=8).contains(&j) && (2..=7).contains(&k);
+                ct.data[n] = match (shell, i) {
+                    (true, _) => 500.0,
+                    (false, 11) => 40.0,
+                    _ => -1000.0,
+                };
+            }
         }
     }
-    ct.data[at(11, 6, 4)] = -1000.0;
     let auto = BoneModel::from_labels(
         &ct,
         &labels,
@@ -246,8 +259,32 @@ fn displaced_tissue_leaves_the_excess_and_takes_in_the_rim() {
         },
     )
     .unwrap();
-    let bone = auto.volume().get(7 - 3, 5 - 2, 4 - 2);
-    assert!((bone - (0.04 - hu_to_mu(40.0))).abs() < 1e-7, "{bone}");
+    let a = |i: usize, j: usize, k: usize| auto.volume().get(i - 3, j - 2, k - 2);
+    let tissue = hu_to_mu(40.0);
+    assert!(
+        (a(7, 5, 4) - (0.04 - tissue)).abs() < 1e-7,
+        "{}",
+        a(7, 5, 4)
+    );
+    assert!(
+        (a(10, 5, 4) - (0.03 - tissue)).abs() < 1e-7,
+        "{}",
+        a(10, 5, 4)
+    );
+    // Kept soft tissue is the displaced tissue: nothing subtracted.
+    let kept = BoneModel::from_labels(
+        &ct,
+        &labels,
+        3,
+        &BoneModelOptions {
+            margin_mm: 1.0,
+            displaced: DisplacedTissue::Auto,
+            keep_soft_tissue: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!((kept.volume().get(7 - 3, 5 - 2, 4 - 2) - 0.04).abs() < 1e-7);
 }
 
 #[test]

@@ -184,9 +184,10 @@ impl CmaEs {
 
     /// The covariance of the search distribution, row-major, scaled to trace `n`.
     pub fn shape(&self) -> Vec<f64> {
+        // nalgebra stores columns: the transpose's storage is the matrix's rows.
         trace_scaled(self.c.transpose().as_slice(), self.n).map_or_else(
             || DMatrix::<f64>::identity(self.n, self.n).as_slice().to_vec(),
-            |c| c.as_slice().to_vec(),
+            |c| c.transpose().as_slice().to_vec(),
         )
     }
 

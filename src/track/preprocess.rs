@@ -234,6 +234,22 @@ fn downsample(level: &Level) -> Level {
 mod tests {
     use super::*;
 
+    #[test]
+    fn the_displaced_tissue_reads_from_json() {
+        let read = |json: &str| {
+            serde_json::from_str::<PreprocessOptions>(json)
+                .expect("options")
+                .displaced
+        };
+        assert_eq!(read("{}"), DisplacedTissue::Auto);
+        assert_eq!(read(r#"{"displaced": "none"}"#), DisplacedTissue::None);
+        assert_eq!(
+            read(r#"{"displaced": {"hu": 40}}"#),
+            DisplacedTissue::Hu(40.0)
+        );
+        assert!(serde_json::from_str::<PreprocessOptions>(r#"{"displaced": "air"}"#).is_err());
+    }
+
     /// A 64x48 frame: dark outside a circle of radius 20 around (32, 24), I0 = 1000 inside,
     /// with a "bone" square transmitting 25%.
     fn frame() -> XrayFrame {

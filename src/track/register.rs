@@ -178,9 +178,9 @@ pub struct Registration {
     /// [`super::axis_polish::Polished::unresolved`]).
     pub axis_unresolved: bool,
     /// The search distribution's final shape at each pyramid level (in the order of
-    /// `settings.levels`; at a level of several runs the best run's, and with restarts the
-    /// finer levels hold the last candidate's refinement), for a warm start of the next
-    /// frame ([`register_warm`]).
+    /// `settings.levels`) of the run that gave `pose` (with restarts: the winning candidate's
+    /// run and refinement; empty for the start itself), for a warm start of the next frame
+    /// ([`register_warm`]).
     pub shapes: Vec<Vec<f64>>,
 }
 
@@ -240,60 +240,78 @@ pub fn register_warm(
         on_generation,
         evaluations: 0,
         prior: shapes,
-        shapes: vec![Vec::new(); levels.len()],
+        shapes: Vec::new(),
     };
     let first = search.level(0, start, settings.sigma, 1 + settings.restarts)?;
     let mut candidates = first.candidates;
     if first.cancelled {
-        let (pose, cost) = candidates[0];
-        return Ok(search.finish(pose, cost, first.views, true));
+        let best = candidates.swap_remove(0);
+        search.shapes = best.shapes;
+        return Ok(search.finish(best.pose, best.cost, first.views, true));
     }
     if levels.len() == 1 {
-        let (pose, cost) = candidates[0];
-        return search.polish(pose, cost, first.views);
+        let best = candidates.swap_remove(0);
+        search.shapes = best.shapes;
+        return search.polish(best.pose, best.cost, first.views);
     }
     if settings.restarts > 0 {
-        candidates.push((start, f64::INFINITY));
+        candidates.push(Candidate {
+            pose: start,
+            cost: f64::INFINITY,
+            shapes: vec![Vec::new()],
+        });
     }
     let mut finals = Vec::new();
     let mut view_count = first.views;
-    for (mut pose, mut cost) in candidates {
+    for mut candidate in candidates {
         let mut sigma = settings.sigma;
         for li in 1..levels.len() {
             sigma *= settings.sigma_decay;
-            let outcome = search.level(li, pose, sigma, 1)?;
-            (pose, cost) = outcome.candidates[0];
+            let mut outcome = search.level(li, candidate.pose, sigma, 1)?;
+            let refined = outcome.candidates.swap_remove(0);
+            candidate.pose = refined.pose;
+            candidate.cost = refined.cost;
+            candidate.shapes.extend(refined.shapes);
             view_count = outcome.views;
             if outcome.cancelled {
-                return Ok(search.finish(pose, cost, view_count, true));
+                search.shapes = candidate.shapes;
+                return Ok(search.finish(candidate.pose, candidate.cost, view_count, true));
             }
         }
-        finals.push((pose, cost));
+        finals.push(candidate);
     }
     if finals.len() > 1 {
         // Judge every refined candidate on the same pixels: the ROI at the start pose.
         let finest = levels[levels.len() - 1];
         let mut judge =
             search.objective(PoseParameters::new(start, model.centroid_ct()), finest)?;
-        let poses: Vec<Pose> = finals.iter().map(|f| f.0).collect();
+        let poses: Vec<Pose> = finals.iter().map(|f| f.pose).collect();
         let n = judge.view_count();
         let similarities = judge.similarities(&poses)?;
         search.evaluations += poses.len();
         for (f, s) in finals.iter_mut().zip(similarities.chunks(n)) {
-            f.1 = s.iter().map(|v| 1.0 - v).sum();
+            f.cost = s.iter().map(|v| 1.0 - v).sum();
         }
         view_count = n;
     }
-    let (pose, cost) = finals
-        .into_iter()
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .unwrap_or((start, f64::INFINITY));
-    search.polish(pose, cost, view_count)
+    let Some(best) = finals.into_iter().min_by(|a, b| a.cost.total_cmp(&b.cost)) else {
+        return search.polish(start, f64::INFINITY, view_count);
+    };
+    search.shapes = best.shapes;
+    search.polish(best.pose, best.cost, view_count)
+}
+
+/// One result of the search so far: its pose, cost, and the final shape of the search
+/// distribution at each level it went through.
+struct Candidate {
+    pose: Pose,
+    cost: f64,
+    shapes: Vec<Vec<f64>>,
 }
 
 /// What one level of the search left: its runs' results, best first.
 struct LevelOutcome {
-    candidates: Vec<(Pose, f64)>,
+    candidates: Vec<Candidate>,
     views: usize,
     cancelled: bool,
 }
@@ -310,7 +328,8 @@ struct Search<'a, 'v> {
     evaluations: usize,
     /// The starting shape of each level's search distribution (may be short or empty).
     prior: &'a [Vec<f64>],
-    /// The final shape of each level's search (the best run's).
+    /// The final shape of each level's search that led to the result (set before it is
+    /// finished).
     shapes: Vec<Vec<f64>>,
 }
 
@@ -378,16 +397,17 @@ impl<'a> Search<'a, '_> {
                 return Err(e);
             }
             self.evaluations += result.evaluations;
-            if candidates.iter().all(|c: &(Pose, f64)| result.value < c.1) {
-                self.shapes[li] = result.shape;
-            }
-            candidates.push((objective.params().pose(&result.point), result.value));
+            candidates.push(Candidate {
+                pose: objective.params().pose(&result.point),
+                cost: result.value,
+                shapes: vec![result.shape],
+            });
             if result.reason == StopReason::Cancelled {
                 cancelled = true;
                 break;
             }
         }
-        candidates.sort_by(|a, b| a.1.total_cmp(&b.1));
+        candidates.sort_by(|a, b| a.cost.total_cmp(&b.cost));
         Ok(LevelOutcome {
             candidates,
             views: objective.view_count(),

@@ -124,6 +124,12 @@ fn registration_recovers_a_perturbed_pose() {
     assert!(reg.cost < 0.1, "{reg:?}");
     assert_eq!(reg.views, 2);
     assert!(generations > 5 && reg.evaluations >= generations * 9);
+    // One search shape per level, each a 6 x 6 covariance of trace 6, for the next frame.
+    assert_eq!(reg.shapes.len(), 2);
+    for shape in &reg.shapes {
+        let trace: f64 = (0..6).map(|i| shape[7 * i]).sum();
+        assert!(shape.len() == 36 && (trace - 6.0).abs() < 1e-9, "{shape:?}");
+    }
 }
 
 #[test]
