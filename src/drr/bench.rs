@@ -244,7 +244,7 @@ fn perturbed_requests(
         .collect()
 }
 
-/// The number of trilinear samples `request` takes (the same plan as the renderers).
+/// The number of samples `request` takes (the same plan as the renderers).
 fn count_samples(model: &BoneModel, request: &DrrRequest) -> u64 {
     let grid = RayGrid::new(model, request);
     let dims = model.volume().dims;
@@ -253,7 +253,7 @@ fn count_samples(model: &BoneModel, request: &DrrRequest) -> u64 {
         for a in 0..request.roi.width {
             let dir = grid.direction(a, b);
             if let Some((t0, t1)) = clip_to_box(grid.origin, dir, dims) {
-                total += SamplePlan::new(t0, t1, model.step_mm()).samples();
+                total += SamplePlan::new(grid.origin, dir, t0, t1).samples();
             }
         }
     }

@@ -145,8 +145,9 @@ pub struct BoneModel {
     index_from_ct: DMat4,
     centroid_ct: DVec3,
     axes: Option<PrincipalAxes>,
-    step_mm: f64,
     occupancy: Occupancy,
+    /// The volume's data reordered with the y (first) and the z (second) index fastest.
+    plane_major: [Vec<f32>; 2],
     id: u64,
 }
 
@@ -357,7 +358,6 @@ impl BoneModel {
                 "the volume's index -> CT affine is singular or not finite (det {det:e})"
             )));
         }
-        let min_spacing = volume.spacing.min_element();
         let [nx, ny, _] = volume.dims;
         let points: Vec<DVec3> = volume
             .data
@@ -376,8 +376,8 @@ impl BoneModel {
             index_from_ct: volume.index_to_ct.inverse(),
             centroid_ct: volume.ct_point(centroid_index),
             axes: principal_axes(&points).ok(),
-            step_mm: 0.5 * min_spacing,
             occupancy: Occupancy::new(volume.dims, &volume.data),
+            plane_major: [1, 2].map(|axis| plane_major(&volume, axis)),
             id: NEXT_MODEL_ID.fetch_add(1, Ordering::Relaxed),
             volume,
         })
@@ -425,9 +425,14 @@ impl BoneModel {
         })
     }
 
-    /// Upper bound on the sampling step along a ray (mm): half the smallest voxel spacing.
-    pub fn step_mm(&self) -> f64 {
-        self.step_mm
+    /// The voxels ordered with index `axis` fastest, then the other two in order (`x` fastest:
+    /// the volume's own order): consecutive voxel planes along `axis` lie side by side, so a
+    /// ray sampling plane after plane reads memory in order ([`super::CpuRenderer`]).
+    pub(crate) fn plane_major(&self, axis: usize) -> &[f32] {
+        match axis {
+            0 => &self.volume.data,
+            _ => &self.plane_major[axis - 1],
+        }
     }
 
     /// Where its trilinear samples can be non-zero (voxel bricks), for empty-space skipping.
@@ -439,4 +444,27 @@ impl BoneModel {
     pub fn id(&self) -> u64 {
         self.id
     }
+}
+
+/// `volume`'s data reordered with index `axis` (1 or 2) fastest, then the other two in order.
+fn plane_major(volume: &Volume, axis: usize) -> Vec<f32> {
+    let [nx, ny, nz] = volume.dims;
+    let mut out = Vec::with_capacity(volume.data.len());
+    match axis {
+        1 => {
+            for k in 0..nz {
+                for i in 0..nx {
+                    out.extend((0..ny).map(|j| volume.get(i, j, k)));
+                }
+            }
+        }
+        _ => {
+            for j in 0..ny {
+                for i in 0..nx {
+                    out.extend((0..nz).map(|k| volume.get(i, j, k)));
+                }
+            }
+        }
+    }
+    out
 }

@@ -2,9 +2,9 @@
 //! (request, row) pairs.
 //!
 //! Per ray: set up in f64 (direction, slab clip in voxel index space, [`SamplePlan`]), then an
-//! f32 loop of trilinear samples at the midpoints of steps of half the smallest voxel spacing.
-//! The sample position is computed as `start + k * step` rather than accumulated, so rounding
-//! does not drift along long rays. Empty space is skipped ([`Occupancy`]): the ray is clipped
+//! f32 loop of bilinear samples, one per voxel plane crossed along the ray's dominant axis
+//! (Joseph's method; trilinear at the two clipped ends). The in-plane position is computed as
+//! `start + k * step` rather than accumulated, so rounding does not drift along long rays. Empty space is skipped ([`Occupancy`]): the ray is clipped
 //! to the box of the occupied bricks and walks through them, taking only the samples of
 //! occupied bricks, and without the clamp to the edge voxels in bricks away from the faces.
 //! Rays outside the footprint of that box ([`Footprint`]) are not set up at all. The skipped
@@ -95,22 +95,15 @@ pub(super) fn render_batch(
         row.fill(0.0);
         for a in span {
             let dir = grid.direction(a, b);
-            row[a as usize] = render_ray(&sampler, occupancy, model.step_mm(), grid.origin, dir);
+            row[a as usize] = render_ray(&sampler, occupancy, grid.origin, dir);
         }
     });
     Ok(())
 }
 
-/// The line integral along `origin + t dir` (voxel index space, `t` in mm) with steps of
-/// `step_mm`.
+/// The line integral along `origin + t dir` (voxel index space, `t` in mm).
 #[inline]
-fn render_ray(
-    sampler: &Sampler<'_>,
-    occupancy: &Occupancy,
-    step_mm: f64,
-    origin: DVec3,
-    dir: DVec3,
-) -> f32 {
+fn render_ray(sampler: &Sampler<'_>, occupancy: &Occupancy, origin: DVec3, dir: DVec3) -> f32 {
     // Outside the box of the occupied bricks every sample is zero; most rays that miss the
     // bone miss that box, so it is tested first.
     let Some((ta, tb)) = occupancy.clip(origin, dir) else {
@@ -124,7 +117,7 @@ fn render_ray(
         return 0.0;
     }
     // The plan is that of the whole box, so the samples stay where they were without skipping.
-    let plan = SamplePlan::new(t0, t1, step_mm);
+    let plan = SamplePlan::new(origin, dir, t0, t1);
     let at = |t: f64| (origin + dir * t).as_vec3().to_array();
     let end_sample = |t: f64| {
         if (ta..=tb).contains(&t) {
@@ -136,40 +129,63 @@ fn render_ray(
     };
     let head = end_sample(plan.head.0);
     let tail = end_sample(plan.tail.0);
-    let start = at(plan.interior_t);
-    let step = (dir * step_mm).as_vec3().to_array();
-    let count = f64::from(plan.interior);
-    let inv_h = 1.0 / step_mm;
-    // The number of interior samples before ray parameter `t` (a ceiling without the libm
-    // call that `f64::ceil` is on x86-64 without SSE4.1).
-    let before = |t: f64| {
-        let x = ((t - plan.interior_t) * inv_h).clamp(0.0, count);
-        let n = x as u32;
-        n + u32::from(f64::from(n) < x)
-    };
     let mut sum = 0.0f32;
     if plan.interior > 0 {
+        let planes = sampler.planes(plan.axis);
+        let start = at(plan.interior_t);
+        let step = (dir * plan.h).as_vec3().to_array();
+        let (u0, v0, du, dv) = (
+            start[planes.u_axis],
+            start[planes.v_axis],
+            step[planes.u_axis],
+            step[planes.v_axis],
+        );
+        let count = f64::from(plan.interior);
+        let inv_h = 1.0 / plan.h;
+        // The number of interior samples before ray parameter `t` (a ceiling without the libm
+        // call that `f64::ceil` is on x86-64 without SSE4.1).
+        let before = |t: f64| {
+            let x = ((t - plan.interior_t) * inv_h).clamp(0.0, count);
+            let n = x as u32;
+            n + u32::from(f64::from(n) < x)
+        };
+        // Sample `k` of the whole slabs: its voxel plane and its position in that plane.
+        let position = |k: u32| {
+            let kf = k as f32;
+            (
+                plan.first_plane + plan.plane_step * i64::from(k),
+                u0 + du * kf,
+                v0 + dv * kf,
+            )
+        };
         let mut k = before(ta);
         occupancy.walk(origin, dir, ta, tb, |exit, brick| {
             let end = before(exit).max(k);
             sum = match brick {
                 Brick::Empty => sum,
-                Brick::Border => sampler.accumulate(start, step, k..end, sum, Sampler::sample),
-                Brick::Interior => {
-                    sampler.accumulate(start, step, k..end, sum, Sampler::sample_inside)
-                }
+                Brick::Border => (k..end).fold(sum, |sum, k| {
+                    let (m, u, v) = position(k);
+                    sum + planes.sample(m, u, v)
+                }),
+                Brick::Interior => (k..end).fold(sum, |sum, k| {
+                    let (m, u, v) = position(k);
+                    sum + planes.sample_inside(m, u, v)
+                }),
             };
             k = end;
         });
     }
-    head * plan.head.1 as f32 + tail * plan.tail.1 as f32 + sum * step_mm as f32
+    head * plan.head.1 as f32 + tail * plan.tail.1 as f32 + sum * plan.h as f32
 }
 
 /// Trilinear sampling of the model's attenuation, clamped to the edge voxels.
 struct Sampler<'a> {
     data: &'a [f32],
+    /// The voxels with each index fastest ([`BoneModel::plane_major`]).
+    plane_major: [&'a [f32]; 3],
     /// Grid size (voxels).
     dims: [usize; 3],
+    /// Offsets of one voxel along y and along z in `data`.
     nx: usize,
     nxy: usize,
     /// Largest index coordinate, `dims - 1`, as f32.
@@ -184,36 +200,13 @@ impl<'a> Sampler<'a> {
         let v = model.volume();
         Self {
             data: &v.data,
+            plane_major: [0, 1, 2].map(|axis| model.plane_major(axis)),
             dims: v.dims,
             nx: v.dims[0],
             nxy: v.dims[0] * v.dims[1],
             hi: v.dims.map(|d| (d - 1) as f32),
             cell_max: v.dims.map(|d| d - 2),
         }
-    }
-
-    /// `sum` plus the samples at `start + k * step` (index coordinates), `k` in `ks`, added in
-    /// order, each taken by `sample`. The sum is returned rather than updated in place so it
-    /// stays in a register.
-    #[inline(always)]
-    fn accumulate(
-        &self,
-        start: [f32; 3],
-        step: [f32; 3],
-        ks: std::ops::Range<u32>,
-        mut sum: f32,
-        sample: impl Fn(&Self, f32, f32, f32) -> f32,
-    ) -> f32 {
-        for k in ks {
-            let kf = k as f32;
-            sum += sample(
-                self,
-                start[0] + step[0] * kf,
-                start[1] + step[1] * kf,
-                start[2] + step[2] * kf,
-            );
-        }
-        sum
     }
 
     /// The trilinear value at index coordinates `(x, y, z)`. Clamping the position to
@@ -228,31 +221,93 @@ impl<'a> Sampler<'a> {
             (y as usize).min(self.cell_max[1]),
             (z as usize).min(self.cell_max[2]),
         );
-        self.cell(i, j, k, x - i as f32, y - j as f32, z - k as f32)
-    }
-
-    /// [`Sampler::sample`] for a position at least a rounding error inside `(0, dims - 2)` on
-    /// every axis ([`Brick::Interior`]), where the clamps would change nothing.
-    #[inline(always)]
-    fn sample_inside(&self, x: f32, y: f32, z: f32) -> f32 {
-        // Through i32: the saturating conversion to it is shorter than to usize.
-        let (i, j, k) = (x as i32 as usize, y as i32 as usize, z as i32 as usize);
-        self.cell(i, j, k, x - i as f32, y - j as f32, z - k as f32)
-    }
-
-    /// Trilinear interpolation in the cell with lower corner `(i, j, k)` at fractions
-    /// `(fx, fy, fz)`.
-    #[inline(always)]
-    fn cell(&self, i: usize, j: usize, k: usize, fx: f32, fy: f32, fz: f32) -> f32 {
+        let (fx, fy, fz) = (x - i as f32, y - j as f32, z - k as f32);
         let (nx, nxy) = (self.nx, self.nxy);
         // One slice of the 2x2x2 cell; the index arithmetic keeps every read inside it.
         let c = &self.data[i + nx * j + nxy * k..][..nxy + nx + 2];
-        // Plain multiply-add: `mul_add` is a libm call on targets without FMA.
-        let lerp = |a: f32, b: f32, t: f32| a + t * (b - a);
         let c00 = lerp(c[0], c[1], fx);
         let c10 = lerp(c[nx], c[nx + 1], fx);
         let c01 = lerp(c[nxy], c[nxy + 1], fx);
         let c11 = lerp(c[nxy + nx], c[nxy + nx + 1], fx);
         lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz)
     }
+
+    /// The bilinear sampler on the voxel planes normal to `axis`, reading the copy of the
+    /// voxels with that index fastest.
+    fn planes(&self, axis: usize) -> Planes<'a> {
+        let (u, v) = match axis {
+            0 => (1, 2),
+            1 => (0, 2),
+            _ => (0, 1),
+        };
+        Planes {
+            data: self.plane_major[axis],
+            last_plane: (self.dims[axis] - 1) as i64,
+            u_axis: u,
+            v_axis: v,
+            u_stride: self.dims[axis],
+            v_stride: self.dims[axis] * self.dims[u],
+            hi: [self.hi[u], self.hi[v]],
+            cell_max: [self.cell_max[u], self.cell_max[v]],
+        }
+    }
+}
+
+/// Bilinear sampling in the voxel planes normal to one axis (the trilinear interpolant where
+/// that index coordinate is an integer), clamped to the edge voxels. The in-plane axes are `u`
+/// and `v`, `u` the one with the shorter stride.
+struct Planes<'a> {
+    /// The voxels, the planes' index fastest.
+    data: &'a [f32],
+    /// Index of the last plane.
+    last_plane: i64,
+    u_axis: usize,
+    v_axis: usize,
+    u_stride: usize,
+    v_stride: usize,
+    /// Largest in-plane index coordinates.
+    hi: [f32; 2],
+    /// Largest lower corner of an in-plane cell.
+    cell_max: [usize; 2],
+}
+
+impl Planes<'_> {
+    /// The value on plane `m` at in-plane index coordinates `(u, v)`, clamped to the edge
+    /// voxels (and `m` to the planes there are).
+    #[inline(always)]
+    fn sample(&self, m: i64, u: f32, v: f32) -> f32 {
+        let m = m.clamp(0, self.last_plane) as usize;
+        let u = u.max(0.0).min(self.hi[0]);
+        let v = v.max(0.0).min(self.hi[1]);
+        let (i, j) = (
+            (u as usize).min(self.cell_max[0]),
+            (v as usize).min(self.cell_max[1]),
+        );
+        self.cell(m, i, j, u - i as f32, v - j as f32)
+    }
+
+    /// [`Planes::sample`] for a position at least a rounding error inside `(0, dims - 2)` on
+    /// every axis ([`Brick::Interior`]), where the clamps would change nothing.
+    #[inline(always)]
+    fn sample_inside(&self, m: i64, u: f32, v: f32) -> f32 {
+        // Through i32: the saturating conversion to it is shorter than to usize.
+        let (i, j) = (u as i32 as usize, v as i32 as usize);
+        self.cell(m as usize, i, j, u - i as f32, v - j as f32)
+    }
+
+    /// Bilinear interpolation on plane `m` in the cell with lower corner `(i, j)` at
+    /// fractions `(fu, fv)`.
+    #[inline(always)]
+    fn cell(&self, m: usize, i: usize, j: usize, fu: f32, fv: f32) -> f32 {
+        let (su, sv) = (self.u_stride, self.v_stride);
+        // One slice of the 2x2 cell; the index arithmetic keeps every read inside it.
+        let c = &self.data[m + i * su + j * sv..][..su + sv + 1];
+        lerp(lerp(c[0], c[su], fu), lerp(c[sv], c[su + sv], fu), fv)
+    }
+}
+
+/// `a + t (b - a)`. Plain multiply-add: `mul_add` is a libm call on targets without FMA.
+#[inline(always)]
+fn lerp(a: f32, b: f32, t: f32) -> f32 {
+    a + t * (b - a)
 }

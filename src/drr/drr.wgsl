@@ -1,8 +1,12 @@
 // DRR line integrals, one invocation per ROI pixel, one dispatch per batch (z = request).
 // Same semantics as src/drr/cpu.rs: the ray from the source through the pixel centre, in the
 // bone sub-volume's voxel index space, clipped to the voxels' extent [-0.5, dims - 0.5] (slab
-// method), sampled trilinearly (position clamped to [0, dims - 1], i.e. edge voxels extended
-// over the half-voxel border) at the midpoints of steps of `step_mm` anchored at the source.
+// method), cut into one-voxel slabs of its dominant axis with boundaries at half-integer index
+// coordinates (Joseph's method, SamplePlan in mod.rs), each sampled at its midpoint, on a plane
+// of voxel centres, the two clipped end slabs at their own midpoints; samples trilinear
+// (position clamped to [0, dims - 1], i.e. edge voxels extended over the half-voxel border).
+// The dominant coordinate of a whole slab's sample is set to its plane's integer index, so the
+// trilinear sample is the bilinear one in that plane, as on the CPU.
 // The volume is an r32float 3D texture read with textureLoad (r32float is not filterable
 // without an optional feature, and a manual trilinear gives the same result on every adapter).
 
@@ -19,7 +23,6 @@ struct Request {
 
 struct Params {
     dims: vec4<u32>,      // xyz: volume size in voxels
-    step_mm: vec4<f32>,   // x: largest sampling step (mm)
 }
 
 @group(0) @binding(0) var volume: texture_3d<f32>;
@@ -79,24 +82,35 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     var value = 0.0;
     if (hit && t1 > t0) {
-        // The sample plan of SamplePlan::new in mod.rs: intervals of h on a grid anchored at
-        // the source, the first and last clipped to [t0, t1].
-        let h = params.step_mm.x;
-        let m0 = floor(t0 / h);
-        let m1 = max(ceil(t1 / h), m0 + 1.0);
+        // The sample plan of SamplePlan::new in mod.rs.
+        var axis = 0;
+        if (abs(dir.y) > abs(dir[axis])) {
+            axis = 1;
+        }
+        if (abs(dir.z) > abs(dir[axis])) {
+            axis = 2;
+        }
+        let h = 1.0 / abs(dir[axis]);
+        let phase = (0.5 - o[axis]) / dir[axis];
+        let m0 = floor((t0 - phase) / h);
+        let m1 = max(ceil((t1 - phase) / h), m0 + 1.0);
         let hi = dims - vec3<f32>(1.0);
         let cell_max = params.dims.xyz - vec3<u32>(2u);
         if (m1 - m0 <= 1.0) {
             value = sample(o + dir * (0.5 * (t0 + t1)), hi, cell_max) * (t1 - t0);
         } else {
-            let b0 = (m0 + 1.0) * h;
-            let b1 = (m1 - 1.0) * h;
+            let b0 = phase + (m0 + 1.0) * h;
+            let b1 = phase + (m1 - 1.0) * h;
             let start = o + dir * (b0 + 0.5 * h);
             let step = dir * h;
+            let first_plane = round(start[axis]);
+            let plane_step = sign(dir[axis]);
             let count = u32(m1 - m0 - 2.0);
             var sum = 0.0;
             for (var k = 0u; k < count; k++) {
-                sum += sample(start + step * f32(k), hi, cell_max);
+                var p = start + step * f32(k);
+                p[axis] = first_plane + plane_step * f32(k);
+                sum += sample(p, hi, cell_max);
             }
             value = sample(o + dir * (0.5 * (t0 + b0)), hi, cell_max) * (b0 - t0)
                 + sample(o + dir * (0.5 * (b1 + t1)), hi, cell_max) * (t1 - b1)

@@ -37,7 +37,6 @@ struct GpuRequest {
 #[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct GpuParams {
     dims: [u32; 4],
-    step_mm: [f32; 4],
 }
 
 /// A bone volume resident on the GPU.
@@ -339,7 +338,6 @@ impl GpuRenderer {
         let dims = model.volume().dims;
         let params = GpuParams {
             dims: [dims[0] as u32, dims[1] as u32, dims[2] as u32, 0],
-            step_mm: [model.step_mm() as f32, 0.0, 0.0, 0.0],
         };
         let params = self
             .device

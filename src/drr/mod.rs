@@ -13,10 +13,10 @@
 //! built by averaging `2 x 2` blocks of the X-ray image.
 //!
 //! Backends: [`CpuRenderer`] (rayon) and [`GpuRenderer`] (wgpu compute) implement
-//! [`DrrRenderer`] with the same semantics: trilinear samples (clamped to the edge voxels inside
-//! the sub-volume's voxel extent, zero outside it) every half of the smallest voxel spacing on
-//! a grid anchored at the source ([`SamplePlan`]), the ray clipped to the sub-volume box in
-//! voxel index space.
+//! [`DrrRenderer`] with the same semantics: the ray clipped to the sub-volume box in voxel index
+//! space, sampled once per voxel plane it crosses along its dominant axis (Joseph's method,
+//! [`SamplePlan`]), bilinearly in the plane; the trilinear interpolant is clamped to the edge
+//! voxels inside the sub-volume's voxel extent and zero outside it.
 
 pub mod bench;
 pub mod bone_model;
@@ -463,48 +463,76 @@ pub(crate) fn clip_to_slabs(origin: DVec3, dir: DVec3, lo: DVec3, hi: DVec3) -> 
     (t1 > t0).then_some((t0, t1))
 }
 
-/// Where a clipped ray is sampled. The ray is cut into intervals of `h` mm on a grid anchored
-/// at the source (`t = m h`), so the sample positions do not move with the entry and exit
-/// points: a small change of pose moves them smoothly, and f32 (GPU) and f64 (CPU) ray setups
-/// sample the same points. The first and last intervals are clipped to `[t0, t1]` and sampled
-/// at their own midpoints with their own lengths as weights; the others are sampled at their
-/// midpoints with weight `h`. The weights add up to `t1 - t0`: exact for a constant profile.
+/// Where a clipped ray is sampled (Joseph 1982). The ray's *dominant axis* is the voxel index
+/// axis it advances fastest along; the ray is cut into slabs of that axis, one voxel thick
+/// (`h = 1 / |dir_d|` mm of ray each), with boundaries at the half-integer index coordinates,
+/// so each whole slab's midpoint lies on a plane of voxel centres. There the trilinear sample
+/// is a bilinear one in the plane: four voxel reads instead of eight, one sample per voxel
+/// plane crossed instead of one per half voxel. The slab grid is fixed to the voxels, so the
+/// sample positions do not move with the entry and exit points and a small change of pose
+/// moves them smoothly. The first and last slabs are clipped to `[t0, t1]` and sampled
+/// (trilinearly) at their own midpoints with their own lengths as weights; the others with
+/// weight `h`. The weights add up to `t1 - t0`: exact for a constant profile.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct SamplePlan {
-    /// Ray parameter (mm) and weight (mm) of the first, clipped interval.
+    /// Ray parameter (mm) and weight (mm) of the first, clipped slab.
     pub head: (f64, f64),
-    /// Ray parameter and weight of the last, clipped interval (weight 0 when the ray spans one
-    /// interval only).
+    /// Ray parameter and weight of the last, clipped slab (weight 0 when the ray spans one
+    /// slab only).
     pub tail: (f64, f64),
-    /// Ray parameter of the first whole interval's midpoint.
+    /// Ray parameter of the first whole slab's midpoint.
     pub interior_t: f64,
-    /// Number of whole intervals between head and tail.
+    /// Number of whole slabs between head and tail.
     pub interior: u32,
+    /// Slab length along the ray (mm).
+    pub h: f64,
+    /// The dominant axis (0, 1, 2 = x, y, z of voxel index space).
+    pub axis: usize,
+    /// Index (along `axis`) of the voxel plane through the first whole slab's midpoint.
+    pub first_plane: i64,
+    /// +1 or -1: how the plane index changes from one whole slab to the next.
+    pub plane_step: i64,
 }
 
 impl SamplePlan {
-    /// The plan for `[t0, t1]` (mm, `t0 < t1`) with intervals of `h` mm.
-    pub fn new(t0: f64, t1: f64, h: f64) -> Self {
-        let m0 = (t0 / h).floor();
-        let m1 = (t1 / h).ceil().max(m0 + 1.0);
+    /// The plan for the ray `origin + t dir` (voxel index space, `t` in mm, `dir` not zero)
+    /// clipped to `[t0, t1]` (`t0 < t1`).
+    pub fn new(origin: DVec3, dir: DVec3, t0: f64, t1: f64) -> Self {
+        let axis = dir.abs().max_position();
+        let h = 1.0 / dir[axis].abs();
+        // Slab boundaries: where the index coordinate along `axis` is m + 0.5.
+        let phase = (0.5 - origin[axis]) / dir[axis];
+        let m0 = ((t0 - phase) / h).floor();
+        let m1 = ((t1 - phase) / h).ceil().max(m0 + 1.0);
+        let plane_step = if dir[axis] > 0.0 { 1 } else { -1 };
+        let plane_at = |t: f64| (origin[axis] + dir[axis] * t).round() as i64;
         if m1 - m0 <= 1.0 {
             return Self {
                 head: ((t0 + t1) / 2.0, t1 - t0),
                 tail: (t1, 0.0),
                 interior_t: t1,
                 interior: 0,
+                h,
+                axis,
+                first_plane: plane_at(t1),
+                plane_step,
             };
         }
-        let (b0, b1) = ((m0 + 1.0) * h, (m1 - 1.0) * h);
+        let (b0, b1) = (phase + (m0 + 1.0) * h, phase + (m1 - 1.0) * h);
+        let interior_t = b0 + 0.5 * h;
         Self {
             head: ((t0 + b0) / 2.0, b0 - t0),
             tail: ((b1 + t1) / 2.0, t1 - b1),
-            interior_t: b0 + 0.5 * h,
+            interior_t,
             interior: (m1 - m0 - 2.0) as u32,
+            h,
+            axis,
+            first_plane: plane_at(interior_t),
+            plane_step,
         }
     }
 
-    /// Number of trilinear samples the plan takes.
+    /// Number of samples the plan takes.
     pub fn samples(&self) -> u64 {
         u64::from(self.interior) + if self.tail.1 > 0.0 { 2 } else { 1 }
     }

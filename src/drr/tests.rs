@@ -159,7 +159,6 @@ fn crops_the_labelled_voxels_plus_margin_on_the_ct_grid() {
         0.0,
         "soft tissue dropped by default"
     );
-    assert_eq!(m.step_mm(), 0.25);
 
     let kept = BoneModel::from_labels(
         &ct,
@@ -632,8 +631,8 @@ fn a_uniform_box_seen_along_an_axis_gives_mu_times_length() {
     let spacing = DVec3::new(0.5, 0.6, 0.7);
     let full = Volume::axis_aligned(dims, spacing, DVec3::ZERO, vec![mu; 10 * 12 * 14]).unwrap();
     let full = BoneModel::from_attenuation(full).unwrap();
-    // A uniform 8-voxel cube of 0.5 mm inside zeros: the trilinear ramps at its faces add up
-    // to exactly one voxel, and with the half-voxel step they fall between samples.
+    // A uniform 8-voxel cube of 0.5 mm inside zeros: seen along an axis, the rays take one
+    // sample per voxel plane, each weighted by one voxel's length.
     let mut data = vec![0.0f32; 16 * 16 * 16];
     for k in 4..12 {
         for j in 4..12 {
