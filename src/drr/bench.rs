@@ -8,7 +8,9 @@ use std::time::Instant;
 
 use glam::{DMat3, DVec3};
 
-use super::{BoneModel, DrrError, DrrRenderer, DrrRequest, RayGrid, Roi, SamplePlan, clip_to_box};
+use super::{
+    BoneModel, DrrError, DrrRenderer, DrrRequest, IndexRay, RayGrid, Roi, SamplePlan, clip_to_box,
+};
 use crate::model::{Camera, Pose, Volume};
 
 /// One measured configuration.
@@ -251,9 +253,9 @@ fn count_samples(model: &BoneModel, request: &DrrRequest) -> u64 {
     let mut total = 0u64;
     for b in 0..request.roi.height {
         for a in 0..request.roi.width {
-            let dir = grid.direction(a, b);
-            if let Some((t0, t1)) = clip_to_box(grid.origin, dir, dims) {
-                total += SamplePlan::new(grid.origin, dir, t0, t1).samples();
+            let ray = IndexRay::new(grid.origin, grid.direction(a, b));
+            if let Some((t0, t1)) = clip_to_box(&ray, dims) {
+                total += SamplePlan::new(&ray, t0, t1).samples();
             }
         }
     }

@@ -11,14 +11,13 @@
 //! samples are exactly zero and the others are taken in the same order at the same
 //! positions, so the sum is bit-identical to sampling everything. No allocation per ray or row.
 
-use glam::DVec3;
 use rayon::prelude::*;
 
 use super::footprint::Footprint;
 use super::occupancy::{Brick, Occupancy};
 use super::{
-    BoneModel, DrrBatch, DrrError, DrrRenderer, DrrRequest, RayGrid, SamplePlan, clip_to_box,
-    validate,
+    BoneModel, DrrBatch, DrrError, DrrRenderer, DrrRequest, IndexRay, RayGrid, SamplePlan,
+    clip_to_box, validate,
 };
 
 /// The CPU backend; runs on rayon's global thread pool.
@@ -94,22 +93,22 @@ pub(super) fn render_batch(
         };
         row.fill(0.0);
         for a in span {
-            let dir = grid.direction(a, b);
-            row[a as usize] = render_ray(&sampler, occupancy, grid.origin, dir);
+            let ray = IndexRay::new(grid.origin, grid.direction(a, b));
+            row[a as usize] = render_ray(&sampler, occupancy, &ray);
         }
     });
     Ok(())
 }
 
-/// The line integral along `origin + t dir` (voxel index space, `t` in mm).
+/// The line integral along `ray`.
 #[inline]
-fn render_ray(sampler: &Sampler<'_>, occupancy: &Occupancy, origin: DVec3, dir: DVec3) -> f32 {
+fn render_ray(sampler: &Sampler<'_>, occupancy: &Occupancy, ray: &IndexRay) -> f32 {
     // Outside the box of the occupied bricks every sample is zero; most rays that miss the
     // bone miss that box, so it is tested first.
-    let Some((ta, tb)) = occupancy.clip(origin, dir) else {
+    let Some((ta, tb)) = occupancy.clip(ray) else {
         return 0.0;
     };
-    let Some((t0, t1)) = clip_to_box(origin, dir, sampler.dims) else {
+    let Some((t0, t1)) = clip_to_box(ray, sampler.dims) else {
         return 0.0;
     };
     let (ta, tb) = (ta.max(t0), tb.min(t1));
@@ -117,10 +116,11 @@ fn render_ray(sampler: &Sampler<'_>, occupancy: &Occupancy, origin: DVec3, dir: 
         return 0.0;
     }
     // The plan is that of the whole box, so the samples stay where they were without skipping.
-    let plan = SamplePlan::new(origin, dir, t0, t1);
-    let at = |t: f64| (origin + dir * t).as_vec3().to_array();
+    let plan = SamplePlan::new(ray, t0, t1);
+    let at = |t: f64| ray.at(t).as_vec3().to_array();
+    // The clipped end slabs often lie in empty bricks at the faces: skip their reads there.
     let end_sample = |t: f64| {
-        if (ta..=tb).contains(&t) {
+        if (ta..=tb).contains(&t) && occupancy.brick_at(ray.at(t)) != Brick::Empty {
             let [x, y, z] = at(t);
             sampler.sample(x, y, z)
         } else {
@@ -133,7 +133,7 @@ fn render_ray(sampler: &Sampler<'_>, occupancy: &Occupancy, origin: DVec3, dir: 
     if plan.interior > 0 {
         let planes = sampler.planes(plan.axis);
         let start = at(plan.interior_t);
-        let step = (dir * plan.h).as_vec3().to_array();
+        let step = (ray.dir * plan.h).as_vec3().to_array();
         let (u0, v0, du, dv) = (
             start[planes.u_axis],
             start[planes.v_axis],
@@ -159,7 +159,7 @@ fn render_ray(sampler: &Sampler<'_>, occupancy: &Occupancy, origin: DVec3, dir: 
             )
         };
         let mut k = before(ta);
-        occupancy.walk(origin, dir, ta, tb, |exit, brick| {
+        occupancy.walk(ray, ta, tb, |exit, brick| {
             let end = before(exit).max(k);
             sum = match brick {
                 Brick::Empty => sum,

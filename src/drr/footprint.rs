@@ -108,9 +108,12 @@ mod tests {
             for b in 0..300 {
                 let span = footprint.columns(b, 200);
                 for a in 0..200 {
-                    let hit =
-                        super::super::clip_to_slabs(grid.origin, grid.direction(a, b), lo, hi)
-                            .is_some();
+                    let hit = super::super::clip_to_slabs(
+                        &super::super::IndexRay::new(grid.origin, grid.direction(a, b)),
+                        lo,
+                        hi,
+                    )
+                    .is_some();
                     // Every hit is inside the span; misses inside it are only at its edges.
                     assert!(!hit || span.contains(&a), "row {b} column {a}: {span:?}");
                     if !hit && span.contains(&a) {

@@ -433,18 +433,48 @@ impl RayGrid {
     }
 }
 
-/// Clips the ray `origin + t dir` (`t >= 0`, mm) to the box `[-0.5, dims - 0.5]` of voxel
-/// index space (the voxels' extent) by the slab method; `None` when it misses.
-#[inline]
-pub(crate) fn clip_to_box(origin: DVec3, dir: DVec3, dims: [usize; 3]) -> Option<(f64, f64)> {
-    let hi = DVec3::from_array(dims.map(|d| d as f64 - 0.5));
-    clip_to_slabs(origin, dir, DVec3::splat(-0.5), hi)
+/// A ray `origin + t dir` in voxel index space (`t >= 0` in mm, `dir` the index-space
+/// displacement per mm), with the reciprocals of `dir` that its slab clips and brick walk
+/// share.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct IndexRay {
+    pub origin: DVec3,
+    pub dir: DVec3,
+    /// `1 / dir` per axis (infinite where `dir` is zero).
+    pub inv: DVec3,
 }
 
-/// Clips the ray `origin + t dir` (`t >= 0`) to the box `[lo, hi]` (same space as `origin`)
-/// by the slab method; `None` when it misses.
+impl IndexRay {
+    /// The ray from `origin` along `dir` (not zero).
+    #[inline]
+    pub fn new(origin: DVec3, dir: DVec3) -> Self {
+        Self {
+            origin,
+            dir,
+            inv: dir.recip(),
+        }
+    }
+
+    /// The point at ray parameter `t`.
+    #[inline]
+    pub fn at(&self, t: f64) -> DVec3 {
+        self.origin + self.dir * t
+    }
+}
+
+/// Clips `ray` to the box `[-0.5, dims - 0.5]` of voxel index space (the voxels' extent) by
+/// the slab method; `None` when it misses.
 #[inline]
-pub(crate) fn clip_to_slabs(origin: DVec3, dir: DVec3, lo: DVec3, hi: DVec3) -> Option<(f64, f64)> {
+pub(crate) fn clip_to_box(ray: &IndexRay, dims: [usize; 3]) -> Option<(f64, f64)> {
+    let hi = DVec3::from_array(dims.map(|d| d as f64 - 0.5));
+    clip_to_slabs(ray, DVec3::splat(-0.5), hi)
+}
+
+/// Clips `ray` to the box `[lo, hi]` (voxel index space) by the slab method; `None` when it
+/// misses.
+#[inline]
+pub(crate) fn clip_to_slabs(ray: &IndexRay, lo: DVec3, hi: DVec3) -> Option<(f64, f64)> {
+    let (origin, dir) = (ray.origin, ray.dir);
     let mut t0 = 0.0f64;
     let mut t1 = f64::INFINITY;
     for a in 0..3 {
@@ -455,7 +485,7 @@ pub(crate) fn clip_to_slabs(origin: DVec3, dir: DVec3, lo: DVec3, hi: DVec3) -> 
             }
             continue;
         }
-        let inv = 1.0 / dir[a];
+        let inv = ray.inv[a];
         let (ta, tb) = ((lo[a] - origin[a]) * inv, (hi[a] - origin[a]) * inv);
         t0 = t0.max(ta.min(tb));
         t1 = t1.min(ta.max(tb));
@@ -495,17 +525,18 @@ pub(crate) struct SamplePlan {
 }
 
 impl SamplePlan {
-    /// The plan for the ray `origin + t dir` (voxel index space, `t` in mm, `dir` not zero)
-    /// clipped to `[t0, t1]` (`t0 < t1`).
-    pub fn new(origin: DVec3, dir: DVec3, t0: f64, t1: f64) -> Self {
+    /// The plan for `ray` clipped to `[t0, t1]` (`t0 < t1`).
+    #[inline]
+    pub fn new(ray: &IndexRay, t0: f64, t1: f64) -> Self {
+        let (origin, dir) = (ray.origin, ray.dir);
         let axis = dir.abs().max_position();
-        let h = 1.0 / dir[axis].abs();
+        let h = ray.inv[axis].abs();
         // Slab boundaries: where the index coordinate along `axis` is m + 0.5.
-        let phase = (0.5 - origin[axis]) / dir[axis];
-        let m0 = ((t0 - phase) / h).floor();
-        let m1 = ((t1 - phase) / h).ceil().max(m0 + 1.0);
+        let phase = (0.5 - origin[axis]) * ray.inv[axis];
+        let m0 = floor((t0 - phase) * dir[axis].abs());
+        let m1 = (-floor(-(t1 - phase) * dir[axis].abs())).max(m0 + 1.0);
         let plane_step = if dir[axis] > 0.0 { 1 } else { -1 };
-        let plane_at = |t: f64| (origin[axis] + dir[axis] * t).round() as i64;
+        let plane_at = |t: f64| floor(origin[axis] + dir[axis] * t + 0.5) as i64;
         if m1 - m0 <= 1.0 {
             return Self {
                 head: ((t0 + t1) / 2.0, t1 - t0),
@@ -536,4 +567,12 @@ impl SamplePlan {
     pub fn samples(&self) -> u64 {
         u64::from(self.interior) + if self.tail.1 > 0.0 { 2 } else { 1 }
     }
+}
+
+/// `x.floor()` for `|x| < 2^63` without the libm call that `f64::floor` is on x86-64 without
+/// SSE4.1 (the renderers' per-ray set-up calls it several times).
+#[inline(always)]
+pub(crate) fn floor(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x { t - 1.0 } else { t }
 }

@@ -12,7 +12,7 @@
 
 use glam::DVec3;
 
-use super::clip_to_slabs;
+use super::{IndexRay, clip_to_slabs, floor};
 
 /// Brick edge (voxels): about 8 samples (one per voxel plane) per brick crossed, which keeps
 /// the walk's cost per brick small against the samples it saves (tracking the demo is 15 %
@@ -134,49 +134,56 @@ impl Occupancy {
         self.bounds
     }
 
-    /// The part `[ta, tb]` (`t >= 0`) of the ray `origin + t dir` (voxel index space, `t` in
-    /// mm) that lies in the box of the occupied bricks; `None` when it misses.
+    /// The part `[ta, tb]` of `ray` that lies in the box of the occupied bricks; `None` when
+    /// it misses.
     #[inline]
-    pub fn clip(&self, origin: DVec3, dir: DVec3) -> Option<(f64, f64)> {
+    pub fn clip(&self, ray: &IndexRay) -> Option<(f64, f64)> {
         let (lo, hi) = self.bounds?;
-        clip_to_slabs(origin, dir, lo, hi)
+        clip_to_slabs(ray, lo, hi)
     }
 
-    /// Walks the ray `origin + t dir` through the bricks from `ta` to `tb` (a part of
-    /// [`Occupancy::clip`] inside the sub-volume's box), calling `visit(t_exit, brick)` for each brick in order, where
+    /// The brick holding sample position `p` (voxel index coordinates; positions past the
+    /// faces belong to the first and last bricks).
+    #[inline]
+    pub fn brick_at(&self, p: DVec3) -> Brick {
+        let cell = |a: usize| ((p[a] / BRICK as f64).max(0.0) as usize).min(self.counts[a] - 1);
+        self.bricks[cell(0) + self.counts[0] * (cell(1) + self.counts[1] * cell(2))]
+    }
+
+    /// Walks `ray` through the bricks from `ta` to `tb` (a part of [`Occupancy::clip`] inside
+    /// the sub-volume's box), calling `visit(t_exit, brick)` for each brick in order, where
     /// `t_exit` is where the ray leaves it (`tb` for the last).
     #[inline]
-    pub fn walk(
-        &self,
-        origin: DVec3,
-        dir: DVec3,
-        ta: f64,
-        tb: f64,
-        mut visit: impl FnMut(f64, Brick),
-    ) {
+    pub fn walk(&self, ray: &IndexRay, ta: f64, tb: f64, mut visit: impl FnMut(f64, Brick)) {
         let size = BRICK as f64;
-        let entry = origin + dir * ta;
+        let entry = ray.at(ta);
         let mut cell = [0usize; 3];
-        let mut inv = [0.0f64; 3];
+        // The ray parameter of the next brick boundary per axis, and its step from one
+        // boundary to the next; none past the first and last bricks (they extend to the
+        // faces), so `last` is the brick where an axis stops.
         let mut t_next = [f64::INFINITY; 3];
-        // The ray parameter of the next brick boundary along axis `a` from brick `c`
-        // (infinite past the first and last bricks, which extend to the faces).
-        let next = |a: usize, c: usize, inv: f64| -> f64 {
-            if dir[a] > 1e-12 && c + 1 < self.counts[a] {
-                ((c + 1) as f64 * size - origin[a]) * inv
-            } else if dir[a] < -1e-12 && c > 0 {
-                (c as f64 * size - origin[a]) * inv
-            } else {
-                f64::INFINITY
-            }
-        };
+        let mut t_delta = [0.0f64; 3];
+        let mut last = [0usize; 3];
         for a in 0..3 {
-            cell[a] = ((entry[a] / size).floor().max(0.0) as usize).min(self.counts[a] - 1);
-            inv[a] = 1.0 / dir[a];
-            t_next[a] = next(a, cell[a], inv[a]);
+            let (o, d, inv) = (ray.origin[a], ray.dir[a], ray.inv[a]);
+            cell[a] = (floor(entry[a] / size).max(0.0) as usize).min(self.counts[a] - 1);
+            last[a] = cell[a];
+            if d > 1e-12 {
+                last[a] = self.counts[a] - 1;
+                t_delta[a] = size * inv;
+                if cell[a] < last[a] {
+                    t_next[a] = ((cell[a] + 1) as f64 * size - o) * inv;
+                }
+            } else if d < -1e-12 {
+                last[a] = 0;
+                t_delta[a] = -size * inv;
+                if cell[a] > 0 {
+                    t_next[a] = (cell[a] as f64 * size - o) * inv;
+                }
+            }
         }
-        // Each step moves one axis one brick towards its far end, so this ends after at most
-        // the sum of the brick counts.
+        // Each step moves one axis one brick towards its last, so this ends after at most the
+        // sum of the brick counts.
         loop {
             let a = if t_next[0] <= t_next[1] && t_next[0] <= t_next[2] {
                 0
@@ -192,12 +199,16 @@ impl Occupancy {
                 return;
             }
             visit(t_next[a], brick);
-            cell[a] = if dir[a] > 0.0 {
+            cell[a] = if ray.dir[a] > 0.0 {
                 cell[a] + 1
             } else {
                 cell[a] - 1
             };
-            t_next[a] = next(a, cell[a], inv[a]);
+            t_next[a] = if cell[a] == last[a] {
+                f64::INFINITY
+            } else {
+                t_next[a] + t_delta[a]
+            };
         }
     }
 }
@@ -261,7 +272,7 @@ mod tests {
         assert_eq!(hi, DVec3::from_array(dims.map(|d| d as f64 - 0.5)));
         let none = Occupancy::new(dims, &vec![0.0; data.len()]);
         assert!(none.bounds.is_none());
-        assert_eq!(none.clip(DVec3::ZERO, DVec3::X), None);
+        assert_eq!(none.clip(&IndexRay::new(DVec3::ZERO, DVec3::X)), None);
     }
 
     #[test]
@@ -270,9 +281,10 @@ mod tests {
         let occ = Occupancy::dense(dims);
         let origin = DVec3::new(-20.0, 3.3, 40.0);
         let dir = DVec3::new(1.3, 0.37, -1.1).normalize();
-        let (t0, t1) = occ.clip(origin, dir).unwrap();
+        let ray = IndexRay::new(origin, dir);
+        let (t0, t1) = occ.clip(&ray).unwrap();
         let mut visits = Vec::new();
-        occ.walk(origin, dir, t0, t1, |t, _| visits.push(t));
+        occ.walk(&ray, t0, t1, |t, _| visits.push(t));
         assert_eq!(*visits.last().unwrap(), t1);
         let mut t = t0;
         let mut seen = Vec::new();

@@ -4,7 +4,7 @@
 //! f64 from the same ray geometry as the renderers ([`RayGrid`], [`clip_to_box`]), so a
 //! disagreement points at the sampling, not at the geometry. Test-only: it is slow by design.
 
-use super::{BoneModel, DrrRequest, RayGrid, clip_to_box};
+use super::{BoneModel, DrrRequest, IndexRay, RayGrid, clip_to_box};
 
 /// The exact line integrals of `request` (row-major over its ROI).
 pub fn render(model: &BoneModel, request: &DrrRequest) -> Vec<f32> {
@@ -24,7 +24,7 @@ pub fn render(model: &BoneModel, request: &DrrRequest) -> Vec<f32> {
 fn integral(model: &BoneModel, origin: glam::DVec3, dir: glam::DVec3) -> f64 {
     let volume = model.volume();
     let dims = volume.dims;
-    let Some((t0, t1)) = clip_to_box(origin, dir, dims) else {
+    let Some((t0, t1)) = clip_to_box(&IndexRay::new(origin, dir), dims) else {
         return 0.0;
     };
     let mut cuts = vec![t0, t1];
