@@ -146,8 +146,6 @@ pub struct BoneModel {
     centroid_ct: DVec3,
     axes: Option<PrincipalAxes>,
     occupancy: Occupancy,
-    /// The volume's data reordered with the y (first) and the z (second) index fastest.
-    plane_major: [Vec<f32>; 2],
     id: u64,
 }
 
@@ -377,7 +375,6 @@ impl BoneModel {
             centroid_ct: volume.ct_point(centroid_index),
             axes: principal_axes(&points).ok(),
             occupancy: Occupancy::new(volume.dims, &volume.data),
-            plane_major: [1, 2].map(|axis| plane_major(&volume, axis)),
             id: NEXT_MODEL_ID.fetch_add(1, Ordering::Relaxed),
             volume,
         })
@@ -425,16 +422,6 @@ impl BoneModel {
         })
     }
 
-    /// The voxels ordered with index `axis` fastest, then the other two in order (`x` fastest:
-    /// the volume's own order): consecutive voxel planes along `axis` lie side by side, so a
-    /// ray sampling plane after plane reads memory in order ([`super::CpuRenderer`]).
-    pub(crate) fn plane_major(&self, axis: usize) -> &[f32] {
-        match axis {
-            0 => &self.volume.data,
-            _ => &self.plane_major[axis - 1],
-        }
-    }
-
     /// Where its trilinear samples can be non-zero (voxel bricks), for empty-space skipping.
     pub(crate) fn occupancy(&self) -> &Occupancy {
         &self.occupancy
@@ -444,27 +431,4 @@ impl BoneModel {
     pub fn id(&self) -> u64 {
         self.id
     }
-}
-
-/// `volume`'s data reordered with index `axis` (1 or 2) fastest, then the other two in order.
-fn plane_major(volume: &Volume, axis: usize) -> Vec<f32> {
-    let [nx, ny, nz] = volume.dims;
-    let mut out = Vec::with_capacity(volume.data.len());
-    match axis {
-        1 => {
-            for k in 0..nz {
-                for i in 0..nx {
-                    out.extend((0..ny).map(|j| volume.get(i, j, k)));
-                }
-            }
-        }
-        _ => {
-            for j in 0..ny {
-                for i in 0..nx {
-                    out.extend((0..nz).map(|k| volume.get(i, j, k)));
-                }
-            }
-        }
-    }
-    out
 }

@@ -181,13 +181,10 @@ fn render_ray(sampler: &Sampler<'_>, occupancy: &Occupancy, ray: &IndexRay) -> f
 /// Trilinear sampling of the model's attenuation, clamped to the edge voxels.
 struct Sampler<'a> {
     data: &'a [f32],
-    /// The voxels with each index fastest ([`BoneModel::plane_major`]).
-    plane_major: [&'a [f32]; 3],
     /// Grid size (voxels).
     dims: [usize; 3],
-    /// Offsets of one voxel along y and along z in `data`.
-    nx: usize,
-    nxy: usize,
+    /// Offset of one voxel along x, y and z in `data`.
+    strides: [usize; 3],
     /// Largest index coordinate, `dims - 1`, as f32.
     hi: [f32; 3],
     /// Largest lower corner of a trilinear cell, `dims - 2`.
@@ -200,10 +197,8 @@ impl<'a> Sampler<'a> {
         let v = model.volume();
         Self {
             data: &v.data,
-            plane_major: [0, 1, 2].map(|axis| model.plane_major(axis)),
             dims: v.dims,
-            nx: v.dims[0],
-            nxy: v.dims[0] * v.dims[1],
+            strides: [1, v.dims[0], v.dims[0] * v.dims[1]],
             hi: v.dims.map(|d| (d - 1) as f32),
             cell_max: v.dims.map(|d| d - 2),
         }
@@ -222,7 +217,7 @@ impl<'a> Sampler<'a> {
             (z as usize).min(self.cell_max[2]),
         );
         let (fx, fy, fz) = (x - i as f32, y - j as f32, z - k as f32);
-        let (nx, nxy) = (self.nx, self.nxy);
+        let [_, nx, nxy] = self.strides;
         // One slice of the 2x2x2 cell; the index arithmetic keeps every read inside it.
         let c = &self.data[i + nx * j + nxy * k..][..nxy + nx + 2];
         let c00 = lerp(c[0], c[1], fx);
@@ -232,8 +227,7 @@ impl<'a> Sampler<'a> {
         lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz)
     }
 
-    /// The bilinear sampler on the voxel planes normal to `axis`, reading the copy of the
-    /// voxels with that index fastest.
+    /// The bilinear sampler on the voxel planes normal to `axis`.
     fn planes(&self, axis: usize) -> Planes<'a> {
         let (u, v) = match axis {
             0 => (1, 2),
@@ -241,12 +235,13 @@ impl<'a> Sampler<'a> {
             _ => (0, 1),
         };
         Planes {
-            data: self.plane_major[axis],
+            data: self.data,
+            plane_stride: self.strides[axis],
             last_plane: (self.dims[axis] - 1) as i64,
             u_axis: u,
             v_axis: v,
-            u_stride: self.dims[axis],
-            v_stride: self.dims[axis] * self.dims[u],
+            u_stride: self.strides[u],
+            v_stride: self.strides[v],
             hi: [self.hi[u], self.hi[v]],
             cell_max: [self.cell_max[u], self.cell_max[v]],
         }
@@ -257,8 +252,9 @@ impl<'a> Sampler<'a> {
 /// that index coordinate is an integer), clamped to the edge voxels. The in-plane axes are `u`
 /// and `v`, `u` the one with the shorter stride.
 struct Planes<'a> {
-    /// The voxels, the planes' index fastest.
     data: &'a [f32],
+    /// Offset of one plane in `data`.
+    plane_stride: usize,
     /// Index of the last plane.
     last_plane: i64,
     u_axis: usize,
@@ -301,7 +297,7 @@ impl Planes<'_> {
     fn cell(&self, m: usize, i: usize, j: usize, fu: f32, fv: f32) -> f32 {
         let (su, sv) = (self.u_stride, self.v_stride);
         // One slice of the 2x2 cell; the index arithmetic keeps every read inside it.
-        let c = &self.data[m + i * su + j * sv..][..su + sv + 1];
+        let c = &self.data[m * self.plane_stride + i * su + j * sv..][..su + sv + 1];
         lerp(lerp(c[0], c[su], fu), lerp(c[sv], c[su + sv], fu), fv)
     }
 }
