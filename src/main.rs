@@ -405,8 +405,8 @@ struct EngineArgs {
     /// DRR backend.
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     backend: Backend,
-    /// Registration settings (JSON; fields left out keep their defaults). Default: the
-    /// defaults for the study's image width.
+    /// Registration settings (JSON): the defaults for the study's image width, with the
+    /// fields the file gives replaced.
     #[arg(long)]
     settings: Option<PathBuf>,
 }
@@ -502,22 +502,24 @@ fn landmarks_for(study: &Study, path: Option<&Path>) -> anyhow::Result<LandmarkS
     })
 }
 
-/// The registration settings of `file` (JSON) if given, else the defaults for the image width
-/// of the study at `study`.
+/// The defaults for the image width of the study at `study`, with the fields that `file`
+/// (JSON) gives replaced.
 fn registration_settings(
     study: &Path,
     file: Option<&Path>,
 ) -> anyhow::Result<RegistrationSettings> {
-    match file {
-        Some(f) => read_json(f, "registration settings"),
-        None => {
-            let width = biplane::cli::open::open_study(study)?
-                .views
-                .first()
-                .map_or(1024, |v| v.camera.width);
-            Ok(RegistrationSettings::for_image_width(width))
-        }
-    }
+    let width = biplane::cli::open::open_study(study)?
+        .views
+        .first()
+        .map_or(1024, |v| v.camera.width);
+    let defaults = RegistrationSettings::for_image_width(width);
+    let Some(f) = file else {
+        return Ok(defaults);
+    };
+    let text =
+        std::fs::read_to_string(f).with_context(|| format!("cannot read {}", f.display()))?;
+    RegistrationSettings::from_json_over(&text, &defaults)
+        .with_context(|| format!("{}: not valid registration settings", f.display()))
 }
 
 /// The pre-processing options from a JSON file, or the defaults.

@@ -147,6 +147,19 @@ impl RegistrationSettings {
         }
     }
 
+    /// `base` with the fields that the JSON object `json` names replaced by its values (a
+    /// settings file that gives one field keeps the rest of `base`, e.g. the defaults for
+    /// the study's image width, not those of [`Default`]).
+    pub fn from_json_over(json: &str, base: &Self) -> Result<Self, serde_json::Error> {
+        let given: serde_json::Map<String, serde_json::Value> = serde_json::from_str(json)?;
+        let mut merged = match serde_json::to_value(base)? {
+            serde_json::Value::Object(fields) => fields,
+            _ => serde_json::Map::new(),
+        };
+        merged.extend(given);
+        serde_json::from_value(serde_json::Value::Object(merged))
+    }
+
     /// Settings for a first frame or a lost track: a wide initial step and restarts.
     pub fn wide(&self) -> Self {
         Self {

@@ -481,3 +481,27 @@ fn the_long_axis_polish_finds_a_turn_the_search_left() {
     let lost = run(turned(40.0), &settings);
     assert!(lost.axis_unresolved, "{lost:?}");
 }
+
+#[test]
+fn a_settings_file_overrides_only_the_fields_it_names() {
+    let base = RegistrationSettings::for_image_width(1024);
+    let read = |json: &str| RegistrationSettings::from_json_over(json, &base);
+    let polish = read(r#"{"axis_polish_level": 0}"#).unwrap();
+    assert_eq!(polish.axis_polish_level, Some(0));
+    assert_eq!(
+        RegistrationSettings {
+            axis_polish_level: base.axis_polish_level,
+            ..polish
+        },
+        base
+    );
+    assert_eq!(read("{}").unwrap(), base);
+    assert_ne!(base, RegistrationSettings::default());
+    assert!(
+        read(r#"{"levels": [1], "max_generations": 7}"#)
+            .is_ok_and(|s| s.levels == [1] && s.max_generations == 7 && s.sigma == base.sigma)
+    );
+    assert!(read(r#"{"generations": 7}"#).is_err(), "unknown field");
+    assert!(read("[1, 2]").is_err(), "not an object");
+    assert!(read(r#"{"sigma": "wide"}"#).is_err(), "wrong type");
+}
