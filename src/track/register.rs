@@ -130,17 +130,19 @@ pub enum RotationUnits {
 }
 
 impl RegistrationSettings {
-    /// The settings for images `width` pixels wide, as measured on the 1024 px demo: the
-    /// finest pyramid level keeps at least 256 pixels across (full resolution below that) and
-    /// one coarser level starts the search, each level stops after 25 generations or when its
-    /// best cost has moved less than 2e-4 over ten. With the warm start that is as accurate
-    /// as 40 generations (frames 0-24 from the truth: radius 0.30 against 0.33 deg, ulna 0.16
-    /// both) in 460 instead of 600 evaluations; level 1 as the finest renders four times the
-    /// rays per evaluation.
+    /// The settings for images `width` pixels wide, as measured on the 1024 px demo: one
+    /// pyramid level, the coarsest that keeps at least 256 pixels across (full resolution
+    /// below that), stopped after 25 generations or when its best cost has moved less than
+    /// 2e-4 over ten; first frames and retries ([`RegistrationSettings::wide`]) start with
+    /// the next coarser level. With the warm start, 25 generations are as accurate as 40
+    /// (frames 0-24 from the truth: radius 0.30 against 0.33 deg, ulna 0.16 both); a tracked
+    /// frame needs no coarser level before it (radius 0.36 against 0.33 deg, ulna 0.17
+    /// against 0.16, translations alike) and takes half the evaluations (235 against 460);
+    /// level 1 as the finest renders four times the rays per evaluation.
     pub fn for_image_width(width: u32) -> Self {
         let finest = (width / 256).max(1).ilog2();
         Self {
-            levels: vec![finest + 1, finest],
+            levels: vec![finest],
             max_generations: 25,
             tol_fun: 2e-4,
             ..Self::default()
@@ -160,9 +162,15 @@ impl RegistrationSettings {
         serde_json::from_value(serde_json::Value::Object(merged))
     }
 
-    /// Settings for a first frame or a lost track: a wide initial step and restarts.
+    /// Settings for a first frame or a lost track: a wide initial step, restarts, and for a
+    /// one-level search the next coarser level in front of it (it widens the capture range).
     pub fn wide(&self) -> Self {
+        let levels = match self.levels.as_slice() {
+            &[only] if only < crate::drr::MAX_LEVEL => vec![only + 1, only],
+            levels => levels.to_vec(),
+        };
         Self {
+            levels,
             sigma: self.sigma.max(5.0),
             bound: self.bound.max(25.0),
             restarts: self.restarts.max(3),

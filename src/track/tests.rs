@@ -505,3 +505,22 @@ fn a_settings_file_overrides_only_the_fields_it_names() {
     assert!(read("[1, 2]").is_err(), "not an object");
     assert!(read(r#"{"sigma": "wide"}"#).is_err(), "wrong type");
 }
+
+#[test]
+fn tracked_frames_search_one_level_and_first_frames_a_coarser_one_too() {
+    let settings = RegistrationSettings::for_image_width(1024);
+    assert_eq!(settings.levels, [2]);
+    assert_eq!(settings.wide().levels, [3, 2]);
+    assert_eq!(RegistrationSettings::for_image_width(200).levels, [0]);
+    assert_eq!(
+        RegistrationSettings::for_image_width(200).wide().levels,
+        [1, 0]
+    );
+    let two = RegistrationSettings {
+        levels: vec![4, 1],
+        ..settings
+    };
+    assert_eq!(two.wide().levels, [4, 1], "given levels are kept");
+    let wide = two.wide();
+    assert!(wide.restarts >= 3 && wide.sigma >= 5.0 && wide.bound >= 25.0);
+}
