@@ -13,7 +13,7 @@ pub mod tracker;
 pub use objective::{ExposureLag, Objective, ViewFrame, simultaneous_views};
 pub use protocol::{FrameResult, FrameStatus, TrackEvent, TrackJob};
 pub use register::{
-    FrameStart, LagSource, Registration, RegistrationSettings, RotationUnits, register,
+    FrameStart, LagSource, LevelShape, Registration, RegistrationSettings, RotationUnits, register,
     register_warm,
 };
 pub use tracker::{TrackContext, bone_models, track};

@@ -130,19 +130,19 @@ pub enum RotationUnits {
 }
 
 impl RegistrationSettings {
-    /// The settings for images `width` pixels wide, as measured on the 1024 px demo: one
-    /// pyramid level, the coarsest that keeps at least 256 pixels across (full resolution
-    /// below that), stopped after 25 generations or when its best cost has moved less than
-    /// 2e-4 over ten; first frames and retries ([`RegistrationSettings::wide`]) start with
-    /// the next coarser level. With the warm start, 25 generations are as accurate as 40
-    /// (frames 0-24 from the truth: radius 0.30 against 0.33 deg, ulna 0.16 both); a tracked
-    /// frame needs no coarser level before it (radius 0.36 against 0.33 deg, ulna 0.17
-    /// against 0.16, translations alike) and takes half the evaluations (235 against 460);
-    /// level 1 as the finest renders four times the rays per evaluation.
+    /// The settings for images `width` pixels wide, as measured on the 1024 px demo: the
+    /// finest pyramid level keeps at least 256 pixels across (full resolution below that) and
+    /// one coarser level starts the search, each level stops after 25 generations or when its
+    /// best cost has moved less than 2e-4 over ten. With the warm start that is as accurate
+    /// as 40 generations (frames 0-24 from the truth: radius 0.30 against 0.33 deg, ulna 0.16
+    /// both) in 460 instead of 600 evaluations; level 1 as the finest renders four times the
+    /// rays per evaluation. The finest level alone takes half the evaluations but follows
+    /// fast motion less well (the radial head's dislocation on the plri demo: radius 2.1 deg
+    /// at worst against 1.0).
     pub fn for_image_width(width: u32) -> Self {
         let finest = (width / 256).max(1).ilog2();
         Self {
-            levels: vec![finest],
+            levels: vec![finest + 1, finest],
             max_generations: 25,
             tol_fun: 2e-4,
             ..Self::default()
@@ -198,11 +198,20 @@ pub struct Registration {
     /// search: the turn about the axis is not pinned down (see
     /// [`super::axis_polish::Polished::unresolved`]).
     pub axis_unresolved: bool,
-    /// The search distribution's final shape at each pyramid level (in the order of
-    /// `settings.levels`) of the run that gave `pose` (with restarts: the winning candidate's
-    /// run and refinement; empty for the start itself), for a warm start of the next frame
-    /// ([`register_warm`]).
-    pub shapes: Vec<Vec<f64>>,
+    /// The search distribution's final shape at each pyramid level of the run that gave
+    /// `pose` (with restarts: the winning candidate's run and refinement; none for the start
+    /// itself), for a warm start of the next frame ([`register_warm`]).
+    pub shapes: Vec<LevelShape>,
+}
+
+/// The final shape of a search distribution at one pyramid level (a 6 x 6 covariance of trace
+/// 6, row-major; [`crate::optim::Minimum::shape`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LevelShape {
+    /// The pyramid level searched.
+    pub level: u32,
+    /// The shape.
+    pub shape: Vec<f64>,
 }
 
 /// Registers `model` to `views` starting from `start`. `on_generation` receives the best cost
@@ -233,8 +242,9 @@ pub fn register(
     )
 }
 
-/// [`register`] with each level's search starting from `shapes[level index]` (an earlier
-/// [`Registration::shapes`]) where one is given.
+/// [`register`] with each level's search starting from the shape `shapes` (an earlier
+/// [`Registration::shapes`]) holds for that level, where it holds one (an earlier search of
+/// other levels leaves the rest cold).
 #[allow(clippy::too_many_arguments)]
 pub fn register_warm(
     model: &BoneModel,
@@ -242,7 +252,7 @@ pub fn register_warm(
     views: &[ViewFrame<'_>],
     start: Pose,
     settings: &RegistrationSettings,
-    shapes: &[Vec<f64>],
+    shapes: &[LevelShape],
     cancel: Option<&AtomicBool>,
     on_generation: &mut dyn FnMut(f64),
 ) -> Result<Registration, TrackError> {
@@ -279,7 +289,7 @@ pub fn register_warm(
         candidates.push(Candidate {
             pose: start,
             cost: f64::INFINITY,
-            shapes: vec![Vec::new()],
+            shapes: Vec::new(),
         });
     }
     let mut finals = Vec::new();
@@ -327,7 +337,7 @@ pub fn register_warm(
 struct Candidate {
     pose: Pose,
     cost: f64,
-    shapes: Vec<Vec<f64>>,
+    shapes: Vec<LevelShape>,
 }
 
 /// What one level of the search left: its runs' results, best first.
@@ -348,10 +358,10 @@ struct Search<'a, 'v> {
     on_generation: &'a mut dyn FnMut(f64),
     evaluations: usize,
     /// The starting shape of each level's search distribution (may be short or empty).
-    prior: &'a [Vec<f64>],
+    prior: &'a [LevelShape],
     /// The final shape of each level's search that led to the result (set before it is
     /// finished).
-    shapes: Vec<Vec<f64>>,
+    shapes: Vec<LevelShape>,
 }
 
 impl<'a> Search<'a, '_> {
@@ -371,7 +381,8 @@ impl<'a> Search<'a, '_> {
             }
             _ => PoseParameters::new(pose, self.model.centroid_ct()),
         };
-        let mut objective = self.objective(params, self.levels[li])?;
+        let level = self.levels[li];
+        let mut objective = self.objective(params, level)?;
         let bound = if li == 0 {
             settings.bound
         } else {
@@ -391,7 +402,11 @@ impl<'a> Search<'a, '_> {
                 seed: settings.seed.wrapping_add(run as u64),
                 lower: vec![-bound; 6],
                 upper: vec![bound; 6],
-                shape: self.prior.get(li).filter(|s| !s.is_empty()).cloned(),
+                shape: self
+                    .prior
+                    .iter()
+                    .find(|s| s.level == level && !s.shape.is_empty())
+                    .map(|s| s.shape.clone()),
             };
             let mut failure = None;
             let mut best_so_far = f64::INFINITY;
@@ -421,7 +436,10 @@ impl<'a> Search<'a, '_> {
             candidates.push(Candidate {
                 pose: objective.params().pose(&result.point),
                 cost: result.value,
-                shapes: vec![result.shape],
+                shapes: vec![LevelShape {
+                    level,
+                    shape: result.shape,
+                }],
             });
             if result.reason == StopReason::Cancelled {
                 cancelled = true;

@@ -125,8 +125,9 @@ fn registration_recovers_a_perturbed_pose() {
     assert_eq!(reg.views, 2);
     assert!(generations > 5 && reg.evaluations >= generations * 9);
     // One search shape per level, each a 6 x 6 covariance of trace 6, for the next frame.
-    assert_eq!(reg.shapes.len(), 2);
-    for shape in &reg.shapes {
+    let levels: Vec<u32> = reg.shapes.iter().map(|s| s.level).collect();
+    assert_eq!(levels, settings.levels);
+    for LevelShape { shape, .. } in &reg.shapes {
         let trace: f64 = (0..6).map(|i| shape[7 * i]).sum();
         assert!(shape.len() == 36 && (trace - 6.0).abs() < 1e-9, "{shape:?}");
     }
@@ -507,20 +508,16 @@ fn a_settings_file_overrides_only_the_fields_it_names() {
 }
 
 #[test]
-fn tracked_frames_search_one_level_and_first_frames_a_coarser_one_too() {
+fn first_frames_of_a_one_level_search_start_a_level_coarser() {
     let settings = RegistrationSettings::for_image_width(1024);
-    assert_eq!(settings.levels, [2]);
-    assert_eq!(settings.wide().levels, [3, 2]);
-    assert_eq!(RegistrationSettings::for_image_width(200).levels, [0]);
-    assert_eq!(
-        RegistrationSettings::for_image_width(200).wide().levels,
-        [1, 0]
-    );
-    let two = RegistrationSettings {
-        levels: vec![4, 1],
+    assert_eq!(settings.levels, [3, 2]);
+    assert_eq!(settings.wide().levels, [3, 2], "given levels are kept");
+    assert_eq!(RegistrationSettings::for_image_width(200).levels, [1, 0]);
+    let one = RegistrationSettings {
+        levels: vec![2],
         ..settings
     };
-    assert_eq!(two.wide().levels, [4, 1], "given levels are kept");
-    let wide = two.wide();
+    let wide = one.wide();
+    assert_eq!(wide.levels, [3, 2]);
     assert!(wide.restarts >= 3 && wide.sigma >= 5.0 && wide.bound >= 25.0);
 }

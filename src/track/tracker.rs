@@ -36,7 +36,9 @@ use super::motion::{
 };
 use super::objective::{ExposureLag, Objective};
 use super::preprocess::{PreprocessOptions, Preprocessed};
-use super::register::{FrameStart, LagSource, Registration, RegistrationSettings, register_warm};
+use super::register::{
+    FrameStart, LagSource, LevelShape, Registration, RegistrationSettings, register_warm,
+};
 use super::{FrameResult, FrameStatus, TrackError, TrackEvent, TrackJob, ViewFrame};
 use crate::optim::PoseParameters;
 
@@ -483,7 +485,7 @@ fn other_bones<'m>(
 }
 
 /// The search distribution's shape at each pyramid level ([`Registration::shapes`]).
-type SearchShapes = Vec<Vec<f64>>;
+type SearchShapes = Vec<LevelShape>;
 
 /// Registers one bone in one frame, with the search shapes it ended with; `None` when
 /// cancelled. `others` holds, per view, the other bones' models and poses as that view sees
@@ -498,7 +500,7 @@ fn track_one(
     frame: usize,
     history: &[FrameResult],
     start: Option<Pose>,
-    prior: &[Vec<f64>],
+    prior: &[LevelShape],
     cancel: &AtomicBool,
     on_generation: &mut dyn FnMut(f64),
 ) -> Result<Option<(FrameResult, SearchShapes)>, TrackError> {
@@ -556,7 +558,7 @@ fn track_one(
     };
     let attempt = |start: Pose,
                    s: &RegistrationSettings,
-                   shapes: &[Vec<f64>],
+                   shapes: &[LevelShape],
                    on_gen: &mut dyn FnMut(f64)| {
         match register_warm(
             model,
