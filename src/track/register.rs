@@ -138,7 +138,7 @@ impl RegistrationSettings {
     /// both) in 460 instead of 600 evaluations; level 1 as the finest renders four times the
     /// rays per evaluation. The finest level alone takes half the evaluations but follows
     /// fast motion less well (the radial head's dislocation on the plri demo: radius 2.1 deg
-    /// at worst against 1.0).
+    /// at worst mid-jump against 0.7).
     pub fn for_image_width(width: u32) -> Self {
         let finest = (width / 256).max(1).ilog2();
         Self {
