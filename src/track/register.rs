@@ -162,15 +162,9 @@ impl RegistrationSettings {
         serde_json::from_value(serde_json::Value::Object(merged))
     }
 
-    /// Settings for a first frame or a lost track: a wide initial step, restarts, and for a
-    /// one-level search the next coarser level in front of it (it widens the capture range).
+    /// Settings for a first frame or a lost track: a wide initial step and restarts.
     pub fn wide(&self) -> Self {
-        let levels = match self.levels.as_slice() {
-            &[only] if only < crate::drr::MAX_LEVEL => vec![only + 1, only],
-            levels => levels.to_vec(),
-        };
         Self {
-            levels,
             sigma: self.sigma.max(5.0),
             bound: self.bound.max(25.0),
             restarts: self.restarts.max(3),

@@ -508,16 +508,14 @@ fn a_settings_file_overrides_only_the_fields_it_names() {
 }
 
 #[test]
-fn first_frames_of_a_one_level_search_start_a_level_coarser() {
+fn the_defaults_search_two_levels_the_finer_at_least_256_px_across() {
     let settings = RegistrationSettings::for_image_width(1024);
     assert_eq!(settings.levels, [3, 2]);
-    assert_eq!(settings.wide().levels, [3, 2], "given levels are kept");
     assert_eq!(RegistrationSettings::for_image_width(200).levels, [1, 0]);
-    let one = RegistrationSettings {
-        levels: vec![2],
-        ..settings
-    };
-    let wide = one.wide();
-    assert_eq!(wide.levels, [3, 2]);
+    let wide = settings.wide();
+    assert_eq!(
+        wide.levels, settings.levels,
+        "first frames search the same levels"
+    );
     assert!(wide.restarts >= 3 && wide.sigma >= 5.0 && wide.bound >= 25.0);
 }

@@ -151,16 +151,7 @@ impl<'a> TrackContext<'a> {
 /// The pre-processed views of one frame, with their beads filled in when the pre-processing
 /// options ask for it.
 pub fn load_frame(ctx: &TrackContext<'_>, frame: usize) -> Result<Vec<Preprocessed>, TrackError> {
-    // First frames and retries may search a coarser level than the others.
-    let levels = ctx
-        .settings
-        .wide()
-        .levels
-        .iter()
-        .copied()
-        .max()
-        .unwrap_or(0) as usize
-        + 1;
+    let levels = ctx.settings.levels.iter().copied().max().unwrap_or(0) as usize + 1;
     ctx.study
         .views
         .iter()
