@@ -513,28 +513,36 @@ fn registration_settings(
         .first()
         .map_or(1024, |v| v.camera.width);
     let defaults = RegistrationSettings::for_image_width(width);
-    let Some(f) = file else {
-        return Ok(defaults);
-    };
-    let text =
-        std::fs::read_to_string(f).with_context(|| format!("cannot read {}", f.display()))?;
-    RegistrationSettings::from_json_over(&text, &defaults)
-        .with_context(|| format!("{}: not valid registration settings", f.display()))
+    match file {
+        Some(f) => read_json(f, "registration settings", |text| {
+            RegistrationSettings::from_json_over(text, &defaults)
+        }),
+        None => Ok(defaults),
+    }
 }
 
 /// The pre-processing options from a JSON file, or the defaults.
 fn preprocess_options(file: Option<&Path>) -> anyhow::Result<PreprocessOptions> {
     file.map_or_else(
         || Ok(PreprocessOptions::default()),
-        |f| read_json(f, "pre-processing options"),
+        |f| {
+            read_json(f, "pre-processing options", |text| {
+                serde_json::from_str(text)
+            })
+        },
     )
 }
 
-/// `T` from the JSON file `f`; errors name the file and say it is not valid `what`.
-fn read_json<T: serde::de::DeserializeOwned>(f: &Path, what: &str) -> anyhow::Result<T> {
+/// `T` parsed by `parse` from the JSON file `f`; errors name the file and say it is not valid
+/// `what`.
+fn read_json<T>(
+    f: &Path,
+    what: &str,
+    parse: impl FnOnce(&str) -> serde_json::Result<T>,
+) -> anyhow::Result<T> {
     let text =
         std::fs::read_to_string(f).with_context(|| format!("cannot read {}", f.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{}: not valid {what}", f.display()))
+    parse(&text).with_context(|| format!("{}: not valid {what}", f.display()))
 }
 
 fn print_json(value: &impl serde::Serialize) -> anyhow::Result<()> {

@@ -4,9 +4,10 @@
 //! Per ray: set up in f64 (direction, slab clip in voxel index space, [`SamplePlan`]), then an
 //! f32 loop of bilinear samples, one per voxel plane crossed along the ray's dominant axis
 //! (Joseph's method; trilinear at the two clipped ends). The in-plane position is computed as
-//! `start + k * step` rather than accumulated, so rounding does not drift along long rays. Empty space is skipped ([`Occupancy`]): the ray is clipped
-//! to the box of the occupied bricks and walks through them, taking only the samples of
-//! occupied bricks, and without the clamp to the edge voxels in bricks away from the faces.
+//! `start + k * step` rather than accumulated, so rounding does not drift along long rays.
+//! Empty space is skipped ([`Occupancy`]): the ray is clipped to the box of the occupied
+//! bricks and walks through them, taking only the samples of occupied bricks (the clipped end
+//! slabs too), and without the clamp to the edge voxels in bricks away from the faces.
 //! Rays outside the footprint of that box ([`Footprint`]) are not set up at all. The skipped
 //! samples are exactly zero and the others are taken in the same order at the same
 //! positions, so the sum is bit-identical to sampling everything. No allocation per ray or row.
@@ -120,12 +121,15 @@ fn render_ray(sampler: &Sampler<'_>, occupancy: &Occupancy, ray: &IndexRay) -> f
     let at = |t: f64| ray.at(t).as_vec3().to_array();
     // The clipped end slabs often lie in empty bricks at the faces: skip their reads there.
     let end_sample = |t: f64| {
-        if (ta..=tb).contains(&t) && occupancy.brick_at(ray.at(t)) != Brick::Empty {
-            let [x, y, z] = at(t);
-            sampler.sample(x, y, z)
-        } else {
-            0.0
+        if !(ta..=tb).contains(&t) {
+            return 0.0;
         }
+        let p = ray.at(t);
+        if occupancy.brick_at(p) == Brick::Empty {
+            return 0.0;
+        }
+        let [x, y, z] = p.as_vec3().to_array();
+        sampler.sample(x, y, z)
     };
     let head = end_sample(plan.head.0);
     let tail = end_sample(plan.tail.0);

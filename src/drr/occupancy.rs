@@ -146,8 +146,19 @@ impl Occupancy {
     /// faces belong to the first and last bricks).
     #[inline]
     pub fn brick_at(&self, p: DVec3) -> Brick {
-        let cell = |a: usize| ((p[a] / BRICK as f64).max(0.0) as usize).min(self.counts[a] - 1);
-        self.bricks[cell(0) + self.counts[0] * (cell(1) + self.counts[1] * cell(2))]
+        self.brick([0, 1, 2].map(|a| self.cell_along(a, p[a])))
+    }
+
+    /// The brick index along axis `a` holding index coordinate `x` (clamped to the bricks).
+    #[inline]
+    fn cell_along(&self, a: usize, x: f64) -> usize {
+        (floor(x / BRICK as f64).max(0.0) as usize).min(self.counts[a] - 1)
+    }
+
+    /// The brick at brick indices `cell`.
+    #[inline]
+    fn brick(&self, cell: [usize; 3]) -> Brick {
+        self.bricks[cell[0] + self.counts[0] * (cell[1] + self.counts[1] * cell[2])]
     }
 
     /// Walks `ray` through the bricks from `ta` to `tb` (a part of [`Occupancy::clip`] inside
@@ -166,7 +177,7 @@ impl Occupancy {
         let mut last = [0usize; 3];
         for a in 0..3 {
             let (o, d, inv) = (ray.origin[a], ray.dir[a], ray.inv[a]);
-            cell[a] = (floor(entry[a] / size).max(0.0) as usize).min(self.counts[a] - 1);
+            cell[a] = self.cell_along(a, entry[a]);
             last[a] = cell[a];
             if d > 1e-12 {
                 last[a] = self.counts[a] - 1;
@@ -192,8 +203,7 @@ impl Occupancy {
             } else {
                 2
             };
-            let brick =
-                self.bricks[cell[0] + self.counts[0] * (cell[1] + self.counts[1] * cell[2])];
+            let brick = self.brick(cell);
             if t_next[a] >= tb {
                 visit(tb, brick);
                 return;

@@ -351,7 +351,7 @@ struct Search<'a, 'v> {
     cancel: Option<&'a AtomicBool>,
     on_generation: &'a mut dyn FnMut(f64),
     evaluations: usize,
-    /// The starting shape of each level's search distribution (may be short or empty).
+    /// Starting shapes of the search distribution, by level (levels without one start cold).
     prior: &'a [LevelShape],
     /// The final shape of each level's search that led to the result (set before it is
     /// finished).
@@ -399,7 +399,7 @@ impl<'a> Search<'a, '_> {
                 shape: self
                     .prior
                     .iter()
-                    .find(|s| s.level == level && !s.shape.is_empty())
+                    .find(|s| s.level == level)
                     .map(|s| s.shape.clone()),
             };
             let mut failure = None;
