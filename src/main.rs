@@ -398,15 +398,16 @@ struct DemoFrameArgs {
 /// How registration runs, shared by `register`, `track` and the demo benchmarks.
 #[derive(Debug, clap::Args)]
 struct EngineArgs {
-    /// X-ray pre-processing (JSON; fields left out keep their defaults), e.g.
-    /// `{"inpaint_beads": false}` to leave the beads in, `{"background_sigma_px": 60}`.
+    /// X-ray pre-processing: a JSON file, or the JSON object itself (fields left out keep
+    /// their defaults), e.g. `{"inpaint_beads": false}` to leave the beads in,
+    /// `{"background_sigma_px": 60}`.
     #[arg(long)]
     preprocess: Option<PathBuf>,
     /// DRR backend.
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     backend: Backend,
-    /// Registration settings (JSON): the defaults for the study's image width, with the
-    /// fields the file gives replaced.
+    /// Registration settings: a JSON file, or the JSON object itself; the defaults for the
+    /// study's image width, with the fields it gives replaced.
     #[arg(long)]
     settings: Option<PathBuf>,
 }
@@ -533,13 +534,17 @@ fn preprocess_options(file: Option<&Path>) -> anyhow::Result<PreprocessOptions> 
     )
 }
 
-/// `T` parsed by `parse` from the JSON file `f`; errors name the file and say it is not valid
-/// `what`.
+/// `T` parsed by `parse` from `f`: the JSON object itself when the argument is one, else the
+/// file it names; errors name the argument and say it is not valid `what`.
 fn read_json<T>(
     f: &Path,
     what: &str,
     parse: impl FnOnce(&str) -> serde_json::Result<T>,
 ) -> anyhow::Result<T> {
+    // An argument that is a JSON object itself, not a file name.
+    if let Some(inline) = f.to_str().filter(|s| s.trim_start().starts_with('{')) {
+        return parse(inline).with_context(|| format!("{inline}: not valid {what}"));
+    }
     let text =
         std::fs::read_to_string(f).with_context(|| format!("cannot read {}", f.display()))?;
     parse(&text).with_context(|| format!("{}: not valid {what}", f.display()))

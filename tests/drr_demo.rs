@@ -199,13 +199,14 @@ fn the_cost_scan_finds_the_long_axis_turn_the_weakest_and_the_translations_unbia
         others: true,
         preprocess: PreprocessOptions::default(),
     };
-    let rows = run_scan(
+    let scan = run_scan(
         &summary.study_file,
         &config,
         &RegistrationSettings::for_image_width(256),
         &CpuRenderer::new(),
     )
     .unwrap();
+    let rows = &scan.cuts;
     let dofs: Vec<&str> = rows.iter().map(|r| r.dof.as_str()).collect();
     assert_eq!(
         dofs,
@@ -218,7 +219,7 @@ fn the_cost_scan_finds_the_long_axis_turn_the_weakest_and_the_translations_unbia
             "tr_short"
         ]
     );
-    for r in &rows {
+    for r in rows {
         println!("{r:?}");
         assert_eq!(r.rise_per_view.len(), 2);
         assert!((r.rise - r.rise_per_view.iter().sum::<f64>()).abs() < 1e-12);
@@ -232,4 +233,9 @@ fn the_cost_scan_finds_the_long_axis_turn_the_weakest_and_the_translations_unbia
         let m = r.minimum_at.unwrap();
         assert!(m.abs() < 1.0, "{r:?}");
     }
+    // A registration from the truth stays near it (the cost's own minimum, all DOFs free).
+    let m = &scan.minimum;
+    println!("{m:?}");
+    assert!(m.translation_mm < 1.0 && m.rotation_deg < 3.0, "{m:?}");
+    assert!(m.long_axis_deg.abs() <= m.rotation_deg + 1e-9, "{m:?}");
 }

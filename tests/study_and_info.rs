@@ -224,3 +224,39 @@ fn autoscoper_wrist_trial_loads_as_a_study() {
         );
     }
 }
+
+#[test]
+fn settings_and_preprocessing_are_read_inline_or_from_a_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = write_study(dir.path(), "lat/");
+    let study = study.to_str().unwrap();
+    let register = |flag: &str, value: &str| {
+        let out = biplane(&[
+            "register", study, "--bone", "radius", "--frame", "0", flag, value,
+        ]);
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    // An inline object that is not valid settings is refused, quoting it.
+    let err = register("--settings", r#"{"levels": "x"}"#);
+    assert!(
+        err.contains(r#"{"levels": "x"}"#) && err.contains("not valid"),
+        "{err}"
+    );
+    let err = register("--preprocess", r#"{"bead_mm": true}"#);
+    assert!(
+        err.contains("bead_mm") && err.contains("not valid"),
+        "{err}"
+    );
+    // A valid one is taken: the run goes on to fail for want of a start pose (no truth.csv).
+    let err = register("--settings", r#"{"max_generations": 2}"#);
+    assert!(!err.contains("not valid"), "{err}");
+    // A file is read as before, and named when it is not valid.
+    let file = dir.path().join("settings.json");
+    std::fs::write(&file, r#"{"levels": "x"}"#).unwrap();
+    let err = register("--settings", file.to_str().unwrap());
+    assert!(
+        err.contains("settings.json") && err.contains("not valid"),
+        "{err}"
+    );
+}

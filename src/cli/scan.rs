@@ -2,17 +2,23 @@
 //! through the true pose: rotations about the bone's principal axes through its centroid
 //! (long axis first) and translations along them. For each it prints how much the cost rises
 //! one step away in each view, and where a parabola fitted to the cut puts the minimum, so a
-//! weakly seen or biased degree of freedom shows before any optimiser runs.
+//! weakly seen or biased degree of freedom shows before any optimiser runs. A registration
+//! started at the truth (all six DOFs free, the tracking settings) then shows where the cost's
+//! own minimum near the truth lies: a cut can look unbiased while the minimum lies along a
+//! valley that mixes several DOFs, and a minimum that scores better than the truth is the
+//! cost's bias, not the search's.
 
 use std::fmt::Write as _;
 use std::path::Path;
 
-use glam::DVec3;
+use glam::{DQuat, DVec3};
 
 use crate::drr::DrrRenderer;
+use crate::model::Pose;
 use crate::optim::{PoseParameters, parabola_vertex};
+use crate::track::motion::{motion_between, motion_size};
 use crate::track::preprocess::PreprocessOptions;
-use crate::track::{Objective, RegistrationSettings, TrackError};
+use crate::track::{Objective, RegistrationSettings, TrackError, register};
 
 use super::compare::voxel_axes_frame;
 use super::truth_frame::TruthFrame;
@@ -54,13 +60,39 @@ pub struct ScanRow {
     pub minimum_at: Option<f64>,
 }
 
+/// Where a registration started at the truth ends, scored on the scan's objective.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct NearestMinimum {
+    /// Rotation from the truth (deg).
+    pub rotation_deg: f64,
+    /// Its component about the long axis (deg, signed as `rot_long`).
+    pub long_axis_deg: f64,
+    /// Displacement of the centroid from the truth (mm).
+    pub translation_mm: f64,
+    /// Cost at the truth.
+    pub cost_at_truth: f64,
+    /// Cost at the registered pose (below the truth's: the cost is biased there).
+    pub cost_at_minimum: f64,
+    /// Evaluations the registration took.
+    pub evaluations: usize,
+}
+
+/// The cuts through the truth and the minimum near it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Scan {
+    /// One cut per degree of freedom.
+    pub cuts: Vec<ScanRow>,
+    /// Where a registration from the truth ends.
+    pub minimum: NearestMinimum,
+}
+
 /// Scans the cost through the true pose of `config.bone` at `config.frame`.
 pub fn run_scan(
     study_path: &Path,
     config: &ScanConfig,
     settings: &RegistrationSettings,
     renderer: &dyn DrrRenderer,
-) -> Result<Vec<ScanRow>, TrackError> {
+) -> Result<Scan, TrackError> {
     let setup = TruthFrame::load(
         study_path,
         &config.bone,
@@ -120,7 +152,41 @@ pub fn run_scan(
             });
         }
     }
-    Ok(rows)
+    let found = register(
+        model,
+        renderer,
+        &views,
+        setup.truth,
+        settings,
+        None,
+        &mut |_| {},
+    )?;
+    let costs = objective.similarities(&[setup.truth, found.pose])?;
+    let cost = |i: usize| {
+        costs[i * n_views..(i + 1) * n_views]
+            .iter()
+            .map(|s| 1.0 - s)
+            .sum()
+    };
+    let motion = motion_between(&setup.truth, &found.pose);
+    let (rotation_deg, translation_mm) = motion_size(&motion, setup.truth.apply(setup.pivot_ct));
+    Ok(Scan {
+        cuts: rows,
+        minimum: NearestMinimum {
+            rotation_deg,
+            long_axis_deg: rotation_vector_deg(&motion).dot(axes[0]),
+            translation_mm,
+            cost_at_truth: cost(0),
+            cost_at_minimum: cost(1),
+            evaluations: found.evaluations,
+        },
+    })
+}
+
+/// The rotation vector (axis times angle, deg) of `pose`'s rotation.
+fn rotation_vector_deg(pose: &Pose) -> DVec3 {
+    let (axis, angle) = DQuat::from_mat3(&pose.rotation).normalize().to_axis_angle();
+    axis * angle.to_degrees()
 }
 
 /// The parameter vector of a rotation vector (deg) or a translation (mm) in the lab.
@@ -131,7 +197,8 @@ fn parameters(v: DVec3, rotation: bool) -> Vec<f64> {
 }
 
 /// The scan as a text table.
-pub fn format_scan(rows: &[ScanRow], step: f64) -> String {
+pub fn format_scan(scan: &Scan, step: f64) -> String {
+    let rows = &scan.cuts;
     let views = rows.first().map_or(0, |r| r.rise_per_view.len());
     let mut out = format!("cost rise {step} deg or mm from the truth, and the fitted minimum\n");
     let _ = write!(out, "{:<10} {:>9}", "dof", "cost");
@@ -149,5 +216,17 @@ pub fn format_scan(rows: &[ScanRow], step: f64) -> String {
             .map_or_else(|| "none".to_string(), |m| format!("{m:+.3}"));
         let _ = writeln!(out, " {:>10.5} {min:>10}", r.rise);
     }
+    let m = &scan.minimum;
+    let _ = writeln!(
+        out,
+        "registered from the truth ({} evaluations): {:.3} deg ({:+.3} about the long axis), \
+         {:.3} mm away; cost {:.5} there against {:.5} at the truth",
+        m.evaluations,
+        m.rotation_deg,
+        m.long_axis_deg,
+        m.translation_mm,
+        m.cost_at_minimum,
+        m.cost_at_truth
+    );
     out
 }

@@ -162,6 +162,13 @@ impl RegistrationSettings {
         serde_json::from_value(serde_json::Value::Object(merged))
     }
 
+    /// The pyramid level of the long-axis polish: [`Self::axis_polish_level`], else one
+    /// finer than the search's finest level (full resolution stays full).
+    pub fn polish_level(&self) -> u32 {
+        self.axis_polish_level
+            .unwrap_or_else(|| self.levels.last().map_or(0, |l| l.saturating_sub(1)))
+    }
+
     /// Settings for a first frame or a lost track: a wide initial step and restarts.
     pub fn wide(&self) -> Self {
         Self {
@@ -326,6 +333,54 @@ pub fn register_warm(
     search.polish(best.pose, best.cost, view_count)
 }
 
+/// The long-axis polish of `settings` ([`RegistrationSettings::axis_polish_deg`] either side
+/// of `pose`, at [`RegistrationSettings::polish_level`]) of `model` in `views`; `None` when
+/// it is off or the bone has no principal axes.
+pub fn polish_long_axis(
+    model: &BoneModel,
+    renderer: &dyn DrrRenderer,
+    views: &[ViewFrame<'_>],
+    pose: Pose,
+    settings: &RegistrationSettings,
+) -> Result<Option<LongAxisPolish>, TrackError> {
+    let half_width = settings.axis_polish_deg;
+    let Some(axes) = model.principal_axes().filter(|_| half_width > 0.0) else {
+        return Ok(None);
+    };
+    let mut objective = Objective::new(
+        model,
+        renderer,
+        views,
+        PoseParameters::new(pose, model.centroid_ct()),
+        settings.polish_level(),
+        settings.similarity,
+        settings.roi_margin_px,
+    )?;
+    let polished = polish_about_axis(&mut objective, pose.rotation * axes.axes[0], half_width)?;
+    Ok(Some(LongAxisPolish {
+        pose: polished.pose,
+        cost: polished.cost,
+        views: objective.view_count(),
+        evaluations: polished.evaluations,
+        unresolved: polished.unresolved,
+    }))
+}
+
+/// What [`polish_long_axis`] found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LongAxisPolish {
+    /// Best pose (CT -> lab); the start when nothing beat it.
+    pub pose: Pose,
+    /// Its cost, summed over `views` views at the polish level.
+    pub cost: f64,
+    /// Views scored.
+    pub views: usize,
+    /// Evaluations spent.
+    pub evaluations: usize,
+    /// The minimum lay at an end of the extended grid ([`Registration::axis_unresolved`]).
+    pub unresolved: bool,
+}
+
 /// One result of the search so far: its pose, cost, and the final shape of the search
 /// distribution at each level it went through.
 struct Candidate {
@@ -451,21 +506,15 @@ impl<'a> Search<'a, '_> {
     /// The outcome after the long-axis polish (when it is on and the
     /// bone has principal axes); `cost` is that of `pose` before it.
     fn polish(mut self, pose: Pose, cost: f64, views: usize) -> Result<Registration, TrackError> {
-        let half_width = self.settings.axis_polish_deg;
-        let Some(axes) = self.model.principal_axes().filter(|_| half_width > 0.0) else {
+        let polished =
+            polish_long_axis(self.model, self.renderer, self.views, pose, self.settings)?;
+        let Some(polished) = polished else {
             return Ok(self.finish(pose, cost, views, false));
         };
-        let level = self
-            .settings
-            .axis_polish_level
-            .unwrap_or(self.levels[self.levels.len() - 1].saturating_sub(1));
-        let mut objective =
-            self.objective(PoseParameters::new(pose, self.model.centroid_ct()), level)?;
-        let polished = polish_about_axis(&mut objective, pose.rotation * axes.axes[0], half_width)?;
         self.evaluations += polished.evaluations;
         Ok(Registration {
             axis_unresolved: polished.unresolved,
-            ..self.finish(polished.pose, polished.cost, objective.view_count(), false)
+            ..self.finish(polished.pose, polished.cost, polished.views, false)
         })
     }
 

@@ -49,15 +49,19 @@ fn cameras() -> [Camera; 2] {
 
 /// The X-ray frame of `model` at `pose`: `I = 3000 exp(-(p + 0.3))` (0.3 = soft tissue).
 fn xray_frame(model: &BoneModel, pose: &Pose, camera: &Camera) -> XrayFrame {
-    let roi = Roi::full(camera, 0);
-    let drr = CpuRenderer::new()
-        .render_one(model, pose, camera, Some(roi))
-        .unwrap();
-    let data = drr
-        .values
-        .iter()
-        .map(|p| 3000.0 * (-(p + 0.3)).exp())
-        .collect();
+    scene_frame(model, &[*pose], camera)
+}
+
+/// The X-ray frame of copies of `model` at `poses`, their line integrals added.
+fn scene_frame(model: &BoneModel, poses: &[Pose], camera: &Camera) -> XrayFrame {
+    let mut sum = vec![0.0f32; 256 * 256];
+    for pose in poses {
+        let drr = CpuRenderer::new()
+            .render_one(model, pose, camera, Some(Roi::full(camera, 0)))
+            .unwrap();
+        sum.iter_mut().zip(&drr.values).for_each(|(s, p)| *s += p);
+    }
+    let data = sum.iter().map(|p| 3000.0 * (-(p + 0.3)).exp()).collect();
     XrayFrame {
         width: 256,
         height: 256,
@@ -80,12 +84,37 @@ fn both_xrays(model: &BoneModel, pose: &Pose, cams: &[Camera; 2]) -> [Preprocess
     [xray(model, pose, &cams[0]), xray(model, pose, &cams[1])]
 }
 
-fn truth() -> Pose {
+/// The pose with XYZ Euler angles `euler` (rad) and translation `t` (mm).
+fn euler_pose(euler: [f64; 3], t: [f64; 3]) -> Pose {
+    let [x, y, z] = euler;
     Pose::new(
-        DMat3::from_euler(glam::EulerRot::XYZ, 0.3, -0.2, 0.5),
-        DVec3::new(2.0, -3.0, 1.0),
+        DMat3::from_euler(glam::EulerRot::XYZ, x, y, z),
+        DVec3::from(t),
     )
     .unwrap()
+}
+
+fn truth() -> Pose {
+    euler_pose([0.3, -0.2, 0.5], [2.0, -3.0, 1.0])
+}
+
+/// A second bone, turned and shifted so that it crosses [`truth`]'s in both views.
+fn crossing() -> Pose {
+    euler_pose([-0.4, 0.3, 1.2], [-4.0, 5.0, 3.0])
+}
+
+/// A study of `views` at 12.5 frames/s without a CT.
+fn study_of(name: &str, views: Vec<crate::model::View>) -> crate::model::Study {
+    crate::model::Study {
+        name: name.into(),
+        frame_rate_hz: 12.5,
+        ct: None,
+        labels: None,
+        bones: Vec::new(),
+        views,
+        source: None,
+        landmarks: None,
+    }
 }
 
 #[test]
@@ -198,7 +227,7 @@ fn moving(model: &BoneModel, t: f64) -> Pose {
 #[test]
 fn tracker_follows_motion_with_a_delayed_lat_view() {
     use crate::model::xray::InMemoryFrames;
-    use crate::model::{Study, View, XraySequence};
+    use crate::model::{View, XraySequence};
     use std::collections::BTreeMap;
 
     let model = bone();
@@ -221,16 +250,7 @@ fn tracker_follows_motion_with_a_delayed_lat_view() {
             }
         })
         .collect();
-    let study = Study {
-        name: "moving".into(),
-        frame_rate_hz: rate,
-        ct: None,
-        labels: None,
-        bones: Vec::new(),
-        views,
-        source: None,
-        landmarks: None,
-    };
+    let study = study_of("moving", views);
     let models = BTreeMap::from([("bone".to_string(), model.clone())]);
     for lag_from in [LagSource::History, LagSource::Candidate] {
         let settings = RegistrationSettings {
@@ -353,33 +373,10 @@ fn other_bones_in_the_background_explain_the_overlap() {
     let model = bone();
     let cams = cameras();
     let a = truth();
-    // The same shape again, turned and shifted so that it crosses the first in both views.
-    let b = Pose::new(
-        DMat3::from_euler(glam::EulerRot::XYZ, -0.4, 0.3, 1.2),
-        DVec3::new(-4.0, 5.0, 3.0),
-    )
-    .unwrap();
+    let b = crossing();
     let images: Vec<Preprocessed> = cams
         .iter()
-        .map(|cam| {
-            let both: Vec<f32> = [a, b]
-                .iter()
-                .map(|p| {
-                    CpuRenderer::new()
-                        .render_one(&model, p, cam, Some(Roi::full(cam, 0)))
-                        .unwrap()
-                        .values
-                })
-                .reduce(|x, y| x.iter().zip(&y).map(|(p, q)| p + q).collect())
-                .unwrap();
-            let frame = XrayFrame {
-                width: 256,
-                height: 256,
-                max_value: 4095.0,
-                data: both.iter().map(|p| 3000.0 * (-(p + 0.3)).exp()).collect(),
-            };
-            Preprocessed::new(&frame, 1, &PreprocessOptions::default())
-        })
+        .map(|cam| Preprocessed::new(&scene_frame(&model, &[a, b], cam), 1, &Default::default()))
         .collect();
     let others = [(&model, b)];
     let renderer = CpuRenderer::new();
@@ -421,6 +418,88 @@ fn other_bones_in_the_background_explain_the_overlap() {
         "alone {alone} vs modelled {modelled}"
     );
     assert!(off > modelled + 0.02, "1 mm off {off} vs truth {modelled}");
+}
+
+#[test]
+fn an_earlier_bone_is_polished_again_once_the_later_ones_have_their_results() {
+    use crate::model::xray::InMemoryFrames;
+    use crate::model::{View, XraySequence};
+    use std::collections::BTreeMap;
+
+    let model = bone();
+    let cams = cameras();
+    let a = truth();
+    // Bone b turns and shifts between the frames; a stays.
+    let b0 = crossing();
+    let c = b0.apply(model.centroid_ct());
+    let b1 = Pose::from_translation(DVec3::new(0.8, -0.5, 0.6))
+        .then_after(&Pose::rotation_about(
+            DVec3::new(0.2, 1.0, 0.3),
+            2f64.to_radians(),
+            c,
+        ))
+        .then_after(&b0);
+    let views = cams
+        .iter()
+        .enumerate()
+        .map(|(i, camera)| View {
+            name: format!("view{i}"),
+            camera: *camera,
+            time_offset_s: 0.0,
+            images: XraySequence::new(
+                Box::new(InMemoryFrames(vec![
+                    scene_frame(&model, &[a, b0], camera),
+                    scene_frame(&model, &[a, b1], camera),
+                ])),
+                2,
+            ),
+        })
+        .collect();
+    let study = study_of("two bones", views);
+    let models = BTreeMap::from([("a".to_string(), model.clone()), ("b".to_string(), model)]);
+    let settings = RegistrationSettings {
+        levels: vec![1, 0],
+        ..Default::default()
+    };
+    let renderer = CpuRenderer::new();
+    let ctx = TrackContext::new(&study, &models, &renderer, &settings, Default::default());
+    let starts = BTreeMap::from([("a".to_string(), a), ("b".to_string(), b0)]);
+    let job = TrackJob {
+        bones: vec!["a".into(), "b".into()],
+        from: 0,
+        to: 1,
+        start_poses: starts.clone(),
+        keyframes: starts
+            .into_iter()
+            .map(|(k, p)| (k, BTreeMap::from([(0, p)])))
+            .collect(),
+    };
+    let mut done = Vec::new();
+    let results = track(
+        &ctx,
+        &job,
+        &std::sync::atomic::AtomicBool::new(false),
+        &mut |e| {
+            if let TrackEvent::FrameDone { bone, result } = e {
+                done.push((bone, result.frame));
+            }
+        },
+    )
+    .unwrap();
+    // Each frame's results are reported once all its bones are done.
+    let order: Vec<(&str, usize)> = done.iter().map(|(b, f)| (b.as_str(), *f)).collect();
+    assert_eq!(order, [("a", 0), ("b", 0), ("a", 1), ("b", 1)]);
+    let centroid = models["a"].centroid_ct();
+    for ((bone, r), want) in results[2..].iter().zip([a, b1]) {
+        let deg = want.rotation_angle_to_deg(&r.pose);
+        let mm = (want.apply(centroid) - r.pose.apply(centroid)).length();
+        println!(
+            "{bone}: {deg:.3} deg, {mm:.3} mm, {} evaluations",
+            r.evaluations
+        );
+        // Without the second polish a ends 0.23 deg off (b at its old pose in the background).
+        assert!(deg < 0.1 && mm < 0.1, "{bone}: {deg:.3} deg, {mm:.3} mm");
+    }
 }
 
 #[test]

@@ -5,7 +5,11 @@
 //! later views are compensated for the bone's motion during their exposure delay (by default
 //! the velocity each candidate implies since the bone's last good frame:
 //! `RegistrationSettings::lag_from`), and every result gets a status. A suspect or failed
-//! frame is retried once with a wide search from the last good pose.
+//! frame is retried once with a wide search from the last good pose. Bones are searched in
+//! the job's order, each with the others in the background (at their result in this frame
+//! when already registered, else at their prediction); once all have a result, the earlier
+//! ones are polished about their long axis again with the later ones at their results, and
+//! the frame's results are reported together.
 //!
 //! The "suspect" rule: a frame is suspect when its cost exceeds `1.5 x` the median of the last
 //! eight costs plus 0.02 (the optimiser fell into another basin: the match got visibly worse),
@@ -37,7 +41,8 @@ use super::motion::{
 use super::objective::{ExposureLag, Objective};
 use super::preprocess::{PreprocessOptions, Preprocessed};
 use super::register::{
-    FrameStart, LagSource, LevelShape, Registration, RegistrationSettings, register_warm,
+    FrameStart, LagSource, LevelShape, Registration, RegistrationSettings, polish_long_axis,
+    register_warm,
 };
 use super::{FrameResult, FrameStatus, TrackError, TrackEvent, TrackJob, ViewFrame};
 use crate::optim::PoseParameters;
@@ -212,7 +217,14 @@ pub fn track(
     let mut out = Vec::new();
     for &frame in &frames {
         let images = load_frame(ctx, frame)?;
-        for bone in &job.bones {
+        let last_searched = job
+            .bones
+            .iter()
+            .rposition(|b| !job.keyframes.get(b).is_some_and(|k| k.contains_key(&frame)));
+        // The bones searched in this frame before the last one, in order: they are polished
+        // again once all have their results.
+        let mut early_bones = Vec::new();
+        for (bi, bone) in job.bones.iter().enumerate() {
             if cancel.load(Ordering::Relaxed) {
                 on_event(TrackEvent::Finished {
                     cancelled: true,
@@ -267,10 +279,21 @@ pub fn track(
                     if r.status == FrameStatus::Converged {
                         shapes.insert(bone.as_str(), last_shapes);
                     }
+                    if Some(bi) != last_searched && r.status != FrameStatus::Failed {
+                        early_bones.push(bone.as_str());
+                    }
                     r
                 }
             };
             histories.entry(bone.as_str()).or_default().push(result);
+        }
+        for bone in early_bones {
+            repolish(ctx, job, bone, frame, &images, &mut histories)?;
+        }
+        for bone in &job.bones {
+            let Some(&result) = histories.get(bone.as_str()).and_then(|h| h.last()) else {
+                continue;
+            };
             out.push((bone.clone(), result));
             on_event(TrackEvent::FrameDone {
                 bone: bone.clone(),
@@ -283,6 +306,46 @@ pub fn track(
         error: None,
     });
     Ok(out)
+}
+
+/// Polishes `bone`'s result in `frame` about its long axis again, now that the other bones
+/// have their results in this frame: it was searched while the bones after it were at their
+/// predictions, and a neighbour's DRR off by its prediction error pulls hardest on the turn
+/// the cost barely sees (full demo, frames 0-24 from the truth: radius 0.33 -> 0.24 deg). The
+/// result is kept when this polish finds no floor or the bone is out of view.
+fn repolish(
+    ctx: &TrackContext<'_>,
+    job: &TrackJob,
+    bone: &str,
+    frame: usize,
+    images: &[Preprocessed],
+    histories: &mut BTreeMap<&str, Vec<FrameResult>>,
+) -> Result<(), TrackError> {
+    let started = Instant::now();
+    let others = other_bones(ctx, job, bone, frame, histories);
+    let model = &ctx.models[bone];
+    let Some(history) = histories.get_mut(bone) else {
+        return Ok(());
+    };
+    let Some((result, before)) = history.split_last_mut() else {
+        return Ok(());
+    };
+    let start = job.start_poses.get(bone).copied();
+    let Some((_, lags)) = expected(ctx, before, start, frame, model.centroid_ct()) else {
+        return Ok(());
+    };
+    let views = views_of(ctx, images, lags, &others);
+    match polish_long_axis(model, ctx.renderer, &views, result.pose, ctx.settings) {
+        Ok(Some(p)) if !p.unresolved => {
+            result.pose = p.pose;
+            result.cost = p.cost;
+            result.evaluations += p.evaluations;
+            result.ms += started.elapsed().as_secs_f64() * 1e3;
+            Ok(())
+        }
+        Ok(_) | Err(TrackError::OutOfView) => Ok(()),
+        Err(e) => Err(e),
+    }
 }
 
 /// Fills the beads (`diameter_px` across, at most `count`) detected in `frame` from their
@@ -500,34 +563,11 @@ fn track_one(
         .filter(|r| r.status != FrameStatus::Failed)
         .collect();
     let pivot_ct = model.centroid_ct();
-    let Some(predicted) =
-        Prediction::new(history, start, frame, pivot_ct, extrapolates(ctx.settings))
-    else {
+    let Some((predicted, lags)) = expected(ctx, history, start, frame, pivot_ct) else {
         return Err(TrackError::Setup(format!("no start pose at frame {frame}")));
     };
     let first = predicted.first;
-    let lags = candidate_lags(
-        ctx.settings,
-        ctx.study,
-        last_good(history),
-        frame,
-        pivot_ct,
-        || predicted.lags(ctx.study, pivot_ct),
-    );
-    let views: Vec<ViewFrame<'_>> = ctx
-        .study
-        .views
-        .iter()
-        .zip(images)
-        .zip(lags)
-        .zip(others)
-        .map(|(((v, image), lag), others)| ViewFrame {
-            camera: &v.camera,
-            image,
-            lag,
-            others,
-        })
-        .collect();
+    let views = views_of(ctx, images, lags, others);
     let settings = if first {
         ctx.settings.wide()
     } else {
@@ -601,6 +641,51 @@ fn track_one(
         status,
     };
     Ok(Some((result, reg.shapes)))
+}
+
+/// Where a bone whose centroid is `pivot_ct` is expected in `frame`, from `history` (its
+/// results before this frame) or `start`, and per view its exposure lag there; `None` without
+/// either.
+fn expected(
+    ctx: &TrackContext<'_>,
+    history: &[FrameResult],
+    start: Option<Pose>,
+    frame: usize,
+    pivot_ct: DVec3,
+) -> Option<(Prediction, Vec<ExposureLag>)> {
+    let predicted = Prediction::new(history, start, frame, pivot_ct, extrapolates(ctx.settings))?;
+    let lags = candidate_lags(
+        ctx.settings,
+        ctx.study,
+        last_good(history),
+        frame,
+        pivot_ct,
+        || predicted.lags(ctx.study, pivot_ct),
+    );
+    Some((predicted, lags))
+}
+
+/// The views of a frame as one bone sees them: each camera and pre-processed image with the
+/// bone's exposure lag and the other bones there.
+fn views_of<'a>(
+    ctx: &TrackContext<'a>,
+    images: &'a [Preprocessed],
+    lags: Vec<ExposureLag>,
+    others: &'a [Vec<(&'a BoneModel, Pose)>],
+) -> Vec<ViewFrame<'a>> {
+    ctx.study
+        .views
+        .iter()
+        .zip(images)
+        .zip(lags)
+        .zip(others)
+        .map(|(((v, image), lag), others)| ViewFrame {
+            camera: &v.camera,
+            image,
+            lag,
+            others,
+        })
+        .collect()
 }
 
 /// Whether predictions extrapolate the velocity outright.
