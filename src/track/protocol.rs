@@ -47,7 +47,10 @@ pub struct FrameResult {
     pub frame: usize,
     /// CT -> lab pose found.
     pub pose: Pose,
-    /// Final cost: sum over views of `1 - similarity` (0 is a perfect match).
+    /// Final cost of the frame's search: sum over views of `1 - similarity` (0 is a perfect
+    /// match), the other bones of the run at their results or, for those searched later in
+    /// the frame, their predictions (the second long-axis polish of the earlier bones leaves
+    /// it, so that frames compare alike).
     pub cost: f64,
     /// Objective evaluations (DRR pairs rendered).
     pub evaluations: usize,

@@ -312,7 +312,10 @@ pub fn track(
 /// have their results in this frame: it was searched while the bones after it were at their
 /// predictions, and a neighbour's DRR off by its prediction error pulls hardest on the turn
 /// the cost barely sees (full demo, frames 0-24 from the truth: radius 0.33 -> 0.24 deg). The
-/// result is kept when this polish finds no floor or the bone is out of view.
+/// result is kept when this polish finds no floor or the bone is out of view. Its `cost`
+/// stays the search's: with the beads left in, the costs polished with the neighbours at
+/// their results lay so far below the next frame's search (neighbours predicted) that 5 of
+/// 25 radius frames were judged suspect.
 fn repolish(
     ctx: &TrackContext<'_>,
     job: &TrackJob,
@@ -337,8 +340,9 @@ fn repolish(
     let views = views_of(ctx, images, lags, &others);
     match polish_long_axis(model, ctx.renderer, &views, result.pose, ctx.settings) {
         Ok(Some(p)) if !p.unresolved => {
+            // The cost stays the search's, so that the suspect rule compares each frame's
+            // search with the earlier frames' searches alike.
             result.pose = p.pose;
-            result.cost = p.cost;
             result.evaluations += p.evaluations;
             result.ms += started.elapsed().as_secs_f64() * 1e3;
             Ok(())
