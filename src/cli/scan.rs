@@ -11,10 +11,9 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use glam::{DQuat, DVec3};
+use glam::DVec3;
 
 use crate::drr::DrrRenderer;
-use crate::model::Pose;
 use crate::optim::{PoseParameters, parabola_vertex};
 use crate::track::motion::{motion_between, motion_size};
 use crate::track::preprocess::PreprocessOptions;
@@ -161,32 +160,22 @@ pub fn run_scan(
         None,
         &mut |_| {},
     )?;
-    let costs = objective.similarities(&[setup.truth, found.pose])?;
-    let cost = |i: usize| {
-        costs[i * n_views..(i + 1) * n_views]
-            .iter()
-            .map(|s| 1.0 - s)
-            .sum()
-    };
+    // Its parameters: the rotation vector (deg, lab) and shift from the truth.
+    let offset = params.parameters(&found.pose);
+    let costs = objective.costs(&[vec![0.0; 6], offset.to_vec()])?;
     let motion = motion_between(&setup.truth, &found.pose);
     let (rotation_deg, translation_mm) = motion_size(&motion, setup.truth.apply(setup.pivot_ct));
     Ok(Scan {
         cuts: rows,
         minimum: NearestMinimum {
             rotation_deg,
-            long_axis_deg: rotation_vector_deg(&motion).dot(axes[0]),
+            long_axis_deg: DVec3::new(offset[0], offset[1], offset[2]).dot(axes[0]),
             translation_mm,
-            cost_at_truth: cost(0),
-            cost_at_minimum: cost(1),
+            cost_at_truth: costs[0],
+            cost_at_minimum: costs[1],
             evaluations: found.evaluations,
         },
     })
-}
-
-/// The rotation vector (axis times angle, deg) of `pose`'s rotation.
-fn rotation_vector_deg(pose: &Pose) -> DVec3 {
-    let (axis, angle) = DQuat::from_mat3(&pose.rotation).normalize().to_axis_angle();
-    axis * angle.to_degrees()
 }
 
 /// The parameter vector of a rotation vector (deg) or a translation (mm) in the lab.

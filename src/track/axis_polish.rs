@@ -26,6 +26,8 @@ pub struct Polished {
     pub pose: Pose,
     /// Its cost on `objective`.
     pub cost: f64,
+    /// Views `cost` sums over.
+    pub views: usize,
     /// Objective evaluations spent.
     pub evaluations: usize,
     /// Whether the minimum still lay at an end of the extended grid: the turn about the
@@ -79,6 +81,7 @@ pub fn polish_about_axis(
     Ok(Polished {
         pose: objective.params().pose(&turn(axis_lab, offset)),
         cost,
+        views: objective.view_count(),
         evaluations,
         unresolved,
     })

@@ -11,7 +11,7 @@ use crate::model::Pose;
 use crate::optim::{CmaOptions, PoseParameters, StopCriteria, StopReason, minimize};
 
 use super::TrackError;
-use super::axis_polish::polish_about_axis;
+use super::axis_polish::{Polished, polish_about_axis};
 use super::objective::{Objective, ViewFrame};
 
 /// Settings of one registration (stored with the study/project; all angles deg, lengths mm).
@@ -342,7 +342,7 @@ pub fn polish_long_axis(
     views: &[ViewFrame<'_>],
     pose: Pose,
     settings: &RegistrationSettings,
-) -> Result<Option<LongAxisPolish>, TrackError> {
+) -> Result<Option<Polished>, TrackError> {
     let half_width = settings.axis_polish_deg;
     let Some(axes) = model.principal_axes().filter(|_| half_width > 0.0) else {
         return Ok(None);
@@ -356,29 +356,7 @@ pub fn polish_long_axis(
         settings.similarity,
         settings.roi_margin_px,
     )?;
-    let polished = polish_about_axis(&mut objective, pose.rotation * axes.axes[0], half_width)?;
-    Ok(Some(LongAxisPolish {
-        pose: polished.pose,
-        cost: polished.cost,
-        views: objective.view_count(),
-        evaluations: polished.evaluations,
-        unresolved: polished.unresolved,
-    }))
-}
-
-/// What [`polish_long_axis`] found.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LongAxisPolish {
-    /// Best pose (CT -> lab); the start when nothing beat it.
-    pub pose: Pose,
-    /// Its cost, summed over `views` views at the polish level.
-    pub cost: f64,
-    /// Views scored.
-    pub views: usize,
-    /// Evaluations spent.
-    pub evaluations: usize,
-    /// The minimum lay at an end of the extended grid ([`Registration::axis_unresolved`]).
-    pub unresolved: bool,
+    polish_about_axis(&mut objective, pose.rotation * axes.axes[0], half_width).map(Some)
 }
 
 /// One result of the search so far: its pose, cost, and the final shape of the search
