@@ -188,7 +188,8 @@ pub fn write_pose_csv(path: &Path, table: &PoseTable) -> Result<(), LoadError> {
 }
 
 /// Appends pose rows to a CSV one at a time, each flushed to disk before the call returns, so
-/// a crash or a cancel loses at most the row being computed (tracking writes through this).
+/// a crash or a cancel loses at most the rows not yet given (tracking writes each frame's rows
+/// through this as soon as the frame is done).
 pub struct PoseCsvAppender {
     path: std::path::PathBuf,
     file: std::fs::File,

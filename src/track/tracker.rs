@@ -172,8 +172,9 @@ pub fn load_frame(ctx: &TrackContext<'_>, frame: usize) -> Result<Vec<Preprocess
 }
 
 /// Runs `job`, sending events to `on_event` as it goes, and returns every result
-/// (bone, result) in the order produced. A raised `cancel` ends the run within one generation;
-/// the bone-frame in progress is then dropped.
+/// (bone, result) in the order produced: a frame's results together once all its bones are
+/// done. A raised `cancel` ends the run within one generation; the frame in progress (its
+/// bones done so far included) is then dropped.
 pub fn track(
     ctx: &TrackContext<'_>,
     job: &TrackJob,
