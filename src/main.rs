@@ -371,9 +371,10 @@ enum BenchCommand {
         /// Pyramid level (0 = full resolution). Default: the settings' finest level.
         #[arg(long)]
         level: Option<u32>,
-        /// Model the other bones at their true poses in every view, as tracking does.
-        #[arg(long)]
-        others: bool,
+        /// Start the registration from the truth turned this much about the long axis (deg),
+        /// as a tracked frame starts from a prediction off by its error.
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        start_turn: f64,
     },
 }
 
@@ -388,6 +389,10 @@ struct DemoFrameArgs {
     /// Frame.
     #[arg(long, default_value_t = 0)]
     frame: usize,
+    /// Model the study's other bones at their true poses in every view, as tracking models
+    /// them at their results (default: the bone alone in the DRRs).
+    #[arg(long)]
+    others: bool,
     #[command(flatten)]
     engine: EngineArgs,
     /// Print JSON.
@@ -865,6 +870,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 frame: demo.frame,
                 sizes,
                 trials,
+                others: demo.others,
                 preprocess,
             };
             let rows = capture::run_capture(
@@ -883,7 +889,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     demo,
                     step,
                     level,
-                    others,
+                    start_turn,
                 },
         } => {
             let (renderer, settings, preprocess) = demo.engine.setup(&demo.study)?;
@@ -892,7 +898,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 frame: demo.frame,
                 step,
                 level,
-                others,
+                others: demo.others,
+                start_turn_deg: start_turn,
                 preprocess,
             };
             let rows = scan::run_scan(&demo.study, &config, &settings, renderer.as_ref())?;

@@ -197,6 +197,7 @@ fn the_cost_scan_finds_the_long_axis_turn_the_weakest_and_the_translations_unbia
         step: 2.0,
         level: Some(0),
         others: true,
+        start_turn_deg: 0.0,
         preprocess: PreprocessOptions::default(),
     };
     let scan = run_scan(
@@ -238,4 +239,51 @@ fn the_cost_scan_finds_the_long_axis_turn_the_weakest_and_the_translations_unbia
     println!("{m:?}");
     assert!(m.translation_mm < 1.0 && m.rotation_deg < 3.0, "{m:?}");
     assert!(m.long_axis_deg.abs() <= m.rotation_deg + 1e-9, "{m:?}");
+}
+
+#[test]
+fn the_capture_bench_counts_the_trials_it_missed_and_names_their_seeds() {
+    use biplane::cli::capture::{CAPTURE_TOLERANCE, CaptureConfig, format_capture, run_capture};
+    use biplane::track::RegistrationSettings;
+    let dir = tempfile::tempdir().unwrap();
+    let summary = write_demo(
+        dir.path(),
+        Trial::PhantomRotation,
+        DemoSize::Small,
+        1,
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let config = CaptureConfig {
+        bone: "ulna".into(),
+        frame: 3,
+        sizes: vec![3.0],
+        trials: 3,
+        others: true,
+        preprocess: PreprocessOptions::default(),
+    };
+    let mut calls = Vec::new();
+    let rows = run_capture(
+        &summary.study_file,
+        &config,
+        &RegistrationSettings::for_image_width(256),
+        &CpuRenderer::new(),
+        &mut |done, total| calls.push((done, total)),
+    )
+    .unwrap();
+    println!("{}", format_capture(&rows));
+    assert_eq!(calls, [(1, 3), (2, 3), (3, 3)]);
+    let row = &rows[0];
+    assert_eq!(row.trials, 3);
+    assert_eq!(row.captured + row.missed.len(), 3);
+    // A 3 deg / 3 mm start is well inside the reach of the first-frame search.
+    assert!(row.captured >= 2, "{row:?}");
+    for m in &row.missed {
+        assert!((1..=3).contains(&m.seed), "{m:?}");
+        assert!(
+            m.deg >= CAPTURE_TOLERANCE || m.mm >= CAPTURE_TOLERANCE,
+            "{m:?}"
+        );
+    }
+    assert!(row.median_deg < CAPTURE_TOLERANCE && row.median_mm < CAPTURE_TOLERANCE);
 }

@@ -2,7 +2,8 @@
 //! For each perturbation size, seeded starts are drawn around the true pose (a random rotation
 //! of that many degrees about the centroid plus a random translation of that many mm), the
 //! frame is registered with the first-frame (wide) settings, and a trial counts as captured
-//! when it ends within 0.5 deg and 0.5 mm of the truth.
+//! when it ends within 0.5 deg and 0.5 mm of the truth. The other bones are either left out
+//! of the DRRs or modelled at their true poses (as tracking models them at their results).
 //! The LAT view's delay is modelled from the neighbouring truth ([`super::truth_frame`]), so
 //! the figure measures the optimiser's reach and not the lag model.
 
@@ -33,6 +34,8 @@ pub struct CaptureConfig {
     pub sizes: Vec<f64>,
     /// Trials per size; trial `k` uses seed `k + 1`.
     pub trials: usize,
+    /// Model the study's other bones at their true poses in every view.
+    pub others: bool,
     /// X-ray pre-processing (and bead removal from the CT with it).
     pub preprocess: PreprocessOptions,
 }
@@ -54,6 +57,20 @@ pub struct CaptureRow {
     pub seconds: f64,
     /// Mean objective evaluations per trial.
     pub evaluations: f64,
+    /// The trials that were not captured, worst first.
+    pub missed: Vec<MissedTrial>,
+}
+
+/// A trial that ended outside [`CAPTURE_TOLERANCE`]: the seed of its start and search, and
+/// its final errors.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct MissedTrial {
+    /// Seed of the start and the search.
+    pub seed: u64,
+    /// Final rotation error (deg).
+    pub deg: f64,
+    /// Final translation error at the centroid (mm).
+    pub mm: f64,
 }
 
 /// Runs the capture-range experiment; `progress` gets (trials done, trials in all).
@@ -70,11 +87,12 @@ pub fn run_capture(
         config.frame,
         settings,
         renderer,
-        false,
+        config.others,
         config.preprocess,
     )?;
     let (model, truth_pose, pivot) = (setup.model(), setup.truth, setup.pivot_ct);
-    let views = setup.views(&[]);
+    let others = setup.others();
+    let views = setup.views(&others);
     let total = config.sizes.len() * config.trials;
     let mut rows = Vec::new();
     for (si, &size) in config.sizes.iter().enumerate() {
@@ -99,17 +117,22 @@ pub fn run_capture(
             progress(si * config.trials + k + 1, total);
         }
         let n = errors.len().max(1) as f64;
+        let mut missed: Vec<MissedTrial> = errors
+            .iter()
+            .zip(1..)
+            .filter(|((d, m), _)| *d >= CAPTURE_TOLERANCE || *m >= CAPTURE_TOLERANCE)
+            .map(|(&(deg, mm), seed)| MissedTrial { seed, deg, mm })
+            .collect();
+        missed.sort_by(|a, b| (b.deg.max(b.mm)).total_cmp(&a.deg.max(a.mm)));
         rows.push(CaptureRow {
             size,
             trials: errors.len(),
-            captured: errors
-                .iter()
-                .filter(|(d, m)| *d < CAPTURE_TOLERANCE && *m < CAPTURE_TOLERANCE)
-                .count(),
+            captured: errors.len() - missed.len(),
             median_deg: median(errors.iter().map(|e| e.0).collect()),
             median_mm: median(errors.iter().map(|e| e.1).collect()),
             seconds: seconds / n,
             evaluations: evaluations as f64 / n,
+            missed,
         });
     }
     Ok(rows)
@@ -133,6 +156,14 @@ pub fn format_capture(rows: &[CaptureRow]) -> String {
             r.seconds,
             r.evaluations
         );
+    }
+    for r in rows.iter().filter(|r| !r.missed.is_empty()) {
+        let list: Vec<String> = r
+            .missed
+            .iter()
+            .map(|m| format!("seed {} ({:.2} deg, {:.2} mm)", m.seed, m.deg, m.mm))
+            .collect();
+        let _ = writeln!(out, "missed at {:.1} deg/mm: {}", r.size, list.join(", "));
     }
     out
 }

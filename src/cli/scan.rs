@@ -38,6 +38,9 @@ pub struct ScanConfig {
     pub level: Option<u32>,
     /// Model the study's other bones at their true poses, as tracking does.
     pub others: bool,
+    /// Start of the registration: the truth turned by this much about the long axis (deg),
+    /// as a tracked frame starts from a prediction that is off by its error.
+    pub start_turn_deg: f64,
     /// X-ray pre-processing (and bead removal from the CT with it).
     pub preprocess: PreprocessOptions,
 }
@@ -59,9 +62,12 @@ pub struct ScanRow {
     pub minimum_at: Option<f64>,
 }
 
-/// Where a registration started at the truth ends, scored on the scan's objective.
+/// Where a registration started at (or turned about the long axis from) the truth ends,
+/// scored on the scan's objective.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct NearestMinimum {
+    /// The start's turn about the long axis from the truth (deg, signed as `rot_long`).
+    pub start_turn_deg: f64,
     /// Rotation from the truth (deg).
     pub rotation_deg: f64,
     /// Its component about the long axis (deg, signed as `rot_long`).
@@ -151,15 +157,8 @@ pub fn run_scan(
             });
         }
     }
-    let found = register(
-        model,
-        renderer,
-        &views,
-        setup.truth,
-        settings,
-        None,
-        &mut |_| {},
-    )?;
+    let start = params.pose(&parameters(axes[0] * config.start_turn_deg, true));
+    let found = register(model, renderer, &views, start, settings, None, &mut |_| {})?;
     // Its parameters: the rotation vector (deg, lab) and shift from the truth.
     let offset = params.parameters(&found.pose);
     let costs = objective.costs(&[vec![0.0; 6], offset.to_vec()])?;
@@ -168,6 +167,7 @@ pub fn run_scan(
     Ok(Scan {
         cuts: rows,
         minimum: NearestMinimum {
+            start_turn_deg: config.start_turn_deg,
             rotation_deg,
             long_axis_deg: DVec3::new(offset[0], offset[1], offset[2]).dot(axes[0]),
             translation_mm,
@@ -206,9 +206,17 @@ pub fn format_scan(scan: &Scan, step: f64) -> String {
         let _ = writeln!(out, " {:>10.5} {min:>10}", r.rise);
     }
     let m = &scan.minimum;
+    let start = if m.start_turn_deg == 0.0 {
+        "the truth".to_string()
+    } else {
+        format!(
+            "the truth turned {:+.3} deg about the long axis",
+            m.start_turn_deg
+        )
+    };
     let _ = writeln!(
         out,
-        "registered from the truth ({} evaluations): {:.3} deg ({:+.3} about the long axis), \
+        "registered from {start} ({} evaluations): {:.3} deg ({:+.3} about the long axis), \
          {:.3} mm away; cost {:.5} there against {:.5} at the truth",
         m.evaluations,
         m.rotation_deg,
