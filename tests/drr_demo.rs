@@ -10,22 +10,21 @@ use biplane::io::pose_csv::read_pose_csv;
 use biplane::io::study_file::load_study;
 use biplane::metric::Similarity;
 use biplane::optim::PoseParameters;
-use biplane::phantom::{DemoSize, Trial, write_demo};
+use biplane::phantom::{DemoSize, DemoSummary, Trial, write_demo};
 use biplane::track::preprocess::{PreprocessOptions, Preprocessed};
 use biplane::track::{Objective, bone_models, simultaneous_views};
 
+/// The small demo of `trial`, written into a temporary directory (kept while it lives).
+fn small_demo(trial: Trial) -> (tempfile::TempDir, DemoSummary) {
+    let dir = tempfile::tempdir().unwrap();
+    let summary = write_demo(dir.path(), trial, DemoSize::Small, 1, &mut |_, _| {}).unwrap();
+    (dir, summary)
+}
+
 #[test]
 fn demo_drr_matches_the_xray_at_the_truth_only() {
-    let dir = tempfile::tempdir().unwrap();
     // PLRI: the humerus does not move, so both views see it at the same pose.
-    let summary = write_demo(
-        dir.path(),
-        Trial::PlriDislocation,
-        DemoSize::Small,
-        1,
-        &mut |_, _| {},
-    )
-    .unwrap();
+    let (dir, summary) = small_demo(Trial::PlriDislocation);
     let study = load_study(&summary.study_file).unwrap();
     let truth = read_pose_csv(&dir.path().join("truth.csv")).unwrap();
     let renderer = CpuRenderer::new();
@@ -95,15 +94,7 @@ fn tracking_removes_the_demo_beads_from_models_and_frames() {
     use biplane::track::RegistrationSettings;
     use biplane::track::tracker::{TrackContext, load_frame};
 
-    let dir = tempfile::tempdir().unwrap();
-    let summary = write_demo(
-        dir.path(),
-        Trial::PhantomRotation,
-        DemoSize::Small,
-        1,
-        &mut |_, _| {},
-    )
-    .unwrap();
+    let (dir, summary) = small_demo(Trial::PhantomRotation);
     let study = load_study(&summary.study_file).unwrap();
     let bones = ["radius".to_string(), "ulna".to_string()];
     let peak = |inpaint_beads: bool| {
@@ -182,15 +173,7 @@ fn tracking_removes_the_demo_beads_from_models_and_frames() {
 fn the_cost_scan_finds_the_long_axis_turn_the_weakest_and_the_translations_unbiased() {
     use biplane::cli::scan::{ScanConfig, run_scan};
     use biplane::track::RegistrationSettings;
-    let dir = tempfile::tempdir().unwrap();
-    let summary = write_demo(
-        dir.path(),
-        Trial::PhantomRotation,
-        DemoSize::Small,
-        1,
-        &mut |_, _| {},
-    )
-    .unwrap();
+    let (_dir, summary) = small_demo(Trial::PhantomRotation);
     let config = ScanConfig {
         bone: "radius".into(),
         frame: 0,
@@ -245,15 +228,7 @@ fn the_cost_scan_finds_the_long_axis_turn_the_weakest_and_the_translations_unbia
 fn the_capture_bench_counts_the_trials_it_missed_and_names_their_seeds() {
     use biplane::cli::capture::{CAPTURE_TOLERANCE, CaptureConfig, format_capture, run_capture};
     use biplane::track::RegistrationSettings;
-    let dir = tempfile::tempdir().unwrap();
-    let summary = write_demo(
-        dir.path(),
-        Trial::PhantomRotation,
-        DemoSize::Small,
-        1,
-        &mut |_, _| {},
-    )
-    .unwrap();
+    let (_dir, summary) = small_demo(Trial::PhantomRotation);
     let config = CaptureConfig {
         bone: "ulna".into(),
         frame: 3,
