@@ -356,9 +356,9 @@ enum BenchCommand {
         /// Start perturbations, deg and mm alike, comma-separated.
         #[arg(long, default_value = "2,4,6,8,10", value_delimiter = ',')]
         sizes: Vec<f64>,
-        /// Trials per size.
-        #[arg(long, default_value_t = 20)]
-        trials: usize,
+        /// Trials per size (at least one).
+        #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..))]
+        trials: u32,
     },
     /// The cost of one demo frame along each degree of freedom through the truth: the rise
     /// one step away per view and the fitted minimum (how well each DOF is seen).
@@ -869,7 +869,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 bone: demo.bone,
                 frame: demo.frame,
                 sizes,
-                trials,
+                trials: trials as usize,
                 others: demo.others,
                 preprocess,
             };
