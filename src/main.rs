@@ -356,9 +356,12 @@ enum BenchCommand {
         /// Start perturbations, deg and mm alike, comma-separated.
         #[arg(long, default_value = "2,4,6,8,10", value_delimiter = ',')]
         sizes: Vec<f64>,
-        /// Trials per size (at least one).
-        #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..))]
-        trials: u32,
+        /// Trials per size (at least one), with seeds 1 to this.
+        #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..))]
+        trials: u64,
+        /// The seeds to run instead of 1 to --trials, comma-separated (a missed trial again).
+        #[arg(long, value_delimiter = ',')]
+        seeds: Vec<u64>,
     },
     /// The cost of one demo frame along each degree of freedom through the truth: the rise
     /// one step away per view and the fitted minimum (how well each DOF is seen).
@@ -862,6 +865,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     demo,
                     sizes,
                     trials,
+                    seeds,
                 },
         } => {
             let (renderer, settings, preprocess) = demo.engine.setup(&demo.study)?;
@@ -869,7 +873,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 bone: demo.bone,
                 frame: demo.frame,
                 sizes,
-                trials: trials as usize,
+                seeds: if seeds.is_empty() {
+                    (1..=trials).collect()
+                } else {
+                    seeds
+                },
                 others: demo.others,
                 preprocess,
             };

@@ -233,7 +233,7 @@ fn the_capture_bench_counts_the_trials_it_missed_and_names_their_seeds() {
         bone: "ulna".into(),
         frame: 3,
         sizes: vec![3.0],
-        trials: 3,
+        seeds: vec![1, 2, 3],
         others: true,
         preprocess: PreprocessOptions::default(),
     };
@@ -256,7 +256,7 @@ fn the_capture_bench_counts_the_trials_it_missed_and_names_their_seeds() {
     for m in &row.missed {
         assert!((1..=3).contains(&m.seed), "{m:?}");
         assert!(
-            m.deg >= CAPTURE_TOLERANCE || m.mm >= CAPTURE_TOLERANCE,
+            !(m.deg < CAPTURE_TOLERANCE && m.mm < CAPTURE_TOLERANCE),
             "{m:?}"
         );
     }

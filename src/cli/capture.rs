@@ -32,8 +32,8 @@ pub struct CaptureConfig {
     pub frame: usize,
     /// Perturbation sizes (each is degrees and mm at once).
     pub sizes: Vec<f64>,
-    /// Trials per size; trial `k` uses seed `k + 1`.
-    pub trials: usize,
+    /// The seeds of the trials run at each size (one trial per seed: its start and search).
+    pub seeds: Vec<u64>,
     /// Model the study's other bones at their true poses in every view.
     pub others: bool,
     /// X-ray pre-processing (and bead removal from the CT with it).
@@ -61,8 +61,8 @@ pub struct CaptureRow {
     pub missed: Vec<MissedTrial>,
 }
 
-/// A trial that ended outside [`CAPTURE_TOLERANCE`]: the seed of its start and search, and
-/// its final errors.
+/// A trial that did not end within [`CAPTURE_TOLERANCE`] (a NaN error counts as missed): the
+/// seed of its start and search, and its final errors.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct MissedTrial {
     /// Seed of the start and the search.
@@ -93,14 +93,13 @@ pub fn run_capture(
     let (model, truth_pose, pivot) = (setup.model(), setup.truth, setup.pivot_ct);
     let others = setup.others();
     let views = setup.views(&others);
-    let total = config.sizes.len() * config.trials;
+    let total = config.sizes.len() * config.seeds.len();
     let mut rows = Vec::new();
     for (si, &size) in config.sizes.iter().enumerate() {
         let mut errors = Vec::new();
         let mut seconds = 0.0;
         let mut evaluations = 0;
-        for k in 0..config.trials {
-            let seed = k as u64 + 1;
+        for (k, &seed) in config.seeds.iter().enumerate() {
             let start = perturb(&truth_pose, pivot, size, size, seed);
             let wide = RegistrationSettings {
                 seed,
@@ -114,14 +113,14 @@ pub fn run_capture(
                 &motion_between(&truth_pose, &reg.pose),
                 truth_pose.apply(pivot),
             ));
-            progress(si * config.trials + k + 1, total);
+            progress(si * config.seeds.len() + k + 1, total);
         }
         let n = errors.len().max(1) as f64;
         let mut missed: Vec<MissedTrial> = errors
             .iter()
-            .zip(1..)
-            .filter(|((d, m), _)| *d >= CAPTURE_TOLERANCE || *m >= CAPTURE_TOLERANCE)
-            .map(|(&(deg, mm), seed)| MissedTrial { seed, deg, mm })
+            .zip(&config.seeds)
+            .filter(|((d, m), _)| !(*d < CAPTURE_TOLERANCE && *m < CAPTURE_TOLERANCE))
+            .map(|(&(deg, mm), &seed)| MissedTrial { seed, deg, mm })
             .collect();
         missed.sort_by(|a, b| (b.deg.max(b.mm)).total_cmp(&a.deg.max(a.mm)));
         rows.push(CaptureRow {
