@@ -63,6 +63,15 @@ pub struct RegistrationSettings {
     /// warm start), so the search need not learn again how weakly the cost holds the turn
     /// about a long bone's axis.
     pub warm_start: bool,
+    /// Most generations of a CMA-ES search at the polish's level after the polish, from the
+    /// polished pose with the step of one level finer than the finest (within four steps),
+    /// followed by a second polish: the search settles the other five parameters to the turn
+    /// the polish chose (a search that ended several degrees off in that turn leaves them
+    /// placed for the wrong one), the second polish pins the turn down again (CMA-ES alone
+    /// lets it drift along the flat valley: the settle without it left the demo radius up to
+    /// 2.2 deg off where the polish alone left 0.54). 0 turns it off (tracking); the
+    /// first-frame settings ([`Self::wide`]) use 25.
+    pub settle_generations: usize,
 }
 
 /// Where tracking starts the search in a frame once the bone's velocity is known (the
@@ -113,6 +122,7 @@ impl Default for RegistrationSettings {
             axis_polish_deg: 6.0,
             axis_polish_level: None,
             warm_start: true,
+            settle_generations: 0,
         }
     }
 }
@@ -169,13 +179,19 @@ impl RegistrationSettings {
             .unwrap_or_else(|| self.levels.last().map_or(0, |l| l.saturating_sub(1)))
     }
 
-    /// Settings for a first frame or a lost track: a wide initial step and restarts.
+    /// Settings for a first frame or a lost track: a wide initial step, five restarts and the
+    /// settle search. Measured on the nine starts 10 deg / 10 mm off that the full demo
+    /// radius missed with three restarts and no settle (frame 0, the other bones modelled):
+    /// the settle search captured the four that ended within 0.73 deg about the axis, the two
+    /// more restarts two of the five that ended in another basin (seven restarts without the
+    /// settle: six of the nine).
     pub fn wide(&self) -> Self {
         Self {
             sigma: self.sigma.max(5.0),
             bound: self.bound.max(25.0),
-            restarts: self.restarts.max(3),
+            restarts: self.restarts.max(5),
             max_generations: self.max_generations.max(100),
+            settle_generations: self.settle_generations.max(25),
             ..self.clone()
         }
     }
@@ -274,7 +290,8 @@ pub fn register_warm(
         prior: shapes,
         shapes: Vec::new(),
     };
-    let first = search.level(0, start, settings.sigma, 1 + settings.restarts)?;
+    let first_stage = search.stage(0, settings.sigma);
+    let first = search.level(&first_stage, start, 1 + settings.restarts)?;
     let mut candidates = first.candidates;
     if first.cancelled {
         let best = candidates.swap_remove(0);
@@ -299,7 +316,8 @@ pub fn register_warm(
         let mut sigma = settings.sigma;
         for li in 1..levels.len() {
             sigma *= settings.sigma_decay;
-            let mut outcome = search.level(li, candidate.pose, sigma, 1)?;
+            let stage = search.stage(li, sigma);
+            let mut outcome = search.level(&stage, candidate.pose, 1)?;
             let refined = outcome.candidates.swap_remove(0);
             candidate.pose = refined.pose;
             candidate.cost = refined.cost;
@@ -367,6 +385,18 @@ struct Candidate {
     shapes: Vec<LevelShape>,
 }
 
+/// Where and how one CMA-ES search of a registration runs.
+struct Stage {
+    /// Pyramid level.
+    level: u32,
+    /// Initial step.
+    sigma: f64,
+    /// Search box half-width around its start.
+    bound: f64,
+    /// When it stops.
+    stop: StopCriteria,
+}
+
 /// What one level of the search left: its runs' results, best first.
 struct LevelOutcome {
     candidates: Vec<Candidate>,
@@ -392,13 +422,55 @@ struct Search<'a, 'v> {
 }
 
 impl<'a> Search<'a, '_> {
-    /// Runs CMA-ES `runs` times (seeds `seed + k`) at level index `li` from `pose` with step
-    /// `sigma`; a cancelled run ends the level.
+    /// The search at level index `li` of the pyramid with step `sigma`: the first level
+    /// within the settings' bound of its start, finer ones within four steps; each level's
+    /// spread tolerance twice that of the next finer one.
+    fn stage(&self, li: usize, sigma: f64) -> Stage {
+        let settings = self.settings;
+        let coarser = (self.levels.len() - 1 - li) as i32;
+        Stage {
+            level: self.levels[li],
+            sigma,
+            bound: if li == 0 {
+                settings.bound
+            } else {
+                (sigma * 4.0).max(1.0)
+            },
+            stop: StopCriteria {
+                max_generations: settings.max_generations,
+                tol_x: settings.tol_x * 2f64.powi(coarser),
+                tol_fun: settings.tol_fun,
+            },
+        }
+    }
+
+    /// The settle search after the polish ([`RegistrationSettings::settle_generations`]): at
+    /// the polish's level with the step of one level finer than the finest, within four
+    /// steps; `None` when it is off.
+    fn settle_stage(&self) -> Option<Stage> {
+        let settings = self.settings;
+        if settings.settle_generations == 0 {
+            return None;
+        }
+        let sigma = settings.sigma * settings.sigma_decay.powi(self.levels.len() as i32);
+        Some(Stage {
+            level: settings.polish_level(),
+            sigma,
+            bound: (sigma * 4.0).max(1.0),
+            stop: StopCriteria {
+                max_generations: settings.settle_generations,
+                tol_x: settings.tol_x,
+                tol_fun: settings.tol_fun,
+            },
+        })
+    }
+
+    /// Runs CMA-ES `runs` times (seeds `seed + k`) as `stage` says from `pose`; a cancelled
+    /// run ends the level.
     fn level(
         &mut self,
-        li: usize,
+        stage: &Stage,
         pose: Pose,
-        sigma: f64,
         runs: usize,
     ) -> Result<LevelOutcome, TrackError> {
         let settings = self.settings;
@@ -408,19 +480,8 @@ impl<'a> Search<'a, '_> {
             }
             _ => PoseParameters::new(pose, self.model.centroid_ct()),
         };
-        let level = self.levels[li];
+        let (level, bound, sigma, stop) = (stage.level, stage.bound, stage.sigma, &stage.stop);
         let mut objective = self.objective(params, level)?;
-        let bound = if li == 0 {
-            settings.bound
-        } else {
-            (sigma * 4.0).max(1.0)
-        };
-        let coarser = (self.levels.len() - 1 - li) as i32;
-        let stop = StopCriteria {
-            max_generations: settings.max_generations,
-            tol_x: settings.tol_x * 2f64.powi(coarser),
-            tol_fun: settings.tol_fun,
-        };
         let mut candidates = Vec::new();
         let mut cancelled = false;
         for run in 0..runs {
@@ -453,7 +514,7 @@ impl<'a> Search<'a, '_> {
                 &[0.0; 6],
                 sigma,
                 &options,
-                &stop,
+                stop,
                 self.cancel,
             );
             if let Some(e) = failure {
@@ -481,8 +542,8 @@ impl<'a> Search<'a, '_> {
         })
     }
 
-    /// The outcome after the long-axis polish (when it is on and the
-    /// bone has principal axes); `cost` is that of `pose` before it.
+    /// The outcome after the long-axis polish and the settle search (when they are on and
+    /// the bone has principal axes); `cost` is that of `pose` before them.
     fn polish(mut self, pose: Pose, cost: f64, views: usize) -> Result<Registration, TrackError> {
         let polished =
             polish_long_axis(self.model, self.renderer, self.views, pose, self.settings)?;
@@ -490,9 +551,32 @@ impl<'a> Search<'a, '_> {
             return Ok(self.finish(pose, cost, views, false));
         };
         self.evaluations += polished.evaluations;
+        let Some(stage) = self.settle_stage() else {
+            return Ok(Registration {
+                axis_unresolved: polished.unresolved,
+                ..self.finish(polished.pose, polished.cost, polished.views, false)
+            });
+        };
+        let mut outcome = self.level(&stage, polished.pose, 1)?;
+        let settled = outcome.candidates.swap_remove(0);
+        self.shapes.extend(settled.shapes);
+        if outcome.cancelled {
+            return Ok(self.finish(settled.pose, settled.cost, outcome.views, true));
+        }
+        let repolished = polish_long_axis(
+            self.model,
+            self.renderer,
+            self.views,
+            settled.pose,
+            self.settings,
+        )?;
+        let Some(repolished) = repolished else {
+            return Ok(self.finish(settled.pose, settled.cost, outcome.views, false));
+        };
+        self.evaluations += repolished.evaluations;
         Ok(Registration {
-            axis_unresolved: polished.unresolved,
-            ..self.finish(polished.pose, polished.cost, polished.views, false)
+            axis_unresolved: repolished.unresolved,
+            ..self.finish(repolished.pose, repolished.cost, repolished.views, false)
         })
     }
 

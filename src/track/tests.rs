@@ -563,6 +563,62 @@ fn the_long_axis_polish_finds_a_turn_the_search_left() {
 }
 
 #[test]
+fn the_settle_search_places_the_other_parameters_for_the_polished_turn() {
+    let model = bone();
+    let axes = *model.principal_axes().expect("the bar has principal axes");
+    let cams = cameras();
+    let truth = truth();
+    let images = both_xrays(&model, &truth, &cams);
+    let views = simultaneous_views(&cams, &images);
+    let long_axis = truth.rotation * axes.axes[0];
+    let params = crate::optim::PoseParameters::new(truth, model.centroid_ct());
+    // 4 deg off about the long axis, for the polish, and 1 mm off across it, which the
+    // polish cannot put right.
+    let r = long_axis * 4.0;
+    let start = params.pose(&[r.x, r.y, r.z, 0.6, -0.5, 0.6]);
+    // A CMA-ES that stops after its first generation: what is put right is the polish's
+    // and the settle search's doing.
+    let settings = RegistrationSettings {
+        levels: vec![0],
+        sigma: 1.0,
+        max_generations: 1,
+        ..Default::default()
+    };
+    let renderer = CpuRenderer::new();
+    let c = model.centroid_ct();
+    let run = |settle_generations: usize| {
+        let settings = RegistrationSettings {
+            settle_generations,
+            ..settings.clone()
+        };
+        let reg = register(
+            &model,
+            &renderer,
+            &views,
+            start,
+            &settings,
+            None,
+            &mut |_| {},
+        );
+        let reg = reg.unwrap();
+        let deg = reg.pose.rotation_angle_to_deg(&truth);
+        let mm = (reg.pose.apply(c) - truth.apply(c)).length();
+        (reg, deg, mm)
+    };
+    let (polished, _, mm0) = run(0);
+    assert!(mm0 > 0.5, "without the settle: {mm0:.2} mm, {polished:?}");
+    let (settled, deg, mm) = run(40);
+    assert!(
+        deg < 0.3 && mm < 0.2,
+        "{deg:.2} deg, {mm:.2} mm, {settled:?}"
+    );
+    assert!(settled.cost < polished.cost);
+    assert!(settled.evaluations > polished.evaluations + 100);
+    let levels: Vec<u32> = settled.shapes.iter().map(|s| s.level).collect();
+    assert_eq!(levels, [0, 0], "the search's shape, then the settle's");
+}
+
+#[test]
 fn a_settings_file_overrides_only_the_fields_it_names() {
     let base = RegistrationSettings::for_image_width(1024);
     let read = |json: &str| RegistrationSettings::from_json_over(json, &base);
@@ -596,5 +652,6 @@ fn the_defaults_search_two_levels_the_finer_at_least_256_px_across() {
         wide.levels, settings.levels,
         "first frames search the same levels"
     );
-    assert!(wide.restarts >= 3 && wide.sigma >= 5.0 && wide.bound >= 25.0);
+    assert!(wide.restarts >= 5 && wide.sigma >= 5.0 && wide.bound >= 25.0);
+    assert!(settings.settle_generations == 0 && wide.settle_generations > 0);
 }
