@@ -64,7 +64,8 @@ pub struct RegistrationSettings {
     /// about a long bone's axis.
     pub warm_start: bool,
     /// Most generations of a CMA-ES search at the polish's level after the polish, from the
-    /// polished pose with the step of one level finer than the finest (within four steps),
+    /// polished pose with the first step decayed twice (within four steps; 0.45 for the
+    /// first-frame step 5),
     /// followed by a second polish: the search settles the other five parameters to the turn
     /// the polish chose (a search that ended several degrees off in that turn leaves them
     /// placed for the wrong one), the second polish pins the turn down again (CMA-ES alone
@@ -445,14 +446,14 @@ impl<'a> Search<'a, '_> {
     }
 
     /// The settle search after the polish ([`RegistrationSettings::settle_generations`]): at
-    /// the polish's level with the step of one level finer than the finest, within four
-    /// steps; `None` when it is off.
+    /// the polish's level with the first level's step decayed twice (that of a third level
+    /// after the usual two), within four steps; `None` when it is off.
     fn settle_stage(&self) -> Option<Stage> {
         let settings = self.settings;
         if settings.settle_generations == 0 {
             return None;
         }
-        let sigma = settings.sigma * settings.sigma_decay.powi(self.levels.len() as i32);
+        let sigma = settings.sigma * settings.sigma_decay.powi(2);
         Some(Stage {
             level: settings.polish_level(),
             sigma,
