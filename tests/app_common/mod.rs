@@ -17,7 +17,8 @@ use egui_kittest::Harness;
 pub type AppHarness = Harness<'static, Option<BiplaneApp>>;
 
 /// The small demo of `trial`, written once per build into Cargo's scratch folder (a marker
-/// file says it is complete, so an interrupted write is redone).
+/// file says it is complete, so an interrupted write is redone), without the autosaves that
+/// earlier runs' tests left beside it.
 pub fn small_demo(trial: Trial) -> PathBuf {
     static DEMOS: OnceLock<Mutex<Vec<(Trial, PathBuf)>>> = OnceLock::new();
     let demos = DEMOS.get_or_init(|| Mutex::new(Vec::new()));
@@ -32,6 +33,16 @@ pub fn small_demo(trial: Trial) -> PathBuf {
             write_demo(&dir, trial, DemoSize::Small, 1, &mut |_, _| {}).expect("write the demo");
         assert!(summary.study_file.is_file());
         std::fs::write(&marker, "complete\n").expect("write the marker");
+    }
+    // Tests that edit the shared demo leave an autosave beside it, which the next run's app
+    // would offer to recover: each run starts from the demo as written.
+    for entry in std::fs::read_dir(&dir)
+        .expect("list the demo folder")
+        .flatten()
+    {
+        if entry.file_name().to_string_lossy().ends_with(".autosave") {
+            std::fs::remove_file(entry.path()).expect("remove an old autosave");
+        }
     }
     let study = dir.join("study.json");
     demos.push((trial, study.clone()));
