@@ -502,16 +502,28 @@ fn an_earlier_bone_is_polished_again_once_the_later_ones_have_their_results() {
     }
 }
 
-#[test]
-fn the_long_axis_polish_finds_a_turn_the_search_left() {
+/// The bar at the truth, its cameras, its long axis in the lab and the pose parameters about
+/// the truth (for starts turned about that axis).
+fn bar_and_long_axis() -> (
+    BoneModel,
+    [Camera; 2],
+    Pose,
+    DVec3,
+    crate::optim::PoseParameters,
+) {
     let model = bone();
     let axes = *model.principal_axes().expect("the bar has principal axes");
-    let cams = cameras();
     let truth = truth();
-    let images = both_xrays(&model, &truth, &cams);
-    let views = simultaneous_views(&cams, &images);
     let long_axis = truth.rotation * axes.axes[0];
     let params = crate::optim::PoseParameters::new(truth, model.centroid_ct());
+    (model, cameras(), truth, long_axis, params)
+}
+
+#[test]
+fn the_long_axis_polish_finds_a_turn_the_search_left() {
+    let (model, cams, truth, long_axis, params) = bar_and_long_axis();
+    let images = both_xrays(&model, &truth, &cams);
+    let views = simultaneous_views(&cams, &images);
     let turned = |deg: f64| {
         let r = long_axis * deg;
         params.pose(&[r.x, r.y, r.z, 0.0, 0.0, 0.0])
@@ -564,14 +576,9 @@ fn the_long_axis_polish_finds_a_turn_the_search_left() {
 
 #[test]
 fn the_settle_search_places_the_other_parameters_for_the_polished_turn() {
-    let model = bone();
-    let axes = *model.principal_axes().expect("the bar has principal axes");
-    let cams = cameras();
-    let truth = truth();
+    let (model, cams, truth, long_axis, params) = bar_and_long_axis();
     let images = both_xrays(&model, &truth, &cams);
     let views = simultaneous_views(&cams, &images);
-    let long_axis = truth.rotation * axes.axes[0];
-    let params = crate::optim::PoseParameters::new(truth, model.centroid_ct());
     // 4 deg off about the long axis, for the polish, and 1 mm off across it, which the
     // polish cannot put right.
     let r = long_axis * 4.0;
