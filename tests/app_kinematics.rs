@@ -8,7 +8,7 @@
 //! `screenshots/app-joint-angles.png` and `screenshots/app-multict.png`; without a wgpu
 //! adapter they are skipped with the reason.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use biplane::app::plots::PointChoice;
@@ -26,29 +26,6 @@ use glam::DVec3;
 mod app_common;
 
 use app_common::{AppHarness, app, app_mut, screenshot, small_demo, wait_until};
-
-/// A copy of the folder of `study` in `to` (for tests that write into the study).
-fn copy_study(study: &Path, to: &Path) -> PathBuf {
-    fn copy_dir(from: &Path, to: &Path) {
-        std::fs::create_dir_all(to).expect("create the copy's folder");
-        for e in std::fs::read_dir(from).expect("list the study folder") {
-            let e = e.expect("a folder entry");
-            let target = to.join(e.file_name());
-            if e.file_type().expect("its type").is_dir() {
-                copy_dir(&e.path(), &target);
-            } else {
-                std::fs::copy(e.path(), target).expect("copy a file");
-            }
-        }
-    }
-    copy_dir(study.parent().expect("the study's folder"), to);
-    to.join(study.file_name().expect("the study's file name"))
-}
-
-/// The small demo of `trial`.
-fn demo_study(trial: Trial) -> PathBuf {
-    small_demo(trial)
-}
 
 /// The app opened on `study`, loaded and showing its full-resolution overlays.
 fn open_app(study: &Path) -> AppHarness {
@@ -98,7 +75,8 @@ fn click_at(h: &mut AppHarness, pos: Pos2) {
 
 #[test]
 fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
-    let study = demo_study(Trial::PlriDislocation);
+    let demo = small_demo(Trial::PlriDislocation);
+    let study = demo.study.clone();
     let mut h = open_app(&study);
     select(&mut h, "radius");
     // Poses of frames 0-11 from the truth, moved 1 mm (and 0 degrees) in frame 5 so that the
@@ -252,7 +230,8 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
 
 #[test]
 fn the_multiple_ct_curve_misses_the_dislocation() {
-    let study = demo_study(Trial::PlriDislocation);
+    let demo = small_demo(Trial::PlriDislocation);
+    let study = demo.study.clone();
     let mut h = open_app(&study);
     select(&mut h, "radius");
     pose_from_truth(&mut h, &study);
@@ -311,8 +290,8 @@ fn the_multiple_ct_curve_misses_the_dislocation() {
 
 #[test]
 fn a_landmark_clicked_in_both_views_is_triangulated_and_saved_to_the_study() {
-    let dir = tempfile::tempdir().unwrap();
-    let study = copy_study(&demo_study(Trial::PhantomRotation), dir.path());
+    let demo = small_demo(Trial::PhantomRotation);
+    let study = demo.study.clone();
     let mut h = open_app(&study);
     select(&mut h, "radius");
     h.get_by_label("Landmarks").click();

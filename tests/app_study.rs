@@ -24,10 +24,10 @@ use egui_kittest::kittest::Queryable;
 
 mod app_common;
 
-use app_common::{AppHarness, app, app_mut, harness, screenshot, small_demo, wait_until};
+use app_common::{AppHarness, DemoCopy, app, app_mut, harness, screenshot, small_demo, wait_until};
 
-/// The small phantom-rotation demo.
-fn demo_study() -> PathBuf {
+/// A private copy of the small phantom-rotation demo.
+fn demo_copy() -> DemoCopy {
     small_demo(Trial::PhantomRotation)
 }
 
@@ -85,7 +85,8 @@ fn projection_files(study: &Path, dir: &Path) -> Vec<PathBuf> {
 
 #[test]
 fn the_new_study_window_assembles_the_demo_parts_into_a_study_that_opens() {
-    let demo = demo_study();
+    let copy = demo_copy();
+    let demo = copy.study.clone();
     let demo_dir = demo.parent().unwrap();
     let scratch = tempfile::tempdir().unwrap();
     let calibrations = projection_files(&demo, scratch.path());
@@ -215,7 +216,8 @@ fn sent(h: &AppHarness, command: &ViewportCommand) -> bool {
 
 #[test]
 fn closing_with_unsaved_changes_asks_save_discard_or_cancel() {
-    let mut h = open_study(StudySource::Path(demo_study()));
+    let demo = demo_copy();
+    let mut h = open_study(StudySource::Path(demo.study.clone()));
     request_close(&mut h);
     assert!(!app(&h).is_asking(), "nothing to save: no question");
 
@@ -234,7 +236,7 @@ fn closing_with_unsaved_changes_asks_save_discard_or_cancel() {
     assert!(!app(&h).is_asking());
 
     // Save writes the project first, then closes.
-    let mut h = open_study(StudySource::Path(demo_study()));
+    let mut h = open_study(StudySource::Path(demo.study.clone()));
     let dir = tempfile::tempdir().unwrap();
     let project = dir.path().join("arm.biplane.json");
     nudge(&mut h);
@@ -257,12 +259,13 @@ fn closing_with_unsaved_changes_asks_save_discard_or_cancel() {
 fn a_newer_autosave_is_offered_at_open_to_recover_or_discard() {
     let dir = tempfile::tempdir().unwrap();
     let project = dir.path().join("arm.biplane.json");
-    let mut h = open_study(StudySource::Path(demo_study()));
+    let demo = demo_copy();
+    let mut h = open_study(StudySource::Path(demo.study.clone()));
     let saved = nudge(&mut h);
     assert!(app_mut(&mut h).save_project(&project));
     let unsaved = nudge(&mut h);
     // What the autosave timer would have written, a minute after the last save.
-    let autosave = autosave_path(Some(&project), &demo_study());
+    let autosave = autosave_path(Some(&project), &demo.study);
     write_project(&autosave, &app(&h).project().unwrap()).unwrap();
     let a_minute_ago = SystemTime::now() - Duration::from_secs(60);
     std::fs::File::options()
@@ -343,7 +346,8 @@ fn the_real_wrist_trial_opens_with_both_views_decoded() {
 
 #[test]
 fn dragging_the_bar_between_the_views_resizes_them_and_the_project_keeps_it() {
-    let mut h = open_study(StudySource::Path(demo_study()));
+    let demo = demo_copy();
+    let mut h = open_study(StudySource::Path(demo.study.clone()));
     assert_eq!(app(&h).settings.split, 0.5);
     let bar = h.get_by_label("view split").rect().center();
     h.drag_at(bar);
@@ -391,7 +395,8 @@ fn drag(h: &mut AppHarness, from: Pos2, to: Pos2) {
 
 #[test]
 fn shift_dragging_the_disc_moves_the_pivot_and_the_rings_turn_about_it() {
-    let mut h = open_study(StudySource::Path(demo_study()));
+    let demo = demo_copy();
+    let mut h = open_study(StudySource::Path(demo.study.clone()));
     let start = selected_pose(&h);
     let centre = app(&h).handle_screen_pos(0, Handle::Plane).unwrap();
 

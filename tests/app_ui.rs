@@ -21,17 +21,17 @@ use egui_kittest::kittest::Queryable;
 
 mod app_common;
 
-use app_common::{AppHarness, app, app_mut, open_app, screenshot, small_demo, wait_until};
+use app_common::{
+    AppHarness, DemoCopy, app, app_mut, open_app, screenshot, small_demo, wait_until,
+};
 
-/// A harness around the app opened on the demo, stepped until the study is loaded and the
-/// full-resolution overlays are on screen.
-fn open_demo() -> AppHarness {
-    open_app(StudySource::Path(demo_study()))
-}
-
-/// The small phantom-rotation demo.
-fn demo_study() -> PathBuf {
-    small_demo(Trial::PhantomRotation)
+/// A harness around the app opened on a private copy of the small phantom-rotation demo
+/// (returned with it: the copy lives as long as it is kept), stepped until the study is
+/// loaded and the full-resolution overlays are on screen.
+fn open_demo() -> (DemoCopy, AppHarness) {
+    let demo = small_demo(Trial::PhantomRotation);
+    let h = open_app(StudySource::Path(demo.study.clone()));
+    (demo, h)
 }
 
 fn selected_pose(h: &AppHarness) -> Pose {
@@ -42,7 +42,7 @@ fn selected_pose(h: &AppHarness) -> Pose {
 
 #[test]
 fn select_a_bone_move_it_with_keys_and_the_gizmo_and_undo_restores_it_exactly() {
-    let mut h = open_demo();
+    let (_demo, mut h) = open_demo();
     h.get_all_by_label("radius")
         .next()
         .expect("the radius row")
@@ -131,7 +131,7 @@ fn select_a_bone_move_it_with_keys_and_the_gizmo_and_undo_restores_it_exactly() 
 
 #[test]
 fn tracking_fills_the_timeline_cancel_stops_and_the_poses_export() {
-    let mut h = open_demo();
+    let (_demo, mut h) = open_demo();
     // Track the radius over frames 0-2 from its frame-0 pose, in the worker.
     h.get_all_by_label("radius")
         .next()
@@ -293,7 +293,7 @@ fn a_missing_study_shows_an_error_naming_the_file_and_nothing_panics() {
 
 #[test]
 fn a_saved_project_reopens_exactly_where_it_was() {
-    let mut h = open_demo();
+    let (demo, mut h) = open_demo();
     assert!(
         !app(&h).is_dirty(),
         "a freshly opened study has nothing to save"
@@ -316,7 +316,7 @@ fn a_saved_project_reopens_exactly_where_it_was() {
     let edited = selected_pose(&h);
 
     // Opening another study now asks first; cancel keeps everything.
-    app_mut(&mut h).open_asking(&demo_study());
+    app_mut(&mut h).open_asking(&demo.study);
     // A new modal is laid out invisibly in its first frame.
     h.step();
     h.step();
@@ -345,7 +345,7 @@ fn a_saved_project_reopens_exactly_where_it_was() {
     let png = dir.path().join("views.png");
     assert!(app_mut(&mut h).export_views_png(&png));
     let image = image::open(&png).unwrap().to_rgb8();
-    let Ok(biplane::cli::open::Opened::Study(study)) = biplane::cli::open::open_path(&demo_study())
+    let Ok(biplane::cli::open::Opened::Study(study)) = biplane::cli::open::open_path(&demo.study)
     else {
         panic!("the demo study opens");
     };
@@ -382,7 +382,7 @@ fn a_saved_project_reopens_exactly_where_it_was() {
 
 #[test]
 fn the_point_path_is_plotted_relative_to_a_reference_bone_and_exports_as_csv() {
-    let mut h = open_demo();
+    let (_demo, mut h) = open_demo();
     h.get_all_by_label("radius")
         .next()
         .expect("the radius row")

@@ -1,5 +1,5 @@
-//! Helpers shared by the app's egui_kittest tests: the small demo studies they open (written
-//! once per build into Cargo's scratch folder), a harness around the real app, stepping until
+//! Helpers shared by the app's egui_kittest tests: private copies of the small demo studies
+//! they open (written once per build into Cargo's scratch folder), a harness around the real app, stepping until
 //! a condition holds, and screenshots into `screenshots/`.
 
 #![allow(dead_code)] // each test file uses its own subset
@@ -16,10 +16,32 @@ use egui_kittest::Harness;
 /// The harness type of the app tests.
 pub type AppHarness = Harness<'static, Option<BiplaneApp>>;
 
+/// A private copy of a small demo study: the app autosaves a session's edits beside its
+/// study, so a test that opened a shared demo would leave them for the next test, or the next
+/// run, that opens it (a second `cargo test` in one target then opened the landmark test's
+/// app offering to recover them). The copy's folder goes when it is dropped.
+pub struct DemoCopy {
+    /// The copy's study file.
+    pub study: PathBuf,
+    _folder: tempfile::TempDir,
+}
+
+/// A copy of the small demo of `trial` in a new temporary folder.
+pub fn small_demo(trial: Trial) -> DemoCopy {
+    let folder = tempfile::tempdir().expect("a temporary folder");
+    let shared = shared_demo(trial);
+    copy_dir(shared.parent().expect("the demo's folder"), folder.path());
+    DemoCopy {
+        study: folder
+            .path()
+            .join(shared.file_name().expect("the study's file name")),
+        _folder: folder,
+    }
+}
+
 /// The small demo of `trial`, written once per build into Cargo's scratch folder (a marker
-/// file says it is complete, so an interrupted write is redone), without the autosaves that
-/// earlier runs' tests left beside it.
-pub fn small_demo(trial: Trial) -> PathBuf {
+/// file says it is complete, so an interrupted write is redone); tests open copies of it.
+fn shared_demo(trial: Trial) -> PathBuf {
     static DEMOS: OnceLock<Mutex<Vec<(Trial, PathBuf)>>> = OnceLock::new();
     let demos = DEMOS.get_or_init(|| Mutex::new(Vec::new()));
     let mut demos = demos.lock().unwrap_or_else(|e| e.into_inner());
@@ -34,19 +56,23 @@ pub fn small_demo(trial: Trial) -> PathBuf {
         assert!(summary.study_file.is_file());
         std::fs::write(&marker, "complete\n").expect("write the marker");
     }
-    // Tests that edit the shared demo leave an autosave beside it, which the next run's app
-    // would offer to recover: each run starts from the demo as written.
-    for entry in std::fs::read_dir(&dir)
-        .expect("list the demo folder")
-        .flatten()
-    {
-        if entry.file_name().to_string_lossy().ends_with(".autosave") {
-            std::fs::remove_file(entry.path()).expect("remove an old autosave");
-        }
-    }
     let study = dir.join("study.json");
     demos.push((trial, study.clone()));
     study
+}
+
+/// Copies the folder `from` with everything in it to `to`.
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).expect("create the copy's folder");
+    for e in std::fs::read_dir(from).expect("list the demo folder") {
+        let e = e.expect("a folder entry");
+        let target = to.join(e.file_name());
+        if e.file_type().expect("its type").is_dir() {
+            copy_dir(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), target).expect("copy a file");
+        }
+    }
 }
 
 /// A 1400 x 900 harness (rendered through wgpu) around the app opening `source`, stepped once.
