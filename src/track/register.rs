@@ -70,8 +70,9 @@ pub struct RegistrationSettings {
     /// the polish chose (a search that ended several degrees off in that turn leaves them
     /// placed for the wrong one), the second polish pins the turn down again (CMA-ES alone
     /// lets it drift along the flat valley: the settle without it left the demo radius up to
-    /// 2.2 deg off where the polish alone left 0.54). 0 turns it off (tracking); the
-    /// first-frame settings ([`Self::wide`]) use 25.
+    /// 2.2 deg off where the polish alone left 0.54). 0 turns it off ([`Default`]); the
+    /// tracking defaults ([`Self::for_image_width`]) use 10, the first-frame settings
+    /// ([`Self::wide`]) 25.
     pub settle_generations: usize,
 }
 
@@ -149,13 +150,17 @@ impl RegistrationSettings {
     /// both) in 460 instead of 600 evaluations; level 1 as the finest renders four times the
     /// rays per evaluation. The finest level alone takes half the evaluations but follows
     /// fast motion less well (the radial head's dislocation on the plri demo: radius 2.1 deg
-    /// at worst mid-jump against 0.7).
+    /// at worst mid-jump against 0.7). A settle search of ten generations after the polish
+    /// (~100 evaluations at the polish's level: about twice the time per bone-frame) took
+    /// the full demo's radius from 0.31 to 0.27 deg and the ulna from 0.22 to 0.12 mm over
+    /// its 125 frames.
     pub fn for_image_width(width: u32) -> Self {
         let finest = (width / 256).max(1).ilog2();
         Self {
             levels: vec![finest + 1, finest],
             max_generations: 25,
             tol_fun: 2e-4,
+            settle_generations: 10,
             ..Self::default()
         }
     }
