@@ -151,7 +151,7 @@ impl RegistrationSettings {
     /// rays per evaluation. The finest level alone takes half the evaluations but follows
     /// fast motion less well (the radial head's dislocation on the plri demo: radius 2.1 deg
     /// at worst mid-jump against 0.7). A settle search of ten generations after the polish
-    /// (~100 evaluations at the polish's level: about twice the time per bone-frame) took
+    /// (~100 evaluations at the polish's level: 2.2-2.5 times the time per bone-frame) took
     /// the full demo's radius from 0.31 to 0.27 deg and the ulna from 0.22 to 0.13 mm over
     /// its 125 frames.
     pub fn for_image_width(width: u32) -> Self {
