@@ -1,6 +1,6 @@
 //! Helpers shared by the app's egui_kittest tests: private copies of the small demo studies
-//! they open (written once per build into Cargo's scratch folder), a harness around the real app, stepping until
-//! a condition holds, and screenshots into `screenshots/`.
+//! they open (written once per build into Cargo's scratch folder), a harness around the real
+//! app, stepping until a condition holds, and screenshots into `screenshots/`.
 
 #![allow(dead_code)] // each test file uses its own subset
 
