@@ -279,20 +279,28 @@ impl Planes<'_> {
         let m = m.clamp(0, self.last_plane) as usize;
         let u = u.max(0.0).min(self.hi[0]);
         let v = v.max(0.0).min(self.hi[1]);
+        // Through i32, whose conversions to and from f32 are single instructions (those of
+        // usize take a sign test each); the cell corners fit (volumes are far below 2^31).
         let (i, j) = (
-            (u as usize).min(self.cell_max[0]),
-            (v as usize).min(self.cell_max[1]),
+            (u as i32).min(self.cell_max[0] as i32),
+            (v as i32).min(self.cell_max[1] as i32),
         );
-        self.cell(m, i, j, u - i as f32, v - j as f32)
+        self.cell(m, i as usize, j as usize, u - i as f32, v - j as f32)
     }
 
     /// [`Planes::sample`] for a position at least a rounding error inside `(0, dims - 2)` on
     /// every axis ([`Brick::Interior`]), where the clamps would change nothing.
     #[inline(always)]
     fn sample_inside(&self, m: i64, u: f32, v: f32) -> f32 {
-        // Through i32: the saturating conversion to it is shorter than to usize.
-        let (i, j) = (u as i32 as usize, v as i32 as usize);
-        self.cell(m as usize, i, j, u - i as f32, v - j as f32)
+        // Through i32: its conversions to and from f32 are shorter than those of usize.
+        let (i, j) = (u as i32, v as i32);
+        self.cell(
+            m as usize,
+            i as usize,
+            j as usize,
+            u - i as f32,
+            v - j as f32,
+        )
     }
 
     /// Bilinear interpolation on plane `m` in the cell with lower corner `(i, j)` at

@@ -146,7 +146,12 @@ impl Occupancy {
     /// faces belong to the first and last bricks).
     #[inline]
     pub fn brick_at(&self, p: DVec3) -> Brick {
-        self.brick([0, 1, 2].map(|a| self.cell_along(a, p[a])))
+        // Spelled out: `[0, 1, 2].map(..)` is left as a call to `try_map` (5 % of tracking).
+        self.brick([
+            self.cell_along(0, p.x),
+            self.cell_along(1, p.y),
+            self.cell_along(2, p.z),
+        ])
     }
 
     /// The brick index along axis `a` holding index coordinate `x` (clamped to the bricks).
