@@ -7,13 +7,14 @@
 //! from raw value to attenuation per mm), or from a ready attenuation volume.
 
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, OnceLock};
 
-use glam::{DMat4, DVec3};
+use glam::{DMat3, DMat4, DVec3};
 
 use super::DrrError;
 use super::occupancy::Occupancy;
 use crate::kinematics::fit::{PrincipalAxes, principal_axes};
-use crate::model::{BoneLabels, Volume};
+use crate::model::{BoneLabels, Camera, Pose, Volume};
 
 /// Attenuation of water per mm, the scale of the HU -> attenuation conversion.
 pub const MU_WATER_PER_MM: f32 = 0.02;
@@ -147,6 +148,26 @@ pub struct BoneModel {
     axes: Option<PrincipalAxes>,
     occupancy: Occupancy,
     id: u64,
+    binned: BinnedCopies,
+}
+
+/// The model's copies binned along each index axis ([`BoneModel::binned_along`]), made on
+/// first use and shared by the model's clones. Derived from the voxels, so not part of the
+/// model's value: any two compare equal.
+#[derive(Clone, Default)]
+struct BinnedCopies(Arc<[OnceLock<BoneModel>; 3]>);
+
+impl PartialEq for BinnedCopies {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl std::fmt::Debug for BinnedCopies {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let made: Vec<bool> = self.0.iter().map(|c| c.get().is_some()).collect();
+        f.debug_tuple("BinnedCopies").field(&made).finish()
+    }
 }
 
 impl BoneModel {
@@ -376,8 +397,88 @@ impl BoneModel {
             axes: principal_axes(&points).ok(),
             occupancy: Occupancy::new(volume.dims, &volume.data),
             id: NEXT_MODEL_ID.fetch_add(1, Ordering::Relaxed),
+            binned: BinnedCopies::default(),
             volume,
         })
+    }
+
+    /// This model with each pair of its voxel planes normal to index axis `axis` (0, 1 or 2;
+    /// panics otherwise) averaged into one plane of twice the spacing, made on first use and
+    /// kept. A ray along that axis, sampled once per voxel plane ([`super::SamplePlan`]),
+    /// gets the same line integral from half the samples: each sample of the pair's mean
+    /// stands for the two planes' samples at twice their weight. A ray oblique to the axis
+    /// sees the two planes' voxels at one in-plane position instead of two, a blur across the
+    /// ray by the in-plane offset between the planes (`tan` of the ray's angle to the axis,
+    /// in voxels). The copy keeps this model's centroid and principal axes, which the pose
+    /// parameters and the long-axis polish pivot on.
+    pub fn binned_along(&self, axis: usize) -> &BoneModel {
+        self.binned.0[axis].get_or_init(|| self.bin(axis))
+    }
+
+    /// The model to render this bone from at `pose` in the view of `camera`: its copy binned
+    /// along the voxel axis the rays run along ([`Self::binned_along`]: half the samples per
+    /// ray) when the ray through the centroid advances along that axis at least twice as fast
+    /// (in voxels) as along either other one, so that the binned axis stays the renderer's
+    /// sampling axis over the bone and the planes of a merged pair lie at most half a voxel
+    /// apart across the ray; else this model.
+    pub fn along_rays(&self, camera: &Camera, pose: &Pose) -> &BoneModel {
+        let towards = pose.apply(self.centroid_ct) - camera.center();
+        let step =
+            (DMat3::from_mat4(self.index_from_ct) * pose.rotation.transpose() * towards).abs();
+        let axis = step.max_position();
+        let across = (0..3)
+            .filter(|&a| a != axis)
+            .map(|a| step[a])
+            .fold(0.0, f64::max);
+        if step[axis] >= 2.0 * across {
+            self.binned_along(axis)
+        } else {
+            self
+        }
+    }
+
+    /// The copy [`Self::binned_along`] keeps: plane `p` of the copy is the mean of planes
+    /// `2p - 1` and `2p` (zero beyond the faces), centred at index `2p - 0.5` of this grid.
+    fn bin(&self, axis: usize) -> BoneModel {
+        let v = &self.volume;
+        let mut dims = v.dims;
+        dims[axis] = v.dims[axis] / 2 + 1;
+        let strides = [1, v.dims[0], v.dims[0] * v.dims[1]];
+        let mut data = vec![0.0f32; dims.iter().product()];
+        for k in 0..v.dims[2] {
+            for j in 0..v.dims[1] {
+                for i in 0..v.dims[0] {
+                    let mut c = [i, j, k];
+                    c[axis] = c[axis].div_ceil(2);
+                    let n = i * strides[0] + j * strides[1] + k * strides[2];
+                    data[c[0] + dims[0] * (c[1] + dims[1] * c[2])] += 0.5 * v.data[n];
+                }
+            }
+        }
+        let mut shift = DVec3::ZERO;
+        shift[axis] = -0.5;
+        let mut scale = DVec3::ONE;
+        scale[axis] = 2.0;
+        let affine = v.index_to_ct * DMat4::from_translation(shift) * DMat4::from_scale(scale);
+        let volume = Volume {
+            dims,
+            spacing: {
+                let mut spacing = v.spacing;
+                spacing[axis] *= 2.0;
+                spacing
+            },
+            index_to_ct: affine,
+            data,
+        };
+        BoneModel {
+            index_from_ct: affine.inverse(),
+            centroid_ct: self.centroid_ct,
+            axes: self.axes,
+            occupancy: Occupancy::new(volume.dims, &volume.data),
+            id: NEXT_MODEL_ID.fetch_add(1, Ordering::Relaxed),
+            binned: BinnedCopies::default(),
+            volume,
+        }
     }
 
     /// The attenuation sub-volume (per mm) with its index -> CT affine.

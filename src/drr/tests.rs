@@ -561,6 +561,19 @@ fn blob_integral(blobs: &[Blob], pose: &Pose, ray: crate::model::Ray) -> f64 {
         .sum()
 }
 
+/// The exact line integrals of the blobs over the ROI of `request` (row-major).
+fn blob_image(blobs: &[Blob], request: &DrrRequest) -> Vec<f64> {
+    let roi = request.roi;
+    let mut out = Vec::with_capacity(roi.pixel_count());
+    for q in roi.y0..roi.y0 + roi.height {
+        for p in roi.x0..roi.x0 + roi.width {
+            let ray = level_ray(&request.camera, request.level, p, q);
+            out.push(blob_integral(blobs, &request.pose, ray));
+        }
+    }
+    out
+}
+
 /// Requests for the blob model at random poses (random rotation, a few mm of shift) seen by
 /// two cameras, over the default ROIs at level 1.
 fn blob_requests(rng: &mut Rng, model: &BoneModel, count: usize) -> Vec<DrrRequest> {
@@ -596,16 +609,7 @@ fn cpu_and_siddon_match_analytic_integrals_of_a_smooth_volume() {
     let requests = blob_requests(&mut rng, &model, 3);
     let batch = CpuRenderer::new().render(&model, &requests).unwrap();
     for (n, r) in requests.iter().enumerate() {
-        let mut truth = Vec::with_capacity(r.roi.pixel_count());
-        for q in r.roi.y0..r.roi.y0 + r.roi.height {
-            for p in r.roi.x0..r.roi.x0 + r.roi.width {
-                truth.push(blob_integral(
-                    &blobs,
-                    &r.pose,
-                    level_ray(&r.camera, r.level, p, q),
-                ));
-            }
-        }
+        let truth = blob_image(&blobs, r);
         let cpu = batch.image(n);
         let exact = siddon::render(&model, r);
         let exact64: Vec<f64> = exact.iter().map(|&v| f64::from(v)).collect();
@@ -621,6 +625,79 @@ fn cpu_and_siddon_match_analytic_integrals_of_a_smooth_volume() {
         // The ROI holds the whole projection: its border is (nearly) empty.
         assert!(cpu[0] < 1e-3 * max_abs(cpu));
     }
+}
+
+/// Binning a model along its rays ([`BoneModel::binned_along`]) keeps the line integrals:
+/// to f32 rounding for a ray along the binned axis (a uniform box seen along each axis), and
+/// as well as the model itself on the smooth blobs seen at random poses where
+/// [`BoneModel::along_rays`] picks it. The copy is made once and keeps the centroid, the
+/// principal axes and the total attenuation.
+#[test]
+fn binning_along_the_rays_keeps_the_line_integrals() {
+    let mu = 0.03f32;
+    let dims = [10usize, 12, 14];
+    let spacing = DVec3::new(0.5, 0.6, 0.7);
+    let origin = -(DVec3::new(9.0, 11.0, 13.0) * spacing) / 2.0;
+    let uniform = Volume::axis_aligned(dims, spacing, origin, vec![mu; 10 * 12 * 14]).unwrap();
+    let uniform = BoneModel::from_attenuation(uniform).unwrap();
+    let centre = Roi {
+        x0: 32,
+        y0: 32,
+        width: 1,
+        height: 1,
+    };
+    let sources = [DVec3::X * -900.0, DVec3::Y * 900.0, DVec3::Z * -900.0];
+    for (axis, from) in sources.into_iter().enumerate() {
+        let request = DrrRequest {
+            pose: Pose::IDENTITY,
+            camera: look_at(DVec3::ZERO, from, 2000.0, 65),
+            roi: centre,
+            level: 0,
+        };
+        let value = |m: &BoneModel| f64::from(CpuRenderer.render(m, &[request]).unwrap().values[0]);
+        let length = f64::from(mu) * dims[axis] as f64 * spacing[axis];
+        let (plain, binned) = (value(&uniform), value(uniform.binned_along(axis)));
+        assert!(
+            (plain - length).abs() < 1e-5 * length && (binned - length).abs() < 1e-5 * length,
+            "axis {axis}: {plain} and binned {binned} against {length}"
+        );
+    }
+    let mut rng = Rng(0xb1);
+    let (model, blobs) = blob_model(&mut rng);
+    let requests = blob_requests(&mut rng, &model, 4);
+    let total = |m: &BoneModel| {
+        let v = m.volume();
+        v.data.iter().map(|&x| f64::from(x)).sum::<f64>() * v.spacing.element_product()
+    };
+    for axis in 0..3 {
+        let binned = model.binned_along(axis);
+        assert!(std::ptr::eq(binned, model.binned_along(axis)));
+        assert_eq!(binned.centroid_ct(), model.centroid_ct());
+        assert_eq!(binned.principal_axes(), model.principal_axes());
+        assert!((total(binned) - total(&model)).abs() < 1e-5 * total(&model));
+    }
+    // Where the model binned along the rays is picked, it is as close to the truth as the
+    // model itself (to half its error again, and within 1 %).
+    let plain = CpuRenderer.render(&model, &requests).unwrap();
+    let mut binned_count = 0;
+    for (n, r) in requests.iter().enumerate() {
+        let along = model.along_rays(&r.camera, &r.pose);
+        let binned = CpuRenderer.render(along, &[*r]).unwrap();
+        let truth = blob_image(&blobs, r);
+        let (e, e0) = (
+            rel_l2(&binned.values, &truth),
+            rel_l2(plain.image(n), &truth),
+        );
+        binned_count += usize::from(!std::ptr::eq(along, &model));
+        assert!(
+            e < 0.01 && e <= 1.5 * e0,
+            "pose {n}: {e} against {e0} unbinned"
+        );
+    }
+    assert!(
+        binned_count > 0,
+        "no request had its rays along a voxel axis"
+    );
 }
 
 #[test]

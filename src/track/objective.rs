@@ -91,8 +91,12 @@ pub fn simultaneous_views<'a>(
         .collect()
 }
 
-/// A view as the objective uses it: camera, ROI and the X-ray crop prepared for scoring.
-struct ScoredView {
+/// A view as the objective uses it: camera, ROI, the X-ray crop prepared for scoring and the
+/// model its DRRs are rendered from.
+struct ScoredView<'a> {
+    /// The bone, binned along its rays in this view where they run along a voxel axis
+    /// ([`BoneModel::along_rays`]).
+    model: &'a BoneModel,
     camera: Camera,
     lag: ExposureLag,
     roi: Roi,
@@ -103,13 +107,13 @@ struct ScoredView {
 
 /// Scores candidate poses of one bone in one frame at one resolution level.
 pub struct Objective<'a> {
-    model: &'a BoneModel,
     renderer: &'a dyn DrrRenderer,
     params: PoseParameters,
     level: u32,
     similarity: Similarity,
-    views: Vec<ScoredView>,
-    batch: DrrBatch,
+    views: Vec<ScoredView<'a>>,
+    /// One batch per view (each view renders its own model).
+    batches: Vec<DrrBatch>,
     requests: Vec<DrrRequest>,
     scratch: Vec<f32>,
 }
@@ -152,6 +156,7 @@ impl<'a> Objective<'a> {
             });
             let background = background(renderer, view, roi, level)?;
             scored.push(ScoredView {
+                model: model.along_rays(view.camera, &seen),
                 camera: *view.camera,
                 lag: view.lag,
                 roi,
@@ -163,13 +168,12 @@ impl<'a> Objective<'a> {
             return Err(TrackError::OutOfView);
         }
         Ok(Self {
-            model,
             renderer,
             params,
             level,
             similarity,
+            batches: vec![DrrBatch::default(); scored.len()],
             views: scored,
-            batch: DrrBatch::default(),
             requests: Vec::new(),
             scratch: Vec::new(),
         })
@@ -197,34 +201,32 @@ impl<'a> Objective<'a> {
 
     /// Similarity per view (view-major inside each pose) of each pose.
     pub fn similarities(&mut self, poses: &[Pose]) -> Result<Vec<f64>, TrackError> {
-        self.requests.clear();
-        for pose in poses {
-            for v in &self.views {
-                self.requests.push(DrrRequest {
-                    pose: v.lag.seen(pose),
-                    camera: v.camera,
-                    roi: v.roi,
-                    level: self.level,
-                });
-            }
+        for (view, batch) in self.views.iter().zip(&mut self.batches) {
+            self.requests.clear();
+            self.requests.extend(poses.iter().map(|pose| DrrRequest {
+                pose: view.lag.seen(pose),
+                camera: view.camera,
+                roi: view.roi,
+                level: self.level,
+            }));
+            self.renderer
+                .render_into(view.model, &self.requests, batch)?;
         }
-        self.renderer
-            .render_into(self.model, &self.requests, &mut self.batch)?;
-        let n = self.views.len();
-        let mut out = Vec::with_capacity(self.requests.len());
-        for i in 0..self.requests.len() {
-            let view = &self.views[i % n];
-            let image = self.batch.image(i);
-            let moving = match &view.background {
-                Some(bg) => {
-                    self.scratch.clear();
-                    self.scratch
-                        .extend(image.iter().zip(bg).map(|(a, b)| a + b));
-                    &self.scratch
-                }
-                None => image,
-            };
-            out.push(view.fixed.score(moving, self.similarity));
+        let mut out = Vec::with_capacity(poses.len() * self.views.len());
+        for i in 0..poses.len() {
+            for (view, batch) in self.views.iter().zip(&self.batches) {
+                let image = batch.image(i);
+                let moving = match &view.background {
+                    Some(bg) => {
+                        self.scratch.clear();
+                        self.scratch
+                            .extend(image.iter().zip(bg).map(|(a, b)| a + b));
+                        &self.scratch
+                    }
+                    None => image,
+                };
+                out.push(view.fixed.score(moving, self.similarity));
+            }
         }
         Ok(out)
     }

@@ -144,11 +144,12 @@ pub enum RotationUnits {
 impl RegistrationSettings {
     /// The settings for images `width` pixels wide, as measured on the 1024 px demo: the
     /// finest pyramid level keeps at least 256 pixels across (full resolution below that) and
-    /// one coarser level starts the search, each level stops after 25 generations or when its
-    /// best cost has moved less than 2e-4 over ten. With the warm start that is as accurate
-    /// as 40 generations (frames 0-24 from the truth: radius 0.30 against 0.33 deg, ulna 0.16
-    /// both) in 460 instead of 600 evaluations; level 1 as the finest renders four times the
-    /// rays per evaluation. The finest level alone takes half the evaluations but follows
+    /// one coarser level starts the search, each level stops after 15 generations or when its
+    /// best cost has moved less than 2e-4 over ten (both levels ran to the cap every frame).
+    /// With the warm start and the settle search, 15 are as accurate as 25 (full demo frames
+    /// 0-49, perturbed start seed 1: radius 0.28 against 0.27 deg, ulna 0.15 against 0.16) in
+    /// 390 instead of 570 evaluations, 10 are not (radius 0.31); level 1 as the finest
+    /// renders four times the rays per evaluation. The finest level alone takes half the evaluations but follows
     /// fast motion less well (the radial head's dislocation on the plri demo: radius 2.1 deg
     /// at worst mid-jump against 0.7). A settle search of ten generations after the polish
     /// (~100 evaluations at the polish's level: 2.2-2.5 times the time per bone-frame) took
@@ -158,7 +159,7 @@ impl RegistrationSettings {
         let finest = (width / 256).max(1).ilog2();
         Self {
             levels: vec![finest + 1, finest],
-            max_generations: 25,
+            max_generations: 15,
             tol_fun: 2e-4,
             settle_generations: 10,
             ..Self::default()

@@ -497,8 +497,10 @@ fn an_earlier_bone_is_polished_again_once_the_later_ones_have_their_results() {
             "{bone}: {deg:.3} deg, {mm:.3} mm, {} evaluations",
             r.evaluations
         );
-        // Without the second polish a ends 0.23 deg off (b at its old pose in the background).
-        assert!(deg < 0.1 && mm < 0.1, "{bone}: {deg:.3} deg, {mm:.3} mm");
+        // Without the second polish a ends 0.23 deg off (b at its old pose in the background);
+        // with it 0.14 deg, 0.03 mm (0.1 deg rendered without binning along the rays: the
+        // X-rays here are DRRs of the unbinned model, an exact match binning gives up).
+        assert!(deg < 0.15 && mm < 0.1, "{bone}: {deg:.3} deg, {mm:.3} mm");
     }
 }
 
