@@ -391,15 +391,23 @@ impl BoneModel {
                 ))
             })
             .collect();
-        Ok(Self {
+        let centroid_ct = volume.ct_point(centroid_index);
+        let axes = principal_axes(&points).ok();
+        Ok(Self::assemble(volume, centroid_ct, axes))
+    }
+
+    /// A model of `volume` (affine checked invertible) with the given centroid and axes; the
+    /// rest (inverse affine, occupancy, id) derived here.
+    fn assemble(volume: Volume, centroid_ct: DVec3, axes: Option<PrincipalAxes>) -> Self {
+        Self {
             index_from_ct: volume.index_to_ct.inverse(),
-            centroid_ct: volume.ct_point(centroid_index),
-            axes: principal_axes(&points).ok(),
+            centroid_ct,
+            axes,
             occupancy: Occupancy::new(volume.dims, &volume.data),
             id: NEXT_MODEL_ID.fetch_add(1, Ordering::Relaxed),
             binned: BinnedCopies::default(),
             volume,
-        })
+        }
     }
 
     /// This model with each pair of its voxel planes normal to index axis `axis` (0, 1 or 2;
@@ -470,15 +478,7 @@ impl BoneModel {
             index_to_ct: affine,
             data,
         };
-        BoneModel {
-            index_from_ct: affine.inverse(),
-            centroid_ct: self.centroid_ct,
-            axes: self.axes,
-            occupancy: Occupancy::new(volume.dims, &volume.data),
-            id: NEXT_MODEL_ID.fetch_add(1, Ordering::Relaxed),
-            binned: BinnedCopies::default(),
-            volume,
-        }
+        Self::assemble(volume, self.centroid_ct, self.axes)
     }
 
     /// The attenuation sub-volume (per mm) with its index -> CT affine.
