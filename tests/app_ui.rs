@@ -193,8 +193,16 @@ fn tracking_fills_the_timeline_cancel_stops_and_the_poses_export() {
     h.get_by_label("track >>").click();
     h.step();
     assert!(app(&h).is_tracking());
+    // The cancel button stays where it was when the run's status line fills in (a click
+    // aimed at it must not land on the line that pushed it down).
+    let cancel_at = h.get_by_label("cancel").rect();
     std::thread::sleep(Duration::from_millis(300));
     h.step();
+    assert_eq!(
+        h.get_by_label("cancel").rect(),
+        cancel_at,
+        "the cancel button moved"
+    );
     h.get_by_label("cancel").click();
     h.step();
     let cancelled_at = Instant::now();

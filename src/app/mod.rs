@@ -1737,13 +1737,21 @@ impl Session {
             } else {
                 format!("{}/{}", run.done, run.total)
             };
-            ui.add(egui::ProgressBar::new(fraction).text(text));
-            if let Some((bone, frame, cost)) = &run.current {
-                ui.label(format!("{bone}, frame {frame}: best cost {cost:.3}"));
-            }
-            if ui.button("cancel").clicked() {
-                self.worker.cancel();
-            }
+            // The cancel button comes first in a row of its own with the bar, and the status
+            // line below is always there: nothing moves the button while a run starts (a
+            // click aimed at it as the first status line appeared used to miss).
+            ui.horizontal(|ui| {
+                if ui.button("cancel").clicked() {
+                    self.worker.cancel();
+                }
+                ui.add(egui::ProgressBar::new(fraction).text(text));
+            });
+            match &run.current {
+                Some((bone, frame, cost)) => {
+                    ui.label(format!("{bone}, frame {frame}: best cost {cost:.3}"))
+                }
+                None => ui.weak("starting"),
+            };
             ui.ctx().request_repaint_after(Duration::from_millis(100));
         } else if !self.last_run.is_empty() {
             ui.label(&self.last_run);
