@@ -7,18 +7,20 @@
 //! `start + k * step` rather than accumulated, so rounding does not drift along long rays.
 //! Empty space is skipped ([`Occupancy`]): the ray is clipped to the box of the occupied
 //! bricks and walks through them, taking only the samples of occupied bricks (the clipped end
-//! slabs too), and without the clamp to the edge voxels in bricks away from the faces.
+//! slabs too, and none of those where every voxel near the faces is zero), and without the
+//! clamp to the edge voxels in bricks away from the faces.
 //! Rays outside the footprint of that box ([`Footprint`]) are not set up at all. The skipped
 //! samples are exactly zero and the others are taken in the same order at the same
 //! positions, so the sum is bit-identical to sampling everything. No allocation per ray or row.
 
+use glam::DVec3;
 use rayon::prelude::*;
 
 use super::footprint::Footprint;
 use super::occupancy::{Brick, Occupancy};
 use super::{
     BoneModel, DrrBatch, DrrError, DrrRenderer, DrrRequest, IndexRay, RayGrid, SamplePlan,
-    clip_to_box, validate,
+    clip_to_slabs, validate,
 };
 
 /// The CPU backend; runs on rayon's global thread pool.
@@ -109,7 +111,7 @@ fn render_ray(sampler: &Sampler<'_>, occupancy: &Occupancy, ray: &IndexRay) -> f
     let Some((ta, tb)) = occupancy.clip(ray) else {
         return 0.0;
     };
-    let Some((t0, t1)) = clip_to_box(ray, sampler.dims) else {
+    let Some((t0, t1)) = clip_to_slabs(ray, DVec3::splat(-0.5), sampler.box_hi) else {
         return 0.0;
     };
     let (ta, tb) = (ta.max(t0), tb.min(t1));
@@ -119,9 +121,10 @@ fn render_ray(sampler: &Sampler<'_>, occupancy: &Occupancy, ray: &IndexRay) -> f
     // The plan is that of the whole box, so the samples stay where they were without skipping.
     let plan = SamplePlan::new(ray, t0, t1);
     let at = |t: f64| ray.at(t).as_vec3().to_array();
-    // The clipped end slabs often lie in empty bricks at the faces: skip their reads there.
+    // The clipped end slabs lie within a voxel of a face: where the faces are clear (bone
+    // models cut out with a margin) they are zero, else often in empty bricks there.
     let end_sample = |t: f64| {
-        if !(ta..=tb).contains(&t) {
+        if occupancy.faces_clear() || !(ta..=tb).contains(&t) {
             return 0.0;
         }
         let p = ray.at(t);
@@ -185,8 +188,9 @@ fn render_ray(sampler: &Sampler<'_>, occupancy: &Occupancy, ray: &IndexRay) -> f
 /// Trilinear sampling of the model's attenuation, clamped to the edge voxels.
 struct Sampler<'a> {
     data: &'a [f32],
-    /// Grid size (voxels).
-    dims: [usize; 3],
+    /// Upper corner of the volume's box in index coordinates, `dims - 0.5` (the lower is
+    /// -0.5): what [`super::clip_to_box`] clips to.
+    box_hi: DVec3,
     /// Offset of one voxel along x, y and z in `data`.
     strides: [usize; 3],
     /// Largest index coordinate, `dims - 1`, as f32.
@@ -201,7 +205,7 @@ impl<'a> Sampler<'a> {
         let v = model.volume();
         Self {
             data: &v.data,
-            dims: v.dims,
+            box_hi: DVec3::from_array(v.dims.map(|d| d as f64 - 0.5)),
             strides: [1, v.dims[0], v.dims[0] * v.dims[1]],
             hi: v.dims.map(|d| (d - 1) as f32),
             cell_max: v.dims.map(|d| d - 2),
@@ -241,7 +245,7 @@ impl<'a> Sampler<'a> {
         Planes {
             data: self.data,
             plane_stride: self.strides[axis],
-            last_plane: (self.dims[axis] - 1) as i64,
+            last_plane: self.cell_max[axis] as i64 + 1,
             u_axis: u,
             v_axis: v,
             u_stride: self.strides[u],

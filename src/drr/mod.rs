@@ -528,15 +528,20 @@ impl SamplePlan {
     /// The plan for `ray` clipped to `[t0, t1]` (`t0 < t1`).
     #[inline]
     pub fn new(ray: &IndexRay, t0: f64, t1: f64) -> Self {
-        let (origin, dir) = (ray.origin, ray.dir);
-        let axis = dir.abs().max_position();
-        let h = ray.inv[axis].abs();
+        let axis = ray.dir.abs().max_position();
+        // The ray along `axis`, read once (a runtime index into a vector is a branch each).
+        let (origin, dir, inv) = match axis {
+            0 => (ray.origin.x, ray.dir.x, ray.inv.x),
+            1 => (ray.origin.y, ray.dir.y, ray.inv.y),
+            _ => (ray.origin.z, ray.dir.z, ray.inv.z),
+        };
+        let h = inv.abs();
         // Slab boundaries: where the index coordinate along `axis` is m + 0.5.
-        let phase = (0.5 - origin[axis]) * ray.inv[axis];
-        let m0 = floor((t0 - phase) * dir[axis].abs());
-        let m1 = (-floor(-(t1 - phase) * dir[axis].abs())).max(m0 + 1.0);
-        let plane_step = if dir[axis] > 0.0 { 1 } else { -1 };
-        let plane_at = |t: f64| floor(origin[axis] + dir[axis] * t + 0.5) as i64;
+        let phase = (0.5 - origin) * inv;
+        let m0 = floor((t0 - phase) * dir.abs());
+        let m1 = (-floor(-(t1 - phase) * dir.abs())).max(m0 + 1.0);
+        let plane_step = if dir > 0.0 { 1 } else { -1 };
+        let plane_at = |t: f64| floor(origin + dir * t + 0.5) as i64;
         if m1 - m0 <= 1.0 {
             return Self {
                 head: ((t0 + t1) / 2.0, t1 - t0),

@@ -12,7 +12,7 @@
 
 use glam::DVec3;
 
-use super::{IndexRay, clip_to_slabs, floor};
+use super::{IndexRay, clip_to_slabs};
 
 /// Brick edge (voxels): about 8 samples (one per voxel plane) per brick crossed, which keeps
 /// the walk's cost per brick small against the samples it saves (tracking the demo is 15 %
@@ -40,6 +40,9 @@ pub(crate) struct Occupancy {
     /// Box `[lo, hi]` (voxel index coordinates) holding every occupied brick's positions;
     /// `None` when no brick is occupied.
     bounds: Option<(DVec3, DVec3)>,
+    /// Every voxel within two of a face of the sub-volume is zero, so a trilinear sample
+    /// within one voxel of a face (the clipped end slabs of every ray) is exactly zero.
+    faces_clear: bool,
 }
 
 impl Occupancy {
@@ -101,10 +104,22 @@ impl Occupancy {
                 DVec3::from_array(std::array::from_fn(|a| face(a, hi[a], false))),
             )
         });
+        let near_face = |i: usize, a: usize| i < 2 || i + 2 >= dims[a];
+        let faces_clear = data.iter().enumerate().all(|(n, v)| {
+            *v == 0.0 || {
+                let ijk = [
+                    n % dims[0],
+                    (n / dims[0]) % dims[1],
+                    n / (dims[0] * dims[1]),
+                ];
+                !(0..3).any(|a| near_face(ijk[a], a))
+            }
+        });
         Self {
             counts,
             bricks,
             bounds,
+            faces_clear,
         }
     }
 
@@ -118,6 +133,7 @@ impl Occupancy {
             counts,
             bricks: vec![Brick::Border; counts.iter().product()],
             bounds: Some((DVec3::splat(-0.5), hi)),
+            faces_clear: false,
         }
     }
 
@@ -132,6 +148,12 @@ impl Occupancy {
     /// positions; `None` when all are empty.
     pub fn bounds(&self) -> Option<(DVec3, DVec3)> {
         self.bounds
+    }
+
+    /// Whether every sample within one voxel of a face of the sub-volume is exactly zero.
+    #[inline]
+    pub fn faces_clear(&self) -> bool {
+        self.faces_clear
     }
 
     /// The part `[ta, tb]` of `ray` that lies in the box of the occupied bricks; `None` when
@@ -157,7 +179,9 @@ impl Occupancy {
     /// The brick index along axis `a` holding index coordinate `x` (clamped to the bricks).
     #[inline]
     fn cell_along(&self, a: usize, x: f64) -> usize {
-        (floor(x / BRICK as f64).max(0.0) as usize).min(self.counts[a] - 1)
+        // `floor(x / BRICK)` clamped below at 0: the cast truncates, which is the floor for
+        // x >= 0, and saturates x < 0 (and NaN) to 0. Dividing by a power of two is exact.
+        ((x * (1.0 / BRICK as f64)) as usize).min(self.counts[a] - 1)
     }
 
     /// The brick at brick indices `cell`.

@@ -846,27 +846,37 @@ fn a_bright_voxel_projects_where_the_camera_puts_its_centre() {
 #[test]
 fn skipping_empty_space_changes_no_bit() {
     let mut rng = Rng(0xb1c);
-    for case in 0..4usize {
+    // Cases 4 and 5 keep every voxel within two of a face zero (as bone models cut out with a
+    // margin do), where the renderer skips the clipped end slabs without looking.
+    for case in 0..6usize {
+        let clear = case >= 4;
         let dims = [23 + case, 17, 30 - 2 * case];
         let mut data = vec![0.0f32; dims.iter().product()];
         let mut set =
             |ijk: [usize; 3], v: f32| data[ijk[0] + dims[0] * (ijk[1] + dims[1] * ijk[2])] = v;
+        let (first, end) = if clear {
+            (2, [0, 1, 2].map(|a| dims[a] - 2))
+        } else {
+            (0, dims)
+        };
         for _ in 0..3 {
             let lo: [usize; 3] =
-                std::array::from_fn(|a| rng.range(0.0, dims[a] as f64 * 0.8) as usize);
+                std::array::from_fn(|a| rng.range(first as f64, dims[a] as f64 * 0.8) as usize);
             let size: [usize; 3] = std::array::from_fn(|_| 1 + rng.range(0.0, 5.0) as usize);
             let v = rng.range(0.01, 0.05) as f32;
-            for k in lo[2]..(lo[2] + size[2]).min(dims[2]) {
-                for j in lo[1]..(lo[1] + size[1]).min(dims[1]) {
-                    for i in lo[0]..(lo[0] + size[0]).min(dims[0]) {
+            for k in lo[2]..(lo[2] + size[2]).min(end[2]) {
+                for j in lo[1]..(lo[1] + size[1]).min(end[1]) {
+                    for i in lo[0]..(lo[0] + size[0]).min(end[0]) {
                         set([i, j, k], v);
                     }
                 }
             }
         }
-        // A corner voxel, a voxel on the far faces and one in the middle.
-        set([0, 0, 0], 0.04);
-        set([dims[0] - 1, 3, dims[2] - 1], 0.03);
+        // A corner voxel, a voxel on the far faces (or as near them as may be) and one in
+        // the middle.
+        let near = if clear { 2 } else { 0 };
+        set([near, near, near], 0.04);
+        set([dims[0] - 1 - near, 3, dims[2] - 1 - near], 0.03);
         set([dims[0] / 2, dims[1] / 2, dims[2] / 2], 0.02);
         let spacing = DVec3::new(
             rng.range(0.4, 1.0),
@@ -877,6 +887,7 @@ fn skipping_empty_space_changes_no_bit() {
         let volume = Volume::from_affine(dims, affine, data).unwrap();
         let model = BoneModel::from_attenuation(volume).unwrap();
         assert!(model.occupancy().empty_fraction() > 0.2, "case {case}");
+        assert_eq!(model.occupancy().faces_clear(), clear, "case {case}");
         let centre = model
             .volume()
             .ct_point(DVec3::from_array(dims.map(|d| d as f64 / 2.0)));
