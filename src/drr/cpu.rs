@@ -156,28 +156,30 @@ fn render_ray(sampler: &Sampler<'_>, occupancy: &Occupancy, ray: &IndexRay) -> f
             let n = x as u32;
             n + u32::from(f64::from(n) < x)
         };
-        // Sample `k` of the whole slabs: its voxel plane and its position in that plane.
-        let position = |k: u32| {
-            let kf = k as f32;
-            (
-                plan.first_plane + plan.plane_step * i64::from(k),
-                u0 + du * kf,
-                v0 + dv * kf,
-            )
+        // Samples `k..end` of the whole slabs in order: each one's voxel plane and position in
+        // that plane. The plane and the sample number as f32 are stepped, not converted per
+        // sample; the steps are exact (whole numbers far below 2^24), so each position is
+        // still `start + k * step`.
+        let positions = |k: u32, end: u32| {
+            let mut m = plan.first_plane + plan.plane_step * i64::from(k);
+            let mut kf = k as f32;
+            (k..end).map(move |_| {
+                let at = (m, u0 + du * kf, v0 + dv * kf);
+                m += plan.plane_step;
+                kf += 1.0;
+                at
+            })
         };
         let mut k = before(ta);
         occupancy.walk(ray, ta, tb, |exit, brick| {
             let end = before(exit).max(k);
             sum = match brick {
                 Brick::Empty => sum,
-                Brick::Border => (k..end).fold(sum, |sum, k| {
-                    let (m, u, v) = position(k);
-                    sum + planes.sample(m, u, v)
-                }),
-                Brick::Interior => (k..end).fold(sum, |sum, k| {
-                    let (m, u, v) = position(k);
-                    sum + planes.sample_inside(m, u, v)
-                }),
+                Brick::Border => {
+                    positions(k, end).fold(sum, |sum, (m, u, v)| sum + planes.sample(m, u, v))
+                }
+                Brick::Interior => positions(k, end)
+                    .fold(sum, |sum, (m, u, v)| sum + planes.sample_inside(m, u, v)),
             };
             k = end;
         });
