@@ -532,14 +532,16 @@ fn registration_settings(
 
 /// The pre-processing options from a JSON file, or the defaults.
 fn preprocess_options(file: Option<&Path>) -> anyhow::Result<PreprocessOptions> {
-    file.map_or_else(
-        || Ok(PreprocessOptions::default()),
-        |f| {
-            read_json(f, "pre-processing options", |text| {
-                serde_json::from_str(text)
-            })
-        },
-    )
+    let Some(f) = file else {
+        return Ok(PreprocessOptions::default());
+    };
+    let options: PreprocessOptions = read_json(f, "pre-processing options", |text| {
+        serde_json::from_str(text)
+    })?;
+    if let Some(problem) = options.filters.problem() {
+        anyhow::bail!("{}: {problem}", f.display());
+    }
+    Ok(options)
 }
 
 /// `T` parsed by `parse` from `f`: the JSON object itself when the argument is one, else the

@@ -318,6 +318,12 @@ fn a_saved_project_reopens_exactly_where_it_was() {
     h.step();
     h.key_press(Key::K);
     h.step();
+    // The X-ray filters are set in their panel and saved with the project.
+    h.get_by_label("X-ray filters").click();
+    h.step();
+    h.get_by_label("edges (Sobel magnitude)").click();
+    h.step();
+    assert_eq!(app(&h).preprocess().map(|p| p.filters.edges), Some(true));
     assert!(app(&h).is_dirty(), "the edits are unsaved");
     app_mut(&mut h).settings.mode = biplane::app::overlay::OverlayMode::Blend;
     app_mut(&mut h).settings.opacity = 0.5;
@@ -367,6 +373,7 @@ fn a_saved_project_reopens_exactly_where_it_was() {
     let a = app(&back);
     let s = a.state().unwrap();
     assert_eq!(s.current_frame, 2);
+    assert_eq!(a.preprocess().map(|p| p.filters.edges), Some(true));
     assert_eq!(s.selected.map(|i| s.bones[i].name.as_str()), Some("ulna"));
     assert_eq!(selected_pose(&back), edited, "the pose, bit for bit");
     assert_eq!(

@@ -248,6 +248,12 @@ fn settings_and_preprocessing_are_read_inline_or_from_a_file() {
         err.contains("bead_mm") && err.contains("not valid"),
         "{err}"
     );
+    // Filters that parse but cannot be used are refused, naming the field.
+    let err = register("--preprocess", r#"{"filters": {"smooth_sigma_px": -1}}"#);
+    assert!(
+        err.contains("filters.smooth_sigma_px") && err.contains("-1"),
+        "{err}"
+    );
     // A valid one is taken: the run goes on to fail for want of a start pose (no truth.csv).
     let err = register("--settings", r#"{"max_generations": 2}"#);
     assert!(!err.contains("not valid"), "{err}");

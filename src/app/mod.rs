@@ -18,6 +18,7 @@
 pub mod bones_panel;
 pub mod comparison;
 pub mod files;
+pub mod filters_panel;
 pub mod frame_loader;
 pub mod gizmo;
 pub mod landmarks_panel;
@@ -354,6 +355,11 @@ impl BiplaneApp {
     /// The errors on screen.
     pub fn errors(&self) -> &[AppError] {
         &self.errors
+    }
+
+    /// The pre-processing options of the open study (its X-ray filters included).
+    pub fn preprocess(&self) -> Option<&PreprocessOptions> {
+        self.session.as_ref().map(|s| &s.preprocess)
     }
 
     /// Whether a tracking or refinement run is in progress.
@@ -1300,8 +1306,8 @@ impl Session {
     }
 
     /// A hash of what a save would store apart from the frame shown and the view windows
-    /// (which follow every frame in auto mode): pose revisions, bone displays, selection and
-    /// the overlay look.
+    /// (which follow every frame in auto mode): pose revisions, bone displays, selection, the
+    /// overlay look and the X-ray filters.
     fn dirty_key(&self, settings: &UiSettings) -> u64 {
         let mut h = DefaultHasher::new();
         (
@@ -1316,6 +1322,13 @@ impl Session {
         for b in &self.state.bones {
             (b.visible, b.colour, b.locked).hash(&mut h);
         }
+        let f = &self.preprocess.filters;
+        (
+            f.smooth_sigma_px.to_bits(),
+            f.edges,
+            f.local_contrast_px.to_bits(),
+        )
+            .hash(&mut h);
         h.finish()
     }
 
@@ -1630,6 +1643,12 @@ impl Session {
             .default_open(true)
             .show(ui, |ui| {
                 self.tracking_panel(ui, settings);
+            });
+        egui::CollapsingHeader::new("X-ray filters")
+            .default_open(false)
+            .show(ui, |ui| {
+                let busy = self.worker.is_busy();
+                filters_panel::show(ui, &mut self.preprocess.filters, busy);
             });
         egui::CollapsingHeader::new("Overlay")
             .default_open(true)

@@ -353,6 +353,9 @@ pub fn parse_project(path: &Path, text: &str) -> Result<Project, LoadError> {
         keyframes.insert(bone, poses);
     }
     check_views(path, &file.views)?;
+    if let Some(problem) = file.preprocess.filters.problem() {
+        return Err(LoadError::format(path, format!("preprocess.{problem}")));
+    }
     if !(0.1..=0.9).contains(&file.layout.split) {
         return Err(LoadError::format(
             path,
@@ -649,6 +652,10 @@ mod tests {
                 .to_string()
                 .contains("level")
         );
+        let mut p = project(dir.path());
+        p.preprocess.filters.smooth_sigma_px = -2.0;
+        let e = write_project(&path, &p).unwrap_err().to_string();
+        assert!(e.contains("smooth_sigma_px"), "{e}");
         let mut p = project(dir.path());
         p.preprocess.i0_percentile = f64::NAN;
         let e = write_project(&path, &p).unwrap_err().to_string();

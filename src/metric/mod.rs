@@ -173,7 +173,7 @@ pub fn gradient_information(a: &Gradients, b: &Gradients, mask: &[bool]) -> f64 
 
 /// The mask shrunk so that a pixel counts only when its 3x3 neighbourhood is inside the image
 /// and the mask (Sobel gradients there see no border or masked-out pixel).
-fn erode_3x3(mask: &[bool], w: usize, h: usize) -> Vec<bool> {
+pub(crate) fn erode_3x3(mask: &[bool], w: usize, h: usize) -> Vec<bool> {
     let mut out = vec![false; w * h];
     for v in 1..h.saturating_sub(1) {
         for u in 1..w.saturating_sub(1) {

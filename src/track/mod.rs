@@ -1,8 +1,9 @@
-//! Registration and tracking: X-ray pre-processing, the objective that scores candidate poses
+//! Registration and tracking: X-ray pre-processing and filters, the objective that scores candidate poses
 //! by rendering their DRRs in one batch, single-frame registration (CMA-ES, then a 1-D polish
 //! about the long axis) and frame-by-frame tracking.
 
 pub mod axis_polish;
+pub mod filters;
 pub mod motion;
 pub mod objective;
 pub mod preprocess;

@@ -1,8 +1,8 @@
 //! The registration objective: a batch of candidate parameter vectors becomes a batch of poses,
 //! all their DRRs (every candidate, every view) are rendered in one renderer call, and each is
 //! scored against its view's pre-processed X-ray over a region of interest fixed for the whole
-//! optimisation (so every candidate is judged on the same pixels). Cost = sum over views of
-//! `1 - similarity`.
+//! optimisation (so every candidate is judged on the same pixels), after the frame's filters
+//! have been applied to both. Cost = sum over views of `1 - similarity`.
 
 use glam::DVec3;
 
@@ -12,6 +12,7 @@ use crate::model::{Camera, Pose};
 use crate::optim::PoseParameters;
 
 use super::TrackError;
+use super::filters::CropFilters;
 use super::motion::{fraction_of_motion, velocity_between};
 use super::preprocess::Preprocessed;
 
@@ -103,6 +104,9 @@ struct ScoredView<'a> {
     fixed: PreparedFixed,
     /// The other bones' DRR over the ROI, when there are any.
     background: Option<Vec<f32>>,
+    /// The filters of the frame ([`super::filters`]), applied to the X-ray crop (`fixed`)
+    /// and to every DRR before it is scored; `None` when they are off.
+    filters: Option<CropFilters>,
 }
 
 /// Scores candidate poses of one bone in one frame at one resolution level.
@@ -144,13 +148,18 @@ impl<'a> Objective<'a> {
             let Some(roi) = default_roi(model, &seen, view.camera, level, margin_px) else {
                 continue;
             };
-            let (values, mask) = crop(image, roi);
+            let (mut values, mask) = crop(image, roi);
             if mask.iter().filter(|m| **m).count() < 16 {
                 continue;
             }
+            let (width, height) = (roi.width as usize, roi.height as usize);
+            let filters = view.image.filters.for_crop(&mask, width, height, level);
+            if let Some(f) = &filters {
+                f.apply(&mut values);
+            }
             let fixed = PreparedFixed::new(MaskedImage {
-                width: roi.width as usize,
-                height: roi.height as usize,
+                width,
+                height,
                 values: &values,
                 mask: &mask,
             });
@@ -162,6 +171,7 @@ impl<'a> Objective<'a> {
                 roi,
                 fixed,
                 background,
+                filters,
             });
         }
         if scored.is_empty() {
@@ -216,14 +226,20 @@ impl<'a> Objective<'a> {
         for i in 0..poses.len() {
             for (view, batch) in self.views.iter().zip(&self.batches) {
                 let image = batch.image(i);
-                let moving = match &view.background {
-                    Some(bg) => {
-                        self.scratch.clear();
-                        self.scratch
-                            .extend(image.iter().zip(bg).map(|(a, b)| a + b));
-                        &self.scratch
+                let moving = if view.background.is_none() && view.filters.is_none() {
+                    image
+                } else {
+                    self.scratch.clear();
+                    match &view.background {
+                        Some(bg) => self
+                            .scratch
+                            .extend(image.iter().zip(bg).map(|(a, b)| a + b)),
+                        None => self.scratch.extend_from_slice(image),
                     }
-                    None => image,
+                    if let Some(f) = &view.filters {
+                        f.apply(&mut self.scratch);
+                    }
+                    &self.scratch
                 };
                 out.push(view.fixed.score(moving, self.similarity));
             }

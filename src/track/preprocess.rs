@@ -3,6 +3,7 @@
 //! the circular field-of-view and border masks, and the image pyramid (2x2 block means) whose
 //! pixel grid matches the DRR resolution levels of `crate::drr`.
 
+use super::filters::ImageFilters;
 use crate::drr::{BoneModelOptions, DisplacedTissue};
 use crate::model::XrayFrame;
 use crate::phantom::blur::gaussian_blur;
@@ -35,6 +36,9 @@ pub struct PreprocessOptions {
     /// The soft tissue the bones displace: with one, the bone models carry only their
     /// attenuation in excess of it, with their partial-volume rim ([`DisplacedTissue`]).
     pub displaced: DisplacedTissue,
+    /// Filters applied alike to the X-ray and the DRRs before they are compared (all off
+    /// by default).
+    pub filters: ImageFilters,
 }
 
 impl Default for PreprocessOptions {
@@ -48,6 +52,7 @@ impl Default for PreprocessOptions {
             bead_mm: 1.5,
             background_sigma_px: 0.0,
             displaced: DisplacedTissue::Auto,
+            filters: ImageFilters::default(),
         }
     }
 }
@@ -87,6 +92,8 @@ pub struct Preprocessed {
     pub i0: f32,
     /// Field-of-view circle `(cu, cv, radius)` in full-resolution px, after shrinking.
     pub fov: (f64, f64, f64),
+    /// The filters every comparison with this frame applies to both images.
+    pub filters: ImageFilters,
 }
 
 impl Preprocessed {
@@ -140,6 +147,7 @@ impl Preprocessed {
             levels: pyramid,
             i0,
             fov,
+            filters: options.filters,
         }
     }
 }

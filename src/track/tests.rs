@@ -163,6 +163,68 @@ fn registration_recovers_a_perturbed_pose() {
 }
 
 #[test]
+fn registration_with_the_filters_on_recovers_a_perturbed_pose() {
+    let model = bone();
+    let cams = cameras();
+    let truth = truth();
+    let options = PreprocessOptions {
+        filters: filters::ImageFilters {
+            smooth_sigma_px: 1.5,
+            edges: true,
+            local_contrast_px: 6.0,
+        },
+        ..PreprocessOptions::default()
+    };
+    let filtered = cams.map(|c| Preprocessed::new(&xray_frame(&model, &truth, &c), 3, &options));
+    let plain = both_xrays(&model, &truth, &cams);
+    let params = crate::optim::PoseParameters::new(truth, model.centroid_ct());
+    let offsets = [3.0, -2.0, 2.5, 2.0, -2.5, 1.5];
+    let start = params.pose(&offsets);
+    let renderer = CpuRenderer::new();
+    // The filters are in effect: the same start scores otherwise than without them.
+    let cost_at_start = |images: &[Preprocessed; 2]| {
+        let views = simultaneous_views(&cams, images);
+        let mut objective = Objective::new(
+            &model,
+            &renderer,
+            &views,
+            params,
+            0,
+            crate::metric::Similarity::GradientCorrelation,
+            24.0,
+        )
+        .unwrap();
+        objective.costs(&[offsets.to_vec()]).unwrap()[0]
+    };
+    let (with, without) = (cost_at_start(&filtered), cost_at_start(&plain));
+    assert!((with - without).abs() > 0.01, "{with} vs {without}");
+    let settings = RegistrationSettings {
+        levels: vec![1, 0],
+        ..Default::default()
+    };
+    let views = simultaneous_views(&cams, &filtered);
+    let reg = register(
+        &model,
+        &renderer,
+        &views,
+        start,
+        &settings,
+        None,
+        &mut |_| {},
+    )
+    .unwrap();
+    let c = model.centroid_ct();
+    let (rot_err, trans_err) = (
+        reg.pose.rotation_angle_to_deg(&truth),
+        (reg.pose.apply(c) - truth.apply(c)).length(),
+    );
+    assert!(
+        rot_err < 0.3 && trans_err < 0.3,
+        "error {rot_err:.3} deg, {trans_err:.3} mm, {reg:?}"
+    );
+}
+
+#[test]
 fn cancel_returns_within_a_generation() {
     let model = bone();
     let cams = cameras();
