@@ -8,36 +8,42 @@ use crate::track::filters::ImageFilters;
 /// started with).
 pub fn show(ui: &mut egui::Ui, filters: &mut ImageFilters, busy: bool) {
     ui.add_enabled_ui(!busy, |ui| {
-        ui.horizontal(|ui| {
-            ui.label("smooth σ");
-            ui.add(
-                egui::DragValue::new(&mut filters.smooth_sigma_px)
-                    .range(0.0..=20.0)
-                    .speed(0.1)
-                    .suffix(" px"),
-            )
-            .on_hover_text("Gaussian smoothing against noise (full-resolution px; 0 = off)");
-        });
+        width_row(
+            ui,
+            "smooth σ",
+            &mut filters.smooth_sigma_px,
+            20.0,
+            "Gaussian smoothing against noise (full-resolution px; 0 = off)",
+        );
         ui.checkbox(&mut filters.edges, "edges (Sobel magnitude)")
             .on_hover_text("compare edge images instead of line integrals");
-        ui.horizontal(|ui| {
-            ui.label("local contrast");
-            ui.add(
-                egui::DragValue::new(&mut filters.local_contrast_px)
-                    .range(0.0..=100.0)
-                    .speed(0.5)
-                    .suffix(" px"),
-            )
-            .on_hover_text(
-                "normalise contrast over this window (full-resolution px; 0 = off): faint \
-                 edges count as much as strong ones",
-            );
-        });
+        width_row(
+            ui,
+            "local contrast",
+            &mut filters.local_contrast_px,
+            100.0,
+            "normalise contrast over this window (full-resolution px; 0 = off): faint edges \
+             count as much as strong ones",
+        );
         if ui
             .add_enabled(!filters.is_off(), egui::Button::new("all off"))
             .clicked()
         {
             *filters = ImageFilters::default();
         }
+    });
+}
+
+/// A labelled filter width in full-resolution px, from 0 (off) to `max`.
+fn width_row(ui: &mut egui::Ui, label: &str, value: &mut f64, max: f64, hover: &str) {
+    ui.horizontal(|ui| {
+        ui.label(label);
+        ui.add(
+            egui::DragValue::new(value)
+                .range(0.0..=max)
+                .speed(max / 200.0)
+                .suffix(" px"),
+        )
+        .on_hover_text(hover);
     });
 }

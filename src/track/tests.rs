@@ -117,35 +117,72 @@ fn study_of(name: &str, views: Vec<crate::model::View>) -> crate::model::Study {
     }
 }
 
-#[test]
-fn registration_recovers_a_perturbed_pose() {
-    let model = bone();
-    let cams = cameras();
-    let truth = truth();
-    let images = both_xrays(&model, &truth, &cams);
-    let views = simultaneous_views(&cams, &images);
+/// The gradient-correlation cost of `model` at parameters `point` of `params` in `views`, at
+/// full resolution.
+fn full_resolution_cost(
+    model: &BoneModel,
+    renderer: &CpuRenderer,
+    views: &[ViewFrame<'_>],
+    params: crate::optim::PoseParameters,
+    point: &[f64],
+) -> f64 {
+    let similarity = crate::metric::Similarity::GradientCorrelation;
+    let mut objective =
+        Objective::new(model, renderer, views, params, 0, similarity, 24.0).unwrap();
+    objective.costs(&[point.to_vec()]).unwrap()[0]
+}
+
+/// Start parameters of the registration tests: 3, -2, 2.5 deg and 2, -2.5, 1.5 mm off.
+const START_OFFSETS: [f64; 6] = [3.0, -2.0, 2.5, 2.0, -2.5, 1.5];
+
+/// Registers [`bone`] in `images` (seen by [`cameras`]) from [`START_OFFSETS`] off `truth`
+/// with `settings`, counting generations; returns the registration, its rotation error
+/// (deg) and its centroid's error (mm).
+fn register_from_the_start_offsets(
+    images: &[Preprocessed; 2],
+    truth: Pose,
+    settings: &RegistrationSettings,
+    generations: &mut usize,
+) -> (Registration, f64, f64) {
+    let (model, cams) = (bone(), cameras());
+    let views = simultaneous_views(&cams, images);
     let params = crate::optim::PoseParameters::new(truth, model.centroid_ct());
-    let start = params.pose(&[3.0, -2.0, 2.5, 2.0, -2.5, 1.5]);
-    let renderer = CpuRenderer::new();
-    let mut generations = 0;
-    // 256 px images: the finest level must be full resolution to see long-axis rotation.
-    let settings = RegistrationSettings {
-        levels: vec![1, 0],
-        ..Default::default()
-    };
+    let start = params.pose(&START_OFFSETS);
     let reg = register(
         &model,
-        &renderer,
+        &CpuRenderer::new(),
         &views,
         start,
-        &settings,
+        settings,
         None,
-        &mut |_| generations += 1,
+        &mut |_| *generations += 1,
     )
     .unwrap();
-    let rot_err = reg.pose.rotation_angle_to_deg(&truth);
     let c = model.centroid_ct();
-    let trans_err = (reg.pose.apply(c) - truth.apply(c)).length();
+    let (deg, mm) = (
+        reg.pose.rotation_angle_to_deg(&truth),
+        (reg.pose.apply(c) - truth.apply(c)).length(),
+    );
+    (reg, deg, mm)
+}
+
+/// Levels 1 and 0: in 256 px images the finest level must be full resolution to see the
+/// long-axis rotation.
+fn two_levels() -> RegistrationSettings {
+    RegistrationSettings {
+        levels: vec![1, 0],
+        ..Default::default()
+    }
+}
+
+#[test]
+fn registration_recovers_a_perturbed_pose() {
+    let truth = truth();
+    let images = both_xrays(&bone(), &truth, &cameras());
+    let settings = two_levels();
+    let mut generations = 0;
+    let (reg, rot_err, trans_err) =
+        register_from_the_start_offsets(&images, truth, &settings, &mut generations);
     assert!(
         rot_err < 0.3 && trans_err < 0.3,
         "error {rot_err:.3} deg, {trans_err:.3} mm, {reg:?}"
@@ -177,47 +214,16 @@ fn registration_with_the_filters_on_recovers_a_perturbed_pose() {
     };
     let filtered = cams.map(|c| Preprocessed::new(&xray_frame(&model, &truth, &c), 3, &options));
     let plain = both_xrays(&model, &truth, &cams);
-    let params = crate::optim::PoseParameters::new(truth, model.centroid_ct());
-    let offsets = [3.0, -2.0, 2.5, 2.0, -2.5, 1.5];
-    let start = params.pose(&offsets);
-    let renderer = CpuRenderer::new();
     // The filters are in effect: the same start scores otherwise than without them.
+    let params = crate::optim::PoseParameters::new(truth, model.centroid_ct());
     let cost_at_start = |images: &[Preprocessed; 2]| {
         let views = simultaneous_views(&cams, images);
-        let mut objective = Objective::new(
-            &model,
-            &renderer,
-            &views,
-            params,
-            0,
-            crate::metric::Similarity::GradientCorrelation,
-            24.0,
-        )
-        .unwrap();
-        objective.costs(&[offsets.to_vec()]).unwrap()[0]
+        full_resolution_cost(&model, &CpuRenderer::new(), &views, params, &START_OFFSETS)
     };
     let (with, without) = (cost_at_start(&filtered), cost_at_start(&plain));
     assert!((with - without).abs() > 0.01, "{with} vs {without}");
-    let settings = RegistrationSettings {
-        levels: vec![1, 0],
-        ..Default::default()
-    };
-    let views = simultaneous_views(&cams, &filtered);
-    let reg = register(
-        &model,
-        &renderer,
-        &views,
-        start,
-        &settings,
-        None,
-        &mut |_| {},
-    )
-    .unwrap();
-    let c = model.centroid_ct();
-    let (rot_err, trans_err) = (
-        reg.pose.rotation_angle_to_deg(&truth),
-        (reg.pose.apply(c) - truth.apply(c)).length(),
-    );
+    let (reg, rot_err, trans_err) =
+        register_from_the_start_offsets(&filtered, truth, &two_levels(), &mut 0);
     assert!(
         rot_err < 0.3 && trans_err < 0.3,
         "error {rot_err:.3} deg, {trans_err:.3} mm, {reg:?}"
@@ -454,19 +460,7 @@ fn other_bones_in_the_background_explain_the_overlap() {
             })
             .collect();
         let params = crate::optim::PoseParameters::new(a, model.centroid_ct());
-        let mut objective = Objective::new(
-            &model,
-            &renderer,
-            &views,
-            params,
-            0,
-            crate::metric::Similarity::GradientCorrelation,
-            24.0,
-        )
-        .unwrap();
-        objective
-            .costs(&[params.parameters(&pose).to_vec()])
-            .unwrap()[0]
+        full_resolution_cost(&model, &renderer, &views, params, &params.parameters(&pose))
     };
     let alone = cost_at(false, a);
     let modelled = cost_at(true, a);
