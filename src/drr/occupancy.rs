@@ -53,12 +53,16 @@ impl Occupancy {
         // The bricks whose dilated voxel range `[b BRICK - 1, (b + 1) BRICK + 1]` holds voxel `i`.
         let range =
             |i: usize, count: usize| i.saturating_sub(2) / BRICK..=((i + 1) / BRICK).min(count - 1);
+        // Whether every non-zero voxel lies at least two from each face.
+        let near_face = |i: usize, a: usize| i < 2 || i + 2 >= dims[a];
+        let mut faces_clear = true;
         for (n, _) in data.iter().enumerate().filter(|(_, v)| **v != 0.0) {
             let ijk = [
                 n % dims[0],
                 (n / dims[0]) % dims[1],
                 n / (dims[0] * dims[1]),
             ];
+            faces_clear &= !(0..3).any(|a| near_face(ijk[a], a));
             for bz in range(ijk[2], counts[2]) {
                 for by in range(ijk[1], counts[1]) {
                     for bx in range(ijk[0], counts[0]) {
@@ -103,17 +107,6 @@ impl Occupancy {
                 DVec3::from_array(std::array::from_fn(|a| face(a, lo[a], true))),
                 DVec3::from_array(std::array::from_fn(|a| face(a, hi[a], false))),
             )
-        });
-        let near_face = |i: usize, a: usize| i < 2 || i + 2 >= dims[a];
-        let faces_clear = data.iter().enumerate().all(|(n, v)| {
-            *v == 0.0 || {
-                let ijk = [
-                    n % dims[0],
-                    (n / dims[0]) % dims[1],
-                    n / (dims[0] * dims[1]),
-                ];
-                !(0..3).any(|a| near_face(ijk[a], a))
-            }
         });
         Self {
             counts,

@@ -135,9 +135,10 @@ impl CropFilters {
     }
 }
 
-/// Gaussian-weighted means over the pixels of a mask (normalised convolution).
+/// Gaussian-weighted means over the pixels of a mask (normalised convolution); also the
+/// pre-processing's background estimate.
 #[derive(Debug, Clone)]
-struct MaskedBlur {
+pub(super) struct MaskedBlur {
     width: usize,
     height: usize,
     sigma_px: f64,
@@ -147,7 +148,8 @@ struct MaskedBlur {
 }
 
 impl MaskedBlur {
-    fn new(mask: &[bool], width: usize, height: usize, sigma_px: f64) -> Self {
+    /// The blur of `width` x `height` images over `mask` with standard deviation `sigma_px`.
+    pub(super) fn new(mask: &[bool], width: usize, height: usize, sigma_px: f64) -> Self {
         let mut weight: Vec<f32> = mask.iter().map(|&m| f32::from(u8::from(m))).collect();
         gaussian_blur(&mut weight, [width, height, 1], [sigma_px, sigma_px, 0.0]);
         Self {
@@ -160,8 +162,9 @@ impl MaskedBlur {
     }
 
     /// Per pixel of the mask, the Gaussian-weighted mean of `values` over the mask's pixels;
-    /// zero elsewhere.
-    fn mean(&self, values: &[f32]) -> Vec<f32> {
+    /// zero elsewhere and where the mask's weight there is below 1e-3 (hardly any of its
+    /// pixels within reach).
+    pub(super) fn mean(&self, values: &[f32]) -> Vec<f32> {
         let mut sum: Vec<f32> = values
             .iter()
             .zip(&self.mask)
@@ -172,7 +175,7 @@ impl MaskedBlur {
         sum.iter()
             .zip(&self.weight)
             .zip(&self.mask)
-            .map(|((s, w), &m)| if m && *w > 1e-6 { s / w } else { 0.0 })
+            .map(|((s, w), &m)| if m && *w > 1e-3 { s / w } else { 0.0 })
             .collect()
     }
 }

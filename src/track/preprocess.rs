@@ -3,10 +3,9 @@
 //! the circular field-of-view and border masks, and the image pyramid (2x2 block means) whose
 //! pixel grid matches the DRR resolution levels of `crate::drr`.
 
-use super::filters::ImageFilters;
+use super::filters::{ImageFilters, MaskedBlur};
 use crate::drr::{BoneModelOptions, DisplacedTissue};
 use crate::model::XrayFrame;
-use crate::phantom::blur::gaussian_blur;
 
 /// Settings of the pre-processing.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -153,22 +152,12 @@ impl Preprocessed {
 }
 
 /// Subtracts from `values` (w x h) its Gaussian-weighted local mean over the `mask`ed pixels
-/// (normalised convolution), with standard deviation `sigma_px`; pixels outside the mask
-/// are left as they are.
+/// (normalised convolution), with standard deviation `sigma_px`; pixels outside the mask,
+/// and those with hardly any masked pixels within reach, are left as they are.
 fn subtract_background(values: &mut [f32], mask: &[bool], w: usize, h: usize, sigma_px: f64) {
-    let mut weighted: Vec<f32> = values
-        .iter()
-        .zip(mask)
-        .map(|(v, &m)| if m { *v } else { 0.0 })
-        .collect();
-    let mut weight: Vec<f32> = mask.iter().map(|&m| f32::from(u8::from(m))).collect();
-    let sigma = [sigma_px, sigma_px, 0.0];
-    gaussian_blur(&mut weighted, [w, h, 1], sigma);
-    gaussian_blur(&mut weight, [w, h, 1], sigma);
-    for (((v, s), n), &m) in values.iter_mut().zip(&weighted).zip(&weight).zip(mask) {
-        if m && *n > 1e-3 {
-            *v -= s / n;
-        }
+    let background = MaskedBlur::new(mask, w, h, sigma_px).mean(values);
+    for (v, b) in values.iter_mut().zip(background) {
+        *v -= b;
     }
 }
 
