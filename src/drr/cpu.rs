@@ -9,7 +9,8 @@
 //! bricks and walks through them, taking only the samples of occupied bricks (the clipped end
 //! slabs too, and none of those where every voxel near the faces is zero), and without the
 //! clamp to the edge voxels in bricks away from the faces.
-//! Rays outside the footprint of that box ([`Footprint`]) are not set up at all. The skipped
+//! Rays outside the footprint of the occupied bricks ([`Footprint`], per ROI row) are not set
+//! up at all. The skipped
 //! samples are exactly zero and the others are taken in the same order at the same
 //! positions, so the sum is bit-identical to sampling everything. No allocation per ray or row.
 
@@ -60,11 +61,9 @@ pub(super) fn render_batch(
     out.reset_for(requests);
     let grids: Vec<RayGrid> = requests.iter().map(|r| RayGrid::new(model, r)).collect();
     let footprints: Vec<Option<Footprint>> = grids
-        .iter()
-        .map(|g| {
-            let (lo, hi) = occupancy.bounds()?;
-            Footprint::new(g, lo, hi)
-        })
+        .par_iter()
+        .zip(requests)
+        .map(|(g, r)| Footprint::new(g, occupancy.slabs(), r.roi.width, r.roi.height))
         .collect();
     let sampler = Sampler::new(model);
     // One work item per (request, row): rows are long enough to amortise the scheduling,
@@ -91,7 +90,7 @@ pub(super) fn render_batch(
         let width = row.len() as u32;
         let span = match footprint {
             _ if empty => 0..0,
-            Some(f) => f.columns(b, width),
+            Some(f) => f.columns(b),
             None => 0..width,
         };
         row.fill(0.0);

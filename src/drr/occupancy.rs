@@ -40,6 +40,10 @@ pub(crate) struct Occupancy {
     /// Box `[lo, hi]` (voxel index coordinates) holding every occupied brick's positions;
     /// `None` when no brick is occupied.
     bounds: Option<(DVec3, DVec3)>,
+    /// Per slab of bricks across the axis with the most bricks, the box (as `bounds`) of its
+    /// occupied bricks (none for a slab without any): together they hold every occupied
+    /// brick's positions, and far less empty space than `bounds` where a bone lies askew.
+    slabs: Vec<(DVec3, DVec3)>,
     /// Every voxel within two of a face of the sub-volume is zero, so a trilinear sample
     /// within one voxel of a face (the clipped end slabs of every ray) is exactly zero.
     faces_clear: bool,
@@ -96,7 +100,8 @@ impl Occupancy {
                 }
             }
         }
-        let bounds = (lo[0] != usize::MAX).then(|| {
+        // The box (index coordinates) of the sample positions of bricks `lo..=hi`.
+        let span_box = |lo: [usize; 3], hi: [usize; 3]| {
             let face = |a: usize, b: usize, low: bool| match (low, b) {
                 (true, 0) => -0.5,
                 (true, b) => (b * BRICK) as f64,
@@ -107,11 +112,40 @@ impl Occupancy {
                 DVec3::from_array(std::array::from_fn(|a| face(a, lo[a], true))),
                 DVec3::from_array(std::array::from_fn(|a| face(a, hi[a], false))),
             )
-        });
+        };
+        let bounds = (lo[0] != usize::MAX).then(|| span_box(lo, hi));
+        // Per brick slab across the axis with the most bricks (a bone's long axis, mostly),
+        // the box of that slab's occupied bricks.
+        let long = (0..3).max_by_key(|&a| counts[a]).unwrap_or(2);
+        let mut slab_lo = vec![[usize::MAX; 3]; counts[long]];
+        let mut slab_hi = vec![[0usize; 3]; counts[long]];
+        for (n, _) in bricks
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| **b != Brick::Empty)
+        {
+            let b = [
+                n % counts[0],
+                (n / counts[0]) % counts[1],
+                n / (counts[0] * counts[1]),
+            ];
+            let (lo, hi) = (&mut slab_lo[b[long]], &mut slab_hi[b[long]]);
+            for a in 0..3 {
+                lo[a] = lo[a].min(b[a]);
+                hi[a] = hi[a].max(b[a]);
+            }
+        }
+        let slabs = slab_lo
+            .iter()
+            .zip(&slab_hi)
+            .filter(|(lo, _)| lo[0] != usize::MAX)
+            .map(|(lo, hi)| span_box(*lo, *hi))
+            .collect();
         Self {
             counts,
             bricks,
             bounds,
+            slabs,
             faces_clear,
         }
     }
@@ -126,6 +160,7 @@ impl Occupancy {
             counts,
             bricks: vec![Brick::Border; counts.iter().product()],
             bounds: Some((DVec3::splat(-0.5), hi)),
+            slabs: vec![(DVec3::splat(-0.5), hi)],
             faces_clear: false,
         }
     }
@@ -141,6 +176,11 @@ impl Occupancy {
     /// positions; `None` when all are empty.
     pub fn bounds(&self) -> Option<(DVec3, DVec3)> {
         self.bounds
+    }
+
+    /// The boxes of the occupied bricks slab by slab (see `slabs`).
+    pub fn slabs(&self) -> &[(DVec3, DVec3)] {
+        &self.slabs
     }
 
     /// Whether every sample within one voxel of a face of the sub-volume is exactly zero.
@@ -293,7 +333,26 @@ mod tests {
                 v != 0.0 && (0..3).all(|a| ranges[a].contains(&ijk[a]))
             });
             assert_eq!(brick != Brick::Empty, any, "brick {b:?}");
+            // Every occupied brick's positions lie in its slab's box.
+            let centre = std::array::from_fn::<_, 3, _>(|a| {
+                ((b[a] * BRICK) as f64 + 0.5 * BRICK as f64).min(dims[a] as f64 - 0.5)
+            });
+            let held = occ
+                .slabs
+                .iter()
+                .any(|(lo, hi)| (0..3).all(|a| lo[a] <= centre[a] && centre[a] <= hi[a]));
+            assert!(!any || held, "brick {b:?} in no slab box");
         }
+        // The slabs are across the axis with the most bricks (x, 4 of them), each box tighter
+        // than the bounds where it can be: the bricks of slab x = 1 are those at y = 1, 2
+        // (voxels (B, 3B - 1, 1) and (B + 2, B + 2, B + 2)) and z = 0, 1, the last y brick
+        // reaching the face.
+        assert_eq!(occ.slabs.len(), 4);
+        let x1 = (
+            DVec3::new(BRICK as f64, BRICK as f64, -0.5),
+            DVec3::new(2.0 * BRICK as f64, dims[1] as f64 - 0.5, 2.0 * BRICK as f64),
+        );
+        assert_eq!(occ.slabs[1], x1);
         // Brick (1, 1, 1) keeps two voxels from every face; brick (2, 1, 1) reaches the far x
         // face, so it needs the clamp.
         let at = |b: [usize; 3]| occ.bricks[b[0] + counts[0] * (b[1] + counts[1] * b[2])];
