@@ -1,14 +1,14 @@
-//! The footprint of a bone model's occupied bricks in a request's ROI: per ROI row, the
-//! columns whose rays can reach one of them, so the CPU renderer spends nothing on the rays
-//! that miss every occupied brick (most of a ROI, and about half of the rays inside the box of
-//! those bricks: a long bone lies across the image).
+//! The footprint of a bone model in a request's ROI: per ROI row, the columns whose rays can
+//! take a non-zero sample, so the CPU renderer spends nothing on the rays that cannot (most of
+//! a ROI, and most of the rays inside the box of the occupied bricks: a long bone lies across
+//! the image).
 //!
-//! Built from boxes holding the occupied bricks (one per slab of bricks): per box and
+//! Built from boxes outside which every sample is zero (one per slab of bricks): per box and
 //! row, the row's chord through the convex hull of the box's 8 projected corners, and per row
 //! the span of those chords. Exact, not a heuristic: the hull is exactly the set of pixels
 //! whose rays meet the box, and the half-pixel margin is many orders of magnitude above the
-//! rounding of this test and of the renderer's own clip and brick walk, so every ray that finds
-//! an occupied brick is inside its row's span.
+//! rounding of this test and of the renderer's f32 sample positions, so every ray with a
+//! non-zero sample is inside its row's span.
 
 use std::ops::Range;
 

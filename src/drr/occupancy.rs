@@ -40,9 +40,10 @@ pub(crate) struct Occupancy {
     /// Box `[lo, hi]` (voxel index coordinates) holding every occupied brick's positions;
     /// `None` when no brick is occupied.
     bounds: Option<(DVec3, DVec3)>,
-    /// Per slab of bricks across the axis with the most bricks, the box (as `bounds`) of its
-    /// occupied bricks (none for a slab without any): together they hold every occupied
-    /// brick's positions, and far less empty space than `bounds` where a bone lies askew.
+    /// Per slab of bricks across the axis with the most bricks, a box (as `bounds`) outside
+    /// which every sample of the slab's positions is exactly zero (none for a slab where all
+    /// are): the slab's positions along that axis, across it just beyond the non-zero voxels.
+    /// Far less empty space than `bounds` where a bone lies askew, and less than its bricks.
     slabs: Vec<(DVec3, DVec3)>,
     /// Every voxel within two of a face of the sub-volume is zero, so a trilinear sample
     /// within one voxel of a face (the clipped end slabs of every ray) is exactly zero.
@@ -60,6 +61,12 @@ impl Occupancy {
         // Whether every non-zero voxel lies at least two from each face.
         let near_face = |i: usize, a: usize| i < 2 || i + 2 >= dims[a];
         let mut faces_clear = true;
+        // Per brick slab across the axis with the most bricks (a bone's long axis, mostly),
+        // the voxel index box of the non-zero voxels that its samples can read (those in the
+        // slab's dilated range along that axis).
+        let long = (0..3).max_by_key(|&a| counts[a]).unwrap_or(2);
+        let mut slab_lo = vec![[usize::MAX; 3]; counts[long]];
+        let mut slab_hi = vec![[0usize; 3]; counts[long]];
         for (n, _) in data.iter().enumerate().filter(|(_, v)| **v != 0.0) {
             let ijk = [
                 n % dims[0],
@@ -67,6 +74,12 @@ impl Occupancy {
                 n / (dims[0] * dims[1]),
             ];
             faces_clear &= !(0..3).any(|a| near_face(ijk[a], a));
+            for b in range(ijk[long], counts[long]) {
+                for a in 0..3 {
+                    slab_lo[b][a] = slab_lo[b][a].min(ijk[a]);
+                    slab_hi[b][a] = slab_hi[b][a].max(ijk[a]);
+                }
+            }
             for bz in range(ijk[2], counts[2]) {
                 for by in range(ijk[1], counts[1]) {
                     for bx in range(ijk[0], counts[0]) {
@@ -114,32 +127,20 @@ impl Occupancy {
             )
         };
         let bounds = (lo[0] != usize::MAX).then(|| span_box(lo, hi));
-        // Per brick slab across the axis with the most bricks (a bone's long axis, mostly),
-        // the box of that slab's occupied bricks.
-        let long = (0..3).max_by_key(|&a| counts[a]).unwrap_or(2);
-        let mut slab_lo = vec![[usize::MAX; 3]; counts[long]];
-        let mut slab_hi = vec![[0usize; 3]; counts[long]];
-        for (n, _) in bricks
-            .iter()
-            .enumerate()
-            .filter(|(_, b)| **b != Brick::Empty)
-        {
-            let b = [
-                n % counts[0],
-                (n / counts[0]) % counts[1],
-                n / (counts[0] * counts[1]),
-            ];
-            let (lo, hi) = (&mut slab_lo[b[long]], &mut slab_hi[b[long]]);
-            for a in 0..3 {
-                lo[a] = lo[a].min(b[a]);
-                hi[a] = hi[a].max(b[a]);
-            }
-        }
-        let slabs = slab_lo
-            .iter()
-            .zip(&slab_hi)
-            .filter(|(lo, _)| lo[0] != usize::MAX)
-            .map(|(lo, hi)| span_box(*lo, *hi))
+        // A trilinear sample is non-zero only within one voxel of a non-zero voxel (per axis):
+        // the slab's box is its positions along the long axis and, across it, the voxels'
+        // box grown by one voxel and a rounding margin (the f32 positions sampled are within
+        // far less of the f64 rays the footprint is found for).
+        let slabs = (0..counts[long])
+            .filter(|&b| slab_lo[b][0] != usize::MAX)
+            .map(|b| {
+                let (mut lo, mut hi) = span_box([b; 3], [b; 3]);
+                for a in (0..3).filter(|&a| a != long) {
+                    lo[a] = (slab_lo[b][a] as f64 - 1.001).max(-0.5);
+                    hi[a] = (slab_hi[b][a] as f64 + 1.001).min(dims[a] as f64 - 0.5);
+                }
+                (lo, hi)
+            })
             .collect();
         Self {
             counts,
@@ -178,7 +179,7 @@ impl Occupancy {
         self.bounds
     }
 
-    /// The boxes of the occupied bricks slab by slab (see `slabs`).
+    /// Per slab of bricks, the box outside which its samples are zero (see `slabs`).
     pub fn slabs(&self) -> &[(DVec3, DVec3)] {
         &self.slabs
     }
@@ -333,26 +334,7 @@ mod tests {
                 v != 0.0 && (0..3).all(|a| ranges[a].contains(&ijk[a]))
             });
             assert_eq!(brick != Brick::Empty, any, "brick {b:?}");
-            // Every occupied brick's positions lie in its slab's box.
-            let centre = std::array::from_fn::<_, 3, _>(|a| {
-                ((b[a] * BRICK) as f64 + 0.5 * BRICK as f64).min(dims[a] as f64 - 0.5)
-            });
-            let held = occ
-                .slabs
-                .iter()
-                .any(|(lo, hi)| (0..3).all(|a| lo[a] <= centre[a] && centre[a] <= hi[a]));
-            assert!(!any || held, "brick {b:?} in no slab box");
         }
-        // The slabs are across the axis with the most bricks (x, 4 of them), each box tighter
-        // than the bounds where it can be: the bricks of slab x = 1 are those at y = 1, 2
-        // (voxels (B, 3B - 1, 1) and (B + 2, B + 2, B + 2)) and z = 0, 1, the last y brick
-        // reaching the face.
-        assert_eq!(occ.slabs.len(), 4);
-        let x1 = (
-            DVec3::new(BRICK as f64, BRICK as f64, -0.5),
-            DVec3::new(2.0 * BRICK as f64, dims[1] as f64 - 0.5, 2.0 * BRICK as f64),
-        );
-        assert_eq!(occ.slabs[1], x1);
         // Brick (1, 1, 1) keeps two voxels from every face; brick (2, 1, 1) reaches the far x
         // face, so it needs the clamp.
         let at = |b: [usize; 3]| occ.bricks[b[0] + counts[0] * (b[1] + counts[1] * b[2])];
@@ -364,6 +346,50 @@ mod tests {
         let none = Occupancy::new(dims, &vec![0.0; data.len()]);
         assert!(none.bounds.is_none());
         assert_eq!(none.clip(&IndexRay::new(DVec3::ZERO, DVec3::X)), None);
+    }
+
+    #[test]
+    fn the_slab_boxes_hold_every_position_where_a_sample_can_be_non_zero() {
+        const B: usize = BRICK;
+        let (dims, data) = sparse();
+        let occ = Occupancy::new(dims, &data);
+        // Every position within one voxel of a non-zero voxel (where a sample can be
+        // non-zero) lies in the box of the slab holding it along the long axis (x here).
+        let near = [-0.999, 0.0, 0.999];
+        for (n, _) in data.iter().enumerate().filter(|(_, v)| **v != 0.0) {
+            let v = [
+                n % dims[0],
+                (n / dims[0]) % dims[1],
+                n / (dims[0] * dims[1]),
+            ];
+            for d in near
+                .iter()
+                .flat_map(|x| near.iter().flat_map(move |y| near.map(|z| [*x, *y, z])))
+            {
+                let p = DVec3::from_array(std::array::from_fn(|a| {
+                    (v[a] as f64 + d[a]).clamp(-0.5, dims[a] as f64 - 0.5)
+                }));
+                let slab = occ.cell_along(0, p.x);
+                let (lo, hi) = occ.slabs[slab];
+                assert!(
+                    p.cmpge(lo).all() && p.cmple(hi).all(),
+                    "{p} outside {lo} {hi}"
+                );
+            }
+        }
+        // Tighter than the bricks: slab x = 1 reads the voxels with x in 7..=17, (B, 3B - 1, 1)
+        // and (B + 2, B + 2, B + 2), so its box spans y 10..=23 and z 1..=10 grown by a
+        // voxel (to the face at y), x its positions.
+        assert_eq!(occ.slabs.len(), 4);
+        let x1 = (
+            DVec3::new(BRICK as f64, (B + 2) as f64 - 1.001, 1.0 - 1.001),
+            DVec3::new(
+                2.0 * BRICK as f64,
+                dims[1] as f64 - 0.5,
+                (B + 2) as f64 + 1.001,
+            ),
+        );
+        assert_eq!(occ.slabs[1], x1);
     }
 
     #[test]
