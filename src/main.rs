@@ -231,7 +231,8 @@ enum Command {
         /// Reference poses.
         #[arg(long)]
         truth: PathBuf,
-        /// Study for the bone centroids (default: study.json beside --truth).
+        /// Study for the bone centroids, a study.json or Autoscoper .cfg (default: study.json
+        /// beside --truth).
         #[arg(long)]
         study: Option<PathBuf>,
         /// Print JSON.

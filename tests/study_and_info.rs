@@ -226,6 +226,54 @@ fn autoscoper_wrist_trial_loads_as_a_study() {
 }
 
 #[test]
+fn validate_takes_the_bone_centroids_from_an_autoscoper_trial() {
+    let Some(data) = common::shared_data() else {
+        return;
+    };
+    let cfg = data.join("autoscoper-wrist/wrist.cfg");
+    let poses = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/wrist/radius_poses.csv");
+    // The same poses moved 1 mm along lab x (the 4th column of the matrix, m03).
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(poses).unwrap();
+    let mut lines = text.lines();
+    let mut moved = format!("{}\n", lines.next().unwrap());
+    for line in lines {
+        let mut fields: Vec<String> = line.split(',').map(str::to_owned).collect();
+        fields[6] = (fields[6].parse::<f64>().unwrap() + 1.0).to_string();
+        moved += &format!("{}\n", fields.join(","));
+    }
+    let moved_path = dir.path().join("moved.csv");
+    std::fs::write(&moved_path, moved).unwrap();
+    let validate = |a: &str| {
+        let out = biplane(&[
+            "validate",
+            "--poses",
+            a,
+            "--truth",
+            poses,
+            "--study",
+            cfg.to_str().unwrap(),
+            "--json",
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        json["bones"]["rad_dcm_cropped"].clone()
+    };
+    let same = validate(poses);
+    assert_eq!(same["frames"], 2);
+    // (The angle of R^T R for R = R is the arc cosine of a rounded 1: ~1e-6 deg.)
+    assert!(same["rotation_mae_deg"].as_f64().unwrap() < 1e-4);
+    assert_eq!(same["translation_mae_mm"].as_f64(), Some(0.0));
+    let shifted = validate(moved_path.to_str().unwrap());
+    assert!((shifted["translation_mae_mm"].as_f64().unwrap() - 1.0).abs() < 1e-9);
+    assert!(shifted["rotation_mae_deg"].as_f64().unwrap() < 1e-4);
+}
+
+#[test]
 fn settings_and_preprocessing_are_read_inline_or_from_a_file() {
     let dir = tempfile::tempdir().unwrap();
     let study = write_study(dir.path(), "lat/");

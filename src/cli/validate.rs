@@ -14,9 +14,9 @@ use std::path::Path;
 use glam::DMat3;
 use serde::Serialize;
 
+use super::open::open_study;
 use crate::drr::BoneModelOptions;
 use crate::io::pose_csv::read_pose_csv;
-use crate::io::study_file::load_study;
 use crate::track::{TrackError, bone_models};
 pub use crate::validation::ErrorStats;
 use crate::validation::errors::{PoseDifference, common_bones, differences};
@@ -63,8 +63,8 @@ pub const DOF_NAMES: [&str; 6] = [
     "trans_z_mm",
 ];
 
-/// Compares `poses` with `truth`; centroids from the study at `study` (default: the
-/// `study.json` beside the truth file).
+/// Compares `poses` with `truth`; centroids from the study at `study` (a `study.json` or an
+/// Autoscoper `.cfg`; default: the `study.json` beside the truth file).
 pub fn validate(
     poses: &Path,
     truth: &Path,
@@ -73,7 +73,7 @@ pub fn validate(
     let a = read_pose_csv(poses)?;
     let b = read_pose_csv(truth)?;
     let study_path = study.map_or_else(|| truth.with_file_name("study.json"), Path::to_path_buf);
-    let study = load_study(&study_path)?;
+    let study = open_study(&study_path)?;
     let names = common_bones(&a, &b);
     if names.is_empty() {
         return Err(TrackError::Setup(format!(
