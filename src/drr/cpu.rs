@@ -9,10 +9,10 @@
 //! bricks and walks through them, taking only the samples of occupied bricks (the clipped end
 //! slabs too, and none of those where every voxel near the faces is zero), and without the
 //! clamp to the edge voxels in bricks away from the faces.
-//! Rays outside the footprint of the occupied bricks ([`Footprint`], per ROI row) are not set
-//! up at all. The skipped
-//! samples are exactly zero and the others are taken in the same order at the same
-//! positions, so the sum is bit-identical to sampling everything. No allocation per ray or row.
+//! Rays outside the footprint ([`Footprint`]: per ROI row, the rays that can take a non-zero
+//! sample) are not set up at all. The skipped samples are exactly zero and the others are
+//! taken in the same order at the same positions, so the sum is bit-identical to sampling
+//! everything. No allocation per ray or row.
 
 use glam::DVec3;
 use rayon::prelude::*;
