@@ -6,9 +6,10 @@
 //! (Joseph's method; trilinear at the two clipped ends). The in-plane position is computed as
 //! `start + k * step` rather than accumulated, so rounding does not drift along long rays.
 //! Empty space is skipped ([`Occupancy`]): the ray is clipped to the box of the occupied
-//! bricks and walks through them, taking only the samples of occupied bricks (the clipped end
-//! slabs too, and none of those where every voxel near the faces is zero), and without the
-//! clamp to the edge voxels in bricks away from the faces.
+//! bricks and walks through them, taking the samples of each run of occupied bricks of one
+//! kind in one loop (the clipped end slabs too, and none of those where every voxel near the
+//! faces is zero), and without the clamp to the edge voxels in bricks away from the faces (in
+//! every brick of a model whose faces are clear).
 //! Rays outside the footprint ([`Footprint`]: per ROI row, the rays that can take a non-zero
 //! sample) are not set up at all. The skipped samples are exactly zero and the others are
 //! taken in the same order at the same positions, so the sum is bit-identical to sampling
@@ -169,8 +170,8 @@ fn render_ray(sampler: &Sampler<'_>, occupancy: &Occupancy, ray: &IndexRay) -> f
                 at
             })
         };
-        let mut k = before(ta);
-        occupancy.walk(ray, ta, tb, |exit, brick| {
+        occupancy.walk_runs(ray, ta, tb, |entry, exit, brick| {
+            let k = before(entry);
             let end = before(exit).max(k);
             sum = match brick {
                 Brick::Empty => sum,
@@ -180,7 +181,6 @@ fn render_ray(sampler: &Sampler<'_>, occupancy: &Occupancy, ray: &IndexRay) -> f
                 Brick::Interior => positions(k, end)
                     .fold(sum, |sum, (m, u, v)| sum + planes.sample_inside(m, u, v)),
             };
-            k = end;
         });
     }
     head * plan.head.1 as f32 + tail * plan.tail.1 as f32 + sum * plan.h as f32

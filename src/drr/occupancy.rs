@@ -26,7 +26,9 @@ pub(crate) enum Brick {
     Empty,
     /// Occupied, near a face of the sub-volume: samples need the clamp to the edge voxels.
     Border,
-    /// Occupied, at least one voxel inside every face: the clamp cannot change a sample.
+    /// Occupied, and the clamp cannot change a sample in it: at least one voxel inside every
+    /// face, or anywhere in a model whose faces are clear (its occupied box then stays half a
+    /// voxel inside the outer voxel centres, see [`Occupancy::bounds`]).
     Interior,
 }
 
@@ -101,7 +103,7 @@ impl Occupancy {
             ];
             bricks.push(if !occ {
                 Brick::Empty
-            } else if (0..3).all(|a| inside(b[a], a)) {
+            } else if faces_clear || (0..3).all(|a| inside(b[a], a)) {
                 Brick::Interior
             } else {
                 Brick::Border
@@ -126,7 +128,18 @@ impl Occupancy {
                 DVec3::from_array(std::array::from_fn(|a| face(a, hi[a], false))),
             )
         };
-        let bounds = (lo[0] != usize::MAX).then(|| span_box(lo, hi));
+        // With clear faces every sample within one voxel of a face is zero, so the box can
+        // stop half a voxel inside the outer voxel centres, where no sample is clamped.
+        let bounds = (lo[0] != usize::MAX)
+            .then(|| span_box(lo, hi))
+            .map(|(lo, hi)| match faces_clear {
+                true => (
+                    lo.max(DVec3::splat(0.5)),
+                    hi.min(DVec3::from_array(dims.map(|d| d as f64 - 1.5))),
+                ),
+                false => (lo, hi),
+            })
+            .filter(|(lo, hi)| lo.cmple(*hi).all());
         // A trilinear sample is non-zero only within one voxel of a non-zero voxel (per axis):
         // the slab's box is its positions along the long axis and, across it, the voxels'
         // box grown by one voxel and a rounding margin (the f32 positions sampled are within
@@ -174,7 +187,8 @@ impl Occupancy {
     }
 
     /// The box `[lo, hi]` (voxel index coordinates) holding every occupied brick's sample
-    /// positions; `None` when all are empty.
+    /// positions that can be non-zero: within half a voxel of the outer voxel centres where the
+    /// faces are clear; `None` when all are empty.
     pub fn bounds(&self) -> Option<(DVec3, DVec3)> {
         self.bounds
     }
@@ -286,6 +300,36 @@ impl Occupancy {
     }
 }
 
+impl Occupancy {
+    /// Walks `ray` like [`Occupancy::walk`], calling `visit(t_entry, t_exit, brick)` once for
+    /// each run of consecutive bricks of one kind, other than [`Brick::Empty`]: the samples of
+    /// a run are taken alike, so they need not be split brick by brick, and empty runs need no
+    /// call at all.
+    #[inline]
+    pub fn walk_runs(
+        &self,
+        ray: &IndexRay,
+        ta: f64,
+        tb: f64,
+        mut visit: impl FnMut(f64, f64, Brick),
+    ) {
+        let (mut run_entry, mut run) = (ta, Brick::Empty);
+        let mut entry = ta;
+        self.walk(ray, ta, tb, |exit, brick| {
+            if brick != run {
+                if run != Brick::Empty {
+                    visit(run_entry, entry, run);
+                }
+                (run_entry, run) = (entry, brick);
+            }
+            entry = exit;
+        });
+        if run != Brick::Empty {
+            visit(run_entry, tb, run);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -346,6 +390,62 @@ mod tests {
         let none = Occupancy::new(dims, &vec![0.0; data.len()]);
         assert!(none.bounds.is_none());
         assert_eq!(none.clip(&IndexRay::new(DVec3::ZERO, DVec3::X)), None);
+    }
+
+    #[test]
+    fn with_clear_faces_every_occupied_brick_is_interior_inside_a_shrunk_box() {
+        const B: usize = BRICK;
+        let dims = [3 * B + 1, 3 * B, 2 * B + 2];
+        let mut data = vec![0.0f32; dims.iter().product()];
+        // Non-zero voxels two from the faces, in the first and last bricks.
+        for (i, j, k) in [(2, 2, 2), (3 * B - 2, 3 * B - 3, 2 * B - 1), (B, B, B)] {
+            data[i + dims[0] * (j + dims[1] * k)] = 1.0;
+        }
+        let occ = Occupancy::new(dims, &data);
+        assert!(occ.faces_clear);
+        assert!(occ.bricks.contains(&Brick::Empty));
+        assert!(!occ.bricks.contains(&Brick::Border));
+        let (lo, hi) = occ.bounds.unwrap();
+        assert_eq!(lo, DVec3::splat(0.5));
+        assert_eq!(hi, DVec3::from_array(dims.map(|d| d as f64 - 1.5)));
+        // One voxel nearer a face: the faces are not clear, the face bricks need the clamp.
+        data[1 + dims[0] * (2 + dims[1] * 2)] = 1.0;
+        let near = Occupancy::new(dims, &data);
+        assert!(!near.faces_clear);
+        assert!(near.bricks.contains(&Brick::Border));
+        assert_eq!(near.bounds.unwrap().0, DVec3::splat(-0.5));
+    }
+
+    #[test]
+    fn the_runs_join_the_walk_s_bricks_of_one_kind_and_leave_out_the_empty_ones() {
+        let (dims, data) = sparse();
+        let occ = Occupancy::new(dims, &data);
+        let origin = DVec3::new(-5.0, 2.5, 1.5);
+        let dir = DVec3::new(1.0, 0.45, 0.5).normalize();
+        let ray = IndexRay::new(origin, dir);
+        let (t0, t1) = occ.clip(&ray).unwrap();
+        let mut bricks = Vec::new();
+        let mut entry = t0;
+        occ.walk(&ray, t0, t1, |exit, brick| {
+            bricks.push((entry, exit, brick));
+            entry = exit;
+        });
+        let mut runs = Vec::new();
+        occ.walk_runs(&ray, t0, t1, |entry, exit, brick| {
+            runs.push((entry, exit, brick))
+        });
+        // The walk's non-empty bricks, joined where one follows another of the same kind.
+        let mut joined: Vec<(f64, f64, Brick)> = Vec::new();
+        for &(a, b, kind) in bricks.iter().filter(|b| b.2 != Brick::Empty) {
+            match joined.last_mut() {
+                Some(last) if last.1 == a && last.2 == kind => last.1 = b,
+                _ => joined.push((a, b, kind)),
+            }
+        }
+        assert_eq!(runs, joined);
+        let kinds = |k: Brick| bricks.iter().filter(|b| b.2 == k).count();
+        assert!(kinds(Brick::Empty) > 0 && kinds(Brick::Border) > 0 && kinds(Brick::Interior) > 0);
+        assert!(runs.len() < bricks.len());
     }
 
     #[test]
