@@ -132,12 +132,15 @@ impl Occupancy {
         // stop half a voxel inside the outer voxel centres, where no sample is clamped.
         let bounds = (lo[0] != usize::MAX)
             .then(|| span_box(lo, hi))
-            .map(|(lo, hi)| match faces_clear {
-                true => (
-                    lo.max(DVec3::splat(0.5)),
-                    hi.min(DVec3::from_array(dims.map(|d| d as f64 - 1.5))),
-                ),
-                false => (lo, hi),
+            .map(|(lo, hi)| {
+                if faces_clear {
+                    (
+                        lo.max(DVec3::splat(0.5)),
+                        hi.min(DVec3::from_array(dims.map(|d| d as f64 - 1.5))),
+                    )
+                } else {
+                    (lo, hi)
+                }
             })
             .filter(|(lo, hi)| lo.cmple(*hi).all());
         // A trilinear sample is non-zero only within one voxel of a non-zero voxel (per axis):
@@ -298,9 +301,7 @@ impl Occupancy {
             };
         }
     }
-}
 
-impl Occupancy {
     /// Walks `ray` like [`Occupancy::walk`], calling `visit(t_entry, t_exit, brick)` once for
     /// each run of consecutive bricks of one kind, other than [`Brick::Empty`]: the samples of
     /// a run are taken alike, so they need not be split brick by brick, and empty runs need no
