@@ -120,6 +120,14 @@ fn grown_box(
     )
 }
 
+/// The fewest voxels a crop's margin has per axis (more than `margin_mm` may ask for): the
+/// bone's partial-volume rim
+/// ([`DisplacedTissue`]) and four zero planes beyond it, so that every voxel within two of a
+/// face is zero, also in the copies binned along the rays ([`BoneModel::along_rays`]): the
+/// faces are clear, and the CPU renderer takes its plane march (`march.rs`) rather than the
+/// brick walk (a level-1 batch of the demo radius ~2x faster).
+const MIN_MARGIN_VOXELS: usize = 5;
+
 /// A margin of `margin_mm` in voxels of `v` along each axis, at least one (so the trilinear
 /// profile reaches zero inside a crop and every axis has the two voxels interpolation needs).
 fn margin_voxels(v: &Volume, margin_mm: f64) -> [usize; 3] {
@@ -328,7 +336,8 @@ impl BoneModel {
         options: &BoneModelOptions,
         voxel: impl Fn(usize) -> (f32, bool),
     ) -> Result<Self, DrrError> {
-        let margin = margin_voxels(source, options.margin_mm).map(|m| m as i64);
+        let margin =
+            margin_voxels(source, options.margin_mm).map(|m| m.max(MIN_MARGIN_VOXELS) as i64);
         let start: [i64; 3] = std::array::from_fn(|a| lo[a] as i64 - margin[a]);
         let dims: [usize; 3] =
             std::array::from_fn(|a| (hi[a] - lo[a]) + 1 + 2 * margin[a] as usize);

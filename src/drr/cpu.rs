@@ -1,19 +1,21 @@
 //! [`CpuRenderer`]: the DRR line integrals on the CPU, one rayon job per batch parallel over
 //! (request, row) pairs.
 //!
-//! Per ray: set up in f64 (direction, slab clip in voxel index space, [`SamplePlan`]), then an
-//! f32 loop of bilinear samples, one per voxel plane crossed along the ray's dominant axis
-//! (Joseph's method; trilinear at the two clipped ends). The in-plane position is computed as
-//! `start + k * step` rather than accumulated, so rounding does not drift along long rays.
-//! Empty space is skipped ([`Occupancy`]): the ray is clipped to the box of the occupied
-//! bricks and walks through them, taking the samples of each run of occupied bricks of one
-//! kind in one loop (the clipped end slabs too, and none of those where every voxel near the
-//! faces is zero), and without the clamp to the edge voxels in bricks away from the faces (in
-//! every brick of a model whose faces are clear).
-//! Rays outside the footprint ([`Footprint`]: per ROI row, the rays that can take a non-zero
-//! sample) are not set up at all. The skipped samples are exactly zero and the others are
-//! taken in the same order at the same positions, so the sum is bit-identical to sampling
-//! everything. No allocation per ray or row.
+//! Models whose faces are clear (every bone model: its margin keeps every voxel within two of
+//! a face zero) take the plane march of [`super::march`]: per ray a set-up of a few dozen
+//! operations, then one bilinear sample per voxel plane in the occupied boxes, no clamp.
+//! The others, per ray: set up in f64 (direction, slab clip in voxel index space,
+//! [`SamplePlan`]), then an f32 loop of bilinear samples, one per voxel plane crossed along the
+//! ray's dominant axis (Joseph's method; trilinear at the two clipped ends). The in-plane
+//! position is computed as `start + k * step` rather than accumulated, so rounding does not
+//! drift along long rays. Empty space is skipped ([`Occupancy`]): the ray is clipped to the
+//! box of the occupied bricks and walks through them, taking the samples of each run of
+//! occupied bricks of one kind in one loop (the clipped end slabs too), and without the clamp
+//! to the edge voxels in bricks away from the faces. The skipped samples are exactly zero and
+//! the others are taken in the same order at the same positions, so that sum is bit-identical
+//! to sampling everything.
+//! On both paths the rays outside the footprint ([`Footprint`]: per ROI row, the rays that
+//! can take a non-zero sample) are not set up at all. No allocation per ray or row.
 
 use glam::DVec3;
 use rayon::prelude::*;
@@ -85,16 +87,25 @@ pub(super) fn render_batch(
             );
         }
     }
-    let empty = occupancy.bounds().is_none();
+    let bounds = occupancy.bounds();
+    // Models with clear faces take the plane march (`march`), the others the brick walk.
+    let march = (occupancy.faces_clear())
+        .then_some(bounds)
+        .flatten()
+        .map(|bounds| ([0, 1, 2].map(|a| sampler.planes(a)), bounds));
     rows.into_par_iter().for_each(|(grid, footprint, b, row)| {
         // Outside the footprint every ray misses the occupied bricks: exactly zero.
         let width = row.len() as u32;
         let span = match footprint {
-            _ if empty => 0..0,
+            _ if bounds.is_none() => 0..0,
             Some(f) => f.columns(b),
             None => 0..width,
         };
         row.fill(0.0);
+        if let Some((planes, bounds)) = &march {
+            super::march::render_row(planes, occupancy, *bounds, grid, b, span, row);
+            return;
+        }
         for a in span {
             let ray = IndexRay::new(grid.origin, grid.direction(a, b));
             row[a as usize] = render_ray(&sampler, occupancy, &ray);
@@ -121,10 +132,9 @@ fn render_ray(sampler: &Sampler<'_>, occupancy: &Occupancy, ray: &IndexRay) -> f
     // The plan is that of the whole box, so the samples stay where they were without skipping.
     let plan = SamplePlan::new(ray, t0, t1);
     let at = |t: f64| ray.at(t).as_vec3().to_array();
-    // The clipped end slabs lie within a voxel of a face: where the faces are clear (bone
-    // models cut out with a margin) they are zero, else often in empty bricks there.
+    // The clipped end slabs lie within a voxel of a face, often in empty bricks there.
     let end_sample = |t: f64| {
-        if occupancy.faces_clear() || !(ta..=tb).contains(&t) {
+        if !(ta..=tb).contains(&t) {
             return 0.0;
         }
         let p = ray.at(t);
@@ -178,8 +188,9 @@ fn render_ray(sampler: &Sampler<'_>, occupancy: &Occupancy, ray: &IndexRay) -> f
                 Brick::Border => {
                     positions(k, end).fold(sum, |sum, (m, u, v)| sum + planes.sample(m, u, v))
                 }
-                Brick::Interior => positions(k, end)
-                    .fold(sum, |sum, (m, u, v)| sum + planes.sample_inside(m, u, v)),
+                Brick::Interior => positions(k, end).fold(sum, |sum, (m, u, v)| {
+                    sum + planes.sample_inside(m as usize, u, v)
+                }),
             };
         });
     }
@@ -260,14 +271,14 @@ impl<'a> Sampler<'a> {
 /// Bilinear sampling in the voxel planes normal to one axis (the trilinear interpolant where
 /// that index coordinate is an integer), clamped to the edge voxels. The in-plane axes are `u`
 /// and `v`, `u` the one with the shorter stride.
-struct Planes<'a> {
+pub(super) struct Planes<'a> {
     data: &'a [f32],
     /// Offset of one plane in `data`.
     plane_stride: usize,
     /// Index of the last plane.
     last_plane: i64,
-    u_axis: usize,
-    v_axis: usize,
+    pub(super) u_axis: usize,
+    pub(super) v_axis: usize,
     u_stride: usize,
     v_stride: usize,
     /// Largest in-plane index coordinates.
@@ -296,16 +307,59 @@ impl Planes<'_> {
     /// [`Planes::sample`] for a position at least a rounding error inside `(0, dims - 2)` on
     /// every axis ([`Brick::Interior`]), where the clamps would change nothing.
     #[inline(always)]
-    fn sample_inside(&self, m: i64, u: f32, v: f32) -> f32 {
+    fn sample_inside(&self, m: usize, u: f32, v: f32) -> f32 {
         // Through i32: its conversions to and from f32 are shorter than those of usize.
         let (i, j) = (u as i32, v as i32);
-        self.cell(
-            m as usize,
-            i as usize,
-            j as usize,
-            u - i as f32,
-            v - j as f32,
-        )
+        self.cell(m, i as usize, j as usize, u - i as f32, v - j as f32)
+    }
+
+    /// The sum of [`Planes::sample_inside`] over the `count` planes from `first` on (in
+    /// increasing order), at the positions `start + k step` on the `k`-th: a ray's samples
+    /// where every position is inside (see [`super::march`]).
+    #[inline]
+    pub(super) fn sum_inside(
+        &self,
+        first: usize,
+        count: u32,
+        start: (f32, f32),
+        step: (f32, f32),
+    ) -> f32 {
+        // With `u` the fastest axis (rays not along x) a cell's corners pair up in memory.
+        if self.u_stride == 1 {
+            self.sum_inside_with::<true>(first, count, start, step)
+        } else {
+            self.sum_inside_with::<false>(first, count, start, step)
+        }
+    }
+
+    /// [`Planes::sum_inside`], with `u_stride` 1 when `UNIT_U`.
+    #[inline(always)]
+    fn sum_inside_with<const UNIT_U: bool>(
+        &self,
+        first: usize,
+        count: u32,
+        (u0, v0): (f32, f32),
+        (du, dv): (f32, f32),
+    ) -> f32 {
+        let (su, sv) = (if UNIT_U { 1 } else { self.u_stride }, self.v_stride);
+        let data = self.data;
+        let mut plane = first * self.plane_stride;
+        // Whole numbers below 2^24 (planes of a volume), so `kf` steps exactly.
+        let mut kf = 0.0f32;
+        let mut sum = 0.0f32;
+        for _ in 0..count {
+            let (u, v) = (u0 + du * kf, v0 + dv * kf);
+            // Through i32: its conversions to and from f32 are single instructions.
+            let (i, j) = (u as i32, v as i32);
+            let at = plane + i as usize * su + j as usize * sv;
+            let (fu, fv) = (u - i as f32, v - j as f32);
+            let low = lerp(data[at], data[at + su], fu);
+            let high = lerp(data[at + sv], data[at + sv + su], fu);
+            sum += lerp(low, high, fv);
+            plane += self.plane_stride;
+            kf += 1.0;
+        }
+        sum
     }
 
     /// Bilinear interpolation on plane `m` in the cell with lower corner `(i, j)` at

@@ -27,7 +27,8 @@ pub(crate) struct Footprint {
 }
 
 impl Footprint {
-    /// The footprint of `boxes` (`[lo, hi]` each, voxel index space) in a ROI of `width` x
+    /// The footprint of `boxes` (`[lo, hi]` each, voxel index space; empty ones, `lo > hi`,
+    /// left out) in a ROI of `width` x
     /// `height` seen through `grid`; `None` when a corner is not in front of the source (the
     /// source inside or beside a box), where any ray may reach it.
     pub fn new(grid: &RayGrid, boxes: &[(DVec3, DVec3)], width: u32, height: u32) -> Option<Self> {
@@ -40,7 +41,7 @@ impl Footprint {
         }
         let back = forward.inverse();
         let mut spans = vec![0..0; height as usize];
-        for &(lo, hi) in boxes {
+        for &(lo, hi) in boxes.iter().filter(|(lo, hi)| lo.cmple(*hi).all()) {
             let hull = Hull::new(&back, grid.origin, lo, hi)?;
             let (top, bottom) = hull.rows();
             let (top, bottom) = (top.max(-1.0), bottom.min(f64::from(height) + 1.0));

@@ -23,6 +23,7 @@ pub mod bone_model;
 pub mod cpu;
 mod footprint;
 pub mod gpu;
+pub mod march;
 mod occupancy;
 #[cfg(test)]
 mod siddon;

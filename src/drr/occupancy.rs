@@ -1,6 +1,8 @@
 //! Empty-space skipping: a coarse grid of voxel bricks saying where a bone model's trilinear
-//! samples can be non-zero, its bounding box, and the walk of a ray through the bricks
-//! (Amanatides-Woo 3D DDA) that the CPU renderer uses to sample only occupied space.
+//! samples can be non-zero, its bounding box, one box per slab of bricks across the long axis
+//! (the footprint's and the plane march's, `march.rs`), and the walk of a ray through the
+//! bricks (Amanatides-Woo 3D DDA) that the CPU renderer uses for models whose faces are not
+//! clear.
 //!
 //! Brick `b` (per axis) holds the sample positions `x` in voxel index space with
 //! `floor(x / BRICK) = b`, the first and last bricks extended to the sub-volume's faces. It is
@@ -27,8 +29,7 @@ pub(crate) enum Brick {
     /// Occupied, near a face of the sub-volume: samples need the clamp to the edge voxels.
     Border,
     /// Occupied, and the clamp cannot change a sample in it: at least one voxel inside every
-    /// face, or anywhere in a model whose faces are clear (its occupied box then stays half a
-    /// voxel inside the outer voxel centres, see [`Occupancy::bounds`]).
+    /// face.
     Interior,
 }
 
@@ -42,10 +43,12 @@ pub(crate) struct Occupancy {
     /// Box `[lo, hi]` (voxel index coordinates) holding every occupied brick's positions;
     /// `None` when no brick is occupied.
     bounds: Option<(DVec3, DVec3)>,
-    /// Per slab of bricks across the axis with the most bricks, a box (as `bounds`) outside
-    /// which every sample of the slab's positions is exactly zero (none for a slab where all
-    /// are): the slab's positions along that axis, across it just beyond the non-zero voxels.
-    /// Far less empty space than `bounds` where a bone lies askew, and less than its bricks.
+    /// The axis with the most bricks (a bone's long axis, mostly).
+    long: usize,
+    /// Per slab of bricks across `long`, a box (as `bounds`) outside which every sample of the
+    /// slab's positions is exactly zero (an empty box, `lo > hi`, where all are): the slab's
+    /// positions along `long`, across it just beyond the non-zero voxels. Far less empty
+    /// space than `bounds` where a bone lies askew, and less than its bricks.
     slabs: Vec<(DVec3, DVec3)>,
     /// Every voxel within two of a face of the sub-volume is zero, so a trilinear sample
     /// within one voxel of a face (the clipped end slabs of every ray) is exactly zero.
@@ -103,7 +106,7 @@ impl Occupancy {
             ];
             bricks.push(if !occ {
                 Brick::Empty
-            } else if faces_clear || (0..3).all(|a| inside(b[a], a)) {
+            } else if (0..3).all(|a| inside(b[a], a)) {
                 Brick::Interior
             } else {
                 Brick::Border
@@ -148,8 +151,10 @@ impl Occupancy {
         // box grown by one voxel and a rounding margin (the f32 positions sampled are within
         // far less of the f64 rays the footprint is found for).
         let slabs = (0..counts[long])
-            .filter(|&b| slab_lo[b][0] != usize::MAX)
             .map(|b| {
+                if slab_lo[b][0] == usize::MAX {
+                    return (DVec3::INFINITY, DVec3::NEG_INFINITY);
+                }
                 let (mut lo, mut hi) = span_box([b; 3], [b; 3]);
                 for a in (0..3).filter(|&a| a != long) {
                     lo[a] = (slab_lo[b][a] as f64 - 1.001).max(-0.5);
@@ -162,6 +167,7 @@ impl Occupancy {
             counts,
             bricks,
             bounds,
+            long,
             slabs,
             faces_clear,
         }
@@ -177,7 +183,8 @@ impl Occupancy {
             counts,
             bricks: vec![Brick::Border; counts.iter().product()],
             bounds: Some((DVec3::splat(-0.5), hi)),
-            slabs: vec![(DVec3::splat(-0.5), hi)],
+            long: 0,
+            slabs: vec![(DVec3::splat(-0.5), hi); counts[0]],
             faces_clear: false,
         }
     }
@@ -196,9 +203,15 @@ impl Occupancy {
         self.bounds
     }
 
-    /// Per slab of bricks, the box outside which its samples are zero (see `slabs`).
+    /// Per slab of bricks across [`Occupancy::long`], the box outside which its samples are
+    /// zero (`lo > hi` where all are; see `slabs`).
     pub fn slabs(&self) -> &[(DVec3, DVec3)] {
         &self.slabs
+    }
+
+    /// The axis the slabs of [`Occupancy::slabs`] are cut across, and their edge (voxels).
+    pub fn slab_axis(&self) -> (usize, usize) {
+        (self.long, BRICK)
     }
 
     /// Whether every sample within one voxel of a face of the sub-volume is exactly zero.
@@ -394,7 +407,7 @@ mod tests {
     }
 
     #[test]
-    fn with_clear_faces_every_occupied_brick_is_interior_inside_a_shrunk_box() {
+    fn with_clear_faces_the_box_keeps_half_a_voxel_inside_the_outer_voxel_centres() {
         const B: usize = BRICK;
         let dims = [3 * B + 1, 3 * B, 2 * B + 2];
         let mut data = vec![0.0f32; dims.iter().product()];
@@ -405,15 +418,13 @@ mod tests {
         let occ = Occupancy::new(dims, &data);
         assert!(occ.faces_clear);
         assert!(occ.bricks.contains(&Brick::Empty));
-        assert!(!occ.bricks.contains(&Brick::Border));
         let (lo, hi) = occ.bounds.unwrap();
         assert_eq!(lo, DVec3::splat(0.5));
         assert_eq!(hi, DVec3::from_array(dims.map(|d| d as f64 - 1.5)));
-        // One voxel nearer a face: the faces are not clear, the face bricks need the clamp.
+        // One voxel nearer a face: the faces are not clear, the box reaches the faces.
         data[1 + dims[0] * (2 + dims[1] * 2)] = 1.0;
         let near = Occupancy::new(dims, &data);
         assert!(!near.faces_clear);
-        assert!(near.bricks.contains(&Brick::Border));
         assert_eq!(near.bounds.unwrap().0, DVec3::splat(-0.5));
     }
 
@@ -482,6 +493,7 @@ mod tests {
         // and (B + 2, B + 2, B + 2), so its box spans y 10..=23 and z 1..=10 grown by a
         // voxel (to the face at y), x its positions.
         assert_eq!(occ.slabs.len(), 4);
+        assert_eq!(occ.slab_axis(), (0, BRICK));
         let x1 = (
             DVec3::new(BRICK as f64, (B + 2) as f64 - 1.001, 1.0 - 1.001),
             DVec3::new(

@@ -132,6 +132,19 @@ fn labelled_ct() -> (Volume, BoneLabels) {
     (ct, labels)
 }
 
+/// The value of `model` at the voxel of index `(i, j, k)` of the CT it was cut from.
+fn at_ct(model: &BoneModel, ct: &Volume, i: usize, j: usize, k: usize) -> f32 {
+    let p = model
+        .index_from_ct()
+        .transform_point3(ct.ct_point(DVec3::new(i as f64, j as f64, k as f64)))
+        .round();
+    assert!(
+        p.cmpge(DVec3::ZERO).all(),
+        "CT voxel ({i}, {j}, {k}) outside the model"
+    );
+    model.volume().get(p.x as usize, p.y as usize, p.z as usize)
+}
+
 #[test]
 fn hu_converts_to_attenuation_per_mm() {
     assert_eq!(hu_to_mu(0.0), 0.02);
@@ -148,17 +161,19 @@ fn crops_the_labelled_voxels_plus_margin_on_the_ct_grid() {
         ..Default::default()
     };
     let m = BoneModel::from_labels(&ct, &labels, 3, &options).unwrap();
-    // Margin in voxels: ceil(1 / 0.5) = 2, ceil(1 / 0.8) = 2, ceil(1 / 1) = 1.
-    assert_eq!(m.volume().dims, [5 + 4, 4 + 4, 4 + 2]);
+    // Margin in voxels: ceil(1 / 0.5) = 2, ceil(1 / 0.8) = 2, ceil(1 / 1) = 1, each raised to
+    // the fewest a crop has (5, so the faces stay clear).
+    assert_eq!(m.volume().dims, [5 + 10, 4 + 10, 4 + 10]);
     let corner = m.volume().ct_point(DVec3::ZERO);
-    assert!((corner - ct.ct_point(DVec3::new(3.0, 2.0, 2.0))).length() < 1e-9);
+    assert!((corner - ct.ct_point(DVec3::new(0.0, -1.0, -2.0))).length() < 1e-9);
     assert!((m.centroid_ct() - ct.ct_point(DVec3::new(7.0, 5.5, 4.5))).length() < 1e-9);
-    assert!((m.volume().get(2, 2, 1) - 0.04).abs() < 1e-8);
+    assert!((at_ct(&m, &ct, 5, 4, 3) - 0.04).abs() < 1e-8);
     assert_eq!(
-        m.volume().get(0, 0, 0),
+        at_ct(&m, &ct, 3, 2, 2),
         0.0,
         "soft tissue dropped by default"
     );
+    assert_eq!(m.volume().get(0, 0, 0), 0.0, "outside the CT");
 
     let kept = BoneModel::from_labels(
         &ct,
@@ -173,11 +188,11 @@ fn crops_the_labelled_voxels_plus_margin_on_the_ct_grid() {
     )
     .unwrap();
     assert!(
-        (kept.volume().get(0, 0, 0) - 0.02).abs() < 1e-8,
+        (at_ct(&kept, &ct, 3, 2, 2) - 0.02).abs() < 1e-8,
         "soft tissue kept"
     );
     assert!(
-        (kept.volume().get(2, 2, 1) - 0.08).abs() < 1e-8,
+        (at_ct(&kept, &ct, 5, 4, 3) - 0.08).abs() < 1e-8,
         "bone boosted"
     );
     assert_ne!(kept.id(), m.id());
@@ -203,8 +218,7 @@ fn displaced_tissue_leaves_the_excess_and_takes_in_the_rim() {
         ..Default::default()
     };
     let m = BoneModel::from_labels(&ct, &labels, 3, &options).unwrap();
-    // Model index = CT index - (3, 2, 2).
-    let v = |i: usize, j: usize, k: usize| m.volume().get(i - 3, j - 2, k - 2);
+    let v = |i: usize, j: usize, k: usize| at_ct(&m, &ct, i, j, k);
     assert!(
         (v(7, 5, 4) - 0.02).abs() < 1e-8,
         "bone: 0.04 - 0.02 of tissue"
@@ -225,7 +239,7 @@ fn displaced_tissue_leaves_the_excess_and_takes_in_the_rim() {
         },
     )
     .unwrap();
-    let p = |i: usize, j: usize, k: usize| plain.volume().get(i - 3, j - 2, k - 2);
+    let p = |i: usize, j: usize, k: usize| at_ct(&plain, &ct, i, j, k);
     assert!((p(7, 5, 4) - 0.04).abs() < 1e-8);
     assert_eq!(p(10, 5, 4), 0.0, "without it the rim is left out");
     // Auto: the rim (the shell one voxel around the bone) at 500 HU, one plane of soft tissue
@@ -258,7 +272,7 @@ fn displaced_tissue_leaves_the_excess_and_takes_in_the_rim() {
         },
     )
     .unwrap();
-    let a = |i: usize, j: usize, k: usize| auto.volume().get(i - 3, j - 2, k - 2);
+    let a = |i: usize, j: usize, k: usize| at_ct(&auto, &ct, i, j, k);
     let tissue = hu_to_mu(40.0);
     assert!(
         (a(7, 5, 4) - (0.04 - tissue)).abs() < 1e-7,
@@ -283,7 +297,7 @@ fn displaced_tissue_leaves_the_excess_and_takes_in_the_rim() {
         },
     )
     .unwrap();
-    assert!((kept.volume().get(7 - 3, 5 - 2, 4 - 2) - 0.04).abs() < 1e-7);
+    assert!((at_ct(&kept, &ct, 7, 5, 4) - 0.04).abs() < 1e-7);
 }
 
 #[test]
@@ -296,14 +310,14 @@ fn a_crop_reaching_past_the_ct_reads_zero_there() {
         ..Default::default()
     };
     let m = BoneModel::from_labels(&ct, &labels, 9, &options).unwrap();
-    assert_eq!(m.volume().dims, [5, 5, 3]);
+    assert_eq!(m.volume().dims, [11, 11, 11]);
     assert_eq!(m.volume().get(0, 0, 0), 0.0, "outside the CT");
     assert!(
-        (m.volume().get(2, 2, 1) - 0.02).abs() < 1e-8,
+        (at_ct(&m, &ct, 0, 0, 0) - 0.02).abs() < 1e-8,
         "the labelled voxel"
     );
     assert!(
-        (m.volume().get(3, 3, 2) - 0.02).abs() < 1e-8,
+        (at_ct(&m, &ct, 1, 1, 1) - 0.02).abs() < 1e-8,
         "CT soft tissue kept"
     );
     assert!((m.centroid_ct() - ct.ct_point(DVec3::ZERO)).length() < 1e-9);
@@ -316,9 +330,9 @@ fn raw_bone_volumes_are_scaled_to_attenuation() {
     data[4 + 8 * (4 + 8 * 5)] = -50.0; // negative raw values read as no attenuation
     let v = Volume::axis_aligned([8, 8, 8], DVec3::splat(0.5), DVec3::ZERO, data).unwrap();
     let m = BoneModel::from_raw_volume(&v, 5e-5, &BoneModelOptions::default()).unwrap();
-    assert_eq!(m.volume().dims, [9, 9, 9]); // 1 voxel + 4 voxels (2 mm) on each side
-    assert!((m.volume().get(4, 4, 4) - 0.05).abs() < 1e-8);
-    assert_eq!(m.volume().get(5, 4, 4), 0.0);
+    assert_eq!(m.volume().dims, [11, 11, 11]); // 1 voxel + 5 (2 mm raised to 5) on each side
+    assert!((m.volume().get(5, 5, 5) - 0.05).abs() < 1e-8);
+    assert_eq!(m.volume().get(6, 5, 5), 0.0);
     assert!((m.centroid_ct() - DVec3::new(1.5, 2.0, 2.5)).length() < 1e-9);
 }
 
@@ -842,7 +856,9 @@ fn a_bright_voxel_projects_where_the_camera_puts_its_centre() {
 
 /// Skipping is exact, not approximate: on hard-edged sparse volumes (boxes and single voxels,
 /// some on the faces and corners, where the clamp and the brick margins matter) on oblique
-/// grids, the CPU renderer gives the same bits as with nothing skipped and every sample clamped.
+/// grids, the CPU renderer gives the same bits as with nothing skipped and every sample clamped
+/// (the brick walk), or where the faces are clear (the plane march, which finds the same
+/// samples another way) the same values up to the rounding of the sums.
 #[test]
 fn skipping_empty_space_changes_no_bit() {
     let mut rng = Rng(0xb1c);
@@ -912,12 +928,25 @@ fn skipping_empty_space_changes_no_bit() {
         let mut dense = DrrBatch::default();
         cpu::render_batch(&model, &Occupancy::dense(dims), &requests, &mut dense).unwrap();
         assert!(max_abs(&dense.values) > 0.0);
-        let differ = skipped
-            .values
-            .iter()
-            .zip(&dense.values)
-            .position(|(a, b)| a.to_bits() != b.to_bits());
-        assert_eq!(differ, None, "case {case}: first differing pixel");
+        if clear {
+            // The plane march finds the same samples another way: equal up to rounding.
+            let scale = max_abs(&dense.values);
+            let worst = skipped
+                .values
+                .iter()
+                .zip(&dense.values)
+                .map(|(a, b)| (a - b).abs() / scale)
+                .fold(0.0f32, f32::max);
+            // One voxel's sample left out or taken twice would be ~1e-2 of it.
+            assert!(worst < 1e-5, "case {case}: {worst:e} of the largest pixel");
+        } else {
+            let differ = skipped
+                .values
+                .iter()
+                .zip(&dense.values)
+                .position(|(a, b)| a.to_bits() != b.to_bits());
+            assert_eq!(differ, None, "case {case}: first differing pixel");
+        }
     }
 }
 
