@@ -4,7 +4,9 @@
 //! Each bone's attenuation is uploaded once as an r32float 3D texture (kept in a small LRU
 //! cache keyed by [`BoneModel::id`]) and sampled with `textureLoad` and a manual trilinear, so
 //! it runs on every adapter, software ones (llvmpipe) included. Ray setup is done on the CPU in
-//! f64 ([`RayGrid`]) and handed over in f32, 128 bytes per request. Batches larger than the
+//! f64 ([`RayGrid`]) and handed over in f32, 128 bytes per request; the box of the occupied
+//! bricks goes with the batch's constants, and the shader samples only the slabs near it (the
+//! others are exactly zero), bilinearly in each voxel plane. Batches larger than the
 //! adapter's storage-buffer limit are split into several dispatches.
 
 use std::sync::{Arc, Mutex, mpsc};
@@ -37,6 +39,8 @@ struct GpuRequest {
 #[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct GpuParams {
     dims: [u32; 4],
+    lo: [f32; 4],
+    hi: [f32; 4],
 }
 
 /// A bone volume resident on the GPU.
@@ -336,8 +340,17 @@ impl GpuRenderer {
             .volumes
             .try_get_or_insert(model.id(), || self.upload(model))?;
         let dims = model.volume().dims;
+        // The box of the occupied bricks (empty, lo above hi, when none is occupied).
+        let (lo, hi) = model
+            .occupancy()
+            .bounds()
+            .map_or(([1.0f32; 3], [0.0f32; 3]), |(lo, hi)| {
+                (lo.as_vec3().to_array(), hi.as_vec3().to_array())
+            });
         let params = GpuParams {
             dims: [dims[0] as u32, dims[1] as u32, dims[2] as u32, 0],
+            lo: [lo[0], lo[1], lo[2], 0.0],
+            hi: [hi[0], hi[1], hi[2], 0.0],
         };
         let params = self
             .device
