@@ -109,8 +109,13 @@ fn clip_planes(
     origin: &[f64; 3],
     across: &[(usize, f64, f64); 2],
 ) -> (f64, f64) {
-    m0 = m0.max(lo[axis]);
-    m1 = m1.min(hi[axis]);
+    // Plain comparisons: every value here is a number (`f64::max` and `min` also test for NaN).
+    let (max, min) = (
+        |a: f64, b: f64| if a > b { a } else { b },
+        |a: f64, b: f64| if a < b { a } else { b },
+    );
+    m0 = max(m0, lo[axis]);
+    m1 = min(m1, hi[axis]);
     for &(c, per_unit, zero) in across {
         if per_unit.is_infinite() {
             // Parallel to the faces across `c`: inside them everywhere, or nowhere.
@@ -119,8 +124,9 @@ fn clip_planes(
             }
         } else {
             let (ma, mb) = (zero + lo[c] * per_unit, zero + hi[c] * per_unit);
-            m0 = m0.max(ma.min(mb));
-            m1 = m1.min(ma.max(mb));
+            let (near, far) = if ma < mb { (ma, mb) } else { (mb, ma) };
+            m0 = max(m0, near);
+            m1 = min(m1, far);
         }
     }
     (m0, m1)
