@@ -121,11 +121,10 @@ fn grown_box(
 }
 
 /// The fewest voxels a crop's margin has per axis (more than `margin_mm` may ask for): the
-/// bone's partial-volume rim
-/// ([`DisplacedTissue`]) and four zero planes beyond it, so that every voxel within two of a
-/// face is zero, also in the copies binned along the rays ([`BoneModel::along_rays`]): the
-/// faces are clear, and the CPU renderer takes its plane march (`march.rs`) rather than the
-/// brick walk (a level-1 batch of the demo radius ~2x faster).
+/// bone's partial-volume rim ([`DisplacedTissue`]) and four zero planes beyond it, so that
+/// every voxel within two of a face is zero, also in the copies binned along the rays
+/// ([`BoneModel::along_rays`]): the faces are clear, and the CPU renderer takes its plane
+/// march (`march.rs`) rather than the brick walk (tracking the demo ~1.9x faster).
 const MIN_MARGIN_VOXELS: usize = 5;
 
 /// A margin of `margin_mm` in voxels of `v` along each axis, at least one (so the trilinear

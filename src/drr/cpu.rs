@@ -87,23 +87,22 @@ pub(super) fn render_batch(
             );
         }
     }
-    let bounds = occupancy.bounds();
+    let empty = occupancy.bounds().is_none();
     // Models with clear faces take the plane march (`march`), the others the brick walk.
-    let march = (occupancy.faces_clear())
-        .then_some(bounds)
-        .flatten()
-        .map(|bounds| ([0, 1, 2].map(|a| sampler.planes(a)), bounds));
+    let march = occupancy
+        .faces_clear()
+        .then(|| [0, 1, 2].map(|a| sampler.planes(a)));
     rows.into_par_iter().for_each(|(grid, footprint, b, row)| {
         // Outside the footprint every ray misses the occupied bricks: exactly zero.
         let width = row.len() as u32;
         let span = match footprint {
-            _ if bounds.is_none() => 0..0,
+            _ if empty => 0..0,
             Some(f) => f.columns(b),
             None => 0..width,
         };
         row.fill(0.0);
-        if let Some((planes, bounds)) = &march {
-            super::march::render_row(planes, occupancy, *bounds, grid, b, span, row);
+        if let Some(planes) = &march {
+            super::march::render_row(planes, occupancy, grid, b, span, row);
             return;
         }
         for a in span {
@@ -321,42 +320,14 @@ impl Planes<'_> {
         &self,
         first: usize,
         count: u32,
-        start: (f32, f32),
-        step: (f32, f32),
-    ) -> f32 {
-        // With `u` the fastest axis (rays not along x) a cell's corners pair up in memory.
-        if self.u_stride == 1 {
-            self.sum_inside_with::<true>(first, count, start, step)
-        } else {
-            self.sum_inside_with::<false>(first, count, start, step)
-        }
-    }
-
-    /// [`Planes::sum_inside`], with `u_stride` 1 when `UNIT_U`.
-    #[inline(always)]
-    fn sum_inside_with<const UNIT_U: bool>(
-        &self,
-        first: usize,
-        count: u32,
         (u0, v0): (f32, f32),
         (du, dv): (f32, f32),
     ) -> f32 {
-        let (su, sv) = (if UNIT_U { 1 } else { self.u_stride }, self.v_stride);
-        let data = self.data;
-        let mut plane = first * self.plane_stride;
         // Whole numbers below 2^24 (planes of a volume), so `kf` steps exactly.
         let mut kf = 0.0f32;
         let mut sum = 0.0f32;
-        for _ in 0..count {
-            let (u, v) = (u0 + du * kf, v0 + dv * kf);
-            // Through i32: its conversions to and from f32 are single instructions.
-            let (i, j) = (u as i32, v as i32);
-            let at = plane + i as usize * su + j as usize * sv;
-            let (fu, fv) = (u - i as f32, v - j as f32);
-            let low = lerp(data[at], data[at + su], fu);
-            let high = lerp(data[at + sv], data[at + sv + su], fu);
-            sum += lerp(low, high, fv);
-            plane += self.plane_stride;
+        for m in first..first + count as usize {
+            sum += self.sample_inside(m, u0 + du * kf, v0 + dv * kf);
             kf += 1.0;
         }
         sum

@@ -28,9 +28,9 @@ pub(crate) struct Footprint {
 
 impl Footprint {
     /// The footprint of `boxes` (`[lo, hi]` each, voxel index space; empty ones, `lo > hi`,
-    /// left out) in a ROI of `width` x
-    /// `height` seen through `grid`; `None` when a corner is not in front of the source (the
-    /// source inside or beside a box), where any ray may reach it.
+    /// left out) in a ROI of `width` x `height` seen through `grid`; `None` when a corner is
+    /// not in front of the source (the source inside or beside a box), where any ray may
+    /// reach it.
     pub fn new(grid: &RayGrid, boxes: &[(DVec3, DVec3)], width: u32, height: u32) -> Option<Self> {
         // Index-space direction v = to_index (cam_a a + cam_b b + cam_0) lambda, so
         // (a, b, 1) lambda = (to_index [cam_a cam_b cam_0])^-1 v.

@@ -26,12 +26,11 @@ use super::cpu::Planes;
 use super::occupancy::Occupancy;
 
 /// Renders the pixels `span` of ROI row `b` of `grid` into `row` (the others are left as
-/// they are); `planes[a]` samples the planes normal to axis `a`, `bounds` is the box of the
-/// occupied bricks (voxel index coordinates).
+/// they are); `planes[a]` samples the planes normal to axis `a` of the model that
+/// `occupancy` is of (nothing to do where no brick is occupied).
 pub(super) fn render_row(
     planes: &[Planes<'_>; 3],
     occupancy: &Occupancy,
-    bounds: (DVec3, DVec3),
     grid: &RayGrid,
     b: u32,
     span: Range<u32>,
@@ -39,8 +38,11 @@ pub(super) fn render_row(
 ) {
     let cam_row = grid.cam_0 + grid.cam_b * f64::from(b);
     let (dir_row, dir_step) = (grid.to_index * cam_row, grid.to_index * grid.cam_a);
+    let Some((lo, hi)) = occupancy.bounds() else {
+        return;
+    };
+    let (lo, hi) = (lo.to_array(), hi.to_array());
     let origin = grid.origin.to_array();
-    let (lo, hi) = (bounds.0.to_array(), bounds.1.to_array());
     let slabs = occupancy.slabs();
     let (long, slab_edge) = occupancy.slab_axis();
     for a in span {
