@@ -1,9 +1,9 @@
 //! [`CpuRenderer`]: the DRR line integrals on the CPU, one rayon job per batch parallel over
 //! (request, row) pairs.
 //!
-//! Models whose faces are clear (every bone model: its margin keeps every voxel within two of
-//! a face zero) take the plane march of [`super::march`]: per ray a set-up of a few dozen
-//! operations, then one bilinear sample per voxel plane in the occupied boxes, no clamp.
+//! Models whose faces are clear (bone models cut out with their margin, which keeps every voxel
+//! within two of a face zero) take the plane march of [`super::march`]: per ray a short set-up
+//! in f64, then one bilinear sample per voxel plane in the occupied boxes, no clamp.
 //! The others, per ray: set up in f64 (direction, slab clip in voxel index space,
 //! [`SamplePlan`]), then an f32 loop of bilinear samples, one per voxel plane crossed along the
 //! ray's dominant axis (Joseph's method; trilinear at the two clipped ends). The in-plane

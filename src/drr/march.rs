@@ -1,6 +1,6 @@
 //! The CPU renderer's rays through a model whose faces are clear ([`Occupancy::faces_clear`]:
-//! bone models cut out with a margin), marched plane by plane with a set-up of a few dozen
-//! operations per ray.
+//! bone models cut out with a margin), marched plane by plane, with no ray parameter, brick
+//! walk or clamp (~530 instructions of set-up per ray on the demo, against ~1000 before).
 //!
 //! Along its dominant axis `d` a ray from `o` crosses the voxel planes `m` at in-plane
 //! positions `u(m) = o_u + s_u (m - o_d)` (and `v` alike), `s_u = D_u / D_d` for any multiple
