@@ -3,7 +3,8 @@
 //!
 //! Models whose faces are clear (bone models cut out with their margin, which keeps every voxel
 //! within two of a face zero) take the plane march of [`super::march`]: per ray a short set-up
-//! in f64, then one bilinear sample per voxel plane in the occupied boxes, no clamp.
+//! in f64, then one bilinear sample per voxel plane in the occupied boxes, no clamp, the
+//! in-plane positions stepped in fixed point.
 //! The others, per ray: set up in f64 (direction, slab clip in voxel index space,
 //! [`SamplePlan`]), then an f32 loop of bilinear samples, one per voxel plane crossed along the
 //! ray's dominant axis (Joseph's method; trilinear at the two clipped ends). The in-plane
@@ -312,23 +313,36 @@ impl Planes<'_> {
         self.cell(m, i as usize, j as usize, u - i as f32, v - j as f32)
     }
 
-    /// The sum of [`Planes::sample_inside`] over the `count` planes from `first` on (in
-    /// increasing order), at the positions `start + k step` on the `k`-th: a ray's samples
-    /// where every position is inside (see [`super::march`]).
+    /// The sum of the bilinear samples over the `count` planes from `first` on (in
+    /// increasing order), at the in-plane positions `start + k step` on the `k`-th: a ray's
+    /// samples where every position is at least half a voxel inside the outer voxel centres
+    /// (see [`super::march`]).
+    ///
+    /// The positions are stepped in fixed point, [`FIXED_BITS`] fraction bits in an `i64`:
+    /// exact integer steps (no drift along the ray), the cell corner a shift and the fraction
+    /// its low bits, where f32 positions need a saturating float-to-integer conversion per
+    /// coordinate (48 instructions per sample instead of 56 on x86-64). The fraction keeps
+    /// 24 bits (at the coordinates of a model, 64 and up, an f32 position resolves no finer
+    /// than 2^-17).
     #[inline]
     pub(super) fn sum_inside(
         &self,
         first: usize,
         count: u32,
-        (u0, v0): (f32, f32),
-        (du, dv): (f32, f32),
+        (u0, v0): (f64, f64),
+        (du, dv): (f64, f64),
     ) -> f32 {
-        // Whole numbers below 2^24 (planes of a volume), so `kf` steps exactly.
-        let mut kf = 0.0f32;
+        // Truncated (the positions are positive): `round` is a library call without SSE4.1.
+        let fixed = |x: f64| (x * FIXED_ONE) as i64;
+        let (mut u, mut v) = (fixed(u0), fixed(v0));
+        let (du, dv) = (fixed(du), fixed(dv));
         let mut sum = 0.0f32;
         for m in first..first + count as usize {
-            sum += self.sample_inside(m, u0 + du * kf, v0 + dv * kf);
-            kf += 1.0;
+            let (i, fu) = split_fixed(u);
+            let (j, fv) = split_fixed(v);
+            sum += self.cell(m, i, j, fu, fv);
+            u += du;
+            v += dv;
         }
         sum
     }
@@ -342,6 +356,20 @@ impl Planes<'_> {
         let c = &self.data[m * self.plane_stride + i * su + j * sv..][..su + sv + 1];
         lerp(lerp(c[0], c[su], fu), lerp(c[sv], c[su + sv], fu), fv)
     }
+}
+
+/// Fraction bits of the fixed-point positions of [`Planes::sum_inside`].
+const FIXED_BITS: u32 = 32;
+/// One voxel in those positions.
+const FIXED_ONE: f64 = (1u64 << FIXED_BITS) as f64;
+
+/// A non-negative fixed-point position split into its whole voxels and its fraction (the top
+/// 24 of its fraction bits, exact in f32). A negative one gives an index far out of range.
+#[inline(always)]
+fn split_fixed(x: i64) -> (usize, f32) {
+    let whole = (x >> FIXED_BITS) as usize;
+    let fraction = ((x as u32) >> (FIXED_BITS - 24)) as i32 as f32 * (1.0 / (1u32 << 24) as f32);
+    (whole, fraction)
 }
 
 /// `a + t (b - a)`. Plain multiply-add: `mul_add` is a libm call on targets without FMA.

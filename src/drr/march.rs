@@ -88,10 +88,10 @@ pub(super) fn render_row(
         } else {
             let offset = first - origin[axis];
             let (u0, v0) = (
-                (origin[u_axis] + slope[u_axis] * offset) as f32,
-                (origin[v_axis] + slope[v_axis] * offset) as f32,
+                origin[u_axis] + slope[u_axis] * offset,
+                origin[v_axis] + slope[v_axis] * offset,
             );
-            let (du, dv) = (slope[u_axis] as f32, slope[v_axis] as f32);
+            let (du, dv) = (slope[u_axis], slope[v_axis]);
             let count = (last - first) as u32 + 1;
             let sum = p.sum_inside(first as usize, count, (u0, v0), (du, dv));
             sum * (cam.length() * inv.abs()) as f32

@@ -123,13 +123,18 @@ pub fn detect_beads(
     let mut kept: Vec<BeadDetection> = Vec::new();
     for (u, v) in peaks {
         let seed = DVec2::new(u as f64, v as f64);
-        if kept.iter().any(|k| (k.centre - seed).length() < d) {
+        let i = u + width * v;
+        // The ring's median of the smoothed top-hat is not negative, so the contrast is at
+        // most the peak's value: a peak too weak for the threshold even so is passed over
+        // before its centre and rings are measured (most local maxima are noise).
+        if f64::from(smooth[i]) / noise < settings.min_snr
+            || kept.iter().any(|k| (k.centre - seed).length() < d)
+        {
             continue;
         }
         let Some(centre) = centroid(&tophat, width, height, seed, d) else {
             continue;
         };
-        let i = u + width * v;
         let Some(ring) = ring_median(&smooth, width, height, seed, d) else {
             continue;
         };
@@ -181,10 +186,10 @@ fn line_integrals(image: &[f32]) -> (Vec<f32>, f32) {
 /// (maximum), each separable into a row pass and a column pass. Borders are clamped.
 fn white_tophat(p: &[f32], width: usize, height: usize, half: usize) -> Vec<f32> {
     let eroded = separable(p, width, height, |line, out| {
-        running(line, out, half, f32::min)
+        running(line, out, half, f32::INFINITY, f32::min)
     });
     let opened = separable(&eroded, width, height, |line, out| {
-        running(line, out, half, f32::max)
+        running(line, out, half, f32::NEG_INFINITY, f32::max)
     });
     p.par_iter()
         .zip(&opened)
@@ -192,18 +197,39 @@ fn white_tophat(p: &[f32], width: usize, height: usize, half: usize) -> Vec<f32>
         .collect()
 }
 
-/// The minimum or maximum (`pick`) over the window `[i - half, i + half]` of each sample
-/// (clamped at the ends).
-fn running(line: &[f32], out: &mut [f32], half: usize, pick: fn(f32, f32) -> f32) {
-    let n = line.len();
+/// The minimum or maximum (`pick`, with `identity` its neutral value: infinity for the
+/// minimum) over the window `[i - half, i + half]` of each sample (clamped at the ends), in
+/// three `pick`s per sample whatever the window (van Herk / Gil-Werman): within blocks of the
+/// window's length, running values from each block's start (`ahead`) and from its end
+/// (`behind`); a window spans at most two blocks, and its value is `behind` at its first
+/// sample picked with `ahead` at its last.
+fn running(
+    line: &[f32],
+    out: &mut [f32],
+    half: usize,
+    identity: f32,
+    pick: impl Fn(f32, f32) -> f32,
+) {
+    let window = 2 * half + 1;
+    // The line padded by `half` neutral samples each side, to whole blocks.
+    let padded_len = (line.len() + 2 * half).div_ceil(window) * window;
+    let mut padded = vec![identity; padded_len];
+    padded[half..half + line.len()].copy_from_slice(line);
+    let mut ahead = padded.clone();
+    let mut behind = padded;
+    for block in ahead.chunks_mut(window) {
+        for k in 1..block.len() {
+            block[k] = pick(block[k - 1], block[k]);
+        }
+    }
+    for block in behind.chunks_mut(window) {
+        for k in (0..block.len() - 1).rev() {
+            block[k] = pick(block[k], block[k + 1]);
+        }
+    }
+    // Output `i` is the window of padded samples `i ..= i + 2 half`.
     for (i, o) in out.iter_mut().enumerate() {
-        let lo = i.saturating_sub(half);
-        let hi = (i + half).min(n - 1);
-        *o = line[lo..=hi]
-            .iter()
-            .copied()
-            .reduce(pick)
-            .unwrap_or(line[i]);
+        *o = pick(behind[i], ahead[i + 2 * half]);
     }
 }
 
@@ -219,22 +245,31 @@ fn separable(
         .zip(data.par_chunks(width))
         .for_each(|(out, line)| f(line, out));
     // Columns are filtered as rows of the transpose.
-    let mut transposed = vec![0.0f32; data.len()];
-    for v in 0..height {
-        for u in 0..width {
-            transposed[v + height * u] = rows[u + width * v];
-        }
-    }
+    let transposed = transpose(&rows, width, height);
     let mut cols = vec![0.0f32; data.len()];
     cols.par_chunks_mut(height)
         .zip(transposed.par_chunks(height))
         .for_each(|(out, line)| f(line, out));
-    for v in 0..height {
-        for u in 0..width {
-            rows[u + width * v] = cols[v + height * u];
-        }
-    }
-    rows
+    transpose(&cols, height, width)
+}
+
+/// The transpose of the row-major `width x height` image `data` (`height x width`), made in
+/// strips of its rows in parallel: each strip reads a short run of every input row, so the
+/// reads stay in cache where a plain column walk misses on every pixel.
+fn transpose(data: &[f32], width: usize, height: usize) -> Vec<f32> {
+    const STRIP: usize = 16;
+    let mut out = vec![0.0f32; data.len()];
+    out.par_chunks_mut(STRIP * height)
+        .enumerate()
+        .for_each(|(s, strip)| {
+            let u0 = s * STRIP;
+            for (v, line) in data.chunks_exact(width).enumerate() {
+                for (k, &x) in line[u0..].iter().take(STRIP).enumerate() {
+                    strip[v + height * k] = x;
+                }
+            }
+        });
+    out
 }
 
 /// Gaussian smoothing with standard deviation `sigma` (px), clamped borders.
@@ -249,16 +284,20 @@ fn gaussian_smooth(data: &[f32], width: usize, height: usize, sigma: f64) -> Vec
     let sum: f64 = taps.iter().sum();
     let taps: Vec<f32> = taps.iter().map(|t| (t / sum) as f32).collect();
     separable(data, width, height, |line, out| {
-        let n = line.len() as isize;
+        let n = line.len();
         for (i, o) in out.iter_mut().enumerate() {
-            *o = taps
-                .iter()
-                .enumerate()
-                .map(|(k, t)| {
-                    let j = (i as isize + k as isize - radius as isize).clamp(0, n - 1);
-                    t * line[j as usize]
-                })
-                .sum();
+            *o = if i >= radius && i + radius < n {
+                // Away from the ends: the window as it is (the same sum as the clamped one).
+                taps.iter()
+                    .zip(&line[i - radius..=i + radius])
+                    .map(|(t, x)| t * x)
+                    .sum()
+            } else {
+                taps.iter()
+                    .enumerate()
+                    .map(|(k, t)| t * line[(i + k).saturating_sub(radius).min(n - 1)])
+                    .sum()
+            };
         }
     })
 }
@@ -497,5 +536,34 @@ mod tests {
         let d = bead_diameter_px(&cam, 1.5, DVec3::new(0.0, 0.0, 500.0)).unwrap();
         assert!((d - 3.0).abs() < 1e-12);
         assert!(bead_diameter_px(&cam, 1.5, DVec3::new(0.0, 0.0, -5.0)).is_none());
+    }
+
+    #[test]
+    fn running_extremes_and_transpose_match_their_plain_definitions() {
+        // Deterministic values with ties and both signs; lines shorter than the window too.
+        let value = |k: usize| ((k * 7919) % 23) as f32 - 11.0;
+        for n in [1, 2, 5, 13, 14, 40] {
+            let line: Vec<f32> = (0..n).map(value).collect();
+            for half in [1, 3, 6] {
+                let mut fast = vec![0.0; n];
+                running(&line, &mut fast, half, f32::INFINITY, f32::min);
+                let mut fast_max = vec![0.0; n];
+                running(&line, &mut fast_max, half, f32::NEG_INFINITY, f32::max);
+                for i in 0..n {
+                    let window = &line[i.saturating_sub(half)..=(i + half).min(n - 1)];
+                    let lo = window.iter().copied().fold(f32::INFINITY, f32::min);
+                    let hi = window.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                    assert_eq!((fast[i], fast_max[i]), (lo, hi), "n {n} half {half} i {i}");
+                }
+            }
+        }
+        let (w, h) = (37, 5);
+        let image: Vec<f32> = (0..w * h).map(value).collect();
+        let t = transpose(&image, w, h);
+        for v in 0..h {
+            for u in 0..w {
+                assert_eq!(t[v + h * u], image[u + w * v]);
+            }
+        }
     }
 }
