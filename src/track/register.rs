@@ -186,17 +186,21 @@ impl RegistrationSettings {
             .unwrap_or_else(|| self.levels.last().map_or(0, |l| l.saturating_sub(1)))
     }
 
-    /// Settings for a first frame or a lost track: a wide initial step, five restarts and the
-    /// settle search. Measured on the nine starts 10 deg / 10 mm off that the full demo
-    /// radius missed with three restarts and no settle (frame 0, the other bones modelled):
-    /// the settle search captured the four that ended within 0.73 deg about the axis, the two
-    /// more restarts two of the five that ended in another basin (seven restarts without the
-    /// settle: six of the nine).
+    /// Settings for a first frame or a lost track: a wide initial step, eight restarts, the
+    /// long-axis polish (and the settle after it) at full resolution, and the settle search.
+    /// Measured on the nine starts 10 deg / 10 mm off that the full demo radius missed with
+    /// three restarts and no settle (frame 0, the other bones modelled): the settle search
+    /// captured the four that ended within 0.73 deg about the axis, the two more restarts two
+    /// of the five that ended in another basin (seven restarts without the settle: six of the
+    /// nine). Session 18, the five of 100 that five restarts and the polish one level finer
+    /// than the search missed: three more restarts captured two of the three that ended 15-33
+    /// mm off, the full-resolution polish the two that ended 0.50-0.60 deg about the axis.
     pub fn wide(&self) -> Self {
         Self {
             sigma: self.sigma.max(5.0),
             bound: self.bound.max(25.0),
-            restarts: self.restarts.max(5),
+            restarts: self.restarts.max(8),
+            axis_polish_level: Some(0),
             max_generations: self.max_generations.max(100),
             settle_generations: self.settle_generations.max(25),
             ..self.clone()
