@@ -718,7 +718,11 @@ fn the_defaults_search_two_levels_the_finer_at_least_256_px_across() {
         "first frames search the same levels"
     );
     assert!(wide.restarts >= 8 && wide.sigma >= 5.0 && wide.bound >= 25.0);
-    assert_eq!(wide.polish_level(), 0, "first frames polish at full resolution");
+    assert_eq!(
+        wide.polish_level(),
+        0,
+        "first frames polish at full resolution"
+    );
     assert_eq!(RegistrationSettings::default().settle_generations, 0);
     assert!(
         settings.settle_generations > 0 && wide.settle_generations > settings.settle_generations
