@@ -186,8 +186,9 @@ impl RegistrationSettings {
             .unwrap_or_else(|| self.levels.last().map_or(0, |l| l.saturating_sub(1)))
     }
 
-    /// Settings for a first frame or a lost track: a wide initial step, eight restarts, the
-    /// long-axis polish (and the settle after it) at full resolution, and the settle search.
+    /// Settings for a first frame or a lost track: a wide initial step, eight restarts, and
+    /// the settle search, with the long-axis polish and the settle at full resolution
+    /// whatever [`Self::axis_polish_level`] says (each field at least as thorough as given).
     /// Measured on the nine starts 10 deg / 10 mm off that the full demo radius missed with
     /// three restarts and no settle (frame 0, the other bones modelled): the settle search
     /// captured the four that ended within 0.73 deg about the axis, the two more restarts two
