@@ -191,9 +191,13 @@ enum Command {
         /// Output pose CSV.
         #[arg(long, default_value = "poses.csv")]
         out: PathBuf,
-        /// Continue an interrupted run in --out.
-        #[arg(long)]
+        /// Continue an interrupted run in --out: each bone after its own last row, with its
+        /// motion history (a row cut short by the interruption is dropped and redone).
+        #[arg(long, conflicts_with = "force")]
         resume: bool,
+        /// Replace a non-empty --out (refused without --resume or --force).
+        #[arg(long)]
+        force: bool,
         #[command(flatten)]
         engine: EngineArgs,
     },
@@ -753,6 +757,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             seed,
             out,
             resume,
+            force,
             engine,
         } => {
             let (renderer, settings, preprocess) = engine.setup(&study)?;
@@ -765,14 +770,19 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 seed,
                 out,
                 resume,
+                force,
                 preprocess,
             };
             let cancel = AtomicBool::new(false);
             let mut bar = ProgressBar::default();
-            let summary =
-                track::run_track(&args, &settings, renderer.as_ref(), &cancel, &mut |e| {
-                    bar.update(e)
-                })?;
+            let summary = track::run_track(
+                &args,
+                &settings,
+                renderer.as_ref(),
+                &cancel,
+                &mut |e| bar.update(e),
+                &mut |note| eprintln!("{note}"),
+            )?;
             eprintln!();
             println!(
                 "{}: {} bone-frames ({} suspect, {} failed), {:.2} s per bone-frame on {}",
@@ -783,6 +793,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 summary.seconds_per_bone_frame,
                 renderer.description()
             );
+            if summary.done > 0 && summary.failed == summary.done {
+                anyhow::bail!(
+                    "every one of the {} bone-frames failed: check the start poses (--init) \
+                     and --settings",
+                    summary.done
+                );
+            }
         }
         Command::Rsa {
             study,

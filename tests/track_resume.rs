@@ -34,6 +34,7 @@ fn cancel_keeps_finished_frames_and_resume_continues() {
         seed: 1,
         out: out.clone(),
         resume: false,
+        force: false,
         preprocess: Default::default(),
     };
     let settings = RegistrationSettings {
@@ -41,11 +42,18 @@ fn cancel_keeps_finished_frames_and_resume_continues() {
         ..RegistrationSettings::for_image_width(256)
     };
     let cancel = AtomicBool::new(false);
-    let first = run_track(&args, &settings, &CpuRenderer::new(), &cancel, &mut |e| {
-        if matches!(e, TrackEvent::FrameDone { .. }) {
-            cancel.store(true, Ordering::Relaxed);
-        }
-    })
+    let first = run_track(
+        &args,
+        &settings,
+        &CpuRenderer::new(),
+        &cancel,
+        &mut |e| {
+            if matches!(e, TrackEvent::FrameDone { .. }) {
+                cancel.store(true, Ordering::Relaxed);
+            }
+        },
+        &mut |_| {},
+    )
     .unwrap();
     assert!(first.cancelled);
     assert_eq!(first.done, 1);
@@ -67,6 +75,7 @@ fn cancel_keeps_finished_frames_and_resume_continues() {
                 frames.push(result.frame);
             }
         },
+        &mut |_| {},
     )
     .unwrap();
     assert!(!second.cancelled);

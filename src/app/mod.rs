@@ -1431,6 +1431,7 @@ impl Session {
             to,
             start_poses,
             keyframes: self.state.keyframes(),
+            done: BTreeMap::new(),
         };
         self.start_run(WorkerCommand::Track(job), false)
     }

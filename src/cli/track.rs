@@ -1,5 +1,6 @@
 //! `biplane register` (one bone, one frame) and `biplane track` (bones over a frame range,
-//! written row by row to a pose CSV, resumable). Start poses come from `--init` (a pose CSV
+//! written frame by frame to a pose CSV; a resumed run continues each bone after its own
+//! last row, with its motion history). Start poses come from `--init` (a pose CSV
 //! holding the start frame, `truth`, or a seeded perturbation of either), else, for demo
 //! studies, from `truth.csv` beside the study.
 
@@ -14,14 +15,14 @@ use rand_chacha::rand_core::SeedableRng;
 use rand_distr::{Distribution, UnitSphere};
 
 use super::open::open_study;
-use crate::drr::DrrRenderer;
-use crate::io::pose_csv::{PoseCsvAppender, PoseRecord, PoseTable, read_pose_csv};
-use crate::model::Pose;
+use crate::drr::{BoneModel, DrrRenderer};
+use crate::io::pose_csv::{PoseCsvAppender, PoseRecord, PoseTable, read_existing, read_pose_csv};
+use crate::model::{Pose, Study};
 use crate::track::preprocess::PreprocessOptions;
 use crate::track::tracker::load_frame;
 use crate::track::{
-    FrameStatus, RegistrationSettings, TrackContext, TrackError, TrackEvent, TrackJob, bone_models,
-    register, simultaneous_views, track,
+    FrameResult, FrameStatus, RegistrationSettings, TrackContext, TrackError, TrackEvent, TrackJob,
+    bone_models, register, simultaneous_views, track,
 };
 
 /// Where a registration starts.
@@ -169,6 +170,11 @@ pub fn run_register(
     renderer: &dyn DrrRenderer,
 ) -> Result<RegisterReport, TrackError> {
     let study = open_study(study_path)?;
+    if let Some(problem) = study_settings_problem(&study, settings) {
+        return Err(TrackError::Setup(format!(
+            "registration settings: {problem}"
+        )));
+    }
     let models = bone_models(
         &study,
         &[bone.to_string()],
@@ -242,6 +248,8 @@ pub struct TrackArgs {
     pub out: PathBuf,
     /// Continue an interrupted run in `out`.
     pub resume: bool,
+    /// Replace a non-empty `out` (without it, and without `resume`, such a file is refused).
+    pub force: bool,
     /// X-ray pre-processing; its `inpaint_beads` also decides whether the bone models lose
     /// their beads.
     pub preprocess: PreprocessOptions,
@@ -262,74 +270,93 @@ pub struct TrackSummary {
     pub cancelled: bool,
 }
 
-/// Tracks the bones, appending each result to `out` as soon as it is known; `progress` gets
-/// every event (the terminal progress bar, or a test).
+/// The extra columns `biplane track` writes after the pose.
+pub const TRACK_COLUMNS: [&str; 4] = ["cost", "status", "evaluations", "ms"];
+
+/// Tracks the bones, appending each frame's results to `out` as soon as they are known
+/// (one write and one sync per frame); `progress` gets every event (the terminal progress
+/// bar, or a test), `notes` what a resume found and did. Everything is checked before `out`
+/// is touched: the bones, the frame range, the settings, the start poses, and that a
+/// non-empty `out` is only resumed or, with `force`, replaced.
 pub fn run_track(
     args: &TrackArgs,
     settings: &RegistrationSettings,
     renderer: &dyn DrrRenderer,
     cancel: &AtomicBool,
     progress: &mut dyn FnMut(&TrackEvent),
+    notes: &mut dyn FnMut(&str),
 ) -> Result<TrackSummary, TrackError> {
     let study = open_study(&args.study)?;
-    let last = study.frame_count().saturating_sub(1);
-    let to = args.to.unwrap_or(last);
-    let init_path = args.init.table_path(&args.study);
-    let init_table = read_pose_csv(&init_path)?;
-    let (mut writer, existing) = PoseCsvAppender::open(
-        &args.out,
-        &["cost", "status", "evaluations", "ms"],
-        args.resume,
-    )?;
+    let to = checked_range(&study, args.from, args.to)?;
+    check_bones(&args.bones)?;
+    if let Some(problem) = study_settings_problem(&study, settings) {
+        return Err(TrackError::Setup(format!(
+            "registration settings: {problem}"
+        )));
+    }
     let models = bone_models(&study, &args.bones, &args.preprocess.bone_model_options())?;
-    // Resume: each bone restarts after its last written frame, from that pose.
-    let mut start_poses = BTreeMap::new();
-    let mut from = args.from;
-    for (k, bone) in args.bones.iter().enumerate() {
-        let done = existing
-            .rows
-            .iter()
-            .filter(|r| &r.bone == bone)
-            .map(|r| r.frame)
-            .max();
-        match done {
-            Some(f) if args.resume => {
-                start_poses.insert(bone.clone(), pose_from(&existing, &args.out, bone, f)?);
-                from = from.max(f);
-            }
-            _ => {
-                let centroid = models[bone].centroid_ct();
-                let seed = args.seed.wrapping_add(k as u64);
-                let pose = args.init.start_pose(
-                    &init_table,
-                    &init_path,
-                    bone,
-                    args.from,
-                    centroid,
-                    seed,
-                )?;
-                start_poses.insert(bone.clone(), pose);
-            }
-        }
-    }
-    if args.resume && !existing.rows.is_empty() {
-        from += 1;
-        if from > to {
-            return Ok(TrackSummary {
-                done: 0,
-                suspect: 0,
-                failed: 0,
-                seconds_per_bone_frame: 0.0,
-                cancelled: false,
-            });
-        }
-    }
+    let existing = if args.resume && args.out.is_file() {
+        Some(read_existing(&args.out, &TRACK_COLUMNS)?)
+    } else {
+        refuse_to_replace(&args.out, args.force)?;
+        None
+    };
+    let done = match &existing {
+        Some(e) => known_results(&e.table, &args.out, &args.bones, args.from, to)?,
+        None => BTreeMap::new(),
+    };
+    let start_poses = start_poses(args, &models, &done)?;
     let job = TrackJob {
         bones: args.bones.clone(),
-        from,
+        from: args.from,
         to,
         start_poses,
         keyframes: BTreeMap::new(),
+        done,
+    };
+    let frames = job.frames();
+    let remaining: BTreeMap<usize, usize> = frames
+        .iter()
+        .map(|&f| {
+            (
+                f,
+                job.bones.iter().filter(|b| !is_known(&job, b, f)).count(),
+            )
+        })
+        .filter(|&(_, n)| n > 0)
+        .collect();
+    if existing.is_some() {
+        for line in resume_notes(&job, &frames, &args.out) {
+            notes(&line);
+        }
+    }
+    if remaining.is_empty() {
+        notes(&format!(
+            "{}: every bone-frame of frames {}..={} is there already: nothing to do",
+            args.out.display(),
+            args.from,
+            to
+        ));
+        return Ok(TrackSummary {
+            done: 0,
+            suspect: 0,
+            failed: 0,
+            seconds_per_bone_frame: 0.0,
+            cancelled: false,
+        });
+    }
+    let mut writer = match &existing {
+        Some(e) => {
+            if let Some(line) = e.cut_line {
+                notes(&format!(
+                    "{}: line {line} was cut short (the run stopped while writing it): \
+                     dropped it, its frame is tracked again",
+                    args.out.display()
+                ));
+            }
+            PoseCsvAppender::append_to(&args.out, e)?
+        }
+        None => PoseCsvAppender::create(&args.out, &TRACK_COLUMNS)?,
     };
     let ctx = TrackContext::new(&study, &models, renderer, settings, args.preprocess);
     let started = Instant::now();
@@ -341,9 +368,10 @@ pub fn run_track(
         cancelled: false,
     };
     let mut write_error = None;
+    let mut pending: Vec<PoseRecord> = Vec::new();
     track(&ctx, &job, cancel, &mut |event| {
         if let TrackEvent::FrameDone { bone, result } = &event {
-            let record = PoseRecord {
+            pending.push(PoseRecord {
                 frame: result.frame,
                 time_s: study.frame_time_s(0, result.frame),
                 bone: bone.clone(),
@@ -354,9 +382,13 @@ pub fn run_track(
                     result.evaluations.to_string(),
                     format!("{:.1}", result.ms),
                 ],
-            };
-            if let Err(e) = writer.append(&record) {
-                write_error.get_or_insert(e);
+            });
+            // The frame's rows go out together once all its bones are done.
+            if remaining.get(&result.frame) == Some(&pending.len()) {
+                if let Err(e) = writer.append(&pending) {
+                    write_error.get_or_insert(e);
+                }
+                pending.clear();
             }
             summary.done += 1;
             summary.suspect += usize::from(result.status == FrameStatus::Suspect);
@@ -372,6 +404,175 @@ pub fn run_track(
     }
     summary.seconds_per_bone_frame = started.elapsed().as_secs_f64() / summary.done.max(1) as f64;
     Ok(summary)
+}
+
+/// The last frame of a run over `from..=to` (`to` defaulting to the study's last frame),
+/// or an error when either lies outside the study.
+fn checked_range(study: &Study, from: usize, to: Option<usize>) -> Result<usize, TrackError> {
+    let count = study.frame_count();
+    let to = to.unwrap_or(count.saturating_sub(1));
+    if from >= count || to >= count {
+        return Err(TrackError::Setup(format!(
+            "frames {from}..={to} asked for, the study has {count} (0..={})",
+            count.saturating_sub(1)
+        )));
+    }
+    Ok(to)
+}
+
+/// An error when `bones` is empty or names a bone twice.
+fn check_bones(bones: &[String]) -> Result<(), TrackError> {
+    if bones.is_empty() {
+        return Err(TrackError::Setup("no bones given to track".into()));
+    }
+    for (k, b) in bones.iter().enumerate() {
+        if bones[..k].contains(b) {
+            return Err(TrackError::Setup(format!("bone {b:?} is given twice")));
+        }
+    }
+    Ok(())
+}
+
+/// What is wrong with `settings` for the study's smallest view, if anything.
+pub fn study_settings_problem(study: &Study, settings: &RegistrationSettings) -> Option<String> {
+    let width = study.views.iter().map(|v| v.camera.width).min()?;
+    let height = study.views.iter().map(|v| v.camera.height).min()?;
+    settings.problem(width, height)
+}
+
+/// An error when `out` exists and is not empty, unless `force`.
+fn refuse_to_replace(out: &Path, force: bool) -> Result<(), TrackError> {
+    let holds_data = std::fs::metadata(out).is_ok_and(|m| m.len() > 0);
+    if holds_data && !force {
+        return Err(TrackError::Setup(format!(
+            "{} exists already: pass --resume to continue it or --force to replace it",
+            out.display()
+        )));
+    }
+    Ok(())
+}
+
+/// Whether `job` knows the result of `bone` in `frame` already.
+fn is_known(job: &TrackJob, bone: &str, frame: usize) -> bool {
+    job.done.get(bone).is_some_and(|d| d.contains_key(&frame))
+}
+
+/// The results in `table` (read from `path`) of `bones` in the frames between `from` and
+/// `to`, per bone and frame.
+fn known_results(
+    table: &PoseTable,
+    path: &Path,
+    bones: &[String],
+    from: usize,
+    to: usize,
+) -> Result<BTreeMap<String, BTreeMap<usize, FrameResult>>, TrackError> {
+    let (lo, hi) = (from.min(to), from.max(to));
+    let mut done: BTreeMap<String, BTreeMap<usize, FrameResult>> = BTreeMap::new();
+    for r in &table.rows {
+        if !bones.contains(&r.bone) || r.frame < lo || r.frame > hi {
+            continue;
+        }
+        let bad = |what: &str, value: Option<&str>| {
+            TrackError::Setup(format!(
+                "{}: the row of {} at frame {} has {what} {:?}",
+                path.display(),
+                r.bone,
+                r.frame,
+                value.unwrap_or("")
+            ))
+        };
+        let column = |name: &str| table.extra(r, name);
+        let cost = column("cost").and_then(|v| v.parse::<f64>().ok());
+        let status = column("status").and_then(FrameStatus::parse);
+        let evaluations = column("evaluations").and_then(|v| v.parse::<usize>().ok());
+        let ms = column("ms").and_then(|v| v.parse::<f64>().ok());
+        let result = FrameResult {
+            frame: r.frame,
+            pose: r.pose,
+            cost: cost.ok_or_else(|| bad("cost", column("cost")))?,
+            evaluations: evaluations.ok_or_else(|| bad("evaluations", column("evaluations")))?,
+            ms: ms.ok_or_else(|| bad("ms", column("ms")))?,
+            status: status.ok_or_else(|| bad("status", column("status")))?,
+        };
+        done.entry(r.bone.clone())
+            .or_default()
+            .insert(r.frame, result);
+    }
+    Ok(done)
+}
+
+/// The start pose at `args.from` of every bone whose result there is not known and good
+/// (from `args.init`); the others start from their known results.
+fn start_poses(
+    args: &TrackArgs,
+    models: &BTreeMap<String, BoneModel>,
+    done: &BTreeMap<String, BTreeMap<usize, FrameResult>>,
+) -> Result<BTreeMap<String, Pose>, TrackError> {
+    let needs_init = |bone: &str| {
+        done.get(bone)
+            .and_then(|d| d.get(&args.from))
+            .is_none_or(|r| r.status == FrameStatus::Failed)
+    };
+    if !args.bones.iter().any(|b| needs_init(b)) {
+        return Ok(BTreeMap::new());
+    }
+    let init_path = args.init.table_path(&args.study);
+    let init_table = read_pose_csv(&init_path)?;
+    let mut poses = BTreeMap::new();
+    for (k, bone) in args.bones.iter().enumerate() {
+        if !needs_init(bone) {
+            continue;
+        }
+        let pose = args.init.start_pose(
+            &init_table,
+            &init_path,
+            bone,
+            args.from,
+            models[bone].centroid_ct(),
+            args.seed.wrapping_add(k as u64),
+        )?;
+        poses.insert(bone.clone(), pose);
+    }
+    Ok(poses)
+}
+
+/// One line per bone of a resumed `job` (rows read from `out`): how many of its frames are
+/// there, and which pose its next frame starts from.
+fn resume_notes(job: &TrackJob, frames: &[usize], out: &Path) -> Vec<String> {
+    let mut lines = Vec::new();
+    for bone in &job.bones {
+        let Some(done) = job.done.get(bone).filter(|d| !d.is_empty()) else {
+            lines.push(format!(
+                "{bone}: no rows in {} yet: starts at frame {}",
+                out.display(),
+                job.from
+            ));
+            continue;
+        };
+        let Some(next) = frames.iter().position(|f| !done.contains_key(f)) else {
+            lines.push(format!("{bone}: all {} frames there", frames.len()));
+            continue;
+        };
+        let last_good = frames[..next]
+            .iter()
+            .rev()
+            .find(|f| done[f].status != FrameStatus::Failed);
+        let from = match last_good {
+            Some(f) if Some(f) == next.checked_sub(1).map(|i| &frames[i]) => {
+                format!("its pose at frame {f}")
+            }
+            Some(f) => format!("its last good pose, at frame {f} (the frames after it failed)"),
+            None => "the start pose (no good frame yet)".into(),
+        };
+        lines.push(format!(
+            "{bone}: {} of {} frames in {}; continues at frame {} from {from}",
+            done.len(),
+            frames.len(),
+            out.display(),
+            frames[next]
+        ));
+    }
+    lines
 }
 
 /// Parses a comma-separated bone list.

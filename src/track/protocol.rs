@@ -73,6 +73,22 @@ pub struct TrackJob {
     pub start_poses: BTreeMap<String, Pose>,
     /// User-set poses per bone and frame: kept as they are and used to re-anchor.
     pub keyframes: BTreeMap<String, BTreeMap<usize, Pose>>,
+    /// Results already known per bone and frame (the rows of an interrupted run being
+    /// resumed): not searched or reported again, they enter the bone's motion history as
+    /// they are (a failed one stays failed, so the next frame starts from the last good
+    /// pose), and a frame all of whose bones are known is skipped.
+    pub done: BTreeMap<String, BTreeMap<usize, FrameResult>>,
+}
+
+impl TrackJob {
+    /// The frames of the run in the order it goes through them.
+    pub fn frames(&self) -> Vec<usize> {
+        if self.to >= self.from {
+            (self.from..=self.to).collect()
+        } else {
+            (self.to..=self.from).rev().collect()
+        }
+    }
 }
 
 /// Progress and results from a tracking worker.

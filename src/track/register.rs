@@ -179,6 +179,57 @@ impl RegistrationSettings {
         serde_json::from_value(serde_json::Value::Object(merged))
     }
 
+    /// What is wrong with these settings for views of `width` x `height` px, if anything:
+    /// levels must be given, each leaving at least [`MIN_LEVEL_PX`] px across, and the polish
+    /// level among the pyramid's; steps, bounds and tolerances positive and finite; a
+    /// population of at least 4 and at least one generation.
+    pub fn problem(&self, width: u32, height: u32) -> Option<String> {
+        let smallest = width.min(height);
+        let coarsest = (smallest / MIN_LEVEL_PX).max(1).ilog2();
+        let Some(&deepest) = self.levels.iter().max() else {
+            return Some("levels is empty: give at least one pyramid level".into());
+        };
+        if deepest > coarsest {
+            return Some(format!(
+                "level {deepest} is too coarse for {width} x {height} px views: levels 0 to \
+                 {coarsest} leave at least {MIN_LEVEL_PX} px"
+            ));
+        }
+        if let Some(l) = self.axis_polish_level.filter(|&l| l > deepest) {
+            return Some(format!(
+                "axis_polish_level {l} is coarser than the coarsest search level {deepest}"
+            ));
+        }
+        let positive = [
+            ("sigma", self.sigma),
+            ("sigma_decay", self.sigma_decay),
+            ("bound", self.bound),
+            ("tol_x", self.tol_x),
+        ];
+        let non_negative = [
+            ("tol_fun", self.tol_fun),
+            ("roi_margin_px", self.roi_margin_px),
+            ("axis_polish_deg", self.axis_polish_deg),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Some(format!("{name} must be a positive number, not {v}"));
+            }
+        }
+        for (name, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Some(format!("{name} must be a number >= 0, not {v}"));
+            }
+        }
+        if self.population.is_some_and(|p| p < 4) {
+            return Some("population must be at least 4".into());
+        }
+        if self.max_generations == 0 {
+            return Some("max_generations must be at least 1".into());
+        }
+        None
+    }
+
     /// The pyramid level of the long-axis polish: [`Self::axis_polish_level`], else one
     /// finer than the search's finest level (full resolution stays full).
     pub fn polish_level(&self) -> u32 {
@@ -208,6 +259,10 @@ impl RegistrationSettings {
         }
     }
 }
+
+/// The fewest pixels across that the coarsest pyramid level of a search may leave
+/// ([`RegistrationSettings::problem`]).
+pub const MIN_LEVEL_PX: u32 = 16;
 
 /// The outcome of a registration.
 #[derive(Debug, Clone, PartialEq)]

@@ -354,6 +354,7 @@ fn track_the_moving_bone(
         to: 3,
         start_poses: BTreeMap::from([("bone".to_string(), start)]),
         keyframes: BTreeMap::from([("bone".to_string(), BTreeMap::from([(0, start)]))]),
+        done: BTreeMap::new(),
     };
     let mut done = Vec::new();
     let results = track(
@@ -529,6 +530,7 @@ fn an_earlier_bone_is_polished_again_once_the_later_ones_have_their_results() {
             .into_iter()
             .map(|(k, p)| (k, BTreeMap::from([(0, p)])))
             .collect(),
+        done: BTreeMap::new(),
     };
     let mut done = Vec::new();
     let results = track(
@@ -727,4 +729,29 @@ fn the_defaults_search_two_levels_the_finer_at_least_256_px_across() {
     assert!(
         settings.settle_generations > 0 && wide.settle_generations > settings.settle_generations
     );
+}
+
+#[test]
+fn settings_problems_are_named() {
+    let ok = RegistrationSettings::for_image_width(1024);
+    assert_eq!(ok.problem(1024, 1024), None);
+    assert_eq!(ok.wide().problem(1024, 1024), None);
+    let with = |json: &str| {
+        RegistrationSettings::from_json_over(json, &ok)
+            .unwrap()
+            .problem(1024, 768)
+            .unwrap_or_default()
+    };
+    assert!(with(r#"{"levels":[13]}"#).contains("level 13"));
+    assert!(
+        with(r#"{"levels":[6]}"#).contains("level 6"),
+        "768 px >> 6 = 12 px"
+    );
+    assert_eq!(with(r#"{"levels":[5]}"#), "");
+    assert!(with(r#"{"levels":[]}"#).contains("empty"));
+    assert!(with(r#"{"sigma":0}"#).contains("sigma"));
+    assert!(with(r#"{"tol_x":-1}"#).contains("tol_x"));
+    assert!(with(r#"{"levels":[2,1],"axis_polish_level":3}"#).contains("axis_polish_level"));
+    assert!(with(r#"{"population":1}"#).contains("population"));
+    assert!(with(r#"{"max_generations":0}"#).contains("max_generations"));
 }

@@ -196,7 +196,12 @@ pub fn track(
             || job
                 .keyframes
                 .get(bone)
-                .is_some_and(|k| k.contains_key(&job.from));
+                .is_some_and(|k| k.contains_key(&job.from))
+            || job
+                .done
+                .get(bone)
+                .and_then(|d| d.get(&job.from))
+                .is_some_and(|r| r.status != FrameStatus::Failed);
         if !has_start {
             return Err(TrackError::Setup(format!(
                 "no start pose for bone {bone:?} at frame {}",
@@ -204,24 +209,31 @@ pub fn track(
             )));
         }
     }
-    let frames: Vec<usize> = if job.to >= job.from {
-        (job.from..=job.to).collect()
-    } else {
-        (job.to..=job.from).rev().collect()
-    };
-    on_event(TrackEvent::Started {
-        total: frames.len() * job.bones.len(),
-    });
+    let frames = job.frames();
+    let known = |bone: &str, frame: usize| job.done.get(bone).and_then(|d| d.get(&frame));
+    let to_do = frames
+        .iter()
+        .map(|&f| job.bones.iter().filter(|b| known(b, f).is_none()).count())
+        .sum();
+    on_event(TrackEvent::Started { total: to_do });
     let mut histories: BTreeMap<&str, Vec<FrameResult>> = BTreeMap::new();
     // Per bone, the search shapes of its last converged frame (for the warm start).
     let mut shapes: BTreeMap<&str, SearchShapes> = BTreeMap::new();
     let mut out = Vec::new();
     for &frame in &frames {
+        if job.bones.iter().all(|b| known(b, frame).is_some()) {
+            for bone in &job.bones {
+                if let Some(&r) = known(bone, frame) {
+                    histories.entry(bone.as_str()).or_default().push(r);
+                }
+            }
+            continue;
+        }
         let images = load_frame(ctx, frame)?;
-        let last_searched = job
-            .bones
-            .iter()
-            .rposition(|b| !job.keyframes.get(b).is_some_and(|k| k.contains_key(&frame)));
+        let last_searched = job.bones.iter().rposition(|b| {
+            known(b, frame).is_none()
+                && !job.keyframes.get(b).is_some_and(|k| k.contains_key(&frame))
+        });
         // The bones searched in this frame before the last one, in order: they are polished
         // again once all have their results.
         let mut early_bones = Vec::new();
@@ -235,6 +247,10 @@ pub fn track(
             }
             let model = &ctx.models[bone];
             let started = Instant::now();
+            if let Some(&r) = known(bone, frame) {
+                histories.entry(bone.as_str()).or_default().push(r);
+                continue;
+            }
             let keyframe = job.keyframes.get(bone).and_then(|k| k.get(&frame));
             let result = match keyframe {
                 Some(pose) => FrameResult {
@@ -291,7 +307,7 @@ pub fn track(
         for bone in early_bones {
             repolish(ctx, job, bone, frame, &images, &mut histories)?;
         }
-        for bone in &job.bones {
+        for bone in job.bones.iter().filter(|b| known(b, frame).is_none()) {
             let Some(&result) = histories.get(bone.as_str()).and_then(|h| h.last()) else {
                 continue;
             };

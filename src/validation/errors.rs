@@ -154,11 +154,12 @@ pub fn differences(
     centroid_ct: DVec3,
     axes: DMat3,
 ) -> Vec<PoseDifference> {
+    let reference = b.frames_of(bone);
     a.rows
         .iter()
         .filter(|r| r.bone == bone)
         .filter_map(|ra| {
-            let rb = b.pose(bone, ra.frame)?;
+            let rb = reference.get(&ra.frame)?;
             Some(PoseDifference::between(
                 ra.frame,
                 &ra.pose,
