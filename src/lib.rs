@@ -6,6 +6,8 @@
 //! pose and camera models) are in `docs/ARCHITECTURE.md`; in short: millimetres and degrees at
 //! every interface, poses are rigid CT -> lab transforms in f64, cameras are OpenCV pinholes.
 
+#![forbid(unsafe_code)]
+
 pub mod app;
 pub mod cli;
 pub mod drr;

@@ -962,7 +962,23 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Turns off Mesa's Vulkan device-select layer (its documented switch `NODEVICE_SELECT=1`)
+/// when there is no desktop session (`XDG_RUNTIME_DIR` unset or not absolute): opening the
+/// GPU renderer, the layer would try to reach a Wayland display, and libwayland would print
+/// "error: XDG_RUNTIME_DIR is invalid or not set in the environment." although nothing
+/// failed. The layer only orders the adapters, which the renderer ranks itself.
+#[allow(unsafe_code)]
+fn quiet_vulkan_device_select() {
+    let session = std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| Path::new(&d).is_absolute());
+    if !session && std::env::var_os("NODEVICE_SELECT").is_none() {
+        // SAFETY: called first in `main`, before any other thread exists that could read the
+        // environment at the same time.
+        unsafe { std::env::set_var("NODEVICE_SELECT", "1") };
+    }
+}
+
 fn main() -> ExitCode {
+    quiet_vulkan_device_select();
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
