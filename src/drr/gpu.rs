@@ -93,6 +93,47 @@ fn rank(t: wgpu::DeviceType) -> u8 {
     }
 }
 
+/// The smallest output one dispatch must be able to hold (bytes): one 512 x 512 DRR.
+const MIN_OUTPUT_BYTES: u64 = 4 * 512 * 512;
+
+/// Checks that an adapter with `limits` and `downlevel` capabilities can run the DRR shader
+/// (compute shaders, an 8 x 8 workgroup, its bindings, a useful output size); the error names
+/// the first limit that falls short.
+pub(crate) fn check_limits(
+    limits: &wgpu::Limits,
+    downlevel: &wgpu::DownlevelCapabilities,
+) -> Result<(), String> {
+    if !downlevel
+        .flags
+        .contains(wgpu::DownlevelFlags::COMPUTE_SHADERS)
+    {
+        return Err("the adapter runs no compute shaders".into());
+    }
+    let l = limits;
+    let needs: [(&str, u64, u64); 10] = [
+        ("max_compute_workgroup_size_x", l.max_compute_workgroup_size_x.into(), WORKGROUP.into()),
+        ("max_compute_workgroup_size_y", l.max_compute_workgroup_size_y.into(), WORKGROUP.into()),
+        (
+            "max_compute_invocations_per_workgroup",
+            l.max_compute_invocations_per_workgroup.into(),
+            (WORKGROUP * WORKGROUP).into(),
+        ),
+        ("max_compute_workgroups_per_dimension", l.max_compute_workgroups_per_dimension.into(), 1),
+        ("max_bind_groups", l.max_bind_groups.into(), 1),
+        ("max_storage_buffers_per_shader_stage", l.max_storage_buffers_per_shader_stage.into(), 2),
+        ("max_sampled_textures_per_shader_stage", l.max_sampled_textures_per_shader_stage.into(), 1),
+        ("max_uniform_buffers_per_shader_stage", l.max_uniform_buffers_per_shader_stage.into(), 1),
+        ("max_storage_buffer_binding_size", l.max_storage_buffer_binding_size, MIN_OUTPUT_BYTES),
+        ("max_buffer_size", l.max_buffer_size, MIN_OUTPUT_BYTES),
+    ];
+    match needs.iter().find(|(_, have, need)| have < need) {
+        Some((name, have, need)) => Err(format!(
+            "the adapter's {name} is {have}; the DRR shader needs at least {need}"
+        )),
+        None => Ok(()),
+    }
+}
+
 impl GpuRenderer {
     /// Opens the best adapter wgpu finds (the `WGPU_BACKEND` environment variable narrows
     /// the backends). With `allow_software` false a CPU-type adapter (llvmpipe, WARP) is
@@ -113,6 +154,8 @@ impl GpuRenderer {
                 info.name, info.backend
             )));
         }
+        check_limits(&adapter.limits(), &adapter.get_downlevel_capabilities())
+            .map_err(|e| DrrError::NoGpu(format!("{}: {e}", info.name)))?;
         // The adapter's own limits: large bone volumes and batches need more than the
         // WebGPU defaults (2048 voxels per 3D texture side, 128 MiB per storage binding).
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
@@ -129,6 +172,8 @@ impl GpuRenderer {
         device.on_uncaptured_error(Arc::new(|e: wgpu::Error| {
             eprintln!("biplane drr: uncaptured GPU error: {e}");
         }));
+        // A shader or pipeline the adapter cannot build is an error, not a later crash.
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("drr.wgsl"),
             source: wgpu::ShaderSource::Wgsl(include_str!("drr.wgsl").into()),
@@ -180,6 +225,12 @@ impl GpuRenderer {
             compilation_options: wgpu::PipelineCompilationOptions::default(),
             cache: None,
         });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(DrrError::Gpu(format!(
+                "building the DRR shader on {}: {e}",
+                info.name
+            )));
+        }
         let limits = device.limits();
         let max_output_bytes = limits
             .max_storage_buffer_binding_size
@@ -315,6 +366,14 @@ impl GpuRenderer {
             if n > max_pixels {
                 return Err(DrrError::TooLarge(format!(
                     "request {i}: {n} pixels exceed the GPU's {max_pixels} per dispatch"
+                )));
+            }
+            let side = r.roi.width.max(r.roi.height).div_ceil(WORKGROUP) as usize;
+            if side > max_count {
+                return Err(DrrError::TooLarge(format!(
+                    "request {i}: a {}x{} ROI needs {side} workgroups along one side, the GPU \
+                     dispatches at most {max_count}",
+                    r.roi.width, r.roi.height
                 )));
             }
             if pixels + n > max_pixels || i - start == max_count {

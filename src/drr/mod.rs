@@ -20,6 +20,7 @@
 
 pub mod bench;
 pub mod bone_model;
+pub mod checked;
 pub mod cpu;
 mod footprint;
 pub mod gpu;
@@ -31,6 +32,7 @@ mod siddon;
 mod tests;
 
 pub use bone_model::{BoneModel, BoneModelOptions, DisplacedTissue};
+pub use checked::{Agreement, CheckedRenderer, compare_renderers};
 pub use cpu::CpuRenderer;
 pub use gpu::GpuRenderer;
 
@@ -338,17 +340,34 @@ pub enum Backend {
     Gpu,
 }
 
-/// Creates the renderer `backend` asks for. `Auto` never fails: without a real GPU (or when it
-/// cannot be opened) it falls back to the CPU; `Gpu` fails with [`DrrError::NoGpu`] when wgpu
-/// finds no adapter at all.
+/// Creates the renderer `backend` asks for. `Cpu` never touches the GPU. `Auto` never fails:
+/// a real GPU is used behind a [`CheckedRenderer`] (its DRRs must agree with the CPU's), and
+/// without one (or when it cannot be opened) the CPU renders; it says on stderr, in one line,
+/// which renderer it chose and why. `Gpu` fails with [`DrrError::NoGpu`] when wgpu finds no
+/// adapter at all.
 pub fn create_renderer(backend: Backend) -> Result<Box<dyn DrrRenderer>, DrrError> {
     match backend {
         Backend::Cpu => Ok(Box::new(CpuRenderer::new())),
         Backend::Gpu => Ok(Box::new(GpuRenderer::new(true)?)),
-        Backend::Auto => match GpuRenderer::new(false) {
-            Ok(gpu) => Ok(Box::new(gpu)),
-            Err(_) => Ok(Box::new(CpuRenderer::new())),
-        },
+        Backend::Auto => {
+            let (renderer, why) = auto_renderer();
+            eprintln!("DRR renderer: {} ({why})", renderer.description());
+            Ok(renderer)
+        }
+    }
+}
+
+/// The renderer [`Backend::Auto`] chooses, and why.
+fn auto_renderer() -> (Box<dyn DrrRenderer>, String) {
+    match GpuRenderer::new(false) {
+        Ok(gpu) => (
+            Box::new(CheckedRenderer::new(
+                Box::new(gpu),
+                Box::new(CpuRenderer::new()),
+            )),
+            "a real GPU; each bone's first DRRs are compared with the CPU renderer's".into(),
+        ),
+        Err(e) => (Box::new(CpuRenderer::new()), e.to_string()),
     }
 }
 
