@@ -22,6 +22,7 @@ pub mod filters_panel;
 pub mod frame_loader;
 pub mod gizmo;
 pub mod landmarks_panel;
+mod loader;
 pub mod new_study;
 pub mod overlay;
 pub mod plots;
@@ -53,6 +54,7 @@ use crate::track::preprocess::PreprocessOptions;
 use crate::track::{FrameStatus, RegistrationSettings, TrackEvent, TrackJob, bone_models};
 
 use gizmo::{Gizmo, Handle};
+use loader::Loading;
 use overlay::{Look, OverlayItem, OverlayMode, OverlayRenderer, OverlayRequest, colourise};
 use pose_panel::{NUDGE_KEYS, NudgeSteps, PoseAction};
 use state::{AppState, FramePose, moved};
@@ -202,19 +204,6 @@ struct Loaded {
     landmark_file: Option<PathBuf>,
 }
 
-enum LoadEvent {
-    Progress(String, f32),
-    Done(Box<Result<Loaded, AppError>>),
-}
-
-/// A load in progress.
-struct Loading {
-    what: String,
-    message: String,
-    fraction: f32,
-    events: Receiver<LoadEvent>,
-}
-
 /// A tracking or refinement run in progress.
 struct Run {
     refine: bool,
@@ -281,7 +270,7 @@ struct Session {
 pub struct BiplaneApp {
     ctx: egui::Context,
     session: Option<Session>,
-    loading: Option<Loading>,
+    loading: Option<Loading<Loaded>>,
     errors: Vec<AppError>,
     /// Window settings.
     pub settings: UiSettings,
@@ -442,58 +431,31 @@ impl BiplaneApp {
     }
 
     fn start_loading(&mut self, path: Option<PathBuf>) {
-        let (tx, rx) = mpsc::channel();
-        let ctx = self.ctx.clone();
         let what = path
             .as_ref()
             .map_or("the demo study".to_string(), |p| p.display().to_string());
-        let spawned = std::thread::Builder::new()
-            .name("biplane-loader".into())
-            .spawn(move || {
-                let progress_tx = tx.clone();
-                let progress_ctx = ctx.clone();
-                let mut progress = move |msg: &str, f: f32| {
-                    let _ = progress_tx.send(LoadEvent::Progress(msg.to_string(), f));
-                    progress_ctx.request_repaint();
-                };
-                let result = load(path.as_deref(), &mut progress);
-                let _ = tx.send(LoadEvent::Done(Box::new(result)));
-                ctx.request_repaint();
-            });
-        match spawned {
-            Ok(_) => {
-                self.loading = Some(Loading {
-                    what,
-                    message: "starting".into(),
-                    fraction: 0.0,
-                    events: rx,
-                })
-            }
-            Err(e) => self.errors.push(AppError {
-                title: "Could not start loading".into(),
-                file: None,
-                reason: e.to_string(),
-            }),
+        self.start_job(what, move |progress| load(path.as_deref(), progress));
+    }
+
+    /// Runs `job` on the loader thread, the study it gives to be opened when it is ready.
+    fn start_job(
+        &mut self,
+        what: String,
+        job: impl FnOnce(&mut dyn FnMut(&str, f32)) -> Result<Loaded, AppError> + Send + 'static,
+    ) {
+        match Loading::spawn(what, self.ctx.clone(), job) {
+            Ok(l) => self.loading = Some(l),
+            Err(e) => self.errors.push(e),
         }
     }
 
     fn poll_loading(&mut self) {
-        let Some(loading) = &mut self.loading else {
+        let Some(done) = self.loading.as_mut().and_then(Loading::poll) else {
             return;
         };
-        let mut done = None;
-        for event in loading.events.try_iter() {
-            match event {
-                LoadEvent::Progress(m, f) => {
-                    loading.message = m;
-                    loading.fraction = f;
-                }
-                LoadEvent::Done(r) => done = Some(*r),
-            }
-        }
+        self.loading = None;
         match done {
-            Some(Ok(mut loaded)) => {
-                self.loading = None;
+            Ok(mut loaded) => {
                 let project = loaded.project.take();
                 let mut s = Session::new(loaded, &self.ctx);
                 if let Some((path, p)) = project {
@@ -505,11 +467,7 @@ impl BiplaneApp {
                 self.recover = files::pending_autosave(s.project_path.as_deref(), &s.path);
                 self.session = Some(s);
             }
-            Some(Err(e)) => {
-                self.loading = None;
-                self.errors.push(e);
-            }
-            None => {}
+            Err(e) => self.errors.push(e),
         }
     }
 
