@@ -12,8 +12,13 @@ use crate::io::study_assembly::{StudyParts, ViewParts, check_images, create_stud
 pub struct NewStudyReport {
     /// The study file written.
     pub study_file: PathBuf,
+    /// The study's name.
+    pub name: String,
     /// Bone names, in study order.
     pub bones: Vec<String>,
+    /// The names (study, bones) taken from file or folder names, which may say more than the
+    /// user wants published: they are shown so that they can be changed.
+    pub names_from_paths: Vec<String>,
     /// Frames per view.
     pub frames: usize,
     /// Frame size `(width, height)` of each view (px).
@@ -48,9 +53,17 @@ pub fn new_study(parts: &StudyParts, out: &Path) -> Result<NewStudyReport, LoadE
         .flat_map(|l| l.bones.keys().cloned())
         .collect();
     bones.extend(file.bone_volumes.iter().map(|b| b.name.clone()));
+    let from_out = out.file_stem().is_some_and(|s| *s == *file.name);
+    let names_from_paths = from_out
+        .then(|| file.name.clone())
+        .into_iter()
+        .chain(file.bone_volumes.iter().map(|b| b.name.clone()))
+        .collect();
     Ok(NewStudyReport {
         study_file: out.to_path_buf(),
+        name: file.name,
         bones,
+        names_from_paths,
         frames,
         image_px,
     })
@@ -59,11 +72,21 @@ pub fn new_study(parts: &StudyParts, out: &Path) -> Result<NewStudyReport, LoadE
 /// The report as text.
 pub fn format_new_study(r: &NewStudyReport) -> String {
     let sizes: Vec<String> = r.image_px.iter().map(|(w, h)| format!("{w}x{h}")).collect();
-    format!(
-        "{}: bones {}; {} frames per view of {} px\n",
+    let mut text = format!(
+        "{}: study {:?}; bones {}; {} frames per view of {} px\n",
         r.study_file.display(),
+        r.name,
         r.bones.join(", "),
         r.frames,
         sizes.join(" and ")
-    )
+    );
+    if !r.names_from_paths.is_empty() {
+        let names: Vec<String> = r.names_from_paths.iter().map(|n| format!("{n:?}")).collect();
+        text.push_str(&format!(
+            "named after files or folders: {} (rename the study with --name, a bone by \
+             renaming its volume file, labelled bones with --bones)\n",
+            names.join(", ")
+        ));
+    }
+    text
 }
