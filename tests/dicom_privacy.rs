@@ -81,19 +81,34 @@ fn ds(v: &[f64]) -> String {
 fn write_ct_series(ct: &Volume, dir: &Path) {
     std::fs::create_dir_all(dir).unwrap();
     let a = ct.index_to_ct;
-    let (col_i, col_j, col_k) = (a.x_axis.truncate(), a.y_axis.truncate(), a.z_axis.truncate());
+    let (col_i, col_j, col_k) = (
+        a.x_axis.truncate(),
+        a.y_axis.truncate(),
+        a.z_axis.truncate(),
+    );
     let (row, col) = (col_i.normalize(), col_j.normalize());
-    assert!(row.cross(col).dot(col_k) > 0.0, "slices must follow the normal");
+    assert!(
+        row.cross(col).dot(col_k) > 0.0,
+        "slices must follow the normal"
+    );
     let [nx, ny, nz] = ct.dims;
     for k in 0..nz {
         let instance = format!("2.25.7001.{k}");
         let mut obj = tagged(uids::CT_IMAGE_STORAGE, &instance, "CT");
         let ipp = a * DVec4::new(0.0, 0.0, k as f64, 1.0);
         obj.put_str(tags::SERIES_INSTANCE_UID, VR::UI, "2.25.7001");
-        obj.put_str(tags::IMAGE_POSITION_PATIENT, VR::DS, ds(&ipp.truncate().to_array()));
+        obj.put_str(
+            tags::IMAGE_POSITION_PATIENT,
+            VR::DS,
+            ds(&ipp.truncate().to_array()),
+        );
         let iop = [row.to_array(), col.to_array()].concat();
         obj.put_str(tags::IMAGE_ORIENTATION_PATIENT, VR::DS, ds(&iop));
-        obj.put_str(tags::PIXEL_SPACING, VR::DS, ds(&[col_j.length(), col_i.length()]));
+        obj.put_str(
+            tags::PIXEL_SPACING,
+            VR::DS,
+            ds(&[col_j.length(), col_i.length()]),
+        );
         obj.put_str(tags::PHOTOMETRIC_INTERPRETATION, VR::CS, "MONOCHROME2");
         obj.put_str(tags::RESCALE_SLOPE, VR::DS, "1");
         obj.put_str(tags::RESCALE_INTERCEPT, VR::DS, "0");
@@ -149,7 +164,14 @@ fn write_xa(images: &Path, frames: usize, path: &Path) {
         ],
     );
     let words: Vec<u16> = (0..frames)
-        .flat_map(|k| seq.frame(k).unwrap().data.iter().map(|&v| v as u16).collect::<Vec<_>>())
+        .flat_map(|k| {
+            seq.frame(k)
+                .unwrap()
+                .data
+                .iter()
+                .map(|&v| v as u16)
+                .collect::<Vec<_>>()
+        })
         .collect();
     obj.put_element(DataElement::new(
         tags::PIXEL_DATA,
@@ -186,7 +208,14 @@ struct Inputs {
 fn inputs() -> Inputs {
     let dir = tempfile::tempdir().unwrap();
     let demo = dir.path().join("demo");
-    write_demo(&demo, Trial::PhantomRotation, DemoSize::Small, 1, &mut |_, _| {}).unwrap();
+    write_demo(
+        &demo,
+        Trial::PhantomRotation,
+        DemoSize::Small,
+        1,
+        &mut |_, _| {},
+    )
+    .unwrap();
     let study = load_study(&demo.join("study.json")).unwrap();
     let ct = dir.path().join("ct_series");
     write_ct_series(&load_volume(&demo.join("ct.nii.gz"), None).unwrap(), &ct);
@@ -273,10 +302,16 @@ fn app_exports(study: &Path, out: &Path) -> usize {
         None,
     );
     let ctx = h.ctx.clone();
-    *h.state_mut() = Some(BiplaneApp::new(&ctx, StudySource::Path(study.to_path_buf())));
+    *h.state_mut() = Some(BiplaneApp::new(
+        &ctx,
+        StudySource::Path(study.to_path_buf()),
+    ));
     let start = Instant::now();
     while h.state().as_ref().is_some_and(BiplaneApp::is_loading) {
-        assert!(start.elapsed() < Duration::from_secs(120), "the app never loaded");
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "the app never loaded"
+        );
         h.step();
         std::thread::sleep(Duration::from_millis(10));
     }
@@ -324,15 +359,33 @@ fn no_patient_tag_value_reaches_any_output() {
         &s(&study),
     ]);
     assert!(report.contains("study \"study\""), "{report}");
-    assert!(report.contains("named after files or folders: \"study\""), "{report}");
+    assert!(
+        report.contains("named after files or folders: \"study\""),
+        "{report}"
+    );
     // A CT without labels is one bone named after its folder: shown, to be renamed.
     let single = out.join("single.json");
     let report = printed.run(&[
-        "new-study", "--ct", &s(&inp.ct), "--ap", &s(&inp.ap[0]), "--ap-calib", &s(&inp.ap[1]),
-        "--lat", &s(&inp.lat[0]), "--lat-calib", &s(&inp.lat[1]), "--name", "one bone",
-        "--out", &s(&single),
+        "new-study",
+        "--ct",
+        &s(&inp.ct),
+        "--ap",
+        &s(&inp.ap[0]),
+        "--ap-calib",
+        &s(&inp.ap[1]),
+        "--lat",
+        &s(&inp.lat[0]),
+        "--lat-calib",
+        &s(&inp.lat[1]),
+        "--name",
+        "one bone",
+        "--out",
+        &s(&single),
     ]);
-    assert!(report.contains("named after files or folders: \"ct_series\""), "{report}");
+    assert!(
+        report.contains("named after files or folders: \"ct_series\""),
+        "{report}"
+    );
 
     for path in [&study, &inp.ct, &inp.ap[0]] {
         printed.run(&["info", &s(path), "--json"]);
@@ -340,12 +393,34 @@ fn no_patient_tag_value_reaches_any_output() {
     let poses = out.join("poses.csv");
     let truth = inp.demo.join("truth.csv");
     printed.run(&[
-        "track", &s(&study), "--bones", "radius", "--from", "0", "--to", "1", "--init",
-        &s(&truth), "--out", &s(&poses), "--backend", "cpu",
+        "track",
+        &s(&study),
+        "--bones",
+        "radius",
+        "--from",
+        "0",
+        "--to",
+        "1",
+        "--init",
+        &s(&truth),
+        "--out",
+        &s(&poses),
+        "--backend",
+        "cpu",
     ]);
     printed.run(&[
-        "drr", &s(&study), "--bone", "radius", "--view", "AP", "--pose", &s(&poses), "--out",
-        &s(&out.join("drr.png")), "--backend", "cpu",
+        "drr",
+        &s(&study),
+        "--bone",
+        "radius",
+        "--view",
+        "AP",
+        "--pose",
+        &s(&poses),
+        "--out",
+        &s(&out.join("drr.png")),
+        "--backend",
+        "cpu",
     ]);
     let exports = app_exports(&study, out);
     assert!(exports >= 3, "only {exports} app exports were written");

@@ -53,7 +53,16 @@ fn commands_without_a_display_print_no_false_errors() {
     let png = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
     let drr = |backend: &str, out: &str, env: &[(&str, &str)]| {
         let args = [
-            "drr", study_s, "--bone", "radius", "--view", "AP", "--backend", backend, "--out", out,
+            "drr",
+            study_s,
+            "--bone",
+            "radius",
+            "--view",
+            "AP",
+            "--backend",
+            backend,
+            "--out",
+            out,
         ];
         run_headless(&args, env)
     };

@@ -81,7 +81,11 @@ pub fn format_new_study(r: &NewStudyReport) -> String {
         sizes.join(" and ")
     );
     if !r.names_from_paths.is_empty() {
-        let names: Vec<String> = r.names_from_paths.iter().map(|n| format!("{n:?}")).collect();
+        let names: Vec<String> = r
+            .names_from_paths
+            .iter()
+            .map(|n| format!("{n:?}"))
+            .collect();
         text.push_str(&format!(
             "named after files or folders: {} (rename the study with --name, a bone by \
              renaming its volume file, labelled bones with --bones)\n",

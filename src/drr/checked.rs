@@ -58,9 +58,10 @@ pub fn compare_renderers(
     };
     for (&x, &y) in a.values.iter().zip(&b.values) {
         let diff = (f64::from(x) - f64::from(y)).abs();
-        agreement.max_abs_diff = agreement
-            .max_abs_diff
-            .max(if diff.is_nan() { f64::INFINITY } else { diff });
+        agreement.max_abs_diff =
+            agreement
+                .max_abs_diff
+                .max(if diff.is_nan() { f64::INFINITY } else { diff });
         agreement.peak = agreement.peak.max(f64::from(y).abs());
     }
     Ok(agreement)
@@ -125,7 +126,12 @@ impl CheckedRenderer {
         }
         let sample = &requests[..requests.len().min(CHECKED_REQUESTS)];
         let name = self.candidate.description();
-        match compare_renderers(self.candidate.as_ref(), self.reference.as_ref(), model, sample) {
+        match compare_renderers(
+            self.candidate.as_ref(),
+            self.reference.as_ref(),
+            model,
+            sample,
+        ) {
             Ok(a) if a.relative() > self.tolerance => self.fall_back(format!(
                 "{name} disagrees with the CPU renderer: DRR pixels differ by {:.2e} of the \
                  peak (tolerance {:.0e})",

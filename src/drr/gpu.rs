@@ -111,19 +111,47 @@ pub(crate) fn check_limits(
     }
     let l = limits;
     let needs: [(&str, u64, u64); 10] = [
-        ("max_compute_workgroup_size_x", l.max_compute_workgroup_size_x.into(), WORKGROUP.into()),
-        ("max_compute_workgroup_size_y", l.max_compute_workgroup_size_y.into(), WORKGROUP.into()),
+        (
+            "max_compute_workgroup_size_x",
+            l.max_compute_workgroup_size_x.into(),
+            WORKGROUP.into(),
+        ),
+        (
+            "max_compute_workgroup_size_y",
+            l.max_compute_workgroup_size_y.into(),
+            WORKGROUP.into(),
+        ),
         (
             "max_compute_invocations_per_workgroup",
             l.max_compute_invocations_per_workgroup.into(),
             (WORKGROUP * WORKGROUP).into(),
         ),
-        ("max_compute_workgroups_per_dimension", l.max_compute_workgroups_per_dimension.into(), 1),
+        (
+            "max_compute_workgroups_per_dimension",
+            l.max_compute_workgroups_per_dimension.into(),
+            1,
+        ),
         ("max_bind_groups", l.max_bind_groups.into(), 1),
-        ("max_storage_buffers_per_shader_stage", l.max_storage_buffers_per_shader_stage.into(), 2),
-        ("max_sampled_textures_per_shader_stage", l.max_sampled_textures_per_shader_stage.into(), 1),
-        ("max_uniform_buffers_per_shader_stage", l.max_uniform_buffers_per_shader_stage.into(), 1),
-        ("max_storage_buffer_binding_size", l.max_storage_buffer_binding_size, MIN_OUTPUT_BYTES),
+        (
+            "max_storage_buffers_per_shader_stage",
+            l.max_storage_buffers_per_shader_stage.into(),
+            2,
+        ),
+        (
+            "max_sampled_textures_per_shader_stage",
+            l.max_sampled_textures_per_shader_stage.into(),
+            1,
+        ),
+        (
+            "max_uniform_buffers_per_shader_stage",
+            l.max_uniform_buffers_per_shader_stage.into(),
+            1,
+        ),
+        (
+            "max_storage_buffer_binding_size",
+            l.max_storage_buffer_binding_size,
+            MIN_OUTPUT_BYTES,
+        ),
         ("max_buffer_size", l.max_buffer_size, MIN_OUTPUT_BYTES),
     ];
     match needs.iter().find(|(_, have, need)| have < need) {

@@ -1183,7 +1183,11 @@ fn the_gpu_agrees_with_the_cpu_by_the_library_comparison() {
     let (model, _) = blob_model(&mut rng);
     let requests = blob_requests(&mut rng, &model, 4);
     let a = compare_renderers(gpu, &CpuRenderer::new(), &model, &requests).unwrap();
-    println!("{}: {:.2e} relative to the CPU", gpu.description(), a.relative());
+    println!(
+        "{}: {:.2e} relative to the CPU",
+        gpu.description(),
+        a.relative()
+    );
     assert!(a.is_conclusive());
     assert!(a.relative() < checked::AGREEMENT_TOLERANCE, "{a:?}");
 }
