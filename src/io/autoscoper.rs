@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use glam::DVec3;
 
 use super::calibration::load_calibration;
-use super::frames::open_frames;
+use super::frames::{ViewFrames, check_view_count, check_views_pair, open_frames};
 use super::tiff_stack::load_tiff_stack;
 use super::volume::load_volume;
 use crate::error::LoadError;
@@ -107,6 +107,12 @@ pub fn parse_autoscoper_cfg(path: &Path, text: &str) -> Result<AutoscoperCfg, Lo
             ),
         ));
     }
+    let folders: Vec<String> = cfg
+        .image_dirs
+        .iter()
+        .map(|d| d.display().to_string())
+        .collect();
+    check_view_count(path, &folders)?;
     if volume_files.len() != voxel_sizes.len() {
         return Err(LoadError::format(
             path,
@@ -168,6 +174,7 @@ pub fn load_autoscoper_cfg(path: &Path) -> Result<Study, LoadError> {
             images,
         });
     }
+    check_views_pair(path, &ViewFrames::of(&views, &cfg.image_dirs))?;
     let mut bones: Vec<Bone> = Vec::new();
     for v in &cfg.volumes {
         let is_tiff = v
@@ -235,6 +242,40 @@ mod tests {
         assert_eq!(cfg.volumes[0].flip, [false, true, false]);
         assert_eq!(cfg.volumes[0].voxel_size, DVec3::new(0.5, 0.5, 0.625));
         assert_eq!(cfg.volumes[1].flip, [false; 3]);
+    }
+
+    #[test]
+    fn one_camera_is_refused() {
+        let one = CFG
+            .replace("mayaCam_csv cal\\b.txt\n", "")
+            .replace("CameraRootDir cam02/\n", "");
+        let err = parse_autoscoper_cfg(Path::new("t.cfg"), &one)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("t.cfg") && err.contains("one view"), "{err}");
+    }
+
+    #[test]
+    fn cameras_with_different_frame_counts_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let mayacam = "image size\n4,2\n\ncamera matrix\n10,0,1.5\n0,10,0.5\n0,0,1\n\n\
+            rotation\n1,0,0\n0,1,0\n0,0,1\n\ntranslation\n0\n0\n100\n";
+        std::fs::write(dir.path().join("cam.txt"), mayacam).unwrap();
+        crate::io::frames::write_test_frames(&dir.path().join("cam01"), &["a.1.png", "a.2.png"]);
+        crate::io::frames::write_test_frames(&dir.path().join("cam02"), &["b.1.png"]);
+        let cfg = dir.path().join("trial.cfg");
+        let text = "Version 1.1\nmayaCam_csv cam.txt\nmayaCam_csv cam.txt\n\
+            CameraRootDir cam01\nCameraRootDir cam02\n";
+        std::fs::write(&cfg, text).unwrap();
+        let err = load_autoscoper_cfg(&cfg).unwrap_err().to_string();
+        assert!(
+            err.contains("trial.cfg")
+                && err.contains("view cam02")
+                && err.contains("has 1 frames")
+                && err.contains("view cam01")
+                && err.contains("has 2"),
+            "{err}"
+        );
     }
 
     #[test]

@@ -45,19 +45,12 @@ impl ImageFolder {
     /// other frame must have, checked when that frame is loaded. Errors when the folder is
     /// missing, has no images, or the first image's header is unreadable.
     pub fn open(dir: &Path) -> Result<Self, LoadError> {
-        let mut files = Vec::new();
-        for entry in std::fs::read_dir(dir).map_err(|e| LoadError::read(dir, e))? {
-            let path = entry.map_err(|e| LoadError::read(dir, e))?.path();
-            if is_image_name(&path) && path.is_file() {
-                files.push(path);
-            }
-        }
-        files.sort_by(|a, b| {
-            let (a, b) = (file_name(a), file_name(b));
-            // The plain comparison only separates names natural order calls equal
-            // ("f01" / "f1"), so the order never depends on the listing's order.
-            natural_cmp(&a, &b).then_with(|| a.cmp(&b))
-        });
+        Self::from_files(dir, list_images(dir)?)
+    }
+
+    /// The folder `dir` whose images are `files` (as [`list_images`] gives them); errors when
+    /// there are none or the first image's header is unreadable.
+    pub fn from_files(dir: &Path, files: Vec<PathBuf>) -> Result<Self, LoadError> {
         let first = files.first().ok_or_else(|| {
             LoadError::format(dir, "the folder holds no .tif, .tiff or .png image")
         })?;
@@ -117,6 +110,45 @@ impl FrameSource for ImageFolder {
             .get(index)
             .map_or_else(|| format!("frame {index}"), |p| p.display().to_string())
     }
+    fn frame_numbers(&self) -> Option<Vec<u64>> {
+        let numbers: Vec<u64> = self
+            .files
+            .iter()
+            .map(|p| name_number(p))
+            .collect::<Option<_>>()?;
+        numbers.windows(2).all(|w| w[0] < w[1]).then_some(numbers)
+    }
+}
+
+/// The last run of digits in a file name before its extension (`lat_0012.png` -> 12,
+/// `cam01_UND.0099.tif` -> 99); `None` without one.
+fn name_number(path: &Path) -> Option<u64> {
+    let stem = path.file_stem()?.to_str()?;
+    let end = stem.rfind(|c: char| c.is_ascii_digit())? + 1;
+    let start = stem[..end]
+        .trim_end_matches(|c: char| c.is_ascii_digit())
+        .len();
+    stem[start..end].parse().ok()
+}
+
+/// The `.tif`/`.tiff`/`.png` files of `dir` (extension case-insensitive; hidden files, other
+/// files and sub-folders skipped) in natural name order (see [`ImageFolder::open`]); errors
+/// when the folder cannot be read.
+pub fn list_images(dir: &Path) -> Result<Vec<PathBuf>, LoadError> {
+    let mut files = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(|e| LoadError::read(dir, e))? {
+        let path = entry.map_err(|e| LoadError::read(dir, e))?.path();
+        if is_image_name(&path) && path.is_file() {
+            files.push(path);
+        }
+    }
+    files.sort_by(|a, b| {
+        let (a, b) = (file_name(a), file_name(b));
+        // The plain comparison only separates names natural order calls equal
+        // ("f01" / "f1"), so the order never depends on the listing's order.
+        natural_cmp(&a, &b).then_with(|| a.cmp(&b))
+    });
+    Ok(files)
 }
 
 /// Decodes one TIFF (first page) or PNG file into a frame in its stored scale (see the

@@ -2,7 +2,7 @@
 //! volumes, and per view an image folder (or multi-frame DICOM) and a calibration file. Each
 //! part can be checked on its own as the user picks it ([`check_volume`], [`check_images`],
 //! [`check_calibration`], [`check_labels`]); [`assemble_study`] checks them together (equal
-//! frame counts, image size against calibration, labels on the CT grid) and gives the
+//! frame counts and numbers, image size against calibration, labels on the CT grid) and gives the
 //! [`StudyFile`] to write, with paths relative to the folder of the file it will be written
 //! to. Nothing here knows about the UI: the app's "New study" window and `biplane new-study`
 //! both call it.
@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use glam::DVec3;
 
 use super::calibration::load_calibration;
-use super::frames::open_frames;
+use super::frames::{ViewFrames, check_view_count, check_views_pair, open_frames};
 use super::labels::load_labels;
 use super::project_file::relative_to;
 use super::study_file::{
@@ -25,7 +25,7 @@ use super::study_file::{
 };
 use super::volume::load_volume;
 use crate::error::LoadError;
-use crate::model::{Camera, Volume};
+use crate::model::{Camera, Volume, XraySequence};
 
 /// One view's parts.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -109,15 +109,21 @@ fn summary(v: &Volume) -> VolumeSummary {
 
 /// Opens the frames at `path` and checks that there is at least one and that the first decodes.
 pub fn check_images(path: &Path) -> Result<ImagesSummary, LoadError> {
+    let seq = open_checked_frames(path)?;
+    Ok(ImagesSummary {
+        frames: seq.len(),
+        size: seq.size(),
+    })
+}
+
+/// The frames at `path`, with at least one and a first that decodes.
+fn open_checked_frames(path: &Path) -> Result<XraySequence, LoadError> {
     let seq = open_frames(path)?;
     if seq.is_empty() {
         return Err(LoadError::format(path, "holds no frames"));
     }
     seq.frame(0)?;
-    Ok(ImagesSummary {
-        frames: seq.len(),
-        size: seq.size(),
-    })
+    Ok(seq)
 }
 
 /// Loads the calibration at `path` (format sniffed) for images of `image_size` px when known:
@@ -257,33 +263,14 @@ pub fn assemble_study(parts: &StudyParts, out: &Path) -> Result<StudyFile, LoadE
         ));
     }
 
-    if parts.views.len() < 2 {
-        return Err(LoadError::format(
-            out,
-            format!(
-                "a biplane study needs two views, {} given",
-                parts.views.len()
-            ),
-        ));
-    }
+    let names: Vec<&str> = parts.views.iter().map(|v| v.name.as_str()).collect();
+    check_view_count(out, &names)?;
     let mut views = Vec::new();
-    let mut first: Option<(&str, usize)> = None;
+    let mut sequences = Vec::new();
     for v in &parts.views {
-        let images = check_images(&v.images)?;
-        check_calibration(&v.calibration, Some(images.size))?;
-        match first {
-            Some((name, frames)) if frames != images.frames => {
-                return Err(LoadError::format(
-                    &v.images,
-                    format!(
-                        "view {} has {} frames but view {name} has {frames}: the views must have the same number",
-                        v.name, images.frames
-                    ),
-                ));
-            }
-            None => first = Some((v.name.as_str(), images.frames)),
-            _ => {}
-        }
+        let images = open_checked_frames(&v.images)?;
+        check_calibration(&v.calibration, Some(images.size()))?;
+        sequences.push(images);
         if !v.time_offset_s.is_finite() {
             return Err(LoadError::format(
                 &v.images,
@@ -310,6 +297,17 @@ pub fn assemble_study(parts: &StudyParts, out: &Path) -> Result<StudyFile, LoadE
             },
         });
     }
+    let frames: Vec<ViewFrames<'_>> = parts
+        .views
+        .iter()
+        .zip(&sequences)
+        .map(|(v, frames)| ViewFrames {
+            name: &v.name,
+            path: &v.images,
+            frames,
+        })
+        .collect();
+    check_views_pair(out, &frames)?;
     Ok(StudyFile {
         format: STUDY_FORMAT.to_string(),
         name: if parts.name.trim().is_empty() {

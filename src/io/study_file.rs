@@ -9,7 +9,7 @@ use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
 
 use super::calibration::{CalibrationFormat, load_calibration};
-use super::frames::open_frames;
+use super::frames::{ViewFrames, check_view_count, check_views_pair, open_frames};
 use super::labels::load_labels;
 use super::volume::load_volume;
 use crate::error::LoadError;
@@ -156,10 +156,8 @@ pub fn parse_study_file(path: &Path, text: &str) -> Result<StudyFile, LoadError>
             ),
         ));
     }
-    if file.views.is_empty() {
-        return Err(LoadError::format(path, "the study has no views"));
-    }
     let mut names: Vec<&str> = file.views.iter().map(|v| v.name.as_str()).collect();
+    check_view_count(path, &names)?;
     names.sort_unstable();
     if names.windows(2).any(|w| w[0].eq_ignore_ascii_case(w[1])) {
         return Err(LoadError::format(path, "two views have the same name"));
@@ -175,6 +173,7 @@ pub fn load_study(path: &Path) -> Result<Study, LoadError> {
     let text = std::fs::read_to_string(path).map_err(|e| LoadError::read(path, e))?;
     let file = parse_study_file(path, &text)?;
     let base = path.parent().unwrap_or(Path::new("."));
+    let views = load_views(path, base, &file.views)?;
     let ct = file
         .ct
         .as_ref()
@@ -210,11 +209,6 @@ pub fn load_study(path: &Path) -> Result<Study, LoadError> {
             data: BoneData::Volume(v),
         });
     }
-    let views = file
-        .views
-        .iter()
-        .map(|v| load_view(path, base, v))
-        .collect::<Result<_, _>>()?;
     Ok(Study {
         name: file.name,
         frame_rate_hz: file.frame_rate_hz,
@@ -225,6 +219,22 @@ pub fn load_study(path: &Path) -> Result<Study, LoadError> {
         source: Some(path.to_path_buf()),
         landmarks: file.landmarks.as_ref().map(|l| base.join(l)),
     })
+}
+
+/// Loads the views `entries` of the study file `study_path` and checks that their frames pair
+/// up ([`check_views_pair`]).
+fn load_views(
+    study_path: &Path,
+    base: &Path,
+    entries: &[ViewEntry],
+) -> Result<Vec<View>, LoadError> {
+    let views: Vec<View> = entries
+        .iter()
+        .map(|v| load_view(study_path, base, v))
+        .collect::<Result<_, _>>()?;
+    let folders: Vec<PathBuf> = entries.iter().map(|e| base.join(&e.images)).collect();
+    check_views_pair(study_path, &ViewFrames::of(&views, &folders))?;
+    Ok(views)
 }
 
 /// Loads one view: its frames, then its camera, and checks that the two agree on the size.
@@ -287,6 +297,64 @@ pub fn write_study_file(path: &Path, file: &StudyFile) -> Result<(), LoadError> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::io::frames::write_test_frames;
+
+    /// Writes `study.json` into `dir` with `views` (name, image folder), each with an inline
+    /// camera for 4x2 px images, and no bones.
+    fn views_study(dir: &Path, views: &[(&str, &str)]) -> PathBuf {
+        let camera = r#"{"width": 4, "height": 2, "K": [[10,0,1.5],[0,10,0.5],[0,0,1]],
+            "R": [[1,0,0],[0,1,0],[0,0,1]], "t": [0,0,100]}"#;
+        let views: Vec<String> = views
+            .iter()
+            .map(|(name, images)| {
+                format!(r#"{{"name": "{name}", "images": "{images}", "camera": {camera}}}"#)
+            })
+            .collect();
+        let text = format!(
+            r#"{{"format": "biplane-study/1", "name": "t", "frame_rate_hz": 10,
+                "views": [{}]}}"#,
+            views.join(", ")
+        );
+        let path = dir.join("study.json");
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+
+    #[test]
+    fn views_whose_frames_do_not_pair_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let (ap, lat) = (dir.path().join("ap"), dir.path().join("lat"));
+        write_test_frames(&ap, &["ap_0001.png", "ap_0002.png", "ap_0003.png"]);
+        write_test_frames(&lat, &["lat_0001.png", "lat_0003.png"]);
+        let path = views_study(dir.path(), &[("AP", "ap"), ("LAT", "lat")]);
+        let err = load_study(&path).unwrap_err().to_string();
+        assert!(
+            err.contains("study.json")
+                && err.contains("view LAT")
+                && err.contains("no frame numbered 2"),
+            "{err}"
+        );
+        write_test_frames(&lat, &["lat_0002.png"]);
+        assert_eq!(load_study(&path).unwrap().frame_count(), 3);
+        write_test_frames(&lat, &["lat_0004.png"]);
+        let err = load_study(&path).unwrap_err().to_string();
+        assert!(
+            err.contains("view LAT") && err.contains("has 4 frames") && err.contains("view AP"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_single_view_is_refused_naming_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        write_test_frames(&dir.path().join("ap"), &["ap_0001.png"]);
+        let path = views_study(dir.path(), &[("AP", "ap")]);
+        let err = load_study(&path).unwrap_err().to_string();
+        assert!(
+            err.contains("study.json") && err.contains("one view (AP)"),
+            "{err}"
+        );
+    }
 
     const EXAMPLE: &str = r#"{"format": "biplane-study/1", "name": "trial 1", "frame_rate_hz": 12.5,
      "ct": {"path": "ct.nii.gz"},

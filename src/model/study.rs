@@ -50,7 +50,8 @@ pub struct Study {
     pub labels: Option<BoneLabels>,
     /// The bones.
     pub bones: Vec<Bone>,
-    /// The views (two for a biplane study).
+    /// The views: two for a biplane study, more for a multi-plane one (the loaders refuse
+    /// fewer than two).
     pub views: Vec<View>,
     /// The file the study was read from, if any.
     pub source: Option<PathBuf>,
@@ -59,7 +60,9 @@ pub struct Study {
 }
 
 impl Study {
-    /// Number of frames every view has (the smallest view's count).
+    /// Number of frames every view has. The loaders refuse views with different counts
+    /// ([`crate::io::frames::check_views_pair`]); for a study built in memory that breaks
+    /// this, the smallest view's count.
     pub fn frame_count(&self) -> usize {
         self.views.iter().map(|v| v.images.len()).min().unwrap_or(0)
     }

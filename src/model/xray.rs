@@ -38,6 +38,12 @@ pub trait FrameSource: Send + Sync {
     fn load(&self, index: usize) -> Result<XrayFrame, LoadError>;
     /// A human-readable name of frame `index` (its file, or file and frame number).
     fn describe(&self, index: usize) -> String;
+    /// The number each frame carries in its file name, in frame order, when the frames are a
+    /// numbered sequence (every name holds a number, rising from frame to frame); `None`
+    /// otherwise, and for sources without file names.
+    fn frame_numbers(&self) -> Option<Vec<u64>> {
+        None
+    }
 }
 
 /// Frames decoded once and kept in memory (the source for tests and generated data).
@@ -106,6 +112,11 @@ impl XraySequence {
     /// Name of frame `index` for messages.
     pub fn describe(&self, index: usize) -> String {
         self.source.describe(index)
+    }
+
+    /// The frames' numbers from their file names (see [`FrameSource::frame_numbers`]).
+    pub fn frame_numbers(&self) -> Option<Vec<u64>> {
+        self.source.frame_numbers()
     }
 
     /// Number of frames currently decoded in the cache.
