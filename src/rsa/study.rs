@@ -21,12 +21,13 @@ pub fn beam_crossing(cams: [&Camera; 2]) -> Option<DVec3> {
     a.closest_approach(&b).map(|(x, _)| x)
 }
 
-/// The two cameras of a biplane study (views 0 and 1).
+/// The two cameras of a biplane study (views 0 and 1). RSA pairs beads between exactly two
+/// views: a study of more (multi-plane) is refused rather than read through two of them.
 pub fn study_cameras(study: &Study) -> Result<[&Camera; 2], RsaError> {
     match study.views.as_slice() {
-        [a, b, ..] => Ok([&a.camera, &b.camera]),
+        [a, b] => Ok([&a.camera, &b.camera]),
         _ => Err(RsaError::Setup(format!(
-            "RSA needs two views; the study has {}",
+            "RSA pairs the beads of exactly two views; the study has {}",
             study.views.len()
         ))),
     }
@@ -34,12 +35,25 @@ pub fn study_cameras(study: &Study) -> Result<[&Camera; 2], RsaError> {
 
 /// The diameter (px) of a bead `bead_mm` across in each view, at the beams' crossing.
 pub fn bead_diameters_px(cams: [&Camera; 2], bead_mm: f64) -> Result<[f64; 2], RsaError> {
+    let d = bead_diameters_in_views(&cams, bead_mm)?;
+    Ok([d[0], d[1]])
+}
+
+/// The diameter (px) of a bead `bead_mm` across in each of `cams` (two or more), at the
+/// crossing of the first two views' central rays.
+pub fn bead_diameters_in_views(cams: &[&Camera], bead_mm: f64) -> Result<Vec<f64>, RsaError> {
     let bad =
-        || RsaError::Setup("the views' central rays do not cross in front of both sources".into());
-    let at = beam_crossing(cams).ok_or_else(bad)?;
-    let a = bead_diameter_px(cams[0], bead_mm, at).ok_or_else(bad)?;
-    let b = bead_diameter_px(cams[1], bead_mm, at).ok_or_else(bad)?;
-    Ok([a, b])
+        || RsaError::Setup("the views' central rays do not cross in front of every source".into());
+    let [a, b, ..] = cams else {
+        return Err(RsaError::Setup(format!(
+            "bead sizes need two views, {} given",
+            cams.len()
+        )));
+    };
+    let at = beam_crossing([a, b]).ok_or_else(bad)?;
+    cams.iter()
+        .map(|c| bead_diameter_px(c, bead_mm, at).ok_or_else(bad))
+        .collect()
 }
 
 /// The layouts of `bones` from the beads in the study's CT, each bead assigned to a bone by
@@ -166,4 +180,63 @@ pub fn observe_frames(
         progress(out.len(), total);
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::xray::InMemoryFrames;
+    use crate::model::{View, XraySequence};
+    use glam::DMat3;
+
+    /// A 256 px camera 900 mm from the origin looking along `forward`, focal `f` px.
+    fn camera(forward: DVec3, f: f64) -> Camera {
+        let z = forward.normalize();
+        let x = DVec3::Z.cross(z).normalize();
+        let r = DMat3::from_cols(x, z.cross(x), z).transpose();
+        let k = DMat3::from_cols(
+            DVec3::new(f, 0.0, 0.0),
+            DVec3::new(0.0, f, 0.0),
+            DVec3::new(127.5, 127.5, 1.0),
+        );
+        Camera::new(k, r, -(r * (-z * 900.0)), 256, 256).unwrap()
+    }
+
+    #[test]
+    fn bead_sizes_come_for_every_view_and_rsa_wants_exactly_two() {
+        let cams = [
+            camera(DVec3::Y, 1400.0),
+            camera(DVec3::X, 1400.0),
+            camera(DVec3::X + DVec3::Y, 2800.0),
+        ];
+        // The first two central rays cross at the origin, 900 mm from every source.
+        let d = bead_diameters_in_views(&cams.each_ref(), 1.0).unwrap();
+        assert_eq!(d.len(), 3);
+        assert!((d[0] - 1400.0 / 900.0).abs() < 1e-9, "{d:?}");
+        assert!((d[2] - 2.0 * d[1]).abs() < 1e-9, "{d:?}");
+        let study = Study {
+            name: "three views".into(),
+            frame_rate_hz: 10.0,
+            ct: None,
+            labels: None,
+            bones: Vec::new(),
+            views: cams
+                .iter()
+                .enumerate()
+                .map(|(i, &camera)| View {
+                    name: format!("view{i}"),
+                    camera,
+                    time_offset_s: 0.0,
+                    images: XraySequence::new(Box::new(InMemoryFrames(Vec::new())), 1),
+                })
+                .collect(),
+            source: None,
+            landmarks: None,
+        };
+        let err = study_cameras(&study).unwrap_err().to_string();
+        assert!(
+            err.contains("exactly two views") && err.contains("has 3"),
+            "{err}"
+        );
+    }
 }

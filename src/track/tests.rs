@@ -330,6 +330,42 @@ fn tracker_follows_motion_with_a_delayed_lat_view() {
     }
 }
 
+/// Three calibrated views (multi-plane) are tracked like two: the third, oblique and exposed
+/// between the others, takes part in every frame.
+#[test]
+fn tracker_follows_motion_in_three_views() {
+    use crate::model::xray::InMemoryFrames;
+    use crate::model::{View, XraySequence};
+    use std::collections::BTreeMap;
+
+    let model = bone();
+    let [ap, lat] = cameras();
+    let oblique = {
+        let z = DVec3::new(1.0, 1.0, 0.3).normalize();
+        let x = DVec3::Z.cross(z).normalize();
+        let r = DMat3::from_cols(x, z.cross(x), z).transpose();
+        Camera::new(ap.k, r, -(r * (-z * 900.0)), 256, 256).unwrap()
+    };
+    let views = [(ap, 0.0), (lat, 0.04), (oblique, 0.02)]
+        .into_iter()
+        .enumerate()
+        .map(|(i, (camera, offset))| {
+            let frames = (0..4)
+                .map(|f| xray_frame(&model, &moving(&model, f as f64 / 12.5 + offset), &camera))
+                .collect();
+            View {
+                name: format!("view{i}"),
+                camera,
+                time_offset_s: offset,
+                images: XraySequence::new(Box::new(InMemoryFrames(frames)), 4),
+            }
+        })
+        .collect();
+    let study = study_of("three views", views);
+    let models = BTreeMap::from([("bone".to_string(), model)]);
+    track_the_moving_bone(&study, &models, &two_levels());
+}
+
 /// Tracks `moving` over frames 0-3 of `study` from its true pose and checks every frame.
 fn track_the_moving_bone(
     study: &crate::model::Study,

@@ -28,7 +28,7 @@ use crate::drr::{BoneModel, BoneModelOptions, DrrRenderer};
 use glam::{DVec2, DVec3};
 
 use crate::model::{BoneData, Pose, Study, XrayFrame};
-use crate::rsa::study::bead_diameters_px;
+use crate::rsa::study::bead_diameters_in_views;
 use crate::rsa::{
     CtBeadSettings, DetectSettings, detect_beads, find_ct_beads, inpaint_ct, inpaint_frame,
     inpaint_radius_px,
@@ -109,9 +109,9 @@ pub struct TrackContext<'a> {
     pub settings: &'a RegistrationSettings,
     /// X-ray pre-processing.
     pub preprocess: PreprocessOptions,
-    /// When beads are to be filled in the frames: their diameter (px) per view and how many
-    /// the CT holds.
-    beads: Option<([f64; 2], usize)>,
+    /// When beads are to be filled in the frames: their diameter (px) in each view and how
+    /// many the CT holds.
+    beads: Option<(Vec<f64>, usize)>,
 }
 
 impl<'a> TrackContext<'a> {
@@ -129,14 +129,11 @@ impl<'a> TrackContext<'a> {
             }
             _ => 0,
         };
-        let beads = match study.views.as_slice() {
-            [a, b, ..] if in_ct > 0 => {
-                bead_diameters_px([&a.camera, &b.camera], preprocess.bead_mm)
-                    .ok()
-                    .map(|px| (px, in_ct))
-            }
-            _ => None,
-        };
+        let cams: Vec<_> = study.views.iter().map(|v| &v.camera).collect();
+        let beads = (in_ct > 0)
+            .then(|| bead_diameters_in_views(&cams, preprocess.bead_mm).ok())
+            .flatten()
+            .map(|px| (px, in_ct));
         Self {
             study,
             models,
@@ -163,8 +160,8 @@ pub fn load_frame(ctx: &TrackContext<'_>, frame: usize) -> Result<Vec<Preprocess
         .enumerate()
         .map(|(i, v)| {
             let mut f = v.images.frame(frame)?;
-            if let Some((px, count)) = ctx.beads {
-                remove_beads(std::sync::Arc::make_mut(&mut f), px[i.min(1)], count);
+            if let Some((px, count)) = &ctx.beads {
+                remove_beads(std::sync::Arc::make_mut(&mut f), px[i], *count);
             }
             Ok(Preprocessed::new(&f, levels, &ctx.preprocess))
         })
