@@ -202,3 +202,21 @@ pub fn format_info(report: &InfoReport) -> String {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::image_sequence::write_png16;
+
+    #[test]
+    fn a_folder_whose_first_image_is_corrupt_reports_that_image() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("f1.png"), b"\x89PNG\r\n\x1a\n cut short").unwrap();
+        write_png16(&dir.path().join("f2.png"), 2, 1, &[1, 2]).unwrap();
+        let err = info(dir.path()).unwrap_err().to_string();
+        assert!(
+            err.contains("f1.png") && err.contains("PNG") && !err.contains("DICOM"),
+            "{err}"
+        );
+    }
+}

@@ -33,7 +33,8 @@ pub fn open_study(path: &Path) -> Result<Study, LoadError> {
 }
 
 /// Opens `path`: `.json` -> study, `.cfg` -> Autoscoper trial, a folder with TIFF/PNG files ->
-/// image sequence, another folder -> DICOM series, `.dcm` -> multi-frame X-ray if it has more
+/// image sequence (a first image that does not read is that image's error), another folder ->
+/// DICOM series, `.dcm` -> multi-frame X-ray if it has more
 /// than one frame else a volume, other files -> volume by extension.
 pub fn open_path(path: &Path) -> Result<Opened, LoadError> {
     let name = path
@@ -44,13 +45,15 @@ pub fn open_path(path: &Path) -> Result<Opened, LoadError> {
         return open_study(path).map(|s| Opened::Study(Box::new(s)));
     }
     if path.is_dir() {
-        return match image_sequence::ImageFolder::open(path) {
-            Ok(folder) => Ok(Opened::Frames(XraySequence::new(
-                Box::new(folder),
-                DEFAULT_CACHE_FRAMES,
-            ))),
-            Err(_) => volume::load_volume(path, None).map(Opened::Volume),
-        };
+        let images = image_sequence::list_images(path)?;
+        if images.is_empty() {
+            return volume::load_volume(path, None).map(Opened::Volume);
+        }
+        let folder = image_sequence::ImageFolder::from_files(path, images)?;
+        return Ok(Opened::Frames(XraySequence::new(
+            Box::new(folder),
+            DEFAULT_CACHE_FRAMES,
+        )));
     }
     if name.ends_with(".dcm") {
         let seq = frames::open_frames(path)?;

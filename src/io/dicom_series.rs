@@ -15,7 +15,9 @@
 //! the DICOM Part 10 marker `DICM` at byte 128. Other files (notes, thumbnails, files without
 //! a preamble) are skipped silently, and so is a `DICOMDIR` (Media Storage Directory Storage),
 //! which indexes a series but holds no slice. A file that has the marker but cannot be parsed
-//! or decoded is an error naming it: it is most likely a slice that was cut short.
+//! or decoded is an error naming it: it is most likely a slice that was cut short; so is a
+//! `.dcm` file without the marker (cut short or overwritten at the start), which would
+//! otherwise leave its slice out unsaid.
 
 use std::fs::File;
 use std::io::Read;
@@ -29,6 +31,7 @@ use glam::{DMat4, DVec3};
 use rayon::prelude::*;
 
 use crate::error::LoadError;
+use crate::io::frames::has_dcm_extension;
 use crate::model::Volume;
 use crate::model::volume::checked_voxel_count;
 
@@ -120,6 +123,12 @@ fn read_headers(dir: &Path) -> Result<Vec<SliceHeader>, LoadError> {
     let mut slices = Vec::new();
     for path in files {
         if !has_dicm_marker(&path)? {
+            if has_dcm_extension(&path) {
+                return Err(LoadError::format(
+                    &path,
+                    "not a DICOM Part 10 file (no DICM marker at byte 128): truncated or corrupt?",
+                ));
+            }
             continue;
         }
         let obj = OpenFileOptions::new()
@@ -543,6 +552,17 @@ mod tests {
             load_dicom_series(&missing),
             Err(LoadError::Read { .. })
         ));
+    }
+
+    #[test]
+    fn a_dcm_file_cut_before_its_marker_is_reported_not_skipped() {
+        let slices = [0.0, 1.0, 2.0].map(|z| Slice::new(z, 4, 4));
+        let dir = series(&slices);
+        let first = dir.path().join("slice0.dcm");
+        let bytes = std::fs::read(&first).unwrap();
+        std::fs::write(&first, &bytes[..100]).unwrap();
+        let msg = reason(load_dicom_series(dir.path()).unwrap_err());
+        assert!(msg.contains("slice0.dcm") && msg.contains("DICM"), "{msg}");
     }
 
     #[test]
