@@ -102,7 +102,7 @@ enum Command {
     },
     /// Write a demo study: a simulated arm phantom filmed by a biplane C-arm, with truth.
     Demo {
-        /// Output folder.
+        /// Output folder: new, empty, or an earlier demo's (any other is refused).
         #[arg(long)]
         out: PathBuf,
         /// phantom-rotation or plri-dislocation.

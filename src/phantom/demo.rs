@@ -4,6 +4,8 @@
 //! - `study.json` (cameras inline, AP at 0 s, LAT 40 ms later), `ct.nii.gz` (int16 HU),
 //!   `labels.nii.gz` (humerus 1, radius 2, ulna 3), `ap/ap_NNNN.png`, `lat/lat_NNNN.png`
 //!   (12-bit values in 16-bit PNGs);
+//! - `.biplane-demo` ([`DEMO_MARKER`]), written first: it marks the folder as a demo's, which
+//!   is the only non-empty folder `write_demo` writes into (it replaces the PNGs there);
 //! - `truth.csv`: pose CSV, every bone in every frame, CT -> lab at the AP exposure time;
 //! - `beads_ct.csv` (`bead,bone,x_mm,y_mm,z_mm`, CT frame) and `beads_truth.csv`
 //!   (`frame,view,bead,x_mm,y_mm,z_mm`, lab frame at that view's exposure time).
@@ -29,8 +31,16 @@ use crate::io::image_sequence::write_png16;
 use crate::io::nifti::{NiftiDataType, write_nifti};
 use crate::io::pose_csv::{PoseRecord, PoseTable, write_pose_csv};
 use crate::io::study_file::{
-    CameraEntry, LabelsRef, STUDY_FORMAT, StudyFile, ViewEntry, VolumeRef, write_study_file,
+    CameraEntry, LabelsRef, STUDY_FORMAT, StudyFile, ViewEntry, VolumeRef, parse_study_file,
+    write_study_file,
 };
+
+/// The file [`write_demo`] writes first into its folder: a folder holding it is a demo's.
+pub const DEMO_MARKER: &str = ".biplane-demo";
+
+/// The start of every demo study's name; with `truth.csv` beside it, it marks the folders of
+/// demos written before [`DEMO_MARKER`] existed.
+const DEMO_NAME_PREFIX: &str = "Synthetic arm phantom";
 
 /// Voxel size (mm) of the soft tissue's distance grid: the skin is smooth, so linear
 /// interpolation of its distance places it within a few hundredths of a millimetre.
@@ -155,8 +165,9 @@ impl Rig {
 }
 
 /// Films `trial` at `size` with noise and motion from `seed` into the folder `out` (created
-/// if missing; earlier PNGs in its `ap/` and `lat/` are replaced). `progress` gets a message
-/// and the fraction done (0..1). Errors name the file that could not be written.
+/// if missing; earlier PNGs in its `ap/` and `lat/` are replaced). A non-empty `out` that is
+/// not a demo study is refused ([`check_demo_folder`]). `progress` gets a message and the
+/// fraction done (0..1). Errors name the file that could not be written.
 pub fn write_demo(
     out: &Path,
     trial: Trial,
@@ -165,8 +176,15 @@ pub fn write_demo(
     progress: &mut dyn FnMut(&str, f32),
 ) -> Result<DemoSummary, LoadError> {
     let start = Instant::now();
-    let mut files = Vec::new();
+    check_demo_folder(out)?;
     let views = biplane_views(size.image_px()).map_err(|e| LoadError::geometry(out, e))?;
+    let marker = out.join(DEMO_MARKER);
+    std::fs::create_dir_all(out).map_err(|e| LoadError::Write {
+        path: out.to_path_buf(),
+        source: e,
+    })?;
+    write_atomic(&marker, b"biplane demo study\n")?;
+    let mut files = vec![marker];
     for v in &views {
         prepare_image_folder(&out.join(folder(v)))?;
     }
@@ -286,7 +304,7 @@ fn study(trial: Trial, size: DemoSize, seed: u64, views: &[CArmView; 2]) -> Stud
     StudyFile {
         format: STUDY_FORMAT.to_string(),
         name: format!(
-            "Synthetic arm phantom: {} ({size_name}, seed {seed})",
+            "{DEMO_NAME_PREFIX}: {} ({size_name}, seed {seed})",
             trial.name()
         ),
         frame_rate_hz: FRAME_RATE_HZ,
@@ -313,6 +331,40 @@ fn study(trial: Trial, size: DemoSize, seed: u64, views: &[CArmView; 2]) -> Stud
             .collect(),
         landmarks: None,
     }
+}
+
+/// Refuses `out` unless it is missing, empty or a demo study: it holds [`DEMO_MARKER`], or a
+/// `truth.csv` beside a `study.json` whose name is a demo's. The error names the folder.
+pub fn check_demo_folder(out: &Path) -> Result<(), LoadError> {
+    let empty = match std::fs::read_dir(out) {
+        Ok(mut entries) => entries.next().is_none(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => true,
+        Err(e) => return Err(LoadError::read(out, e)),
+    };
+    if empty || is_demo_folder(out) {
+        return Ok(());
+    }
+    Err(LoadError::format(
+        out,
+        format!(
+            "the folder is not empty and holds no demo study (no {DEMO_MARKER}, nor a demo \
+             study.json beside truth.csv); a demo replaces the PNGs of its ap/ and lat/, so \
+             it is only written into an empty or new folder or over an earlier demo"
+        ),
+    ))
+}
+
+/// Whether `dir` holds a demo study (see [`check_demo_folder`]).
+fn is_demo_folder(dir: &Path) -> bool {
+    if dir.join(DEMO_MARKER).is_file() {
+        return true;
+    }
+    let study = dir.join("study.json");
+    let named_demo = std::fs::read_to_string(&study)
+        .ok()
+        .and_then(|text| parse_study_file(&study, &text).ok())
+        .is_some_and(|f| f.name.starts_with(DEMO_NAME_PREFIX));
+    named_demo && dir.join("truth.csv").is_file()
 }
 
 /// The image folder (and file prefix) of a view: its name in lower case.
@@ -371,5 +423,63 @@ impl CsvOut {
             .map_err(|e| LoadError::format(&self.path, format!("cannot format the table: {e}")))?;
         write_atomic(&self.path, &bytes)?;
         Ok(self.path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_folder_that_is_not_a_demo_is_refused_and_left_alone() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("my-study");
+        let frame = out.join("ap").join("ap_0000.png");
+        std::fs::create_dir_all(out.join("ap")).unwrap();
+        write_png16(&frame, 2, 1, &[1, 2]).unwrap();
+        let err = write_demo(
+            &out,
+            Trial::PhantomRotation,
+            DemoSize::Small,
+            1,
+            &mut |_, _| {},
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("my-study") && err.contains("not empty") && err.contains("no demo"),
+            "{err}"
+        );
+        assert!(frame.is_file() && !out.join(DEMO_MARKER).exists());
+
+        // A study.json that is not a demo's, beside a truth.csv, is no demo either.
+        std::fs::write(out.join("truth.csv"), "frame\n").unwrap();
+        let mut file = study(Trial::PhantomRotation, DemoSize::Small, 1, &views());
+        file.name = "patient 12".into();
+        write_study_file(&out.join("study.json"), &file).unwrap();
+        assert!(check_demo_folder(&out).is_err());
+    }
+
+    #[test]
+    fn empty_missing_and_earlier_demo_folders_are_accepted() {
+        let dir = tempfile::tempdir().unwrap();
+        assert!(check_demo_folder(dir.path()).is_ok());
+        assert!(check_demo_folder(&dir.path().join("new")).is_ok());
+        // A demo written before the marker: its study.json names a demo and truth.csv is there.
+        let file = study(Trial::PhantomRotation, DemoSize::Small, 1, &views());
+        write_study_file(&dir.path().join("study.json"), &file).unwrap();
+        assert!(check_demo_folder(dir.path()).is_err());
+        std::fs::write(dir.path().join("truth.csv"), "frame\n").unwrap();
+        assert!(check_demo_folder(dir.path()).is_ok());
+        let marked = dir.path().join("marked");
+        std::fs::create_dir(&marked).unwrap();
+        std::fs::write(marked.join("ct.nii.gz"), "partial").unwrap();
+        assert!(check_demo_folder(&marked).is_err());
+        std::fs::write(marked.join(DEMO_MARKER), "").unwrap();
+        assert!(check_demo_folder(&marked).is_ok());
+    }
+
+    fn views() -> [CArmView; 2] {
+        biplane_views(DemoSize::Small.image_px()).unwrap()
     }
 }
