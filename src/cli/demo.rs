@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::error::LoadError;
+use crate::phantom::demo::mark_demo_folder;
 use crate::phantom::{DemoSize, DemoSummary, Trial, write_demo};
 
 /// The file written last into a cached demo folder: its presence means the folder is complete.
@@ -53,10 +54,8 @@ pub fn cached_demo(
     if dir.join(COMPLETE_MARKER).is_file() && study.is_file() {
         return Ok(study);
     }
-    std::fs::create_dir_all(&dir).map_err(|e| LoadError::Write {
-        path: dir.clone(),
-        source: e,
-    })?;
+    // The folder is the cache's own: what an interrupted generation left there is replaced.
+    mark_demo_folder(&dir)?;
     let summary = write_demo(&dir, trial, size, 1, progress)?;
     crate::io::atomic::write_atomic(&dir.join(COMPLETE_MARKER), b"complete\n")?;
     Ok(summary.study_file)

@@ -178,13 +178,7 @@ pub fn write_demo(
     let start = Instant::now();
     check_demo_folder(out)?;
     let views = biplane_views(size.image_px()).map_err(|e| LoadError::geometry(out, e))?;
-    let marker = out.join(DEMO_MARKER);
-    std::fs::create_dir_all(out).map_err(|e| LoadError::Write {
-        path: out.to_path_buf(),
-        source: e,
-    })?;
-    write_atomic(&marker, b"biplane demo study\n")?;
-    let mut files = vec![marker];
+    let mut files = vec![mark_demo_folder(out)?];
     for v in &views {
         prepare_image_folder(&out.join(folder(v)))?;
     }
@@ -354,6 +348,18 @@ pub fn check_demo_folder(out: &Path) -> Result<(), LoadError> {
     ))
 }
 
+/// Creates `dir` if needed and writes [`DEMO_MARKER`] into it, so that [`write_demo`] takes it
+/// for a demo's folder from now on; returns the marker's path.
+pub fn mark_demo_folder(dir: &Path) -> Result<PathBuf, LoadError> {
+    std::fs::create_dir_all(dir).map_err(|e| LoadError::Write {
+        path: dir.to_path_buf(),
+        source: e,
+    })?;
+    let marker = dir.join(DEMO_MARKER);
+    write_atomic(&marker, b"biplane demo study\n")?;
+    Ok(marker)
+}
+
 /// Whether `dir` holds a demo study (see [`check_demo_folder`]).
 fn is_demo_folder(dir: &Path) -> bool {
     if dir.join(DEMO_MARKER).is_file() {
@@ -475,7 +481,8 @@ mod tests {
         std::fs::create_dir(&marked).unwrap();
         std::fs::write(marked.join("ct.nii.gz"), "partial").unwrap();
         assert!(check_demo_folder(&marked).is_err());
-        std::fs::write(marked.join(DEMO_MARKER), "").unwrap();
+        // What an interrupted generation leaves in the demo cache, once the cache marks it.
+        mark_demo_folder(&marked).unwrap();
         assert!(check_demo_folder(&marked).is_ok());
     }
 
