@@ -522,17 +522,19 @@ fn registration_settings(
     study: &Path,
     file: Option<&Path>,
 ) -> anyhow::Result<RegistrationSettings> {
-    let width = biplane::cli::open::open_study(study)?
-        .views
-        .first()
-        .map_or(1024, |v| v.camera.width);
+    let opened = biplane::cli::open::open_study(study)?;
+    let width = opened.views.first().map_or(1024, |v| v.camera.width);
     let defaults = RegistrationSettings::for_image_width(width);
-    match file {
-        Some(f) => read_json(f, "registration settings", |text| {
-            RegistrationSettings::from_json_over(text, &defaults)
-        }),
-        None => Ok(defaults),
+    let Some(f) = file else {
+        return Ok(defaults);
+    };
+    let settings = read_json(f, "registration settings", |text| {
+        RegistrationSettings::from_json_over(text, &defaults)
+    })?;
+    if let Some(problem) = track::study_settings_problem(&opened, &settings) {
+        anyhow::bail!("{}: {problem}", f.display());
     }
+    Ok(settings)
 }
 
 /// The pre-processing options from a JSON file, or the defaults.
