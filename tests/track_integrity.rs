@@ -314,13 +314,24 @@ fn killed_runs_resume_to_a_complete_unique_table() {
     let seed = truth_rows(&[0], &BONES);
     write_pose_csv(&out, &seed).unwrap();
     let everything = all_pairs(0..=LAST, &BONES);
+    // How long one whole run takes here (shared machines vary): kills are drawn within half
+    // of it, so that some land before the first row and most after some rows.
+    let started = Instant::now();
+    assert!(
+        track_command(&out, &BONES, LAST)
+            .status()
+            .unwrap()
+            .success()
+    );
+    let whole = started.elapsed().as_secs_f64();
+    assert_eq!(pairs(&out), everything);
+    write_pose_csv(&out, &seed).unwrap();
     let mut rng = Rng::new(27);
     let (mut kills, mut completed, mut mid_frame, mut progressed) = (0, 0, 0, 0);
-    let started = Instant::now();
-    while kills < 20 && started.elapsed() < Duration::from_secs(600) {
+    while kills < 20 && started.elapsed().as_secs_f64() < 600.0 + 20.0 * whole {
         let before = complete_lines(&out);
         let mut child = track_command(&out, &BONES, LAST).spawn().unwrap();
-        std::thread::sleep(Duration::from_secs_f64(rng.range(0.0, 4.0)));
+        std::thread::sleep(Duration::from_secs_f64(rng.range(0.0, whole / 2.0)));
         let finished = child.try_wait().unwrap().is_some();
         if !finished {
             child.kill().unwrap();
@@ -333,7 +344,7 @@ fn killed_runs_resume_to_a_complete_unique_table() {
             "kill {kills}: earlier rows changed"
         );
         let got = pairs_in(&complete_lines(&out));
-        progressed += usize::from(got.len() > pairs_in(&before).len());
+        progressed += usize::from(!finished && got.len() > pairs_in(&before).len());
         // A frame's rows go out in one write: a frame is all there or not at all.
         let frames: BTreeSet<usize> = got.iter().map(|(f, _)| *f).collect();
         for f in frames {
@@ -346,7 +357,7 @@ fn killed_runs_resume_to_a_complete_unique_table() {
             write_pose_csv(&out, &seed).unwrap();
         }
     }
-    assert!(kills >= 20, "only {kills} kills in 10 minutes");
+    assert!(kills >= 20, "only {kills} kills in the time allowed");
     assert!(
         progressed >= 5,
         "only {progressed} runs wrote rows before their kill"
@@ -361,7 +372,7 @@ fn killed_runs_resume_to_a_complete_unique_table() {
     assert_eq!(pairs_in(&complete_lines(&out)), everything);
     println!(
         "{kills} kills ({progressed} runs wrote rows first), {completed} runs ended before \
-         their kill, {:.0} s",
+         their kill, {:.0} s (one whole run {whole:.1} s)",
         started.elapsed().as_secs_f64()
     );
 }
