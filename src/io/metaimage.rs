@@ -24,6 +24,7 @@ use std::path::Path;
 use flate2::read::ZlibDecoder;
 use glam::{DMat3, DMat4, DVec3};
 
+use super::raw_voxels::{Scalar, read_voxels};
 use crate::error::LoadError;
 use crate::model::Volume;
 use crate::model::volume::checked_voxel_count;
@@ -38,33 +39,7 @@ const MAX_HEADER_LINES: usize = 1000;
 pub fn load_metaimage(path: &Path) -> Result<Volume, LoadError> {
     let mut reader = BufReader::new(File::open(path).map_err(|e| LoadError::read(path, e))?);
     let header = read_header(path, &mut reader)?;
-    let dims = header.dims;
-    let count = checked_voxel_count(dims).map_err(|e| LoadError::volume_size(path, e))?;
-    let raw_len = count * header.element.bytes();
-    let mut raw = match &header.data_file {
-        DataFile::Local => read_data(path, reader, raw_len, header.compressed)?,
-        DataFile::Named(name) => {
-            let data_path = path.parent().unwrap_or(Path::new("")).join(name);
-            let mut file = File::open(&data_path).map_err(|e| LoadError::read(&data_path, e))?;
-            let seek = match header.header_size {
-                // -1 means the data are the last bytes of the file (only without compression).
-                -1 if !header.compressed => SeekFrom::End(-(raw_len as i64)),
-                skip if skip >= 0 => SeekFrom::Start(skip as u64),
-                other => {
-                    return Err(LoadError::format(path, format!("bad HeaderSize {other}")));
-                }
-            };
-            file.seek(seek).map_err(|_| {
-                LoadError::format(&data_path, "file is shorter than the header declares")
-            })?;
-            read_data(&data_path, BufReader::new(file), raw_len, header.compressed)?
-        }
-    };
-    if header.msb {
-        let size = header.element.bytes();
-        raw.chunks_exact_mut(size).for_each(<[u8]>::reverse);
-    }
-    let data = header.element.decode_le(&raw);
+    let count = checked_voxel_count(header.dims).map_err(|e| LoadError::volume_size(path, e))?;
     let affine = DMat4::from_mat3_translation(
         header.direction * DMat3::from_diagonal(header.spacing),
         header.offset,
@@ -75,7 +50,38 @@ pub fn load_metaimage(path: &Path) -> Result<Volume, LoadError> {
             "TransformMatrix and ElementSpacing give a singular grid",
         ));
     }
-    Volume::from_affine(dims, affine, data).map_err(|e| LoadError::volume_size(path, e))
+    let data = match &header.data_file {
+        DataFile::Local => read_data(path, reader, count, &header)?,
+        DataFile::Named(name) => {
+            let data_path = path.parent().unwrap_or(Path::new("")).join(name);
+            let file = open_data_file(path, &data_path, count, &header)?;
+            read_data(&data_path, BufReader::new(file), count, &header)?
+        }
+    };
+    Volume::from_affine(header.dims, affine, data).map_err(|e| LoadError::volume_size(path, e))
+}
+
+/// Opens the separate data file `data_path` of header file `path`, positioned at the first
+/// voxel (after `HeaderSize` bytes, or `count` voxels before the end for `HeaderSize = -1`).
+fn open_data_file(
+    path: &Path,
+    data_path: &Path,
+    count: usize,
+    header: &Header,
+) -> Result<File, LoadError> {
+    let mut file = File::open(data_path).map_err(|e| LoadError::read(data_path, e))?;
+    let raw_len = count.saturating_mul(header.element.bytes());
+    let seek = match header.header_size {
+        // -1 means the data are the last bytes of the file (only without compression).
+        -1 if !header.compressed => SeekFrom::End(-(raw_len as i64)),
+        skip if skip >= 0 => SeekFrom::Start(skip as u64),
+        other => {
+            return Err(LoadError::format(path, format!("bad HeaderSize {other}")));
+        }
+    };
+    file.seek(seek)
+        .map_err(|_| LoadError::format(data_path, "file is shorter than the header declares"))?;
+    Ok(file)
 }
 
 /// Where the voxel data are.
@@ -87,72 +93,26 @@ enum DataFile {
     Named(String),
 }
 
-/// A MetaImage element type.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum ElementType {
-    U8,
-    I8,
-    U16,
-    I16,
-    U32,
-    I32,
-    F32,
-    F64,
-}
-
-impl ElementType {
-    fn parse(name: &str) -> Option<Self> {
-        Some(match name {
-            "MET_UCHAR" => Self::U8,
-            "MET_CHAR" => Self::I8,
-            "MET_USHORT" => Self::U16,
-            "MET_SHORT" => Self::I16,
-            "MET_UINT" => Self::U32,
-            "MET_INT" => Self::I32,
-            "MET_FLOAT" => Self::F32,
-            "MET_DOUBLE" => Self::F64,
-            _ => return None,
-        })
-    }
-
-    fn bytes(self) -> usize {
-        match self {
-            Self::U8 | Self::I8 => 1,
-            Self::U16 | Self::I16 => 2,
-            Self::U32 | Self::I32 | Self::F32 => 4,
-            Self::F64 => 8,
-        }
-    }
-
-    /// Converts little-endian elements to f32 (32-bit integers and doubles round to nearest).
-    fn decode_le(self, raw: &[u8]) -> Vec<f32> {
-        fn each<const N: usize>(raw: &[u8], f: fn([u8; N]) -> f32) -> Vec<f32> {
-            raw.chunks_exact(N)
-                .map(|c| {
-                    let mut a = [0u8; N];
-                    a.copy_from_slice(c);
-                    f(a)
-                })
-                .collect()
-        }
-        match self {
-            Self::U8 => each(raw, |b: [u8; 1]| f32::from(b[0])),
-            Self::I8 => each(raw, |b| f32::from(i8::from_le_bytes(b))),
-            Self::U16 => each(raw, |b| f32::from(u16::from_le_bytes(b))),
-            Self::I16 => each(raw, |b| f32::from(i16::from_le_bytes(b))),
-            Self::U32 => each(raw, |b| u32::from_le_bytes(b) as f32),
-            Self::I32 => each(raw, |b| i32::from_le_bytes(b) as f32),
-            Self::F32 => each(raw, f32::from_le_bytes),
-            Self::F64 => each(raw, |b| f64::from_le_bytes(b) as f32),
-        }
-    }
+/// The scalar type of a MetaImage `ElementType` name.
+fn parse_element(name: &str) -> Option<Scalar> {
+    Some(match name {
+        "MET_UCHAR" => Scalar::U8,
+        "MET_CHAR" => Scalar::I8,
+        "MET_USHORT" => Scalar::U16,
+        "MET_SHORT" => Scalar::I16,
+        "MET_UINT" => Scalar::U32,
+        "MET_INT" => Scalar::I32,
+        "MET_FLOAT" => Scalar::F32,
+        "MET_DOUBLE" => Scalar::F64,
+        _ => return None,
+    })
 }
 
 /// The header fields this loader uses.
 #[derive(Debug)]
 struct Header {
     dims: [usize; 3],
-    element: ElementType,
+    element: Scalar,
     spacing: DVec3,
     offset: DVec3,
     /// Columns: the LPS directions of index axes i, j, k.
@@ -249,7 +209,7 @@ fn read_header(path: &Path, reader: &mut impl BufRead) -> Result<Header, LoadErr
         )));
     }
     let type_name = get(&["ElementType"]).ok_or_else(|| bad("missing ElementType".into()))?;
-    let element = ElementType::parse(type_name)
+    let element = parse_element(type_name)
         .ok_or_else(|| bad(format!("ElementType {type_name} is not supported")))?;
     let spacing = numbers(&["ElementSpacing"], 3)?
         .or(numbers(&["ElementSize"], 3)?)
@@ -292,33 +252,20 @@ fn read_header(path: &Path, reader: &mut impl BufRead) -> Result<Header, LoadErr
     })
 }
 
-/// Reads exactly `len` bytes of voxel data from `reader` (inflating zlib when `compressed`);
-/// errors when there are fewer.
+/// Reads the `count` voxels of `header` from `reader` (inflating zlib when compressed) as
+/// f32; errors when there are fewer.
 fn read_data(
     path: &Path,
     reader: impl Read,
-    len: usize,
-    compressed: bool,
-) -> Result<Vec<u8>, LoadError> {
-    let mut raw = Vec::with_capacity(len);
-    let got = if compressed {
-        ZlibDecoder::new(reader)
-            .take(len as u64)
-            .read_to_end(&mut raw)
-            .map_err(|e| LoadError::format(path, format!("corrupt zlib voxel data: {e}")))?
+    count: usize,
+    header: &Header,
+) -> Result<Vec<f32>, LoadError> {
+    let (element, msb) = (header.element, header.msb);
+    if header.compressed {
+        read_voxels(path, ZlibDecoder::new(reader), count, element, msb)
     } else {
-        reader
-            .take(len as u64)
-            .read_to_end(&mut raw)
-            .map_err(|e| LoadError::read(path, e))?
-    };
-    if got != len {
-        return Err(LoadError::format(
-            path,
-            format!("voxel data is {got} bytes, the header declares {len} (truncated file?)"),
-        ));
+        read_voxels(path, reader, count, element, msb)
     }
-    Ok(raw)
 }
 
 #[cfg(test)]

@@ -14,6 +14,7 @@ pub mod metaimage;
 pub mod nifti;
 pub mod pose_csv;
 pub mod project_file;
+pub(crate) mod raw_voxels;
 pub mod study_assembly;
 pub mod study_file;
 pub mod tiff_stack;

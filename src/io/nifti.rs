@@ -1,6 +1,8 @@
-//! NIfTI-1 volumes (`.nii`, `.nii.gz`) read with the `nifti` crate: sform (else qform, else
-//! pixdim) converted from NIfTI's RAS+ world to DICOM LPS (negate x and y), scl_slope/inter
-//! applied. Also a writer for int16/uint8/float32 volumes (used by the demo phantom).
+//! NIfTI-1 volumes (`.nii`, `.nii.gz`), the header read with the `nifti` crate: sform (else
+//! qform, else pixdim) converted from NIfTI's RAS+ world to DICOM LPS (negate x and y),
+//! scl_slope/inter applied. The voxel data are converted to f32 here, in bounded chunks
+//! ([`super::raw_voxels`]), after `datatype` and `bitpix` are checked against each other.
+//! Also a writer for int16/uint8/float32 volumes (used by the demo phantom).
 //!
 //! Convention produced by [`load_nifti`]: voxel `(i, j, k)` is NIfTI voxel `(i, j, k)` (i
 //! fastest, as stored); its centre is at `diag(-1, -1, 1) * A * (i, j, k, 1)` LPS mm, where `A`
@@ -11,7 +13,8 @@
 //! `stored * scl_slope + scl_inter`, except that a zero or non-finite slope means the stored
 //! values as they are (the NIfTI-1 rule). Gzip is recognised by its magic bytes, whatever the
 //! name. Not supported (a clear error): `.hdr`/`.img` pairs, NIfTI-2, more than three
-//! dimensions unless the extra ones are 1, RGB and complex data.
+//! dimensions unless the extra ones are 1, RGB, complex and 128-bit data, a `bitpix` that
+//! disagrees with the `datatype`.
 //!
 //! [`write_nifti`] writes the inverse: `sform = qform = diag(-1, -1, 1) * index_to_ct`, both
 //! with code 1 (NIFTI_XFORM_SCANNER_ANAT: the CT frame is the scanner's patient frame),
@@ -32,8 +35,9 @@ use flate2::read::GzDecoder;
 use flate2::write::GzEncoder;
 use glam::{DMat3, DMat4, DQuat, DVec3, DVec4};
 use nifti::header::MAGIC_CODE_NIP1;
-use nifti::{InMemNiftiVolume, IntoNdArray, NiftiHeader};
+use nifti::{Endianness, NiftiHeader, NiftiType};
 
+use super::raw_voxels::{Scalar, read_voxels};
 use crate::error::LoadError;
 use crate::model::Volume;
 use crate::model::volume::checked_voxel_count;
@@ -76,18 +80,9 @@ const VOX_OFFSET: usize = 352;
 
 /// Loads a NIfTI-1 volume; the result's affine maps voxel index to LPS mm.
 pub fn load_nifti(path: &Path) -> Result<Volume, LoadError> {
-    let corrupt = |e: &dyn std::fmt::Display| LoadError::format(path, format!("bad NIfTI: {e}"));
-    let mut reader = BufReader::new(File::open(path).map_err(|e| LoadError::read(path, e))?);
-    let gzipped = reader
-        .fill_buf()
-        .map_err(|e| LoadError::read(path, e))?
-        .starts_with(&[0x1f, 0x8b]);
-    let mut source: Box<dyn Read> = if gzipped {
-        Box::new(GzDecoder::new(reader))
-    } else {
-        Box::new(reader)
-    };
-    let mut header = NiftiHeader::from_reader(&mut source).map_err(|e| corrupt(&e))?;
+    let mut source = open_maybe_gzipped(path)?;
+    let header = NiftiHeader::from_reader(&mut source)
+        .map_err(|e| LoadError::format(path, format!("bad NIfTI header: {e}")))?;
     if header.magic != *MAGIC_CODE_NIP1 {
         return Err(LoadError::format(
             path,
@@ -95,34 +90,93 @@ pub fn load_nifti(path: &Path) -> Result<Volume, LoadError> {
         ));
     }
     let dims = spatial_dims(path, &header)?;
-    checked_voxel_count(dims).map_err(|e| LoadError::volume_size(path, e))?;
+    let count = checked_voxel_count(dims).map_err(|e| LoadError::volume_size(path, e))?;
+    let scalar = scalar_type(path, &header)?;
     let affine = RAS_LPS * ras_affine(path, &header)?;
+    skip_extensions(path, &mut source, header.vox_offset)?;
+    let big_endian = header.endianness == Endianness::Big;
+    let mut data = read_voxels(path, source, count, scalar, big_endian)?;
+    rescale(&mut data, header.scl_slope, header.scl_inter);
+    Volume::from_affine(dims, affine, data).map_err(|e| LoadError::volume_size(path, e))
+}
 
-    // Skip the extensions between the header and the voxel data.
-    let skip = (header.vox_offset as u64)
+/// The file's bytes, inflated when they start with the gzip magic (whatever the name).
+fn open_maybe_gzipped(path: &Path) -> Result<Box<dyn Read>, LoadError> {
+    let mut reader = BufReader::new(File::open(path).map_err(|e| LoadError::read(path, e))?);
+    let gzipped = reader
+        .fill_buf()
+        .map_err(|e| LoadError::read(path, e))?
+        .starts_with(&[0x1f, 0x8b]);
+    Ok(if gzipped {
+        Box::new(GzDecoder::new(reader))
+    } else {
+        Box::new(reader)
+    })
+}
+
+/// Skips the extensions between the header and the voxel data at `vox_offset`.
+fn skip_extensions(path: &Path, source: &mut impl Read, vox_offset: f32) -> Result<(), LoadError> {
+    let skip = (vox_offset as u64)
         .checked_sub(HEADER_BYTES as u64)
-        .ok_or_else(|| LoadError::format(path, format!("bad vox_offset {}", header.vox_offset)))?;
-    let skipped = std::io::copy(&mut (&mut source).take(skip), &mut std::io::sink())
-        .map_err(|e| corrupt(&e))?;
+        .ok_or_else(|| LoadError::format(path, format!("bad vox_offset {vox_offset}")))?;
+    let skipped = std::io::copy(&mut source.take(skip), &mut std::io::sink())
+        .map_err(|e| LoadError::format(path, format!("bad NIfTI extensions: {e}")))?;
     if skipped != skip {
         return Err(LoadError::format(path, "file ends before its voxel data"));
     }
-    // The crate leaves values as stored only for a zero slope; a NaN slope would poison them.
-    if !header.scl_slope.is_finite() {
-        header.scl_slope = 0.0;
+    Ok(())
+}
+
+/// The stored scalar type of `header`, checked against its `bitpix`; complex, RGB(A),
+/// 128-bit and unknown datatypes are errors.
+fn scalar_type(path: &Path, header: &NiftiHeader) -> Result<Scalar, LoadError> {
+    let code = header.datatype;
+    let kind = header
+        .data_type()
+        .map_err(|_| LoadError::format(path, format!("unknown NIfTI datatype code {code}")))?;
+    let scalar = match kind {
+        NiftiType::Uint8 => Scalar::U8,
+        NiftiType::Int8 => Scalar::I8,
+        NiftiType::Uint16 => Scalar::U16,
+        NiftiType::Int16 => Scalar::I16,
+        NiftiType::Uint32 => Scalar::U32,
+        NiftiType::Int32 => Scalar::I32,
+        NiftiType::Uint64 => Scalar::U64,
+        NiftiType::Int64 => Scalar::I64,
+        NiftiType::Float32 => Scalar::F32,
+        NiftiType::Float64 => Scalar::F64,
+        other => {
+            return Err(LoadError::format(
+                path,
+                format!(
+                    "NIfTI datatype {code} ({other:?}) is not supported: only scalar integer \
+                     and float32/float64 volumes (no complex, RGB or 128-bit data)"
+                ),
+            ));
+        }
+    };
+    let bits = 8 * scalar.bytes();
+    if usize::try_from(header.bitpix) != Ok(bits) {
+        return Err(LoadError::format(
+            path,
+            format!(
+                "bitpix is {} but datatype {code} ({kind:?}) has {bits} bits per voxel",
+                header.bitpix
+            ),
+        ));
     }
-    if !header.scl_inter.is_finite() {
-        header.scl_inter = 0.0;
+    Ok(scalar)
+}
+
+/// Applies `scl_slope` and `scl_inter` in place (in f32, as the `nifti` crate does), unless
+/// the slope is zero or not finite, which means the stored values as they are (the NIfTI-1
+/// rule; a non-finite intercept counts as 0).
+fn rescale(data: &mut [f32], slope: f32, inter: f32) {
+    if slope == 0.0 || !slope.is_finite() {
+        return;
     }
-    let volume = InMemNiftiVolume::from_reader(source, &header)
-        .map_err(|e| LoadError::format(path, format!("bad or truncated NIfTI voxel data: {e}")))?;
-    // The array is in NIfTI's Fortran order (i fastest), which is Volume's order, so its
-    // buffer is taken as it is.
-    let (data, _) = volume
-        .into_ndarray::<f32>()
-        .map_err(|e| corrupt(&e))?
-        .into_raw_vec_and_offset();
-    Volume::from_affine(dims, affine, data).map_err(|e| LoadError::volume_size(path, e))
+    let inter = if inter.is_finite() { inter } else { 0.0 };
+    data.iter_mut().for_each(|v| *v = *v * slope + inter);
 }
 
 /// The three spatial dims; errors when a fourth or later dimension is not 1.
@@ -393,6 +447,84 @@ mod tests {
         // A zero slope means the stored values, intercept ignored.
         patch(&path, 112, &0f32.to_le_bytes());
         assert_eq!(load_nifti(&path).unwrap().data[1], -40.0);
+    }
+
+    /// Patches `datatype` and `bitpix` of the file at `path`.
+    fn patch_type(path: &Path, datatype: i16, bitpix: i16) {
+        patch(path, 70, &datatype.to_le_bytes());
+        patch(path, 72, &bitpix.to_le_bytes());
+    }
+
+    #[test]
+    fn float64_and_every_integer_type_load() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("ct.nii");
+        let v = sample();
+        write_nifti(&path, &v, NiftiDataType::F32).unwrap();
+        let header = std::fs::read(&path).unwrap()[..VOX_OFFSET].to_vec();
+        let with_data = |datatype: i16, bitpix: i16, data: Vec<u8>| {
+            std::fs::write(&path, [header.clone(), data].concat()).unwrap();
+            patch_type(&path, datatype, bitpix);
+            load_nifti(&path).unwrap().data
+        };
+        let f64s = v
+            .data
+            .iter()
+            .flat_map(|&x| f64::from(x).to_le_bytes())
+            .collect();
+        assert_eq!(with_data(64, 64, f64s), v.data);
+        let i32s = v
+            .data
+            .iter()
+            .flat_map(|&x| (x as i32).to_le_bytes())
+            .collect();
+        assert_eq!(with_data(8, 32, i32s), v.data);
+        let i64s = v
+            .data
+            .iter()
+            .flat_map(|&x| (x as i64).to_le_bytes())
+            .collect();
+        assert_eq!(with_data(1024, 64, i64s), v.data);
+        let u16s = (0..24u16).flat_map(|x| (x * 1000).to_le_bytes()).collect();
+        assert_eq!(with_data(512, 16, u16s)[23], 23000.0);
+    }
+
+    #[test]
+    fn unsupported_or_inconsistent_datatypes_are_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("ct.nii");
+        let full = {
+            write_nifti(&path, &sample(), NiftiDataType::F32).unwrap();
+            // Room for 24 voxels of up to 16 bytes, so that no case fails on a short file.
+            [std::fs::read(&path).unwrap(), vec![0; 24 * 12]].concat()
+        };
+        // (datatype, bitpix, what the message must say).
+        let cases = [
+            (16, 16, "bitpix is 16"),  // float32 declared 16 bits
+            (4, 32, "bitpix is 32"),   // int16 declared 32 bits
+            (2, 0, "bitpix is 0"),     // uint8 declared 0 bits
+            (32, 64, "Complex64"),     // complex float32 pairs
+            (1792, 128, "Complex128"), // complex float64 pairs
+            (128, 24, "Rgb24"),        // RGB
+            (2304, 32, "Rgba32"),      // RGBA
+            (1536, 128, "Float128"),   // long double
+            (1, 1, "unknown"),         // binary (1 bit per voxel)
+            (7, 16, "unknown"),        // no such code
+        ];
+        for (datatype, bitpix, expect) in cases {
+            std::fs::write(&path, &full).unwrap();
+            patch_type(&path, datatype, bitpix);
+            let err = load_nifti(&path).unwrap_err();
+            let LoadError::Format {
+                path: named,
+                reason,
+            } = &err
+            else {
+                panic!("datatype {datatype}: {err:?}");
+            };
+            assert_eq!(named, &path);
+            assert!(reason.contains(expect), "datatype {datatype}: {reason}");
+        }
     }
 
     #[test]
