@@ -25,6 +25,7 @@ use dicom_pixeldata::{
     DecodedPixelData, PhotometricInterpretation, PixelDecoder, PixelRepresentation,
 };
 
+use super::dicom_lengths::check_value_lengths;
 use crate::error::LoadError;
 use crate::model::{FrameSource, XrayFrame};
 
@@ -231,10 +232,10 @@ impl Layout {
     }
 }
 
-/// Parses the whole file (file meta and data set). A missing file is a read error, anything
-/// else that fails a format error.
+/// Parses the whole file (file meta and data set) once its value lengths are checked. A
+/// missing file is a read error, anything else that fails a format error.
 fn read_object(path: &Path) -> Result<DefaultDicomObject, LoadError> {
-    std::fs::metadata(path).map_err(|e| LoadError::read(path, e))?;
+    check_value_lengths(path)?;
     OpenFileOptions::new()
         .open_file(path)
         .map_err(|e| LoadError::format(path, format!("not a readable DICOM file: {e}")))

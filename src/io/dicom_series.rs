@@ -28,6 +28,7 @@ use dicom_pixeldata::PixelDecoder;
 use glam::{DMat4, DVec3};
 use rayon::prelude::*;
 
+use super::dicom_lengths::check_value_lengths;
 use crate::error::LoadError;
 use crate::model::Volume;
 use crate::model::volume::checked_voxel_count;
@@ -122,6 +123,7 @@ fn read_headers(dir: &Path) -> Result<Vec<SliceHeader>, LoadError> {
         if !has_dicm_marker(&path)? {
             continue;
         }
+        check_value_lengths(&path)?;
         let obj = OpenFileOptions::new()
             .read_until(tags::PIXEL_DATA)
             .open_file(&path)
@@ -335,10 +337,12 @@ fn decode_slice(slice: &SliceHeader, out: &mut [f32]) -> Result<(), LoadError> {
         .map_err(|e| LoadError::format(path, format!("unreadable DICOM file: {e}")))?;
     // dicom-pixeldata's default conversion applies the Modality LUT, i.e. Rescale Slope and
     // Intercept, so these values are HU for CT.
-    let values: Vec<f32> = obj
-        .decode_pixel_data()
-        .and_then(|p| p.to_vec())
-        .map_err(|e| LoadError::format(path, format!("cannot decode pixel data: {e}")))?;
+    let cannot = |e: &dyn std::fmt::Display| {
+        LoadError::format(path, format!("cannot decode pixel data: {e}"))
+    };
+    let pixels = obj.decode_pixel_data().map_err(|e| cannot(&e))?;
+    check_bits(path, pixels.bits_allocated(), pixels.bits_stored())?;
+    let values: Vec<f32> = pixels.to_vec().map_err(|e| cannot(&e))?;
     if values.len() != out.len() {
         return Err(LoadError::format(
             path,
@@ -352,6 +356,21 @@ fn decode_slice(slice: &SliceHeader, out: &mut [f32]) -> Result<(), LoadError> {
     }
     out.copy_from_slice(&values);
     Ok(())
+}
+
+/// Refuses bit depths other than 8 or 16 allocated bits holding 1 to that many stored bits
+/// (dicom-pixeldata's rescale table has `2^BitsStored` entries and panics beyond 32).
+fn check_bits(path: &Path, allocated: u16, stored: u16) -> Result<(), LoadError> {
+    if matches!(allocated, 8 | 16) && (1..=allocated).contains(&stored) {
+        return Ok(());
+    }
+    Err(LoadError::format(
+        path,
+        format!(
+            "BitsAllocated {allocated}, BitsStored {stored}: CT slices of 8 or 16 bits \
+             allocated holding 1 to that many stored bits are read"
+        ),
+    ))
 }
 
 #[cfg(test)]
@@ -543,6 +562,29 @@ mod tests {
             load_dicom_series(&missing),
             Err(LoadError::Read { .. })
         ));
+    }
+
+    #[test]
+    fn bits_stored_out_of_range_is_an_error_not_a_panic() {
+        let dir = series(&[Slice::new(0.0, 8, 8), Slice::new(1.0, 8, 8)]);
+        let bad = dir.path().join("slice1.dcm");
+        let bytes = std::fs::read(&bad).unwrap();
+        // BitsStored (0028,0101), VR US: its value follows the 8-byte header.
+        let at = bytes
+            .windows(6)
+            .position(|w| w == b"\x28\x00\x01\x01US")
+            .unwrap()
+            + 8;
+        for stored in [0u16, 40] {
+            let mut patched = bytes.clone();
+            patched[at..at + 2].copy_from_slice(&stored.to_le_bytes());
+            std::fs::write(&bad, &patched).unwrap();
+            let msg = reason(load_dicom_series(dir.path()).unwrap_err());
+            assert!(
+                msg.contains("slice1.dcm") && msg.contains(&format!("BitsStored {stored}")),
+                "{msg}"
+            );
+        }
     }
 
     #[test]

@@ -6,6 +6,7 @@ pub mod atomic;
 pub mod autoscoper;
 pub mod calibration;
 pub mod dicom_frames;
+pub(crate) mod dicom_lengths;
 pub mod dicom_series;
 pub mod frames;
 pub mod image_sequence;
