@@ -9,7 +9,10 @@
 //! `BIPLANE_FUZZ_CASE=format:case`).
 //!
 //! CI runs [`CI_CASES`] cases per format; `cargo test --release --test fuzz_loaders --
-//! --ignored` runs [`LONG_CASES`] (`BIPLANE_FUZZ_FORMATS=nifti,png_frame` for a subset).
+//! --ignored` runs [`LONG_CASES`] (`BIPLANE_FUZZ_FORMATS=nifti,png_frame` for a subset,
+//! `BIPLANE_FUZZ_CASES=N` for another count).
+
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] fns panic on purpose
 
 mod fuzz_seeds;
 
@@ -617,5 +620,8 @@ fn loaders_survive_mutated_files() {
 #[test]
 #[ignore = "100,000 cases per format: tens of minutes"]
 fn loaders_survive_mutated_files_long() {
-    fuzz_formats(LONG_CASES);
+    let cases = std::env::var("BIPLANE_FUZZ_CASES").map_or(LONG_CASES, |n| {
+        n.parse().expect("BIPLANE_FUZZ_CASES is a count")
+    });
+    fuzz_formats(cases);
 }

@@ -6,6 +6,8 @@
 //! f32 size plus 300 MB. Ignored (it writes ~3 GB and takes a minute):
 //! `cargo test --release --test volume_memory -- --ignored --nocapture`.
 
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] fns panic on purpose
+
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
@@ -101,6 +103,9 @@ fn write_mha_i16(path: &Path) {
     out.flush().unwrap();
 }
 
+/// Writes one test volume to the path given.
+type Writer<'a> = Box<dyn Fn(&Path) + 'a>;
+
 /// Loads `path` in a child process under `/usr/bin/time -v`; its peak resident set in bytes.
 fn child_peak_rss(path: &Path) -> u64 {
     let exe = std::env::current_exe().unwrap();
@@ -143,7 +148,7 @@ fn peak_memory_of_large_volumes() {
     let f32_bytes = (DIMS.iter().product::<usize>() * 4) as f64;
     let limit = 1.5 * f32_bytes + 300e6;
     let header = nifti_f64_header();
-    let cases: [(&str, Box<dyn Fn(&Path)>); 4] = [
+    let cases: [(&str, Writer); 4] = [
         ("f64.nii", Box::new(|p| write_nifti_f64(p, &header, false))),
         (
             "f64.nii.gz",

@@ -2,6 +2,8 @@
 //! folder with whatever it refers to (a study's volumes and frames, a DICOM series' other
 //! slices), and the header fields a field edit may hit.
 
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] fns panic on purpose
+
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{Read, Write};
