@@ -1,5 +1,6 @@
 //! A check of a DICOM Part 10 file before dicom-object parses it: every element's declared
-//! value length must fit in what is left of the file. dicom-object allocates and zero-fills
+//! value length must fit in what is left of the file (and, for binary numbers, be a whole
+//! number of values). dicom-object allocates and zero-fills
 //! each value's declared length before reading it, so one corrupt length field (up to 4 GiB)
 //! would otherwise commit gigabytes of memory for a file of a few kB.
 //!
@@ -164,8 +165,9 @@ impl Walk<'_> {
             }
         };
         let (group, element) = (u16_at(0), u16_at(2));
-        let vr = [b[4], b[5]];
-        let (length, size) = if group == 0xFFFE || !encoding.explicit_vr {
+        let has_vr = group != 0xFFFE && encoding.explicit_vr;
+        let vr = if has_vr { [b[4], b[5]] } else { *b"  " };
+        let (length, size) = if !has_vr {
             (u32_at(4), 8)
         } else if SHORT_VRS.contains(&&vr) {
             (u32::from(u16_at(6)), 8)
@@ -186,6 +188,17 @@ impl Walk<'_> {
     /// Moves past the value of `h`, which must fit in the file.
     fn skip_value(&mut self, h: &Header) -> Result<(), LoadError> {
         let left = self.file_len.saturating_sub(self.pos + h.size);
+        let unit = value_size(h.vr);
+        if h.length % unit != 0 {
+            return Err(LoadError::format(
+                self.path,
+                format!(
+                    "corrupt DICOM file: element ({:04X},{:04X}) at byte {} has {} value bytes, \
+                     not a whole number of {unit}-byte values",
+                    h.group, h.element, self.pos, h.length
+                ),
+            ));
+        }
         if h.length == UNDEFINED || u64::from(h.length) > left {
             return Err(LoadError::format(
                 self.path,
@@ -211,6 +224,18 @@ impl Walk<'_> {
         Ok(String::from_utf8_lossy(&value)
             .trim_end_matches(['\0', ' '])
             .to_string())
+    }
+}
+
+/// Bytes per value of the binary numeric VRs (1 for the others, and where the VR is not
+/// known): dicom-parser reads whole values only, so a length that is not a multiple of this
+/// leaves its stream out of step with the file, reading later lengths from the wrong bytes.
+fn value_size(vr: [u8; 2]) -> u32 {
+    match &vr {
+        b"US" | b"SS" | b"OW" => 2,
+        b"UL" | b"SL" | b"FL" | b"AT" | b"OF" | b"OL" => 4,
+        b"FD" | b"OD" | b"SV" | b"UV" | b"OV" => 8,
+        _ => 1,
     }
 }
 
@@ -243,7 +268,8 @@ mod tests {
 
     use super::*;
 
-    /// A small data set with a sequence of one item (holding a string) and 6 pixel bytes.
+    /// A small data set with a sequence of one item (holding a string), Rows and 6 pixel
+    /// bytes.
     fn object() -> InMemDicomObject {
         let mut item = InMemDicomObject::new_empty();
         item.put_str(tags::CODE_VALUE, VR::SH, "T-D1213");
@@ -256,6 +282,11 @@ mod tests {
             DataSetSequence::from(vec![item]),
         ));
         obj.put_str(tags::MODALITY, VR::CS, "CT");
+        obj.put_element(DataElement::new(
+            tags::ROWS,
+            VR::US,
+            PrimitiveValue::from(2u16),
+        ));
         obj.put_element(DataElement::new(
             tags::PIXEL_DATA,
             VR::OB,
@@ -344,5 +375,22 @@ mod tests {
             assert_eq!(named, &path);
             assert!(reason.contains("declares"), "{reason}");
         }
+    }
+
+    #[test]
+    fn a_partial_binary_value_is_an_error() {
+        // Rows (0028,0010) "US" with 3 value bytes: dicom-parser would read one value and go
+        // on one byte out of step with the file.
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("ct.dcm");
+        let mut bytes = write(&path, uids::EXPLICIT_VR_LITTLE_ENDIAN);
+        let at = find(&bytes, b"\x28\x00\x10\x00US") + 6;
+        bytes[at..at + 2].copy_from_slice(&3u16.to_le_bytes());
+        std::fs::write(&path, &bytes).unwrap();
+        let reason = check_value_lengths(&path).unwrap_err().to_string();
+        assert!(
+            reason.contains("ct.dcm") && reason.contains("2-byte values"),
+            "{reason}"
+        );
     }
 }
