@@ -189,7 +189,7 @@ impl Walk<'_> {
     fn skip_value(&mut self, h: &Header) -> Result<(), LoadError> {
         let left = self.file_len.saturating_sub(self.pos + h.size);
         let unit = value_size(h.vr);
-        if h.length % unit != 0 {
+        if !h.length.is_multiple_of(unit) {
             return Err(LoadError::format(
                 self.path,
                 format!(
