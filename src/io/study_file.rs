@@ -156,11 +156,15 @@ pub fn parse_study_file(path: &Path, text: &str) -> Result<StudyFile, LoadError>
             ),
         ));
     }
-    let mut names: Vec<&str> = file.views.iter().map(|v| v.name.as_str()).collect();
+    let names: Vec<&str> = file.views.iter().map(|v| v.name.as_str()).collect();
     check_view_count(path, &names)?;
-    names.sort_unstable();
-    if names.windows(2).any(|w| w[0].eq_ignore_ascii_case(w[1])) {
-        return Err(LoadError::format(path, "two views have the same name"));
+    for (k, name) in names.iter().enumerate() {
+        if let Some(first) = names[..k].iter().find(|n| n.eq_ignore_ascii_case(name)) {
+            return Err(LoadError::format(
+                path,
+                format!("two views have the same name: {first:?} and {name:?}"),
+            ));
+        }
     }
     if file.labels.is_some() && file.ct.is_none() {
         return Err(LoadError::format(path, "labels are given but no ct"));
@@ -354,6 +358,15 @@ mod tests {
             err.contains("study.json") && err.contains("one view (AP)"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn views_named_alike_are_refused_whatever_lies_between() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = views_study(dir.path(), &[("AP", "ap"), ("LAT", "lat"), ("ap", "x")]);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let err = parse_study_file(&path, &text).unwrap_err().to_string();
+        assert!(err.contains(r#""AP" and "ap""#), "{err}");
     }
 
     const EXAMPLE: &str = r#"{"format": "biplane-study/1", "name": "trial 1", "frame_rate_hz": 12.5,
