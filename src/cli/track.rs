@@ -317,12 +317,7 @@ pub fn run_track(
     let frames = job.frames();
     let remaining: BTreeMap<usize, usize> = frames
         .iter()
-        .map(|&f| {
-            (
-                f,
-                job.bones.iter().filter(|b| !is_known(&job, b, f)).count(),
-            )
-        })
+        .map(|&f| (f, job.bones_to_do(f)))
         .filter(|&(_, n)| n > 0)
         .collect();
     if existing.is_some() {
@@ -452,11 +447,6 @@ fn refuse_to_replace(out: &Path, force: bool) -> Result<(), TrackError> {
     Ok(())
 }
 
-/// Whether `job` knows the result of `bone` in `frame` already.
-fn is_known(job: &TrackJob, bone: &str, frame: usize) -> bool {
-    job.done.get(bone).is_some_and(|d| d.contains_key(&frame))
-}
-
 /// The results in `table` (read from `path`) of `bones` in the frames between `from` and
 /// `to`, per bone and frame.
 fn known_results(
@@ -558,9 +548,7 @@ fn resume_notes(job: &TrackJob, frames: &[usize], out: &Path) -> Vec<String> {
             .rev()
             .find(|f| done[f].status != FrameStatus::Failed);
         let from = match last_good {
-            Some(f) if Some(f) == next.checked_sub(1).map(|i| &frames[i]) => {
-                format!("its pose at frame {f}")
-            }
+            Some(f) if next > 0 && *f == frames[next - 1] => format!("its pose at frame {f}"),
             Some(f) => format!("its last good pose, at frame {f} (the frames after it failed)"),
             None => "the start pose (no good frame yet)".into(),
         };

@@ -89,6 +89,19 @@ impl TrackJob {
             (self.to..=self.from).rev().collect()
         }
     }
+
+    /// The known result of `bone` in `frame` ([`Self::done`]), if any.
+    pub fn known(&self, bone: &str, frame: usize) -> Option<&FrameResult> {
+        self.done.get(bone).and_then(|d| d.get(&frame))
+    }
+
+    /// How many bones of `frame` are still to be done (not [`Self::known`]).
+    pub fn bones_to_do(&self, frame: usize) -> usize {
+        self.bones
+            .iter()
+            .filter(|b| self.known(b, frame).is_none())
+            .count()
+    }
 }
 
 /// Progress and results from a tracking worker.

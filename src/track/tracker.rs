@@ -207,18 +207,15 @@ pub fn track(
         }
     }
     let frames = job.frames();
-    let known = |bone: &str, frame: usize| job.done.get(bone).and_then(|d| d.get(&frame));
-    let to_do = frames
-        .iter()
-        .map(|&f| job.bones.iter().filter(|b| known(b, f).is_none()).count())
-        .sum();
+    let known = |bone: &str, frame: usize| job.known(bone, frame);
+    let to_do = frames.iter().map(|&f| job.bones_to_do(f)).sum();
     on_event(TrackEvent::Started { total: to_do });
     let mut histories: BTreeMap<&str, Vec<FrameResult>> = BTreeMap::new();
     // Per bone, the search shapes of its last converged frame (for the warm start).
     let mut shapes: BTreeMap<&str, SearchShapes> = BTreeMap::new();
     let mut out = Vec::new();
     for &frame in &frames {
-        if job.bones.iter().all(|b| known(b, frame).is_some()) {
+        if job.bones_to_do(frame) == 0 {
             for bone in &job.bones {
                 if let Some(&r) = known(bone, frame) {
                     histories.entry(bone.as_str()).or_default().push(r);
