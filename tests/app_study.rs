@@ -15,7 +15,7 @@ use biplane::app::StudySource;
 use biplane::app::files::autosave_path;
 use biplane::app::gizmo::Handle;
 use biplane::app::new_study::Part;
-use biplane::io::project_file::{read_project, write_project};
+use biplane::app::project_file::{read_project, write_project};
 use biplane::io::study_file::{CameraEntry, parse_study_file};
 use biplane::model::Pose;
 use biplane::phantom::Trial;

@@ -386,7 +386,7 @@ fn a_saved_project_reopens_exactly_where_it_was() {
     assert_eq!(a.project_path(), Some(path.as_path()));
     // Saving the reopened session again writes the same file, byte for byte.
     let again = dir.path().join("again.json");
-    biplane::io::project_file::write_project(&again, &a.project().unwrap()).unwrap();
+    biplane::app::project_file::write_project(&again, &a.project().unwrap()).unwrap();
     assert_eq!(
         std::fs::read_to_string(&again).unwrap(),
         std::fs::read_to_string(&path).unwrap()

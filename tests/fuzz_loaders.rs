@@ -21,6 +21,7 @@ use std::path::Path;
 use std::sync::mpsc::{RecvTimeoutError, channel};
 use std::time::{Duration, Instant};
 
+use biplane::app::project_file::read_project;
 use biplane::error::LoadError;
 use biplane::io::autoscoper::load_autoscoper_cfg;
 use biplane::io::calibration::dlt::load_dlt_cameras;
@@ -30,7 +31,6 @@ use biplane::io::frames::open_frames;
 use biplane::io::metaimage::load_metaimage;
 use biplane::io::nifti::load_nifti;
 use biplane::io::pose_csv::read_pose_csv;
-use biplane::io::project_file::read_project;
 use biplane::io::study_file::load_study;
 use biplane::io::tiff_stack::load_tiff_stack;
 use biplane::io::tra::read_tra;

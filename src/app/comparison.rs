@@ -13,9 +13,9 @@ use glam::DVec3;
 
 use crate::error::LoadError;
 use crate::io::pose_csv::{PoseTable, read_pose_csv};
-use crate::io::project_file::Project;
 use crate::model::{Camera, Pose};
 
+use super::project_file::Project;
 use super::state::AppState;
 use super::{AppError, BiplaneApp, Session, image_to_screen};
 

@@ -1,5 +1,5 @@
 //! What the app writes besides pose CSVs: the project file (through
-//! [`crate::io::project_file`]) built from and restored into the [`AppState`], where autosaves
+//! [`super::project_file`]) built from and restored into the [`AppState`], where autosaves
 //! go (and whether one is waiting to be recovered), and the PNG export of the views as shown (the X-ray under its window with the coloured
 //! overlays composited over it).
 //!
@@ -16,33 +16,11 @@ use std::path::{Path, PathBuf};
 use egui::{Color32, ColorImage};
 
 use crate::drr::DrrImage;
-use crate::io::project_file::{self as pf, BoneDisplay, Project, ViewDisplay};
 use crate::track::{FrameResult, FrameStatus};
 
 use super::overlay::OverlayMode;
+use super::project_file::{BoneDisplay, Project, ViewDisplay};
 use super::state::{AppState, FramePose};
-
-impl From<OverlayMode> for pf::OverlayMode {
-    fn from(m: OverlayMode) -> Self {
-        match m {
-            OverlayMode::Blend => Self::Blend,
-            OverlayMode::Edges => Self::Edges,
-            OverlayMode::Difference => Self::Difference,
-            OverlayMode::Checkerboard => Self::Checkerboard,
-        }
-    }
-}
-
-impl From<pf::OverlayMode> for OverlayMode {
-    fn from(m: pf::OverlayMode) -> Self {
-        match m {
-            pf::OverlayMode::Blend => Self::Blend,
-            pf::OverlayMode::Edges => Self::Edges,
-            pf::OverlayMode::Difference => Self::Difference,
-            pf::OverlayMode::Checkerboard => Self::Checkerboard,
-        }
-    }
-}
 
 /// A view's display window `[low, high]` (stored X-ray units) as the project's
 /// window width and level, with the overlay look shared by all views.
@@ -51,7 +29,7 @@ pub fn view_display(window: [f32; 2], mode: OverlayMode, opacity: f32) -> ViewDi
     ViewDisplay {
         window: (hi - lo).max(f64::MIN_POSITIVE),
         level: 0.5 * (lo + hi),
-        overlay: mode.into(),
+        overlay: mode,
         opacity: f64::from(opacity).clamp(0.0, 1.0),
     }
 }

@@ -27,6 +27,7 @@ pub mod new_study;
 pub mod overlay;
 pub mod plots;
 pub mod pose_panel;
+pub mod project_file;
 pub mod state;
 pub mod timeline;
 pub mod undo;
@@ -46,7 +47,6 @@ use glam::{DVec2, DVec3};
 use crate::cli::open::{Opened, open_path};
 use crate::drr::{Backend, BoneModel, DrrImage, DrrRenderer, create_renderer};
 use crate::io::pose_csv::{read_pose_csv, write_pose_csv};
-use crate::io::project_file::{PROJECT_FORMAT, Project, read_project, write_project};
 use crate::kinematics::LandmarkSet;
 use crate::model::{Pose, Ray, Study};
 use crate::phantom::{DemoSize, Trial};
@@ -57,6 +57,7 @@ use gizmo::{Gizmo, Handle};
 use loader::Loading;
 use overlay::{Look, OverlayItem, OverlayMode, OverlayRenderer, OverlayRequest, colourise};
 use pose_panel::{NUDGE_KEYS, NudgeSteps, PoseAction};
+use project_file::{PROJECT_FORMAT, Project, read_project, write_project};
 use state::{AppState, FramePose, moved};
 use worker::{TrackWorker, WorkerCommand, WorkerInputs};
 use xray_view::{GIZMO_SCREEN_PX, OverlayQuad, ViewOutput, XrayView};
@@ -1303,7 +1304,7 @@ impl Session {
             );
         }
         files::store_state(&self.state, &mut p);
-        p.layout = crate::io::project_file::ViewLayout {
+        p.layout = project_file::ViewLayout {
             stacked: settings.stacked,
             split: f64::from(settings.split),
         };
@@ -1319,7 +1320,7 @@ impl Session {
             if let Some(d) = project.views.get(&v.name) {
                 v.window = files::window_of(d);
                 v.auto_window = false;
-                settings.mode = d.overlay.into();
+                settings.mode = d.overlay;
                 settings.opacity = d.opacity as f32;
             }
         }

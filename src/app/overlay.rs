@@ -10,6 +10,7 @@ use std::sync::mpsc::{self, Receiver, Sender};
 use std::thread::JoinHandle;
 
 use egui::{Color32, ColorImage};
+use serde::{Deserialize, Serialize};
 
 use crate::drr::{BoneModel, DrrImage, DrrRenderer, DrrRequest};
 use crate::model::{Pose, Study, XrayFrame};
@@ -20,8 +21,10 @@ const ROI_MARGIN_PX: f64 = 4.0;
 /// Side of a checkerboard tile (full-resolution px).
 const CHECKER_PX: u32 = 16;
 
-/// How a bone's DRR is drawn over the X-ray.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+/// How a bone's DRR is drawn over the X-ray (as the app starts: edges), as shown and as a
+/// project file stores it (snake case: `"blend"`, `"edges"`, ...).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum OverlayMode {
     /// The DRR in the bone's colour, more opaque where the bone is thicker.
     Blend,

@@ -18,7 +18,7 @@ use glam::DVec3;
 use super::calibration::load_calibration;
 use super::frames::{ViewFrames, check_view_count, check_views_pair, open_frames};
 use super::labels::load_labels;
-use super::project_file::relative_to;
+use super::paths::relative_to;
 use super::study_file::{
     BoneVolumeRef, CameraEntry, LabelsRef, STUDY_FORMAT, StudyFile, ViewEntry, VolumeRef,
     write_study_file,

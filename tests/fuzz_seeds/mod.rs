@@ -9,10 +9,10 @@ use std::fs::File;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
+use biplane::app::project_file::{Project, write_project};
 use biplane::io::image_sequence::write_png16;
 use biplane::io::nifti::{NiftiDataType, write_nifti};
 use biplane::io::pose_csv::{PoseRecord, PoseTable, format_pose_csv};
-use biplane::io::project_file::{Project, write_project};
 use biplane::io::tra::format_tra;
 use biplane::model::{Pose, Volume};
 use biplane::track::{FrameResult, FrameStatus};

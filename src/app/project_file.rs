@@ -7,16 +7,19 @@
 //! Euler angles, and every f64 is written in its shortest round-trip form and parsed exactly
 //! (`serde_json`'s `float_roundtrip`), so a save and reload returns the same doubles. Unknown
 //! keys, another format version and non-finite numbers are refused with an error naming the
-//! file; writes are atomic ([`super::atomic`]). Also the Autoscoper `.tra` export of a bone's
-//! poses through [`super::tra`].
+//! file; writes are atomic ([`crate::io::atomic`]). Also the Autoscoper `.tra` export of a bone's
+//! poses through [`crate::io::tra`].
 
 use std::collections::BTreeMap;
-use std::path::{Component, Path, PathBuf};
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::tra::write_tra;
+use super::overlay::OverlayMode;
 use crate::error::LoadError;
+use crate::io::atomic::write_atomic;
+use crate::io::paths::{folder_of, normalised, relative_to};
+use crate::io::tra::write_tra;
 use crate::kinematics::LandmarkSet;
 use crate::model::Pose;
 use crate::track::preprocess::PreprocessOptions;
@@ -24,21 +27,6 @@ use crate::track::{FrameResult, FrameStatus};
 
 /// The value of the `format` key this version reads and writes.
 pub const PROJECT_FORMAT: &str = "biplane-project/1";
-
-/// How a bone's DRR is drawn over the X-ray in a view.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum OverlayMode {
-    /// The DRR blended over the X-ray in the bone's colour.
-    #[default]
-    Blend,
-    /// The DRR's edges only.
-    Edges,
-    /// X-ray minus DRR (both as line integrals).
-    Difference,
-    /// Alternating squares of X-ray and DRR.
-    Checkerboard,
-}
 
 /// Display settings of one view.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -208,45 +196,6 @@ struct ProjectFile {
     landmarks: Option<LandmarkSet>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     comparison_poses: Option<PathBuf>,
-}
-
-/// `path` made absolute against the working folder and with `.` and `..` removed lexically
-/// (the file need not exist).
-fn normalised(path: &Path) -> PathBuf {
-    let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
-    let mut out = PathBuf::new();
-    for c in abs.components() {
-        match c {
-            Component::CurDir => {}
-            Component::ParentDir => {
-                out.pop();
-            }
-            c => out.push(c),
-        }
-    }
-    out
-}
-
-/// `target` relative to the folder `base` (both normalised), climbing with `..` where
-/// needed; `target` itself when they share no root (another drive).
-pub(crate) fn relative_to(target: &Path, base: &Path) -> PathBuf {
-    let (t, b) = (normalised(target), normalised(base));
-    let (tc, bc): (Vec<_>, Vec<_>) = (t.components().collect(), b.components().collect());
-    let common = tc.iter().zip(&bc).take_while(|(x, y)| x == y).count();
-    if common == 0 {
-        return t;
-    }
-    let mut rel: PathBuf = bc[common..].iter().map(|_| Component::ParentDir).collect();
-    rel.extend(&tc[common..]);
-    rel
-}
-
-/// The folder a project file's relative paths are relative to.
-fn folder_of(path: &Path) -> PathBuf {
-    match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    }
 }
 
 /// A stored pose, or an error naming the file, bone and frame.
@@ -458,7 +407,7 @@ pub fn write_project(path: &Path, project: &Project) -> Result<(), LoadError> {
     // text first so that a saved project always reopens.
     parse_project(path, &text)
         .map_err(|e| LoadError::format(path, format!("not written, it would not reopen: {e}")))?;
-    super::atomic::write_atomic(path, text.as_bytes())
+    write_atomic(path, text.as_bytes())
 }
 
 #[cfg(test)]
