@@ -14,7 +14,7 @@ use std::time::{Duration, Instant, SystemTime};
 use biplane::app::StudySource;
 use biplane::app::files::autosave_path;
 use biplane::app::gizmo::Handle;
-use biplane::app::new_study::Part;
+use biplane::app::new_study::StudyPart;
 use biplane::app::project_file::{read_project, write_project};
 use biplane::io::study_file::{CameraEntry, parse_study_file};
 use biplane::model::Pose;
@@ -109,8 +109,8 @@ fn the_new_study_window_assembles_the_demo_parts_into_a_study_that_opens() {
          rotation\n1,0,0\n0,1,0\n0,0,1\n\ntranslation\n0\n0\n900\n",
     )
     .unwrap();
-    drop_on(&mut h, Part::Images(0).label(), &demo_dir.join("ap"));
-    drop_on(&mut h, Part::Calibration(0).label(), &wrong);
+    drop_on(&mut h, StudyPart::Images(0).label(), &demo_dir.join("ap"));
+    drop_on(&mut h, StudyPart::Calibration(0).label(), &wrong);
     // The images and the calibration are checked on their own threads: wait for both.
     let start = Instant::now();
     let full = "wrong_size.txt: the calibration is for 1760x1760 images but the images are 256x256";
@@ -125,15 +125,15 @@ fn the_new_study_window_assembles_the_demo_parts_into_a_study_that_opens() {
     assert!(!app_mut(&mut h).new_study_dialog().all_checked());
 
     // The right parts, each dropped onto its field.
-    drop_on(&mut h, Part::Ct.label(), &demo_dir.join("ct.nii.gz"));
+    drop_on(&mut h, StudyPart::Ct.label(), &demo_dir.join("ct.nii.gz"));
     drop_on(
         &mut h,
-        Part::Labels.label(),
+        StudyPart::Labels.label(),
         &demo_dir.join("labels.nii.gz"),
     );
-    drop_on(&mut h, Part::Images(1).label(), &demo_dir.join("lat"));
-    drop_on(&mut h, Part::Calibration(0).label(), &calibrations[0]);
-    drop_on(&mut h, Part::Calibration(1).label(), &calibrations[1]);
+    drop_on(&mut h, StudyPart::Images(1).label(), &demo_dir.join("lat"));
+    drop_on(&mut h, StudyPart::Calibration(0).label(), &calibrations[0]);
+    drop_on(&mut h, StudyPart::Calibration(1).label(), &calibrations[1]);
     let out = scratch.path().join("assembled").join("study.json");
     std::fs::create_dir_all(out.parent().unwrap()).unwrap();
     {

@@ -405,13 +405,6 @@ impl BiplaneApp {
         self.session.as_mut().is_some_and(Session::refine)
     }
 
-    /// Asks the run in progress to stop.
-    pub fn cancel_tracking(&mut self) {
-        if let Some(s) = &self.session {
-            s.worker.cancel();
-        }
-    }
-
     /// Writes the poses of every bone (own entries only, with cost and status) to `path` as a
     /// pose CSV; errors are also shown in the window.
     pub fn export_pose_csv(&mut self, path: &Path) -> bool {
@@ -995,7 +988,7 @@ impl BiplaneApp {
                 });
         }
         if let Some(s) = &mut self.session {
-            s.request_overlays(self.settings.mode);
+            s.request_overlays();
             s.update_textures(ui.ctx(), &self.settings);
         }
         if let Some(p) = self.new_study.show(ui.ctx()) {
@@ -1843,7 +1836,7 @@ impl Session {
 
     /// Sends an overlay request when frame, poses, visibility or drag state changed: a coarse
     /// level while dragging (interactive), full resolution otherwise.
-    fn request_overlays(&mut self, _mode: OverlayMode) {
+    fn request_overlays(&mut self) {
         let width = self.study.views.first().map_or(256, |v| v.camera.width);
         let level = if self.drag.is_some() {
             1 + u32::from(width >= 1024)

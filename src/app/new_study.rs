@@ -20,7 +20,7 @@ use crate::io::volume::load_volume;
 
 /// One part of the study the user picks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Part {
+pub enum StudyPart {
     /// The CT (file or DICOM folder).
     Ct,
     /// The label volume.
@@ -33,7 +33,7 @@ pub enum Part {
     Calibration(usize),
 }
 
-impl Part {
+impl StudyPart {
     /// The field's label, also what the tests find it by.
     pub fn label(self) -> &'static str {
         match self {
@@ -128,7 +128,7 @@ pub struct NewStudyDialog {
     calibrations: [Field; 2],
     lat_offset_s: f64,
     output: String,
-    picker: Option<(Option<Part>, Receiver<Option<PathBuf>>)>,
+    picker: Option<(Option<StudyPart>, Receiver<Option<PathBuf>>)>,
     creating: Option<Receiver<Result<PathBuf, String>>>,
     create_error: Option<String>,
 }
@@ -174,19 +174,13 @@ impl NewStudyDialog {
     /// Sets the bone names of the labels (`name=label, ...`).
     pub fn set_bone_names(&mut self, text: &str) {
         self.bone_names = text.to_string();
-        self.recheck(Part::Labels);
-    }
-
-    /// Sets the voxel size (mm) used for TIFF stacks.
-    pub fn set_spacing(&mut self, spacing_mm: [f64; 3]) {
-        self.spacing_mm = spacing_mm;
-        self.recheck(Part::Ct);
+        self.recheck(StudyPart::Labels);
     }
 
     /// Picks `path` for `part` (as a picker or a drop does) and checks it.
-    pub fn set_part(&mut self, part: Part, path: &Path) {
+    pub fn set_part(&mut self, part: StudyPart, path: &Path) {
         let field = match part {
-            Part::BoneVolume => {
+            StudyPart::BoneVolume => {
                 self.bone_volumes.push(Field::empty());
                 self.bone_volumes.last_mut()
             }
@@ -217,32 +211,32 @@ impl NewStudyDialog {
         self.create_error.as_deref()
     }
 
-    /// The field of `part` (the newest bone volume for [`Part::BoneVolume`]).
-    fn field_mut(&mut self, part: Part) -> Option<&mut Field> {
+    /// The field of `part` (the newest bone volume for [`StudyPart::BoneVolume`]).
+    fn field_mut(&mut self, part: StudyPart) -> Option<&mut Field> {
         match part {
-            Part::Ct => Some(&mut self.ct),
-            Part::Labels => Some(&mut self.labels),
-            Part::Images(v) => self.images.get_mut(v),
-            Part::Calibration(v) => self.calibrations.get_mut(v),
-            Part::BoneVolume => self.bone_volumes.last_mut(),
+            StudyPart::Ct => Some(&mut self.ct),
+            StudyPart::Labels => Some(&mut self.labels),
+            StudyPart::Images(v) => self.images.get_mut(v),
+            StudyPart::Calibration(v) => self.calibrations.get_mut(v),
+            StudyPart::BoneVolume => self.bone_volumes.last_mut(),
         }
     }
 
     /// Checks `part` again, and the parts checked against it (labels against the CT, a
     /// calibration against its images).
-    fn recheck(&mut self, part: Part) {
+    fn recheck(&mut self, part: StudyPart) {
         let spacing = Some(self.spacing_mm);
         let ct = self.ct.path.clone();
         let job: Box<dyn FnOnce() -> Result<Checked, String> + Send> = match part {
-            Part::Ct | Part::BoneVolume => {
-                let path = if part == Part::Ct {
+            StudyPart::Ct | StudyPart::BoneVolume => {
+                let path = if part == StudyPart::Ct {
                     ct
                 } else {
                     self.bone_volumes.last().and_then(|f| f.path.clone())
                 };
                 let Some(path) = path else { return };
-                if part == Part::Ct {
-                    self.recheck(Part::Labels);
+                if part == StudyPart::Ct {
+                    self.recheck(StudyPart::Labels);
                 }
                 Box::new(move || {
                     let s = check_volume(&path, spacing).map_err(|e| e.to_string())?;
@@ -252,7 +246,7 @@ impl NewStudyDialog {
                     })
                 })
             }
-            Part::Labels => {
+            StudyPart::Labels => {
                 let Some(path) = self.labels.path.clone() else {
                     return;
                 };
@@ -271,7 +265,7 @@ impl NewStudyDialog {
                     })
                 })
             }
-            Part::Images(v) => {
+            StudyPart::Images(v) => {
                 let Some(path) = self.images[v.min(1)].path.clone() else {
                     return;
                 };
@@ -283,7 +277,7 @@ impl NewStudyDialog {
                     })
                 })
             }
-            Part::Calibration(v) => {
+            StudyPart::Calibration(v) => {
                 let Some(path) = self.calibrations[v.min(1)].path.clone() else {
                     return;
                 };
@@ -326,17 +320,17 @@ impl NewStudyDialog {
     /// The parts as picked.
     fn parts(&self) -> Result<StudyParts, String> {
         let view = |v: usize, name: &str, offset: f64| -> Result<ViewParts, String> {
-            let missing = |p: Part| format!("pick the {}", p.label());
+            let missing = |p: StudyPart| format!("pick the {}", p.label());
             Ok(ViewParts {
                 name: name.to_string(),
                 images: self.images[v]
                     .path
                     .clone()
-                    .ok_or(missing(Part::Images(v)))?,
+                    .ok_or(missing(StudyPart::Images(v)))?,
                 calibration: self.calibrations[v]
                     .path
                     .clone()
-                    .ok_or(missing(Part::Calibration(v)))?,
+                    .ok_or(missing(StudyPart::Calibration(v)))?,
                 time_offset_s: offset,
             })
         };
@@ -390,7 +384,7 @@ impl NewStudyDialog {
     }
 
     /// Opens a file or folder picker for `part` (`None`: the output file) on its own thread.
-    fn pick(&mut self, part: Option<Part>, folder: bool) {
+    fn pick(&mut self, part: Option<StudyPart>, folder: bool) {
         if self.picker.is_some() {
             return;
         }
@@ -429,7 +423,7 @@ impl NewStudyDialog {
             let was_running = matches!(self.images[v].check, Check::Running(_));
             self.images[v].poll();
             if was_running && !matches!(self.images[v].check, Check::Running(_)) {
-                self.recheck(Part::Calibration(v));
+                self.recheck(StudyPart::Calibration(v));
             }
         }
         let picked = self
@@ -490,7 +484,7 @@ impl NewStudyDialog {
                 !i.raw.hovered_files.is_empty(),
             )
         });
-        let mut rows: Vec<(Part, Rect)> = Vec::new();
+        let mut rows: Vec<(StudyPart, Rect)> = Vec::new();
         let mut open = self.open;
         egui::Window::new("New study")
             .open(&mut open)
@@ -520,13 +514,13 @@ impl NewStudyDialog {
                                     .changed();
                             }
                             if changed {
-                                self.recheck(Part::Ct);
+                                self.recheck(StudyPart::Ct);
                             }
                         });
                         ui.end_row();
                     });
                 ui.separator();
-                for part in [Part::Ct, Part::Labels] {
+                for part in [StudyPart::Ct, StudyPart::Labels] {
                     rows.push((part, self.part_row(ui, part)));
                 }
                 ui.horizontal(|ui| {
@@ -536,16 +530,22 @@ impl NewStudyDialog {
                             .hint_text("radius=1, ulna=2 (blank: label N)"),
                     );
                     if r.lost_focus() {
-                        self.recheck(Part::Labels);
+                        self.recheck(StudyPart::Labels);
                     }
                 });
-                rows.push((Part::BoneVolume, self.part_row(ui, Part::BoneVolume)));
+                rows.push((
+                    StudyPart::BoneVolume,
+                    self.part_row(ui, StudyPart::BoneVolume),
+                ));
                 ui.separator();
                 for v in 0..2 {
-                    rows.push((Part::Images(v), self.part_row(ui, Part::Images(v))));
                     rows.push((
-                        Part::Calibration(v),
-                        self.part_row(ui, Part::Calibration(v)),
+                        StudyPart::Images(v),
+                        self.part_row(ui, StudyPart::Images(v)),
+                    ));
+                    rows.push((
+                        StudyPart::Calibration(v),
+                        self.part_row(ui, StudyPart::Calibration(v)),
                     ));
                 }
                 ui.separator();
@@ -600,7 +600,7 @@ impl NewStudyDialog {
 
     /// One part's row: label, path, pickers, and the check's outcome. Returns its rect (the
     /// drop target).
-    fn part_row(&mut self, ui: &mut egui::Ui, part: Part) -> Rect {
+    fn part_row(&mut self, ui: &mut egui::Ui, part: StudyPart) -> Rect {
         let r = ui.vertical(|ui| {
             ui.horizontal(|ui| {
                 ui.strong(part.label());
@@ -609,7 +609,7 @@ impl NewStudyDialog {
                         self.pick(Some(part), folder);
                     }
                 }
-                if part == Part::BoneVolume
+                if part == StudyPart::BoneVolume
                     && !self.bone_volumes.is_empty()
                     && ui.small_button("clear").clicked()
                 {
@@ -617,16 +617,16 @@ impl NewStudyDialog {
                 }
             });
             let fields: Vec<&Field> = match part {
-                Part::BoneVolume => self.bone_volumes.iter().collect(),
-                Part::Ct => vec![&self.ct],
-                Part::Labels => vec![&self.labels],
-                Part::Images(v) => vec![&self.images[v]],
-                Part::Calibration(v) => vec![&self.calibrations[v]],
+                StudyPart::BoneVolume => self.bone_volumes.iter().collect(),
+                StudyPart::Ct => vec![&self.ct],
+                StudyPart::Labels => vec![&self.labels],
+                StudyPart::Images(v) => vec![&self.images[v]],
+                StudyPart::Calibration(v) => vec![&self.calibrations[v]],
             };
             for f in fields {
                 field_status(ui, f);
             }
-            if part == Part::BoneVolume && self.bone_volumes.is_empty() {
+            if part == StudyPart::BoneVolume && self.bone_volumes.is_empty() {
                 ui.weak("none (a CT without labels is one bone)");
             }
         });
