@@ -1,7 +1,8 @@
-//! What the app writes besides pose CSVs: the project file (through
-//! [`super::project_file`]) built from and restored into the [`AppState`], where autosaves
-//! go (and whether one is waiting to be recovered), and the PNG export of the views as shown (the X-ray under its window with the coloured
-//! overlays composited over it).
+//! What the app writes: the project file (through [`super::project_file`]) built from and
+//! restored into the [`AppState`], saved and autosaved (where autosaves go, and whether one is
+//! waiting to be recovered), and the exports: pose CSV, Autoscoper `.tra`, the plotted
+//! kinematics CSV and the PNG of the views as shown (the X-ray under its window with the
+//! coloured overlays composited over it).
 //!
 //! The app keeps one entry per bone and frame ([`FramePose`]); the project file keeps tracker
 //! results and keyframes. Every own entry is stored as a tracking result (a hand-set pose as
@@ -12,15 +13,21 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 use egui::{Color32, ColorImage};
 
 use crate::drr::DrrImage;
+use crate::io::pose_csv::write_pose_csv;
 use crate::track::{FrameResult, FrameStatus};
 
 use super::overlay::OverlayMode;
-use super::project_file::{BoneDisplay, Project, ViewDisplay};
+use super::project_file::{BoneDisplay, Project, ViewDisplay, write_project};
 use super::state::{AppState, FramePose};
+use super::{AppError, BiplaneApp, Dialog, Session, UiSettings, xray_view};
+
+/// How long unsaved changes wait before they are autosaved.
+const AUTOSAVE_EVERY: Duration = Duration::from_secs(120);
 
 /// A view's display window `[low, high]` (stored X-ray units) as the project's
 /// window width and level, with the overlay look shared by all views.
@@ -218,6 +225,129 @@ pub fn write_png(path: &Path, views: &[ColorImage]) -> Result<(), String> {
     crate::io::atomic::write_atomic(path, &bytes).map_err(|e| e.to_string())
 }
 
+impl BiplaneApp {
+    /// Writes the poses of every bone (own entries only, with cost and status) to `path` as a
+    /// pose CSV; errors are also shown in the window.
+    pub fn export_pose_csv(&mut self, path: &Path) -> bool {
+        let Some(s) = &self.session else {
+            return false;
+        };
+        match write_pose_csv(path, &s.state.pose_table()) {
+            Ok(()) => true,
+            Err(e) => {
+                self.errors.push(AppError {
+                    title: "Could not export the poses".into(),
+                    file: Some(path.to_path_buf()),
+                    reason: e.to_string(),
+                });
+                false
+            }
+        }
+    }
+
+    /// Saves the project to `path` (atomically) and makes it the session's project file;
+    /// errors are shown in the window. Returns whether it was written.
+    pub fn save_project(&mut self, path: &Path) -> bool {
+        let Some(s) = &mut self.session else {
+            return false;
+        };
+        match write_project(path, &s.project(&self.settings)) {
+            Ok(()) => {
+                s.project_path = Some(path.to_path_buf());
+                s.saved_key = s.dirty_key(&self.settings);
+                true
+            }
+            Err(e) => self.fail("Could not save the project", path, e.to_string()),
+        }
+    }
+
+    /// Writes the poses of `bone` (keyframes, else tracked unless failed) in every frame to
+    /// `path` as an Autoscoper `.tra`; errors are shown in the window.
+    pub fn export_tra(&mut self, bone: &str, path: &Path) -> bool {
+        let Some(s) = &self.session else {
+            return false;
+        };
+        let result = s
+            .project(&self.settings)
+            .export_tra(bone, s.state.frame_count, path);
+        match result {
+            Ok(()) => true,
+            Err(e) => self.fail("Could not export the .tra", path, e.to_string()),
+        }
+    }
+
+    /// Writes the views as shown (X-ray under each view's window, overlays composited), side
+    /// by side, to `path` as PNG; errors are shown in the window.
+    pub fn export_views_png(&mut self, path: &Path) -> bool {
+        let Some(s) = &self.session else {
+            return false;
+        };
+        match write_png(path, &s.view_images(&self.settings)) {
+            Ok(()) => true,
+            Err(e) => self.fail("Could not export the views", path, e),
+        }
+    }
+
+    /// Writes the plotted kinematics ([`BiplaneApp::kinematics_report`]) to `path` in the
+    /// `biplane kinematics` CSV layout; errors are shown in the window.
+    pub fn export_kinematics_csv(&mut self, path: &Path) -> bool {
+        let Some(report) = self.kinematics_report() else {
+            let reason = "choose a reference bone in the plots first".to_string();
+            return self.fail("No kinematics to export", path, reason);
+        };
+        match crate::cli::kinematics::write_kinematics_csv(path, report) {
+            Ok(()) => true,
+            Err(e) => self.fail("Could not export the kinematics", path, e.to_string()),
+        }
+    }
+
+    /// Saves to the project file, or asks where when there is none yet.
+    pub(super) fn save(&mut self) {
+        match self.project_path().map(Path::to_path_buf) {
+            Some(p) => {
+                self.save_project(&p);
+            }
+            None => self.ask_file(Dialog::SaveProject),
+        }
+    }
+
+    /// Autosaves beside the project (or the study) when changes have waited long enough.
+    pub(super) fn autosave(&mut self) {
+        let Some(s) = &mut self.session else {
+            return;
+        };
+        let key = s.dirty_key(&self.settings);
+        if key == s.saved_key || key == s.autosaved.0 || s.autosaved.1.elapsed() < AUTOSAVE_EVERY {
+            return;
+        }
+        s.autosaved = (key, Instant::now());
+        let path = autosave_path(s.project_path.as_deref(), &s.path);
+        if let Err(e) = write_project(&path, &s.project(&self.settings)) {
+            self.fail("Could not autosave", &path, e.to_string());
+        }
+    }
+}
+
+impl Session {
+    /// Each view as shown: the frame under its window with the overlays composited.
+    fn view_images(&self, settings: &UiSettings) -> Vec<ColorImage> {
+        let overlays = self.coloured_overlays(settings);
+        let frame = self.state.current_frame;
+        (0..self.study.views.len())
+            .filter_map(|v| {
+                let xray = self.study.views[v].images.frame(frame).ok()?;
+                let mut image = xray_view::windowed(&xray, self.views[v].window);
+                for (_, view, drr, overlay) in &overlays {
+                    if *view == v {
+                        composite(&mut image, drr, overlay);
+                    }
+                }
+                Some(image)
+            })
+            .collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -296,7 +426,7 @@ mod tests {
         let autosave = autosave_path(Some(&project), &study);
         std::fs::write(&autosave, "{}").unwrap();
         let set_age = |p: &Path, seconds_ago: u64| {
-            let t = std::time::SystemTime::now() - std::time::Duration::from_secs(seconds_ago);
+            let t = std::time::SystemTime::now() - Duration::from_secs(seconds_ago);
             std::fs::File::options()
                 .write(true)
                 .open(p)

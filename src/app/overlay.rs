@@ -2,18 +2,24 @@
 //! its current pose (GPU renderer when there is a real GPU, CPU otherwise, chosen by
 //! [`crate::drr::create_renderer`]), newest request first, and the conversion of a DRR into a
 //! coloured, translucent image in one of four modes. While the user drags, the app asks for a
-//! coarser resolution level so the overlay keeps up; when idle, for full resolution.
+//! coarser resolution level so the overlay keeps up; when idle, for full resolution. The
+//! session's side: sending requests when what is shown changed, taking results, and turning
+//! them into textures.
 
 use std::collections::BTreeMap;
+use std::hash::{DefaultHasher, Hash, Hasher};
 use std::sync::Arc;
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::thread::JoinHandle;
 
-use egui::{Color32, ColorImage};
+use egui::{Color32, ColorImage, Rect, TextureOptions, pos2};
 use serde::{Deserialize, Serialize};
 
 use crate::drr::{BoneModel, DrrImage, DrrRenderer, DrrRequest};
 use crate::model::{Pose, Study, XrayFrame};
+
+use super::xray_view::OverlayQuad;
+use super::{AppError, Session, UiSettings};
 
 /// ROI margin around a bone's projected box (full-resolution px): room for the edge filter.
 const ROI_MARGIN_PX: f64 = 4.0;
@@ -154,6 +160,145 @@ impl Drop for OverlayRenderer {
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
+    }
+}
+
+impl Session {
+    /// Sends an overlay request when frame, poses, visibility or drag state changed: a coarse
+    /// level while dragging (interactive), full resolution otherwise.
+    pub(super) fn request_overlays(&mut self) {
+        let width = self.study.views.first().map_or(256, |v| v.camera.width);
+        let level = if self.drag.is_some() {
+            1 + u32::from(width >= 1024)
+        } else {
+            0
+        };
+        let frame = self.state.current_frame;
+        let mut items = Vec::new();
+        for (i, b) in self.state.bones.iter().enumerate() {
+            if !b.visible {
+                continue;
+            }
+            let Some(pose) = b.shown(frame).map(|p| p.pose) else {
+                continue;
+            };
+            for view in 0..self.study.views.len() {
+                items.push(OverlayItem {
+                    bone: i,
+                    bone_name: b.name.clone(),
+                    view,
+                    pose,
+                });
+            }
+        }
+        let mut h = DefaultHasher::new();
+        (level, frame).hash(&mut h);
+        for it in &items {
+            (it.bone, it.view, it.pose.to_row_major().map(f64::to_bits)).hash(&mut h);
+        }
+        let tag = h.finish();
+        if self.overlay_sent != Some(tag) {
+            self.overlay_sent = Some(tag);
+            self.overlay.request(OverlayRequest { tag, level, items });
+        }
+    }
+
+    pub(super) fn take_overlays(&mut self, errors: &mut Vec<AppError>) {
+        if let Some(r) = self.overlay.latest() {
+            if let Some(e) = r.error
+                && !errors.iter().any(|x| x.reason == e)
+            {
+                errors.push(AppError {
+                    title: "Overlay rendering failed".into(),
+                    file: None,
+                    reason: e,
+                });
+            }
+            self.drrs = r.images;
+            self.drr_level = r.level;
+            self.textures_key = None;
+        }
+    }
+
+    /// Re-colours the overlay textures when the DRRs, the look or the bones' colours changed.
+    pub(super) fn update_textures(&mut self, ctx: &egui::Context, settings: &UiSettings) {
+        let mut h = DefaultHasher::new();
+        (
+            settings.mode,
+            settings.opacity.to_bits(),
+            self.state.current_frame,
+        )
+            .hash(&mut h);
+        for b in &self.state.bones {
+            (b.colour, b.visible).hash(&mut h);
+        }
+        // Difference and checkerboard need the X-ray, which may arrive after the DRRs.
+        for v in 0..self.study.views.len() {
+            self.frames
+                .ready(v, self.state.current_frame)
+                .is_some()
+                .hash(&mut h);
+        }
+        let key = h.finish();
+        if self.textures_key == Some(key) {
+            return;
+        }
+        self.textures_key = Some(key);
+        let mut textures = Vec::new();
+        for (bone, view, drr, image) in self.coloured_overlays(settings) {
+            let f = (1u32 << drr.level) as f32;
+            let roi = drr.roi;
+            // Level pixel p covers full-resolution [f p - 0.5, f (p + 1) - 0.5).
+            let rect = Rect::from_min_max(
+                pos2(f * roi.x0 as f32 - 0.5, f * roi.y0 as f32 - 0.5),
+                pos2(
+                    f * (roi.x0 + roi.width) as f32 - 0.5,
+                    f * (roi.y0 + roi.height) as f32 - 0.5,
+                ),
+            );
+            let handle =
+                ctx.load_texture(format!("drr-{bone}-{view}"), image, TextureOptions::LINEAR);
+            textures.push((
+                view,
+                OverlayQuad {
+                    texture: handle.id(),
+                    rect,
+                },
+                handle,
+            ));
+        }
+        self.textures = textures;
+    }
+
+    /// The DRRs on hand of the visible bones, coloured by the look of `settings`:
+    /// `(bone, view, drr, image)`.
+    pub(super) fn coloured_overlays(
+        &self,
+        settings: &UiSettings,
+    ) -> Vec<(usize, usize, &DrrImage, ColorImage)> {
+        let needs_xray = matches!(
+            settings.mode,
+            OverlayMode::Difference | OverlayMode::Checkerboard
+        );
+        let mut out = Vec::new();
+        for (bone, view, drr) in &self.drrs {
+            let Some(b) = self.state.bones.get(*bone).filter(|b| b.visible) else {
+                continue;
+            };
+            if drr.values.is_empty() {
+                continue;
+            }
+            let xray = needs_xray
+                .then(|| self.frames.ready(*view, self.state.current_frame))
+                .flatten();
+            let look = Look {
+                mode: settings.mode,
+                colour: b.colour,
+                opacity: settings.opacity,
+            };
+            out.push((*bone, *view, drr, colourise(drr, &look, xray.as_deref())));
+        }
+        out
     }
 }
 
