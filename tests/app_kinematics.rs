@@ -11,15 +11,17 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use biplane::app::gizmo::Handle;
 use biplane::app::plots::PointChoice;
 use biplane::app::{StudySource, TrackScope};
+use biplane::cli::demo::cached_demo;
 use biplane::cli::kinematics::{KinematicsOptions, kinematics};
 use biplane::io::pose_csv::read_pose_csv;
 use biplane::kinematics::LandmarkSource;
 use biplane::kinematics::landmarks::{RADIAL_HEAD_CENTRE, read_landmarks};
 use biplane::model::Pose;
-use biplane::phantom::Trial;
-use egui::{Event, PointerButton, Pos2};
+use biplane::phantom::{DemoSize, Trial};
+use egui::{Event, PointerButton, Pos2, vec2};
 use egui_kittest::kittest::Queryable;
 use glam::DVec3;
 
@@ -226,6 +228,51 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
     app_mut(&mut h).state_mut().unwrap().set_frame(4);
     h.step();
     screenshot(&mut h, "app-joint-angles.png");
+}
+
+/// Dragging an arrow of the gizmo on the full 125-frame demo (every bone posed from the truth,
+/// the radius plotted relative to the humerus) with the plots shown, measuring the UI frame
+/// time. The figures go to the output; only a loose sanity bound is asserted (shared machines
+/// vary). The full demo takes minutes to generate the first time (then cached by
+/// `cached_demo`).
+#[test]
+fn dragging_the_gizmo_on_the_full_demo_with_the_plots_shown() {
+    let study = cached_demo(Trial::PhantomRotation, DemoSize::Full, &mut |_, _| {}).unwrap();
+    let mut h = open_app(&study);
+    pose_from_truth(&mut h, &study);
+    select(&mut h, "radius");
+    h.step();
+    assert_eq!(app(&h).state().unwrap().frame_count, 125);
+    let handle = (0..3)
+        .map(Handle::Axis)
+        .find(|&a| app(&h).handle_screen_pos(0, a).is_some())
+        .expect("an arrow in the AP view");
+    let from = app(&h).handle_screen_pos(0, handle).unwrap();
+    h.hover_at(from);
+    h.step();
+    h.drag_at(from);
+    h.step();
+    app_mut(&mut h).frame_stats();
+    let steps = 60;
+    for k in 1..=steps {
+        h.hover_at(from + vec2(0.5 * k as f32, 0.3 * k as f32));
+        h.step();
+    }
+    let stats = app_mut(&mut h).frame_stats();
+    h.drop_at(from + vec2(0.5 * steps as f32, 0.3 * steps as f32));
+    h.step();
+    println!(
+        "gizmo drag, 125-frame demo, plots shown: UI frame time mean {:.1} ms, max {:.1} ms \
+         over {} frames",
+        stats.mean_ms, stats.max_ms, stats.frames
+    );
+    assert!(stats.frames >= steps);
+    assert!(
+        stats.mean_ms < 160.0 && stats.max_ms < 500.0,
+        "{} ms mean, {} ms max",
+        stats.mean_ms,
+        stats.max_ms
+    );
 }
 
 #[test]
