@@ -12,7 +12,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use biplane::app::gizmo::Handle;
-use biplane::app::plots::PointChoice;
+use biplane::app::series::PointChoice;
 use biplane::app::{StudySource, TrackScope};
 use biplane::cli::demo::cached_demo;
 use biplane::cli::kinematics::{KinematicsOptions, kinematics};
@@ -169,14 +169,14 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
         .get("radius", RADIAL_HEAD_CENTRE)
         .unwrap()
         .position_mm;
-    app_mut(&mut h).plots_mut().unwrap().curves = biplane::app::plots::CurveOptions {
+    app_mut(&mut h).plots_mut().unwrap().curves = biplane::app::series::CurveOptions {
         point: PointChoice::Typed(head.to_array()),
         smooth_hz: 0.0,
     };
     h.step();
     h.step();
     let typed = app(&h).kinematics_report().unwrap().clone();
-    assert_eq!(typed.point, biplane::app::plots::TYPED_POINT);
+    assert_eq!(typed.point, biplane::app::series::TYPED_POINT);
     for (a, b) in typed.rows.iter().zip(&report.rows) {
         assert_eq!(a.point_mm, b.point_mm);
     }

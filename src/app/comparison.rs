@@ -1,22 +1,20 @@
 //! Comparison poses in the app: a second pose CSV (the output of `biplane rsa`, a truth CSV,
-//! another tracking run) loaded with File > Load comparison poses..., kept in
+//! another tracking run; [`Comparison`]) loaded with File > Load comparison poses..., kept in
 //! [`AppState::comparison`] and in the project file (its path). The plots draw its kinematics
 //! as dashed curves ([`super::plots`]), the X-ray views mark each bone's comparison pose
 //! (the centroid and its CT axes, 20 mm long) in a second colour, and the per-frame
-//! difference of the selected bone (rotation angle in degrees, centroid displacement in mm)
-//! is read out beside the plots.
+//! difference of the selected bone (rotation angle in degrees, centroid displacement in mm;
+//! [`difference_at`]) is read out beside the plots.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use egui::{Color32, Stroke};
 use glam::DVec3;
 
-use crate::error::LoadError;
-use crate::io::pose_csv::{PoseTable, read_pose_csv};
 use crate::io::project_file::Project;
 use crate::model::{Camera, Pose};
 
-use super::state::AppState;
+use super::state::{AppState, Comparison, difference_at};
 use super::{AppError, BiplaneApp, Session, image_to_screen};
 
 /// Colour of the comparison markers in the X-ray views.
@@ -24,72 +22,6 @@ pub const COMPARISON_COLOUR: Color32 = Color32::from_rgb(255, 80, 255);
 
 /// Length of the CT axes drawn at a comparison pose (mm).
 const AXIS_MM: f64 = 20.0;
-
-/// A loaded set of comparison poses (CT -> lab, mm).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Comparison {
-    /// The pose CSV it was read from.
-    pub path: PathBuf,
-    /// Its rows (extra columns such as `fre_mm`, `beads`, `status` kept).
-    pub table: PoseTable,
-}
-
-impl Comparison {
-    /// Reads the pose CSV at `path`; errors name the file.
-    pub fn load(path: &Path) -> Result<Self, LoadError> {
-        let table = read_pose_csv(path)?;
-        if table.rows.is_empty() {
-            return Err(LoadError::format(path, "the pose CSV has no rows"));
-        }
-        Ok(Self {
-            path: path.to_path_buf(),
-            table,
-        })
-    }
-
-    /// The comparison pose of `bone` in `frame`, if the CSV has one.
-    pub fn pose(&self, bone: &str, frame: usize) -> Option<Pose> {
-        self.table.pose(bone, frame).map(|r| r.pose)
-    }
-}
-
-/// The difference between poses `a` and `b` of a bone with centroid `centroid_ct`: the angle
-/// of the rotation between them (degrees) and how far the centroid lies apart (lab mm).
-pub fn pose_difference(a: &Pose, b: &Pose, centroid_ct: DVec3) -> (f64, f64) {
-    (
-        a.rotation_angle_to_deg(b),
-        (a.apply(centroid_ct) - b.apply(centroid_ct)).length(),
-    )
-}
-
-/// The difference (degrees, mm; see [`pose_difference`]) between the pose shown of bone
-/// `bone` in `frame` and its comparison pose, when both exist.
-pub fn difference_at(
-    state: &AppState,
-    comparison: &Comparison,
-    bone: usize,
-    frame: usize,
-) -> Option<(f64, f64)> {
-    let b = state.bones.get(bone)?;
-    let shown = state.pose_at(bone, frame)?;
-    let other = comparison.pose(&b.name, frame)?;
-    Some(pose_difference(&shown, &other, b.centroid_ct))
-}
-
-/// The readout of [`difference_at`]: "radius vs comparison: 0.12 deg, 0.34 mm", or a note
-/// that the frame has no comparison pose.
-pub fn difference_text(
-    state: &AppState,
-    comparison: &Comparison,
-    bone: usize,
-    frame: usize,
-) -> Option<String> {
-    let name = &state.bones.get(bone)?.name;
-    Some(match difference_at(state, comparison, bone, frame) {
-        Some((deg, mm)) => format!("{name} vs comparison: {deg:.2} deg, {mm:.2} mm"),
-        None => format!("{name}: no comparison pose in frame {frame}"),
-    })
-}
 
 /// Restores the comparison named by `project` into `state` (nothing when it names none); an
 /// unreadable file becomes an error for the window.
@@ -148,21 +80,6 @@ impl BiplaneApp {
             state.current_frame,
         )
     }
-
-    /// The kinematics of the comparison poses as plotted, once the plots have been drawn.
-    pub fn comparison_kinematics(&self) -> Option<&super::plots::Kinematics> {
-        self.session.as_ref()?.plots.comparison_kinematics()
-    }
-
-    /// The multiple-CT result on the point path, once drawn with the toggle on.
-    pub fn multict_report(&self) -> Option<&crate::cli::multict::MultiCtReport> {
-        self.session.as_ref()?.plots.multict_report()
-    }
-
-    /// The plots' settings, for edits (point, smoothing, multiple CT).
-    pub fn plots_mut(&mut self) -> Option<&mut super::plots::Plots> {
-        self.session.as_mut().map(|s| &mut s.plots)
-    }
 }
 
 impl Session {
@@ -192,27 +109,5 @@ impl Session {
             }
             painter.circle_stroke(o, 5.0, stroke);
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn difference_of_a_known_offset_and_turn() {
-        let c = DVec3::new(10.0, 0.0, 0.0);
-        let a = Pose::from_translation(DVec3::new(1.0, 2.0, 3.0));
-        // 3 degrees about Z through the centroid's lab position, then 2 mm along Y.
-        let b = Pose::from_translation(DVec3::new(0.0, 2.0, 0.0))
-            .then_after(&Pose::rotation_about(
-                DVec3::Z,
-                3f64.to_radians(),
-                a.apply(c),
-            ))
-            .then_after(&a);
-        let (deg, mm) = pose_difference(&a, &b, c);
-        assert!((deg - 3.0).abs() < 1e-9, "{deg}");
-        assert!((mm - 2.0).abs() < 1e-9, "{mm}");
     }
 }

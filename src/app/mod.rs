@@ -27,6 +27,8 @@ pub mod new_study;
 pub mod overlay;
 pub mod plots;
 pub mod pose_panel;
+pub mod series;
+mod series_job;
 pub mod state;
 pub mod timeline;
 pub mod undo;

@@ -1,10 +1,12 @@
-//! Kinematics plots (egui_plot) of the selected bone, computed by the kinematics module the
-//! way `biplane kinematics` computes them: a choice of reference bone (or the lab), by default
-//! the ISB joint of the bone (radius and ulna relative to the humerus: flexion-extension,
-//! varus-valgus and internal-external rotation, with the forearm's pronation-supination of
-//! the radius relative to the ulna beside them), the moving frame's origin, the registration
-//! cost, and the path of a chosen point (a landmark of the bone, the frame origin, or typed CT
-//! coordinates) in the reference frame. A click on a plot jumps to that frame.
+//! Kinematics plots (egui_plot) of the selected bone, drawn from the series of
+//! [`super::series`] (computed off the UI thread by [`super::series_job`]; the last finished
+//! ones stay on screen, marked "updating...", while newer ones are computed): a choice of
+//! reference bone (or the lab), by default the ISB joint of the bone (radius and ulna relative
+//! to the humerus: flexion-extension, varus-valgus and internal-external rotation, with the
+//! forearm's pronation-supination of the radius relative to the ulna beside them), the moving
+//! frame's origin, the registration cost, and the path of a chosen point (a landmark of the
+//! bone, the frame origin, or typed CT coordinates) in the reference frame. A click on a plot
+//! jumps to that frame.
 //!
 //! With a reference bone and landmarks for both bones the curves are the rows of
 //! [`crate::cli::kinematics::kinematics`] (the CSV the File menu exports), its dislocation /
@@ -14,32 +16,21 @@
 //! between key frames (dashed) on the point path, with its largest deviation and the events
 //! each method finds. Comparison poses (RSA, truth; [`super::comparison`]) are drawn as a
 //! second, dashed curve per DOF.
-//!
-//! The title says where the frames come from: ISB frames from the study's landmark file or
-//! from landmarks suggested from the CT labels, principal axes where landmarks are missing,
-//! or CT axes at the centroid when there are no landmarks at all.
 
-use std::hash::{DefaultHasher, Hash, Hasher};
-use std::path::Path;
+use std::sync::Arc;
 
 use egui::Color32;
 use egui_plot::{Legend, Line, LineStyle, Plot, PlotPoint, PlotPoints, Points, VLine};
-use glam::{DMat3, DVec3};
 
-use crate::cli::kinematics::{
-    KinematicsOptions, KinematicsReport, KinematicsRow, ORIGIN_POINT, Pair, kinematics, unwrap_deg,
-};
-use crate::cli::multict::{MultiCtOptions, MultiCtReport, multict};
-use crate::io::pose_csv::PoseTable;
-use crate::kinematics::landmarks::{HUMERUS, RADIUS, ULNA};
-use crate::kinematics::{
-    AnatomicalFrame, Butterworth2, Event, FrameSource, Landmark, LandmarkSet, LandmarkSource,
-    anatomical_frame, cardan_zxy, relative_motion,
-};
+use crate::cli::kinematics::{KinematicsReport, ORIGIN_POINT};
+use crate::cli::multict::MultiCtReport;
+use crate::kinematics::{Event, LandmarkSet};
 use crate::model::Study;
-use crate::track::FrameStatus;
 
-use super::state::AppState;
+use super::BiplaneApp;
+use super::series::{CurveOptions, DofSeries, Inputs, Kinematics, PointChoice, default_reference};
+use super::series_job::{self, Computed, Request, SeriesJob};
+use super::state::{AppState, Comparison, difference_text};
 
 /// Colours of the three components (X/Y/Z, or flexion/varus/rotation).
 const COMPONENT_COLOURS: [Color32; 3] = [
@@ -57,402 +48,6 @@ const EVENT_COLOURS: [Color32; 2] = [
     Color32::from_rgb(240, 200, 60),
 ];
 
-/// The landmark name under which typed CT coordinates are handed to the kinematics code.
-pub const TYPED_POINT: &str = "typed point";
-
-/// The point followed in the point-path plot.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub enum PointChoice {
-    /// `biplane kinematics`' default: the radial head centre for the radius, else the moving
-    /// frame's origin.
-    #[default]
-    Default,
-    /// A landmark of the moving bone, or [`ORIGIN_POINT`].
-    Named(String),
-    /// A point typed in CT coordinates of the moving bone (mm).
-    Typed([f64; 3]),
-}
-
-/// The six DOF (and the point path) of one bone over time, from one set of poses.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct DofSeries {
-    /// What is plotted, e.g. "radius relative to humerus (ISB frame, ISB frame)".
-    pub title: String,
-    /// Names of the three angles (ISB JCS order: about Z, floating X, Y).
-    pub angle_names: [&'static str; 3],
-    /// Time of each sample (s).
-    pub times_s: Vec<f64>,
-    /// The three JCS angles (degrees), in the order of `angle_names`.
-    pub angles_deg: [Vec<f64>; 3],
-    /// Moving frame origin X, Y, Z (mm) in the reference frame.
-    pub origin_mm: [Vec<f64>; 3],
-    /// The followed point X, Y, Z (mm) in the reference frame, with a reference bone.
-    pub point_mm: Option<[Vec<f64>; 3]>,
-    /// `(time s, degrees)` of the radius's pronation (+) relative to the ulna, where both are
-    /// posed (empty when not plotted).
-    pub pronation_deg: Vec<[f64; 2]>,
-}
-
-/// The kinematics of one set of poses: raw, smoothed and, with landmarks for a pair, the
-/// `biplane kinematics` report they came from.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Kinematics {
-    /// Raw values.
-    pub raw: DofSeries,
-    /// Low-pass copy, when a cutoff is set.
-    pub smoothed: Option<DofSeries>,
-    /// The report (pair with landmarks only).
-    pub report: Option<KinematicsReport>,
-}
-
-/// The anatomical frame of bone `name` with centroid `centroid_ct`: from the landmarks (ISB,
-/// else principal axes), else CT axes at the centroid.
-pub fn bone_frame(
-    landmarks: Option<&LandmarkSet>,
-    name: &str,
-    centroid_ct: DVec3,
-) -> AnatomicalFrame {
-    landmarks
-        .and_then(|set| anatomical_frame(set, name).ok())
-        .unwrap_or_else(|| AnatomicalFrame {
-            bone: name.to_string(),
-            origin: centroid_ct,
-            axes: DMat3::IDENTITY,
-            source: FrameSource::PrincipalAxes {
-                missing: vec!["CT axes at the centroid (no landmarks)".into()],
-            },
-        })
-}
-
-fn frame_kind(f: &FrameSource) -> &'static str {
-    match f {
-        FrameSource::Isb => "ISB frame",
-        FrameSource::IsbWithStandIns { .. } => "ISB frame with stand-ins",
-        FrameSource::PrincipalAxes { missing }
-            if missing.iter().any(|m| m.starts_with("CT axes")) =>
-        {
-            "CT axes at centroid"
-        }
-        FrameSource::PrincipalAxes { .. } => "principal axes",
-    }
-}
-
-/// The reference bone plotted by default for `bone`: the humerus for the radius and the ulna
-/// (the elbow's JCS; the reference study's Fig. 4 pair), else the lab.
-pub fn default_reference(state: &AppState, bone: usize) -> Option<usize> {
-    let name = &state.bones.get(bone)?.name;
-    if name == RADIUS || name == ULNA {
-        state.bone_index(HUMERUS)
-    } else {
-        None
-    }
-}
-
-/// Names of the three JCS angles of `moving` relative to `reference` (`None`: the lab).
-pub fn angle_names(moving: &str, reference: Option<&str>) -> [&'static str; 3] {
-    match reference {
-        Some(r) if moving == RADIUS && r == ULNA => {
-            ["flexion (Z)", "abduction (X)", "pronation-supination (Y)"]
-        }
-        Some(_) => [
-            "flexion-extension (Z)",
-            "varus-valgus (X)",
-            "int-ext rotation (Y)",
-        ],
-        None => ["about Z", "about X", "about Y"],
-    }
-}
-
-/// Settings of the curves: the point followed and the smoothing cutoff (Hz, 0 = raw).
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct CurveOptions {
-    /// The point followed.
-    pub point: PointChoice,
-    /// Low-pass cutoff (Hz); 0 for none.
-    pub smooth_hz: f64,
-}
-
-/// What the kinematics of one pose set are computed from.
-pub struct Inputs<'a> {
-    /// The study (frame rate, source path for messages).
-    pub study: &'a Study,
-    /// Bone names, centroids and frame rate.
-    pub state: &'a AppState,
-    /// The study's landmarks, if any.
-    pub landmarks: Option<&'a LandmarkSet>,
-    /// Moving bone index.
-    pub bone: usize,
-    /// Reference bone index (`None`: the lab).
-    pub reference: Option<usize>,
-    /// Point and smoothing.
-    pub options: &'a CurveOptions,
-}
-
-impl Inputs<'_> {
-    fn name(&self, i: usize) -> Result<String, String> {
-        self.state
-            .bones
-            .get(i)
-            .map(|b| b.name.clone())
-            .ok_or_else(|| format!("no bone {i}"))
-    }
-
-    /// The landmark set the kinematics code sees and the point name to ask for: a typed point
-    /// becomes a landmark of the moving bone called [`TYPED_POINT`].
-    fn landmarks_and_point(&self) -> Result<(LandmarkSet, Option<String>), String> {
-        let mut set = self
-            .landmarks
-            .cloned()
-            .ok_or("no landmarks: the point path needs anatomical frames")?;
-        let point = match &self.options.point {
-            PointChoice::Default => None,
-            PointChoice::Named(n) => Some(n.clone()),
-            PointChoice::Typed(p) => {
-                set.insert(Landmark {
-                    bone: self.name(self.bone)?,
-                    name: TYPED_POINT.into(),
-                    position_mm: DVec3::from_array(*p),
-                    source: LandmarkSource::Picked,
-                    method: Some("typed CT coordinates".into()),
-                });
-                Some(TYPED_POINT.into())
-            }
-        };
-        Ok((set, point))
-    }
-
-    fn pair(&self, reference: usize) -> Result<Pair, String> {
-        Ok(Pair {
-            moving: self.name(self.bone)?,
-            reference: self.name(reference)?,
-        })
-    }
-
-    fn filter(&self) -> Result<Option<Butterworth2>, String> {
-        (self.options.smooth_hz > 0.0)
-            .then(|| Butterworth2::low_pass(self.options.smooth_hz, self.state.frame_rate_hz))
-            .transpose()
-            .map_err(|e| e.to_string())
-    }
-}
-
-/// The `biplane kinematics` report of the pair of `inputs` from `table`, or why there is none
-/// (no reference bone, no landmarks, no poses of one of the bones).
-pub fn pair_report(inputs: &Inputs, table: &PoseTable) -> Result<KinematicsReport, String> {
-    let reference = inputs.reference.ok_or("no reference bone")?;
-    let (set, point) = inputs.landmarks_and_point()?;
-    let smooth_hz = (inputs.options.smooth_hz > 0.0).then_some(inputs.options.smooth_hz);
-    let options = KinematicsOptions {
-        pair: inputs.pair(reference)?,
-        point,
-        smooth_hz,
-        ..KinematicsOptions::default()
-    };
-    kinematics(
-        inputs.study,
-        &set,
-        table,
-        Path::new("the poses on screen"),
-        &options,
-    )
-    .map_err(|e| e.to_string())
-}
-
-/// The simulated multiple-CT method on the pair and point of `inputs` from `table`, with key
-/// frames `keys` (`None`: first, 1/4, 1/2, 3/4, last).
-pub fn pair_multict(
-    inputs: &Inputs,
-    table: &PoseTable,
-    keys: Option<Vec<usize>>,
-) -> Result<MultiCtReport, String> {
-    let reference = inputs.reference.ok_or("no reference bone")?;
-    let (set, point) = inputs.landmarks_and_point()?;
-    let options = MultiCtOptions {
-        pair: inputs.pair(reference)?,
-        point,
-        key_frames: keys,
-        ..MultiCtOptions::default()
-    };
-    multict(&set, table, Path::new("the poses on screen"), &options).map_err(|e| e.to_string())
-}
-
-/// The series of a report's rows (raw or smoothed); pronation only for a pair other than
-/// radius:ulna (where it is the third angle already).
-fn series_from_rows(rows: &[KinematicsRow], title: &str, names: [&'static str; 3]) -> DofSeries {
-    let col = |f: &dyn Fn(&KinematicsRow) -> f64| rows.iter().map(f).collect::<Vec<f64>>();
-    let xyz = |f: &dyn Fn(&KinematicsRow) -> [f64; 3]| {
-        std::array::from_fn(|k| rows.iter().map(|r| f(r)[k]).collect())
-    };
-    let forearm_itself = names[2].starts_with("pronation");
-    DofSeries {
-        title: title.to_string(),
-        angle_names: names,
-        times_s: col(&|r| r.time_s),
-        angles_deg: [
-            col(&|r| r.flexion_deg),
-            col(&|r| r.varus_deg),
-            col(&|r| r.rotation_deg),
-        ],
-        origin_mm: xyz(&|r| r.origin_mm),
-        point_mm: Some(xyz(&|r| r.point_mm)),
-        pronation_deg: if forearm_itself {
-            Vec::new()
-        } else {
-            rows.iter()
-                .filter_map(|r| Some([r.time_s, r.pronation_deg?]))
-                .collect()
-        },
-    }
-}
-
-/// The series of bone `inputs.bone` relative to `inputs.reference` (`None`: the lab) from
-/// `table` without the kinematics report: the frames of [`bone_frame`], no point path. `None`
-/// when the bones have no poses in common.
-pub fn dof_series(inputs: &Inputs, table: &PoseTable) -> Option<DofSeries> {
-    let state = inputs.state;
-    let b = state.bones.get(inputs.bone)?;
-    let moving = bone_frame(inputs.landmarks, &b.name, b.centroid_ct);
-    let reference = inputs.reference.and_then(|r| state.bones.get(r));
-    let mut s = DofSeries {
-        angle_names: angle_names(&b.name, reference.map(|r| r.name.as_str())),
-        ..DofSeries::default()
-    };
-    let mut push = |t: f64, r: &DMat3, o: DVec3| {
-        let a = cardan_zxy(r);
-        s.times_s.push(t);
-        for (k, v) in [a.flexion_deg, a.varus_deg, a.rotation_deg]
-            .into_iter()
-            .enumerate()
-        {
-            s.angles_deg[k].push(v);
-            s.origin_mm[k].push(o[k]);
-        }
-    };
-    let title = match reference {
-        Some(rb) => {
-            let reference = bone_frame(inputs.landmarks, &rb.name, rb.centroid_ct);
-            let motion = relative_motion(table, &reference, &moving).ok()?;
-            for (t, p) in motion.times_s.iter().zip(&motion.poses) {
-                push(*t, &p.rotation, p.translation);
-            }
-            format!(
-                "{} relative to {} ({}, {})",
-                b.name,
-                rb.name,
-                frame_kind(&moving.source),
-                frame_kind(&reference.source)
-            )
-        }
-        None => {
-            for r in table.rows.iter().filter(|r| r.bone == b.name) {
-                let a = moving.in_lab(&r.pose);
-                push(r.time_s, &a.rotation, a.translation);
-            }
-            format!("{} in the lab ({})", b.name, frame_kind(&moving.source))
-        }
-    };
-    s.title = title;
-    (!s.times_s.is_empty()).then_some(s)
-}
-
-/// `series` low-passed column by column by `filter` (angles unwrapped first, as
-/// `biplane kinematics --smooth` does).
-fn low_passed(series: &DofSeries, filter: &Butterworth2) -> DofSeries {
-    let smooth = |v: &[f64], angle: bool| {
-        let mut v = v.to_vec();
-        if angle {
-            unwrap_deg(&mut v);
-        }
-        filter.filtfilt(&v)
-    };
-    DofSeries {
-        angles_deg: std::array::from_fn(|k| smooth(&series.angles_deg[k], true)),
-        origin_mm: std::array::from_fn(|k| smooth(&series.origin_mm[k], false)),
-        point_mm: series
-            .point_mm
-            .as_ref()
-            .map(|p| std::array::from_fn(|k| smooth(&p[k], false))),
-        ..series.clone()
-    }
-}
-
-/// The kinematics of `table` for `inputs`: the report's rows where the pair has landmarks,
-/// else [`dof_series`]; `Err` says why nothing can be plotted. The second value says why a
-/// pair has no point path (when it has none).
-pub fn kinematics_of(
-    inputs: &Inputs,
-    table: &PoseTable,
-) -> Result<(Kinematics, Option<String>), String> {
-    let filter = inputs.filter()?;
-    let moving = inputs.name(inputs.bone)?;
-    let reference = inputs.reference.map(|r| inputs.name(r)).transpose()?;
-    let names = angle_names(&moving, reference.as_deref());
-    let report = inputs.reference.map(|_| pair_report(inputs, table));
-    match report {
-        Some(Ok(r)) => {
-            let title = format!(
-                "{moving} relative to {} ({}, {}), point {}",
-                r.pair.reference,
-                frame_kind(&r.moving_frame),
-                frame_kind(&r.reference_frame),
-                r.point
-            );
-            let raw = series_from_rows(&r.rows, &title, names);
-            let smoothed = r
-                .smoothed
-                .as_ref()
-                .map(|rows| series_from_rows(rows, &title, names));
-            Ok((
-                Kinematics {
-                    raw,
-                    smoothed,
-                    report: Some(r),
-                },
-                None,
-            ))
-        }
-        other => {
-            let why = other.and_then(Result::err);
-            let raw = dof_series(inputs, table)
-                .ok_or("no poses to plot yet: set a pose or track some frames")?;
-            let smoothed = filter.map(|f| low_passed(&raw, &f));
-            Ok((
-                Kinematics {
-                    raw,
-                    smoothed,
-                    report: None,
-                },
-                why,
-            ))
-        }
-    }
-}
-
-/// Parses a key-frame list such as `0, 6, 12` (empty: `None`, the default keys).
-pub fn parse_key_frames(text: &str) -> Result<Option<Vec<usize>>, String> {
-    let text = text.trim();
-    if text.is_empty() {
-        return Ok(None);
-    }
-    text.split(|c: char| c == ',' || c.is_whitespace())
-        .filter(|s| !s.is_empty())
-        .map(|s| {
-            s.parse::<usize>()
-                .map_err(|_| format!("{s:?} is not a frame number"))
-        })
-        .collect::<Result<Vec<_>, _>>()
-        .map(Some)
-}
-
-/// Everything the plots draw, recomputed when poses or settings change.
-struct Computed {
-    tracked: Result<(Kinematics, Option<String>), String>,
-    comparison: Option<Result<Kinematics, String>>,
-    multict: Option<Result<MultiCtReport, String>>,
-    /// `(time s, cost)` of every tracked (not hand-set) frame with a cost.
-    cost: Vec<[f64; 2]>,
-}
-
 /// The plots panel's settings and its cache.
 pub struct Plots {
     /// Reference bone chosen by the user (`Some(None)`: the lab); `None`: the default of the
@@ -467,7 +62,12 @@ pub struct Plots {
     pub multict: bool,
     /// The multiple-CT key frames as typed (empty: first, 1/4, 1/2, 3/4, last).
     pub key_frames: String,
+    /// The newest series finished, with their key.
     computed: Option<(u64, Computed)>,
+    /// The key of the newest series asked of the job.
+    pending: Option<u64>,
+    /// The job computing the series, started with the first plot shown.
+    job: Option<SeriesJob>,
 }
 
 impl Default for Plots {
@@ -479,6 +79,8 @@ impl Default for Plots {
             multict: false,
             key_frames: String::new(),
             computed: None,
+            pending: None,
+            job: None,
         }
     }
 }
@@ -571,14 +173,6 @@ impl PlotFrame {
                 .flatten()
         })
         .inner
-    }
-}
-
-/// A hash of what the kinematics depend on in a landmark set (so edits in the landmarks
-/// panel recompute the plots).
-fn hash_landmarks(set: Option<&LandmarkSet>, h: &mut DefaultHasher) {
-    for l in set.map_or(&[][..], |s| &s.landmarks[..]) {
-        (&l.bone, &l.name, l.position_mm.to_array().map(f64::to_bits)).hash(h);
     }
 }
 
@@ -690,45 +284,47 @@ impl Plots {
             .or_else(|| starts.first().copied())
     }
 
-    /// Recomputes the curves when poses, landmarks, comparison or settings changed.
-    fn update(&mut self, inputs: &Inputs, comparison: Option<&super::comparison::Comparison>) {
-        let mut h = DefaultHasher::new();
-        (
-            inputs.state.revision,
-            inputs.bone,
-            inputs.reference,
-            format!("{:?}", self.curves),
-            self.multict.then_some(&self.key_frames),
-            comparison.map(|c| &c.path),
-        )
-            .hash(&mut h);
-        hash_landmarks(inputs.landmarks, &mut h);
-        let key = h.finish();
-        if self.computed.as_ref().is_some_and(|(k, _)| *k == key) {
+    /// Takes the newest series finished by the job, and asks it for new ones when poses,
+    /// landmarks, comparison or settings changed (the last finished ones stay on screen
+    /// meanwhile).
+    fn update(
+        &mut self,
+        ctx: &egui::Context,
+        study: &Arc<Study>,
+        inputs: &Inputs,
+        comparison: Option<&Comparison>,
+    ) {
+        if let Some(done) = self.job.as_ref().and_then(SeriesJob::latest) {
+            self.computed = Some(done);
+        }
+        let multict = self.multict.then_some(&self.key_frames);
+        let key = series_job::key(inputs, multict, comparison);
+        let shown = self.computed.as_ref().map(|(k, _)| *k);
+        if shown == Some(key) || self.pending == Some(key) {
             return;
         }
-        let table = inputs.state.pose_table();
-        let multict = self.multict.then(|| {
-            parse_key_frames(&self.key_frames).and_then(|k| pair_multict(inputs, &table, k))
-        });
-        let comparison = comparison.map(|c| kinematics_of(inputs, &c.table).map(|(k, _)| k));
-        let cost = inputs.state.bones[inputs.bone]
-            .poses
-            .iter()
-            .enumerate()
-            .filter_map(|(f, p)| {
-                let p = p.as_ref()?;
-                (p.status != Some(FrameStatus::Keyframe)).then_some(())?;
-                p.cost.map(|c| [inputs.state.time_s(f), c])
-            })
-            .collect();
-        let computed = Computed {
-            tracked: kinematics_of(inputs, &table),
-            comparison,
-            multict,
-            cost,
+        let request = Request {
+            study: Arc::clone(study),
+            state: inputs.state.poses_snapshot(),
+            landmarks: inputs.landmarks.cloned(),
+            bone: inputs.bone,
+            reference: inputs.reference,
+            curves: inputs.options.clone(),
+            multict: multict.cloned(),
+            comparison: comparison.map(|c| c.table.clone()),
         };
-        self.computed = Some((key, computed));
+        let job = self.job.get_or_insert_with(|| {
+            let ctx = ctx.clone();
+            SeriesJob::spawn(move || ctx.request_repaint())
+        });
+        job.request(key, request);
+        self.pending = Some(key);
+    }
+
+    /// Whether newer series than those shown are being computed.
+    pub fn is_updating(&self) -> bool {
+        self.pending
+            .is_some_and(|p| self.computed.as_ref().is_none_or(|(k, _)| *k != p))
     }
 
     /// The settings row: reference bone, point, smoothing, change from first.
@@ -820,11 +416,11 @@ impl Plots {
     pub fn show(
         &mut self,
         ui: &mut egui::Ui,
-        study: &Study,
+        study: &Arc<Study>,
         state: &AppState,
         landmarks: Option<&LandmarkSet>,
         landmarks_note: &str,
-        comparison: Option<&super::comparison::Comparison>,
+        comparison: Option<&Comparison>,
     ) -> Option<usize> {
         let Some(bone) = state.selected.filter(|&b| b < state.bones.len()) else {
             ui.label("Select a bone to plot its motion.");
@@ -841,10 +437,12 @@ impl Plots {
             reference,
             options: &curves,
         };
-        self.update(&inputs, comparison);
+        self.update(ui.ctx(), study, &inputs, comparison);
         let mut jump = None;
         let next = self.next_event(state.current_frame);
+        let updating = self.is_updating();
         let Some((_, computed)) = &self.computed else {
+            ui.label("computing the kinematics...");
             return None;
         };
         let (tracked, no_point) = match &computed.tracked {
@@ -858,6 +456,9 @@ impl Plots {
         let mut keys = self.key_frames.clone();
         ui.horizontal_wrapped(|ui| {
             ui.label(format!("{}; landmarks {landmarks_note}", tracked.raw.title));
+            if updating {
+                ui.weak("updating...");
+            }
             match &tracked.report {
                 Some(r) => {
                     ui.separator();
@@ -914,9 +515,7 @@ impl Plots {
                     Some(Err(e)) => ui.weak(format!("{name}: {e}")),
                     None => ui.label(""),
                 };
-                if let Some(text) =
-                    super::comparison::difference_text(state, c, bone, state.current_frame)
-                {
+                if let Some(text) = difference_text(state, c, bone, state.current_frame) {
                     ui.label(text);
                 }
             }
@@ -1054,24 +653,24 @@ impl Plots {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn key_frame_lists_parse_and_reject_garbage() {
-        assert_eq!(parse_key_frames("  "), Ok(None));
-        assert_eq!(parse_key_frames("0, 6 12,18"), Ok(Some(vec![0, 6, 12, 18])));
-        assert!(parse_key_frames("0, x").unwrap_err().contains("\"x\""));
+impl BiplaneApp {
+    /// The kinematics of the comparison poses as plotted, once the plots have been drawn.
+    pub fn comparison_kinematics(&self) -> Option<&Kinematics> {
+        self.session.as_ref()?.plots.comparison_kinematics()
     }
 
-    #[test]
-    fn angle_names_follow_the_pair() {
-        assert_eq!(
-            angle_names(RADIUS, Some(ULNA))[2],
-            "pronation-supination (Y)"
-        );
-        assert_eq!(angle_names(ULNA, Some(HUMERUS))[0], "flexion-extension (Z)");
-        assert_eq!(angle_names(HUMERUS, None)[1], "about X");
+    /// The multiple-CT result on the point path, once drawn with the toggle on.
+    pub fn multict_report(&self) -> Option<&MultiCtReport> {
+        self.session.as_ref()?.plots.multict_report()
+    }
+
+    /// The plots' settings, for edits (point, smoothing, multiple CT).
+    pub fn plots_mut(&mut self) -> Option<&mut Plots> {
+        self.session.as_mut().map(|s| &mut s.plots)
+    }
+
+    /// Whether the plots are computing newer series than those shown.
+    pub fn plots_updating(&self) -> bool {
+        self.session.as_ref().is_some_and(|s| s.plots.is_updating())
     }
 }

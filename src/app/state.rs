@@ -1,22 +1,26 @@
 //! The app's data, free of any widget: the bones of the open study with their display settings
 //! and their pose in every frame (with how each pose came about), the selection, the current
-//! frame and the undo history. Everything the panels show is read from here and every pose
-//! edit goes through here, so the tests can check edits and undo without a window.
+//! frame, the undo history and the comparison poses. Everything the panels show is read from
+//! here and every pose edit goes through here, so the tests can check edits and undo without a
+//! window. The other app modules import this one; it imports none of them but the generic
+//! [`UndoStack`].
 //!
 //! Poses are CT -> lab (`x_L = R x_C + t`, mm). A frame without an entry of its own shows the
 //! pose of the nearest earlier frame that has one (else the nearest later one): a bone placed in
 //! frame 0 stays visible while the user scrubs.
 
 use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
 use glam::DVec3;
 
-use crate::io::pose_csv::{PoseRecord, PoseTable};
+use crate::error::LoadError;
+use crate::io::pose_csv::{PoseRecord, PoseTable, read_pose_csv};
 use crate::model::Pose;
 use crate::optim::PoseParameters;
 use crate::track::{FrameResult, FrameStatus};
 
-use super::undo::{PoseEdit, UndoStack};
+use super::undo::{Edit, UndoStack};
 
 /// Bone colours in order of appearance: distinct on a grey radiograph and for the common forms
 /// of colour blindness (Okabe-Ito orange, sky blue, bluish green, yellow, vermillion, purple).
@@ -50,6 +54,97 @@ impl FramePose {
             cost: None,
         }
     }
+}
+
+/// One change of one bone's entry in one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PoseEdit {
+    /// Index of the bone in [`AppState::bones`].
+    pub bone: usize,
+    /// Frame index.
+    pub frame: usize,
+    /// The entry before the edit (`None`: the frame had no entry of its own).
+    pub before: Option<FramePose>,
+    /// The entry after the edit.
+    pub after: Option<FramePose>,
+}
+
+impl Edit for PoseEdit {
+    /// A later step of a gesture on the same bone and frame replaces the `after`.
+    fn merge(&mut self, later: &Self) -> bool {
+        let same = self.bone == later.bone && self.frame == later.frame;
+        if same {
+            self.after = later.after;
+        }
+        same
+    }
+}
+
+/// A loaded set of comparison poses (CT -> lab, mm): a second pose CSV (the output of
+/// `biplane rsa`, a truth CSV, another tracking run) drawn beside the study's own poses.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Comparison {
+    /// The pose CSV it was read from.
+    pub path: PathBuf,
+    /// Its rows (extra columns such as `fre_mm`, `beads`, `status` kept).
+    pub table: PoseTable,
+}
+
+impl Comparison {
+    /// Reads the pose CSV at `path`; errors name the file.
+    pub fn load(path: &Path) -> Result<Self, LoadError> {
+        let table = read_pose_csv(path)?;
+        if table.rows.is_empty() {
+            return Err(LoadError::format(path, "the pose CSV has no rows"));
+        }
+        Ok(Self {
+            path: path.to_path_buf(),
+            table,
+        })
+    }
+
+    /// The comparison pose of `bone` in `frame`, if the CSV has one.
+    pub fn pose(&self, bone: &str, frame: usize) -> Option<Pose> {
+        self.table.pose(bone, frame).map(|r| r.pose)
+    }
+}
+
+/// The difference between poses `a` and `b` of a bone with centroid `centroid_ct`: the angle
+/// of the rotation between them (degrees) and how far the centroid lies apart (lab mm).
+pub fn pose_difference(a: &Pose, b: &Pose, centroid_ct: DVec3) -> (f64, f64) {
+    (
+        a.rotation_angle_to_deg(b),
+        (a.apply(centroid_ct) - b.apply(centroid_ct)).length(),
+    )
+}
+
+/// The difference (degrees, mm; see [`pose_difference`]) between the pose shown of bone
+/// `bone` in `frame` and its comparison pose, when both exist.
+pub fn difference_at(
+    state: &AppState,
+    comparison: &Comparison,
+    bone: usize,
+    frame: usize,
+) -> Option<(f64, f64)> {
+    let b = state.bones.get(bone)?;
+    let shown = state.pose_at(bone, frame)?;
+    let other = comparison.pose(&b.name, frame)?;
+    Some(pose_difference(&shown, &other, b.centroid_ct))
+}
+
+/// The readout of [`difference_at`]: "radius vs comparison: 0.12 deg, 0.34 mm", or a note
+/// that the frame has no comparison pose.
+pub fn difference_text(
+    state: &AppState,
+    comparison: &Comparison,
+    bone: usize,
+    frame: usize,
+) -> Option<String> {
+    let name = &state.bones.get(bone)?.name;
+    Some(match difference_at(state, comparison, bone, frame) {
+        Some((deg, mm)) => format!("{name} vs comparison: {deg:.2} deg, {mm:.2} mm"),
+        None => format!("{name}: no comparison pose in frame {frame}"),
+    })
 }
 
 /// One bone of the study with its display settings and poses.
@@ -124,12 +219,12 @@ pub struct AppState {
     /// The frame on screen.
     pub current_frame: usize,
     /// Pose edit history.
-    pub undo: UndoStack,
+    pub undo: UndoStack<PoseEdit>,
     /// Increases with every change of any pose, so caches (plots, overlays) know when to
     /// recompute.
     pub revision: u64,
     /// Poses to compare with (RSA, truth), drawn beside the study's own.
-    pub comparison: Option<super::comparison::Comparison>,
+    pub comparison: Option<Comparison>,
 }
 
 impl AppState {
@@ -162,6 +257,22 @@ impl AppState {
         }
     }
 
+    /// A copy of the study name, frame count and rate, bones, selection, current frame and
+    /// revision, without the undo history and the comparison poses: what the plots' series are
+    /// computed from on their own thread.
+    pub fn poses_snapshot(&self) -> Self {
+        Self {
+            study_name: self.study_name.clone(),
+            frame_count: self.frame_count,
+            frame_rate_hz: self.frame_rate_hz,
+            bones: self.bones.clone(),
+            selected: self.selected,
+            current_frame: self.current_frame,
+            revision: self.revision,
+            ..Self::default()
+        }
+    }
+
     /// The index of the bone called `name`.
     pub fn bone_index(&self, name: &str) -> Option<usize> {
         self.bones.iter().position(|b| b.name == name)
@@ -170,11 +281,6 @@ impl AppState {
     /// The pose of bone `bone` shown in `frame` (see [`BoneState::shown`]).
     pub fn pose_at(&self, bone: usize, frame: usize) -> Option<Pose> {
         self.bones.get(bone)?.shown(frame).map(|p| p.pose)
-    }
-
-    /// The entry of the selected bone in the current frame, own or carried.
-    pub fn selected_entry(&self) -> Option<&FramePose> {
-        self.bones.get(self.selected?)?.shown(self.current_frame)
     }
 
     /// Time of `frame` (s) at the acquisition rate.
@@ -489,5 +595,22 @@ mod tests {
         s.set_frame(1);
         assert!(s.set_keyframe(0, false));
         assert_eq!(s.bones[0].poses[1].unwrap().status, None);
+    }
+
+    #[test]
+    fn difference_of_a_known_offset_and_turn() {
+        let c = DVec3::new(10.0, 0.0, 0.0);
+        let a = Pose::from_translation(DVec3::new(1.0, 2.0, 3.0));
+        // 3 degrees about Z through the centroid's lab position, then 2 mm along Y.
+        let b = Pose::from_translation(DVec3::new(0.0, 2.0, 0.0))
+            .then_after(&Pose::rotation_about(
+                DVec3::Z,
+                3f64.to_radians(),
+                a.apply(c),
+            ))
+            .then_after(&a);
+        let (deg, mm) = pose_difference(&a, &b, c);
+        assert!((deg - 3.0).abs() < 1e-9, "{deg}");
+        assert!((mm - 2.0).abs() < 1e-9, "{mm}");
     }
 }

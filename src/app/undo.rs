@@ -1,50 +1,50 @@
-//! Undo and redo of pose edits: every change of a bone's pose in a frame (gizmo drag, key
-//! nudge, numeric entry, keyframe set or clear, refinement accepted) is one [`PoseEdit`] that
-//! remembers the entry before and after, so undo restores the earlier entry exactly (bit for
-//! bit, not by applying an inverse motion). A continuous gesture (one gizmo drag, one drag of a
-//! number) is merged into a single edit.
-
-use super::state::FramePose;
+//! Undo and redo of edits, whatever they edit: the app keeps every change of a bone's pose in a
+//! frame (gizmo drag, key nudge, numeric entry, keyframe set or clear, refinement accepted) as
+//! one [`super::state::PoseEdit`] that remembers the entry before and after, so undo restores
+//! the earlier entry exactly (bit for bit, not by applying an inverse motion). A continuous
+//! gesture (one gizmo drag, one drag of a number) is merged into a single edit ([`Edit::merge`]).
 
 /// The most edits kept; older ones are forgotten first.
 pub const UNDO_LIMIT: usize = 500;
 
-/// One change of one bone's entry in one frame.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PoseEdit {
-    /// Index of the bone in [`super::state::AppState::bones`].
-    pub bone: usize,
-    /// Frame index.
-    pub frame: usize,
-    /// The entry before the edit (`None`: the frame had no entry of its own).
-    pub before: Option<FramePose>,
-    /// The entry after the edit.
-    pub after: Option<FramePose>,
+/// An edit the stack can hold.
+pub trait Edit: Clone {
+    /// Merges `later`, the next step of the same gesture, into `self` (keeping the first
+    /// `before`) when both edit the same thing; returns whether it did.
+    fn merge(&mut self, later: &Self) -> bool;
 }
 
 /// The undo and redo stacks.
-#[derive(Debug, Default)]
-pub struct UndoStack {
-    done: Vec<PoseEdit>,
-    undone: Vec<PoseEdit>,
-    /// Whether the newest edit is a gesture still in progress (later pushes of the same bone
-    /// and frame merge into it).
+#[derive(Debug)]
+pub struct UndoStack<E> {
+    done: Vec<E>,
+    undone: Vec<E>,
+    /// Whether the newest edit is a gesture still in progress (later pushes that
+    /// [`Edit::merge`] accepts merge into it).
     open: bool,
 }
 
-impl UndoStack {
-    /// Records `edit`. With `continuing` set and an open gesture on the same bone and frame,
-    /// the edit is merged into it (keeping the first `before`); otherwise it is a new entry,
-    /// open when `continuing`. Any redo history is dropped.
-    pub fn push(&mut self, edit: PoseEdit, continuing: bool) {
+impl<E> Default for UndoStack<E> {
+    fn default() -> Self {
+        Self {
+            done: Vec::new(),
+            undone: Vec::new(),
+            open: false,
+        }
+    }
+}
+
+impl<E: Edit> UndoStack<E> {
+    /// Records `edit`. With `continuing` set and an open gesture that `edit` merges into (see
+    /// [`Edit::merge`]), it is merged; otherwise it is a new entry, open when `continuing`. Any
+    /// redo history is dropped.
+    pub fn push(&mut self, edit: E, continuing: bool) {
         self.undone.clear();
         if continuing
             && self.open
             && let Some(top) = self.done.last_mut()
-            && top.bone == edit.bone
-            && top.frame == edit.frame
+            && top.merge(&edit)
         {
-            top.after = edit.after;
             return;
         }
         self.done.push(edit);
@@ -60,7 +60,7 @@ impl UndoStack {
     }
 
     /// Takes the newest edit for undoing (its `before` is to be restored).
-    pub fn undo(&mut self) -> Option<PoseEdit> {
+    pub fn undo(&mut self) -> Option<E> {
         self.open = false;
         let edit = self.done.pop()?;
         self.undone.push(edit.clone());
@@ -68,7 +68,7 @@ impl UndoStack {
     }
 
     /// Takes the newest undone edit for redoing (its `after` is to be restored).
-    pub fn redo(&mut self) -> Option<PoseEdit> {
+    pub fn redo(&mut self) -> Option<E> {
         self.open = false;
         let edit = self.undone.pop()?;
         self.done.push(edit.clone());
@@ -94,6 +94,7 @@ impl UndoStack {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::app::state::{FramePose, PoseEdit};
     use crate::model::Pose;
     use glam::DVec3;
 

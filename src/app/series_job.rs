@@ -1,0 +1,156 @@
+//! The plots' series computed off the UI thread: a request is a snapshot of the poses and the
+//! plot settings, keyed by a hash of what the series depend on; one background thread computes
+//! only the newest request waiting (older ones are dropped unseen) and sends the result back,
+//! so a gizmo drag never waits for the kinematics of every frame. No widget here: the thread
+//! wakes the UI through the callback it is given.
+
+use std::hash::{DefaultHasher, Hash, Hasher};
+use std::sync::Arc;
+use std::sync::mpsc::{self, Receiver, Sender};
+
+use crate::cli::multict::MultiCtReport;
+use crate::io::pose_csv::PoseTable;
+use crate::kinematics::LandmarkSet;
+use crate::model::Study;
+use crate::track::FrameStatus;
+
+use super::series::{
+    CurveOptions, Inputs, Kinematics, kinematics_of, pair_multict, parse_key_frames,
+};
+use super::state::{AppState, Comparison};
+
+/// Everything the plots draw, recomputed when poses or settings change.
+pub struct Computed {
+    /// The study's own poses, and why the pair has no point path (when it has none).
+    pub tracked: Result<(Kinematics, Option<String>), String>,
+    /// The comparison poses, when loaded.
+    pub comparison: Option<Result<Kinematics, String>>,
+    /// The multiple-CT method on the point path, when its toggle is on.
+    pub multict: Option<Result<MultiCtReport, String>>,
+    /// `(time s, cost)` of every tracked (not hand-set) frame with a cost.
+    pub cost: Vec<[f64; 2]>,
+}
+
+/// The key of the series of `inputs` with the multiple-CT key frames `multict` (`None`: the
+/// toggle is off) and the comparison poses: a hash of the pose revision, the bones, the
+/// settings, the comparison file and the landmarks (so edits in the landmarks panel recompute
+/// the plots).
+pub fn key(inputs: &Inputs, multict: Option<&String>, comparison: Option<&Comparison>) -> u64 {
+    let mut h = DefaultHasher::new();
+    (
+        inputs.state.revision,
+        inputs.bone,
+        inputs.reference,
+        format!("{:?}", inputs.options),
+        multict,
+        comparison.map(|c| &c.path),
+    )
+        .hash(&mut h);
+    for l in inputs.landmarks.map_or(&[][..], |s| &s.landmarks[..]) {
+        (&l.bone, &l.name, l.position_mm.to_array().map(f64::to_bits)).hash(&mut h);
+    }
+    h.finish()
+}
+
+/// What one computation is made from, owned so that it can cross to the job's thread.
+pub struct Request {
+    /// The study (frame rate, source path for messages).
+    pub study: Arc<Study>,
+    /// The bones and their poses ([`AppState::poses_snapshot`]).
+    pub state: AppState,
+    /// The study's landmarks, if any.
+    pub landmarks: Option<LandmarkSet>,
+    /// Moving bone index.
+    pub bone: usize,
+    /// Reference bone index (`None`: the lab).
+    pub reference: Option<usize>,
+    /// Point and smoothing.
+    pub curves: CurveOptions,
+    /// The multiple-CT key frames as typed, when its toggle is on.
+    pub multict: Option<String>,
+    /// The comparison poses, when loaded.
+    pub comparison: Option<PoseTable>,
+}
+
+impl Request {
+    /// The series of this request.
+    pub fn compute(&self) -> Computed {
+        let inputs = Inputs {
+            study: &self.study,
+            state: &self.state,
+            landmarks: self.landmarks.as_ref(),
+            bone: self.bone,
+            reference: self.reference,
+            options: &self.curves,
+        };
+        let inputs = &inputs;
+        let table = inputs.state.pose_table();
+        let multict = self
+            .multict
+            .as_ref()
+            .map(|keys| parse_key_frames(keys).and_then(|k| pair_multict(inputs, &table, k)));
+        let comparison = self
+            .comparison
+            .as_ref()
+            .map(|c| kinematics_of(inputs, c).map(|(k, _)| k));
+        let cost = inputs.state.bones[inputs.bone]
+            .poses
+            .iter()
+            .enumerate()
+            .filter_map(|(f, p)| {
+                let p = p.as_ref()?;
+                (p.status != Some(FrameStatus::Keyframe)).then_some(())?;
+                p.cost.map(|c| [inputs.state.time_s(f), c])
+            })
+            .collect();
+        Computed {
+            tracked: kinematics_of(inputs, &table),
+            comparison,
+            multict,
+            cost,
+        }
+    }
+}
+
+/// The background thread that computes requests, newest first, and its channels. The thread
+/// ends when this is dropped.
+pub struct SeriesJob {
+    requests: Sender<(u64, Request)>,
+    results: Receiver<(u64, Computed)>,
+}
+
+impl SeriesJob {
+    /// Starts the thread; `wake` is called after each result is sent (a repaint request).
+    pub fn spawn(wake: impl Fn() + Send + 'static) -> Self {
+        let (requests, inbox) = mpsc::channel::<(u64, Request)>();
+        let (outbox, results) = mpsc::channel();
+        std::thread::Builder::new()
+            .name("plots".into())
+            .spawn(move || {
+                while let Ok(mut next) = inbox.recv() {
+                    // Only the newest request waiting counts: the ones it replaces are stale.
+                    while let Ok(newer) = inbox.try_recv() {
+                        next = newer;
+                    }
+                    let (key, request) = next;
+                    if outbox.send((key, request.compute())).is_err() {
+                        return;
+                    }
+                    wake();
+                }
+            })
+            .expect("start the plots thread");
+        Self { requests, results }
+    }
+
+    /// Asks for the series of `request`, known by `key`.
+    pub fn request(&self, key: u64, request: Request) {
+        // The thread only stops when this job is dropped.
+        let _ = self.requests.send((key, request));
+    }
+
+    /// The newest result finished since the last call, if any.
+    pub fn latest(&self) -> Option<(u64, Computed)> {
+        self.results.try_iter().last()
+    }
+}
