@@ -27,7 +27,7 @@ use glam::DVec3;
 
 mod app_common;
 
-use app_common::{AppHarness, app, app_mut, screenshot, small_demo, wait_until};
+use app_common::{AppHarness, app, app_mut, screenshot, small_demo, wait_for_plots, wait_until};
 
 /// The app opened on `study`, loaded and showing its full-resolution overlays.
 fn open_app(study: &Path) -> AppHarness {
@@ -99,6 +99,7 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
     h.step();
     h.step();
 
+    wait_for_plots(&mut h);
     // By default the radius is plotted relative to the humerus, from the report that
     // `biplane kinematics` writes.
     let report = app(&h)
@@ -132,6 +133,7 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
     app_mut(&mut h).state_mut().unwrap().set_frame(5);
     h.step();
     h.step();
+    wait_for_plots(&mut h);
     let c = app(&h).comparison_kinematics().expect("comparison curves");
     let c_report = c.report.as_ref().expect("the comparison's report");
     assert_eq!(c_report.rows.len(), 25);
@@ -153,6 +155,7 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
     app_mut(&mut h).plots_mut().unwrap().curves.smooth_hz = 2.0;
     h.step();
     h.step();
+    wait_for_plots(&mut h);
     let smoothed = app(&h).kinematics_report().unwrap().clone();
     assert_eq!(smoothed.rows, report.rows, "raw kept");
     let sm = smoothed.smoothed.as_ref().expect("smoothed rows");
@@ -175,6 +178,7 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
     };
     h.step();
     h.step();
+    wait_for_plots(&mut h);
     let typed = app(&h).kinematics_report().unwrap().clone();
     assert_eq!(typed.point, biplane::app::series::TYPED_POINT);
     for (a, b) in typed.rows.iter().zip(&report.rows) {
@@ -200,6 +204,7 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
         start.elapsed().as_secs_f64()
     );
     h.step();
+    wait_for_plots(&mut h);
     let tracked = app(&h).kinematics_report().unwrap().clone();
     let truth_rows = &app(&h)
         .comparison_kinematics()
@@ -241,7 +246,7 @@ fn dragging_the_gizmo_on_the_full_demo_with_the_plots_shown() {
     let mut h = open_app(&study);
     pose_from_truth(&mut h, &study);
     select(&mut h, "radius");
-    h.step();
+    wait_for_plots(&mut h);
     assert_eq!(app(&h).state().unwrap().frame_count, 125);
     let handle = (0..3)
         .map(Handle::Axis)
@@ -282,6 +287,7 @@ fn the_multiple_ct_curve_misses_the_dislocation() {
     let mut h = open_app(&study);
     select(&mut h, "radius");
     pose_from_truth(&mut h, &study);
+    wait_for_plots(&mut h);
     let report = app(&h).kinematics_report().expect("the point path").clone();
     assert_eq!(report.rows.len(), 25);
     assert_eq!(report.events.len(), 1, "{:?}", report.events);
@@ -292,6 +298,7 @@ fn the_multiple_ct_curve_misses_the_dislocation() {
     app_mut(&mut h).plots_mut().unwrap().multict = true;
     h.step();
     h.step();
+    wait_for_plots(&mut h);
     let describe = |m: &biplane::cli::multict::MultiCtReport| {
         format!(
             "keys {:?}: max deviation {:.2} mm at {:.2} s; events tracked {:?}; multiple CT {:?}",
@@ -316,6 +323,7 @@ fn the_multiple_ct_curve_misses_the_dislocation() {
     app_mut(&mut h).plots_mut().unwrap().key_frames = "0, 12, 24".into();
     h.step();
     h.step();
+    wait_for_plots(&mut h);
     let m = app(&h).multict_report().unwrap();
     println!("{}", describe(m));
     assert_eq!(m.key_frames, vec![0, 12, 24]);
@@ -327,6 +335,7 @@ fn the_multiple_ct_curve_misses_the_dislocation() {
     app_mut(&mut h).plots_mut().unwrap().key_frames = "0, 99".into();
     h.step();
     h.step();
+    wait_for_plots(&mut h);
     assert!(app(&h).multict_report().is_none());
     h.get_by_label_contains("frame 99");
     app_mut(&mut h).plots_mut().unwrap().key_frames = "0, 12, 24".into();

@@ -22,7 +22,8 @@ use egui_kittest::kittest::Queryable;
 mod app_common;
 
 use app_common::{
-    AppHarness, DemoCopy, app, app_mut, open_app, screenshot, small_demo, wait_until,
+    AppHarness, DemoCopy, app, app_mut, open_app, screenshot, small_demo, wait_for_plots,
+    wait_until,
 };
 
 /// A harness around the app opened on a private copy of the small phantom-rotation demo
@@ -423,6 +424,7 @@ fn the_point_path_is_plotted_relative_to_a_reference_bone_and_exports_as_csv() {
     app_mut(&mut h).set_plot_reference(Some("humerus"));
     h.step();
     h.step();
+    wait_for_plots(&mut h);
     let report = app(&h)
         .kinematics_report()
         .expect("a point path is plotted");

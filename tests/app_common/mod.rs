@@ -134,6 +134,14 @@ pub fn wait_until(
     h.step();
 }
 
+/// Steps the harness until the plots show the series of the poses and settings as they are
+/// now (they are computed on their own thread).
+pub fn wait_for_plots(h: &mut AppHarness) {
+    wait_until(h, Duration::from_secs(120), "the plots", |app| {
+        !app.plots_updating()
+    });
+}
+
 /// Renders the window (without the pointer) into `screenshots/NAME`, or says why it cannot.
 pub fn screenshot(h: &mut AppHarness, name: &str) {
     h.remove_cursor();
