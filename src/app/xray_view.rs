@@ -6,6 +6,11 @@
 //!
 //! Image coordinates are the camera's pixels: u right, v down, pixel centres at integers, so
 //! the image covers `[-0.5, W - 0.5] x [-0.5, H - 0.5]`.
+//!
+//! The UI thread stays quick on large frames (1760 px): the auto window is taken once per
+//! frame shown, not at every repaint, and the texture is made at about the screen's
+//! resolution (blocks of image pixels averaged, never coarser than a screen pixel), so a
+//! frame zoomed out to fit is windowed and uploaded at a fraction of its pixels.
 
 use egui::{
     Color32, ColorImage, Pos2, Rect, Sense, Stroke, TextureHandle, TextureId, TextureOptions, Vec2,
@@ -73,7 +78,10 @@ pub struct XrayView {
     pub window: [f32; 2],
     /// Whether the window follows each frame's percentiles.
     pub auto_window: bool,
-    texture: Option<(usize, [f32; 2], TextureHandle)>,
+    /// The texture of frame `.0` under window `.1` with blocks of `.2` x `.2` pixels per texel.
+    texture: Option<(usize, [f32; 2], usize, TextureHandle)>,
+    /// The frame index and the window [`auto_window`] gave it, while the window is automatic.
+    auto_for: Option<(usize, [f32; 2])>,
     /// Whether a gizmo drag started in this view is in progress.
     dragging_gizmo: bool,
     /// Where the image was drawn last: widget rect, zoom, image point at its centre.
@@ -90,6 +98,7 @@ impl XrayView {
             window: [0.0, 1.0],
             auto_window: true,
             texture: None,
+            auto_for: None,
             dragging_gizmo: false,
             layout: None,
         }
@@ -122,8 +131,11 @@ impl XrayView {
         gizmo: Option<&Gizmo>,
         hot: Option<Handle>,
     ) -> ViewOutput {
-        if self.auto_window {
+        if !self.auto_window {
+            self.auto_for = None;
+        } else if self.auto_for != Some((index, self.window)) {
             self.window = auto_window(frame);
+            self.auto_for = Some((index, self.window));
         }
         self.header(ui, frame);
         let size =
@@ -160,10 +172,11 @@ impl XrayView {
 
         let painter = ui.painter_at(rect);
         painter.rect_filled(rect, 0.0, Color32::from_gray(8));
-        let texture = self.texture(ui.ctx(), frame, index);
+        let step = texel_step(zoom * ui.ctx().pixels_per_point());
+        let (texture, covered) = self.texture(ui.ctx(), frame, index, step);
         let image_rect = Rect::from_min_max(
             to_screen(vec2(-0.5, -0.5)),
-            to_screen(image_size - vec2(0.5, 0.5)),
+            to_screen(covered - vec2(0.5, 0.5)),
         );
         let uv = Rect::from_min_max(pos2(0.0, 0.0), pos2(1.0, 1.0));
         painter.image(texture, image_rect, uv, Color32::WHITE);
@@ -259,15 +272,27 @@ impl XrayView {
         }
     }
 
-    /// The frame's texture under the current window, made anew when frame or window change.
-    fn texture(&mut self, ctx: &egui::Context, frame: &XrayFrame, index: usize) -> TextureId {
+    /// The frame's texture under the current window with `step` x `step` pixels a texel, made
+    /// anew when frame, window or step change, and the image size (px) it covers (whole
+    /// blocks: a little more than the frame where its size is not a multiple of `step`).
+    fn texture(
+        &mut self,
+        ctx: &egui::Context,
+        frame: &XrayFrame,
+        index: usize,
+        step: usize,
+    ) -> (TextureId, Vec2) {
         let window = self.window;
+        let covered = |t: &TextureHandle| {
+            let [w, h] = t.size();
+            vec2((w * step) as f32, (h * step) as f32)
+        };
         match &self.texture {
-            Some((i, w, t)) if *i == index && *w == window => t.id(),
+            Some((i, w, s, t)) if *i == index && *w == window && *s == step => (t.id(), covered(t)),
             _ => {
-                let image = windowed(frame, window);
+                let image = windowed_binned(frame, window, step);
                 let handle = match self.texture.take() {
-                    Some((_, _, mut t)) => {
+                    Some((_, _, _, mut t)) => {
                         t.set(image, TextureOptions::LINEAR);
                         t
                     }
@@ -277,9 +302,9 @@ impl XrayView {
                         TextureOptions::LINEAR,
                     ),
                 };
-                let id = handle.id();
-                self.texture = Some((index, window, handle));
-                id
+                let out = (handle.id(), covered(&handle));
+                self.texture = Some((index, window, step, handle));
+                out
             }
         }
     }
@@ -378,14 +403,47 @@ pub fn auto_window(frame: &XrayFrame) -> [f32; 2] {
 
 /// The frame as a grey image under `window` (values below it black, above it white).
 pub fn windowed(frame: &XrayFrame, window: [f32; 2]) -> ColorImage {
+    windowed_binned(frame, window, 1)
+}
+
+/// Image pixels per texel side for `screen_px` screen pixels per image pixel: the most that
+/// keeps a texel no bigger than a screen pixel (1 at or above full resolution).
+fn texel_step(screen_px: f32) -> usize {
+    if screen_px >= 1.0 || !screen_px.is_finite() || screen_px <= 0.0 {
+        1
+    } else {
+        (1.0 / screen_px).floor() as usize
+    }
+}
+
+/// [`windowed`] at `step` x `step` image pixels per texel: each texel the mean of its block
+/// (the blocks of the last column and row hold what is left of the frame).
+fn windowed_binned(frame: &XrayFrame, window: [f32; 2], step: usize) -> ColorImage {
     let [lo, hi] = window;
     let scale = 255.0 / (hi - lo).max(1e-6);
-    let pixels = frame
-        .data
-        .iter()
-        .map(|&v| Color32::from_gray(((v - lo) * scale).clamp(0.0, 255.0) as u8))
-        .collect();
-    ColorImage::new([frame.width as usize, frame.height as usize], pixels)
+    let grey = |v: f32| Color32::from_gray(((v - lo) * scale).clamp(0.0, 255.0) as u8);
+    let (w, h) = (frame.width as usize, frame.height as usize);
+    if step <= 1 {
+        return ColorImage::new([w, h], frame.data.iter().map(|&v| grey(v)).collect());
+    }
+    let (bw, bh) = (w.div_ceil(step), h.div_ceil(step));
+    let mut pixels = Vec::with_capacity(bw * bh);
+    let mut sums = vec![0.0f32; bw];
+    for by in 0..bh {
+        sums.fill(0.0);
+        let rows = (by * step)..((by + 1) * step).min(h);
+        let n_rows = rows.len();
+        for row in rows.map(|y| &frame.data[y * w..(y + 1) * w]) {
+            for (sum, block) in sums.iter_mut().zip(row.chunks(step)) {
+                *sum += block.iter().sum::<f32>();
+            }
+        }
+        for (bx, sum) in sums.iter().enumerate() {
+            let n_cols = step.min(w - bx * step);
+            pixels.push(grey(sum / (n_rows * n_cols) as f32));
+        }
+    }
+    ColorImage::new([bw, bh], pixels)
 }
 
 /// "u 12.3 v 45.6 = 1234 (zoom 2.0x)" for the pixel under the pointer.
@@ -487,6 +545,29 @@ mod tests {
             (lo - 41.0).abs() <= 7.0 && (hi - 6964.0).abs() <= 7.0,
             "{lo} {hi}"
         );
+    }
+
+    #[test]
+    fn binned_texels_average_their_blocks_and_step_follows_the_zoom() {
+        let frame = XrayFrame {
+            width: 5,
+            height: 3,
+            max_value: 255.0,
+            data: (0..15).map(|i| (i * 10) as f32).collect(),
+        };
+        let full = windowed(&frame, [0.0, 255.0]);
+        assert_eq!(full.size, [5, 3]);
+        assert_eq!(full.pixels[7], Color32::from_gray(70));
+        let binned = windowed_binned(&frame, [0.0, 255.0], 2);
+        assert_eq!(binned.size, [3, 2]);
+        // Block (0, 0): 0, 10, 50, 60; the last column's: 40, 90; the last row's: 100, 110.
+        assert_eq!(binned.pixels[0], Color32::from_gray(30));
+        assert_eq!(binned.pixels[2], Color32::from_gray(65));
+        assert_eq!(binned.pixels[3], Color32::from_gray(105));
+        assert_eq!(texel_step(1.5), 1);
+        assert_eq!(texel_step(0.5), 2);
+        assert_eq!(texel_step(0.3), 3);
+        assert_eq!(texel_step(0.0), 1);
     }
 
     #[test]
