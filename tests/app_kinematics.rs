@@ -248,6 +248,31 @@ fn dragging_the_gizmo_on_the_full_demo_with_the_plots_shown() {
     select(&mut h, "radius");
     wait_for_plots(&mut h);
     assert_eq!(app(&h).state().unwrap().frame_count, 125);
+    let rows = |h: &AppHarness| app(h).kinematics_report().map(|r| r.rows.len());
+    assert_eq!(
+        rows(&h),
+        Some(125),
+        "the radius relative to the humerus, every frame"
+    );
+    // What each drag step costs where the series are computed: the report of every frame.
+    let landmarks = app(&h).landmarks().expect("suggested landmarks").clone();
+    let table = app(&h).state().unwrap().pose_table();
+    let start = Instant::now();
+    let reps = 5;
+    for _ in 0..reps {
+        kinematics(
+            app(&h).study().unwrap(),
+            &landmarks,
+            &table,
+            Path::new("poses"),
+            &KinematicsOptions::default(),
+        )
+        .unwrap();
+    }
+    println!(
+        "the kinematics report of the 125 frames: {:.1} ms",
+        start.elapsed().as_secs_f64() * 1e3 / f64::from(reps)
+    );
     let handle = (0..3)
         .map(Handle::Axis)
         .find(|&a| app(&h).handle_screen_pos(0, a).is_some())
@@ -257,6 +282,11 @@ fn dragging_the_gizmo_on_the_full_demo_with_the_plots_shown() {
     h.step();
     h.drag_at(from);
     h.step();
+    let radius_pose = |h: &AppHarness| {
+        let s = app(h).state().unwrap();
+        s.pose_at(s.bone_index("radius").unwrap(), s.current_frame)
+    };
+    let before = radius_pose(&h);
     app_mut(&mut h).frame_stats();
     let steps = 60;
     for k in 1..=steps {
@@ -266,6 +296,9 @@ fn dragging_the_gizmo_on_the_full_demo_with_the_plots_shown() {
     let stats = app_mut(&mut h).frame_stats();
     h.drop_at(from + vec2(0.5 * steps as f32, 0.3 * steps as f32));
     h.step();
+    assert_ne!(radius_pose(&h), before, "the drag moved the radius");
+    wait_for_plots(&mut h);
+    assert_eq!(rows(&h), Some(125));
     println!(
         "gizmo drag, 125-frame demo, plots shown: UI frame time mean {:.1} ms, max {:.1} ms \
          over {} frames",
