@@ -135,8 +135,9 @@ pub fn wait_until(
 }
 
 /// Steps the harness until the plots show the series of the poses and settings as they are
-/// now (they are computed on their own thread).
+/// now (they are computed on their own thread; the first step asks for them).
 pub fn wait_for_plots(h: &mut AppHarness) {
+    h.step();
     wait_until(h, Duration::from_secs(120), "the plots", |app| {
         !app.plots_updating()
     });
