@@ -11,21 +11,23 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use biplane::app::plots::PointChoice;
+use biplane::app::gizmo::Handle;
+use biplane::app::series::PointChoice;
 use biplane::app::{StudySource, TrackScope};
+use biplane::cli::demo::cached_demo;
 use biplane::cli::kinematics::{KinematicsOptions, kinematics};
 use biplane::io::pose_csv::read_pose_csv;
 use biplane::kinematics::LandmarkSource;
 use biplane::kinematics::landmarks::{RADIAL_HEAD_CENTRE, read_landmarks};
 use biplane::model::Pose;
-use biplane::phantom::Trial;
-use egui::{Event, PointerButton, Pos2};
+use biplane::phantom::{DemoSize, Trial};
+use egui::{Event, PointerButton, Pos2, vec2};
 use egui_kittest::kittest::Queryable;
 use glam::DVec3;
 
 mod app_common;
 
-use app_common::{AppHarness, app, app_mut, screenshot, small_demo, wait_until};
+use app_common::{AppHarness, app, app_mut, screenshot, small_demo, wait_for_plots, wait_until};
 
 /// The app opened on `study`, loaded and showing its full-resolution overlays.
 fn open_app(study: &Path) -> AppHarness {
@@ -97,6 +99,7 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
     h.step();
     h.step();
 
+    wait_for_plots(&mut h);
     // By default the radius is plotted relative to the humerus, from the report that
     // `biplane kinematics` writes.
     let report = app(&h)
@@ -130,6 +133,7 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
     app_mut(&mut h).state_mut().unwrap().set_frame(5);
     h.step();
     h.step();
+    wait_for_plots(&mut h);
     let c = app(&h).comparison_kinematics().expect("comparison curves");
     let c_report = c.report.as_ref().expect("the comparison's report");
     assert_eq!(c_report.rows.len(), 25);
@@ -151,6 +155,7 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
     app_mut(&mut h).plots_mut().unwrap().curves.smooth_hz = 2.0;
     h.step();
     h.step();
+    wait_for_plots(&mut h);
     let smoothed = app(&h).kinematics_report().unwrap().clone();
     assert_eq!(smoothed.rows, report.rows, "raw kept");
     let sm = smoothed.smoothed.as_ref().expect("smoothed rows");
@@ -167,14 +172,15 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
         .get("radius", RADIAL_HEAD_CENTRE)
         .unwrap()
         .position_mm;
-    app_mut(&mut h).plots_mut().unwrap().curves = biplane::app::plots::CurveOptions {
+    app_mut(&mut h).plots_mut().unwrap().curves = biplane::app::series::CurveOptions {
         point: PointChoice::Typed(head.to_array()),
         smooth_hz: 0.0,
     };
     h.step();
     h.step();
+    wait_for_plots(&mut h);
     let typed = app(&h).kinematics_report().unwrap().clone();
-    assert_eq!(typed.point, biplane::app::plots::TYPED_POINT);
+    assert_eq!(typed.point, biplane::app::series::TYPED_POINT);
     for (a, b) in typed.rows.iter().zip(&report.rows) {
         assert_eq!(a.point_mm, b.point_mm);
     }
@@ -198,6 +204,7 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
         start.elapsed().as_secs_f64()
     );
     h.step();
+    wait_for_plots(&mut h);
     let tracked = app(&h).kinematics_report().unwrap().clone();
     let truth_rows = &app(&h)
         .comparison_kinematics()
@@ -228,6 +235,84 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
     screenshot(&mut h, "app-joint-angles.png");
 }
 
+/// Dragging an arrow of the gizmo on the full 125-frame demo (every bone posed from the truth,
+/// the radius plotted relative to the humerus) with the plots shown, measuring the UI frame
+/// time. The figures go to the output; only a loose sanity bound is asserted (shared machines
+/// vary). The full demo takes minutes to generate the first time (then cached by
+/// `cached_demo`).
+#[test]
+fn dragging_the_gizmo_on_the_full_demo_with_the_plots_shown() {
+    let study = cached_demo(Trial::PhantomRotation, DemoSize::Full, &mut |_, _| {}).unwrap();
+    let mut h = open_app(&study);
+    pose_from_truth(&mut h, &study);
+    select(&mut h, "radius");
+    wait_for_plots(&mut h);
+    assert_eq!(app(&h).state().unwrap().frame_count, 125);
+    let rows = |h: &AppHarness| app(h).kinematics_report().map(|r| r.rows.len());
+    assert_eq!(
+        rows(&h),
+        Some(125),
+        "the radius relative to the humerus, every frame"
+    );
+    // What each drag step costs where the series are computed: the report of every frame.
+    let landmarks = app(&h).landmarks().expect("suggested landmarks").clone();
+    let table = app(&h).state().unwrap().pose_table();
+    let start = Instant::now();
+    let reps = 5;
+    for _ in 0..reps {
+        kinematics(
+            app(&h).study().unwrap(),
+            &landmarks,
+            &table,
+            Path::new("poses"),
+            &KinematicsOptions::default(),
+        )
+        .unwrap();
+    }
+    println!(
+        "the kinematics report of the 125 frames: {:.1} ms",
+        start.elapsed().as_secs_f64() * 1e3 / f64::from(reps)
+    );
+    let handle = (0..3)
+        .map(Handle::Axis)
+        .find(|&a| app(&h).handle_screen_pos(0, a).is_some())
+        .expect("an arrow in the AP view");
+    let from = app(&h).handle_screen_pos(0, handle).unwrap();
+    h.hover_at(from);
+    h.step();
+    h.drag_at(from);
+    h.step();
+    let radius_pose = |h: &AppHarness| {
+        let s = app(h).state().unwrap();
+        s.pose_at(s.bone_index("radius").unwrap(), s.current_frame)
+    };
+    let before = radius_pose(&h);
+    app_mut(&mut h).frame_stats();
+    let steps = 60;
+    for k in 1..=steps {
+        h.hover_at(from + vec2(0.5 * k as f32, 0.3 * k as f32));
+        h.step();
+    }
+    let stats = app_mut(&mut h).frame_stats();
+    h.drop_at(from + vec2(0.5 * steps as f32, 0.3 * steps as f32));
+    h.step();
+    assert_ne!(radius_pose(&h), before, "the drag moved the radius");
+    wait_for_plots(&mut h);
+    assert_eq!(rows(&h), Some(125));
+    println!(
+        "gizmo drag, 125-frame demo, plots shown: UI frame time mean {:.1} ms, max {:.1} ms \
+         over {} frames",
+        stats.mean_ms, stats.max_ms, stats.frames
+    );
+    assert!(stats.frames >= steps);
+    assert!(
+        stats.mean_ms < 160.0 && stats.max_ms < 500.0,
+        "{} ms mean, {} ms max",
+        stats.mean_ms,
+        stats.max_ms
+    );
+}
+
 #[test]
 fn the_multiple_ct_curve_misses_the_dislocation() {
     let demo = small_demo(Trial::PlriDislocation);
@@ -235,6 +320,7 @@ fn the_multiple_ct_curve_misses_the_dislocation() {
     let mut h = open_app(&study);
     select(&mut h, "radius");
     pose_from_truth(&mut h, &study);
+    wait_for_plots(&mut h);
     let report = app(&h).kinematics_report().expect("the point path").clone();
     assert_eq!(report.rows.len(), 25);
     assert_eq!(report.events.len(), 1, "{:?}", report.events);
@@ -245,6 +331,7 @@ fn the_multiple_ct_curve_misses_the_dislocation() {
     app_mut(&mut h).plots_mut().unwrap().multict = true;
     h.step();
     h.step();
+    wait_for_plots(&mut h);
     let describe = |m: &biplane::cli::multict::MultiCtReport| {
         format!(
             "keys {:?}: max deviation {:.2} mm at {:.2} s; events tracked {:?}; multiple CT {:?}",
@@ -269,6 +356,7 @@ fn the_multiple_ct_curve_misses_the_dislocation() {
     app_mut(&mut h).plots_mut().unwrap().key_frames = "0, 12, 24".into();
     h.step();
     h.step();
+    wait_for_plots(&mut h);
     let m = app(&h).multict_report().unwrap();
     println!("{}", describe(m));
     assert_eq!(m.key_frames, vec![0, 12, 24]);
@@ -280,6 +368,7 @@ fn the_multiple_ct_curve_misses_the_dislocation() {
     app_mut(&mut h).plots_mut().unwrap().key_frames = "0, 99".into();
     h.step();
     h.step();
+    wait_for_plots(&mut h);
     assert!(app(&h).multict_report().is_none());
     h.get_by_label_contains("frame 99");
     app_mut(&mut h).plots_mut().unwrap().key_frames = "0, 12, 24".into();

@@ -38,6 +38,8 @@ pub mod overlay;
 pub mod plots;
 pub mod pose_panel;
 pub mod project_file;
+pub mod series;
+mod series_job;
 mod session;
 pub mod state;
 pub mod timeline;
