@@ -288,14 +288,25 @@ impl BiplaneApp {
         }
     }
 
-    /// Writes the plotted kinematics ([`BiplaneApp::kinematics_report`]) to `path` in the
-    /// `biplane kinematics` CSV layout; errors are shown in the window.
+    /// Writes the kinematics of the poses as they are now (the plotted pair and settings,
+    /// [`super::plots::Plots::current_report`]) to `path` in the `biplane kinematics` CSV
+    /// layout; errors are shown in the window.
     pub fn export_kinematics_csv(&mut self, path: &Path) -> bool {
-        let Some(report) = self.kinematics_report() else {
-            let reason = "choose a reference bone in the plots first".to_string();
-            return self.fail("No kinematics to export", path, reason);
+        let Some(s) = &self.session else {
+            return false;
         };
-        match crate::cli::kinematics::write_kinematics_csv(path, report) {
+        let report = match s
+            .plots
+            .current_report(&s.study, &s.state, s.landmarks.as_ref())
+        {
+            Ok(Some(report)) => report,
+            Ok(None) => {
+                let reason = "choose a reference bone in the plots first".to_string();
+                return self.fail("No kinematics to export", path, reason);
+            }
+            Err(why) => return self.fail("No kinematics to export", path, why),
+        };
+        match crate::cli::kinematics::write_kinematics_csv(path, &report) {
             Ok(()) => true,
             Err(e) => self.fail("Could not export the kinematics", path, e.to_string()),
         }

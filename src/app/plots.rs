@@ -28,7 +28,9 @@ use crate::kinematics::{Event, LandmarkSet};
 use crate::model::Study;
 
 use super::BiplaneApp;
-use super::series::{CurveOptions, DofSeries, Inputs, Kinematics, PointChoice, default_reference};
+use super::series::{
+    CurveOptions, DofSeries, Inputs, Kinematics, PointChoice, default_reference, pair_report,
+};
 use super::series_job::{self, Computed, Request, SeriesJob};
 use super::state::{AppState, Comparison, difference_text};
 
@@ -251,6 +253,33 @@ impl Plots {
         self.tracked()?.report.as_ref()
     }
 
+    /// The kinematics report of the poses as they are now (the selected bone relative to the
+    /// plotted reference), computed here and not taken from the plots, which may be a revision
+    /// behind while the job works: what the File menu exports. `Ok(None)`: no bone selected or
+    /// no reference bone.
+    pub fn current_report(
+        &self,
+        study: &Study,
+        state: &AppState,
+        landmarks: Option<&LandmarkSet>,
+    ) -> Result<Option<KinematicsReport>, String> {
+        let Some(bone) = state.selected.filter(|&b| b < state.bones.len()) else {
+            return Ok(None);
+        };
+        let Some(reference) = self.reference(state, bone) else {
+            return Ok(None);
+        };
+        let inputs = Inputs {
+            study,
+            state,
+            landmarks,
+            bone,
+            reference: Some(reference),
+            options: &self.curves,
+        };
+        pair_report(&inputs, &state.pose_table()).map(Some)
+    }
+
     /// The kinematics of the comparison poses plotted, if any.
     pub fn comparison_kinematics(&self) -> Option<&Kinematics> {
         self.computed.as_ref()?.1.comparison.as_ref()?.as_ref().ok()
@@ -313,12 +342,18 @@ impl Plots {
             multict: multict.cloned(),
             comparison: comparison.map(|c| c.table.clone()),
         };
-        let job = self.job.get_or_insert_with(|| {
+        if self.job.is_none() {
             let ctx = ctx.clone();
-            SeriesJob::spawn(move || ctx.request_repaint())
-        });
-        job.request(key, request);
-        self.pending = Some(key);
+            // Without a thread (the system refused one) the series are computed here.
+            self.job = SeriesJob::spawn(move || ctx.request_repaint()).ok();
+        }
+        match &self.job {
+            Some(job) => {
+                job.request(key, request);
+                self.pending = Some(key);
+            }
+            None => self.computed = Some((key, request.compute())),
+        }
     }
 
     /// Whether newer series than those shown are being computed.

@@ -121,7 +121,8 @@ pub struct SeriesJob {
 
 impl SeriesJob {
     /// Starts the thread; `wake` is called after each result is sent (a repaint request).
-    pub fn spawn(wake: impl Fn() + Send + 'static) -> Self {
+    /// Fails when the system refuses a thread.
+    pub fn spawn(wake: impl Fn() + Send + 'static) -> std::io::Result<Self> {
         let (requests, inbox) = mpsc::channel::<(u64, Request)>();
         let (outbox, results) = mpsc::channel();
         std::thread::Builder::new()
@@ -138,9 +139,8 @@ impl SeriesJob {
                     }
                     wake();
                 }
-            })
-            .expect("start the plots thread");
-        Self { requests, results }
+            })?;
+        Ok(Self { requests, results })
     }
 
     /// Asks for the series of `request`, known by `key`.
