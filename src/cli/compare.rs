@@ -98,7 +98,7 @@ pub fn bone_frames(
 }
 
 /// The principal-axes frame of the bone's voxels (those of positive attenuation), raw signs
-/// (see [`crate::kinematics::fit::PrincipalAxes`]).
+/// (see [`crate::model::fit::PrincipalAxes`]).
 pub(crate) fn voxel_axes_frame(
     name: &str,
     model: &BoneModel,

@@ -13,7 +13,7 @@ use glam::{DMat3, DMat4, DVec3};
 
 use super::DrrError;
 use super::occupancy::Occupancy;
-use crate::kinematics::fit::{PrincipalAxes, principal_axes};
+use crate::model::fit::{PrincipalAxes, principal_axes};
 use crate::model::{BoneLabels, Camera, Pose, Volume};
 
 /// Attenuation of water per mm, the scale of the HU -> attenuation conversion.

@@ -2,6 +2,8 @@
 //! without voxels, a missing landmark or pose, a degenerate geometry, a bad parameter). The CLI
 //! layer turns it into a [`crate::error::LoadError`] naming the file the bad input came from.
 
+use crate::model::fit::PointCloudError;
+
 /// A kinematic computation that cannot be done with the inputs given.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum KinematicsError {
@@ -14,16 +16,9 @@ pub enum KinematicsError {
     /// The labels do not lie on the CT grid.
     #[error("the bone labels do not lie on the CT grid (dims or affine differ)")]
     GridMismatch,
-    /// A fit or statistic needs more points than it was given.
-    #[error("{what} needs at least {needed} points, got {count}")]
-    TooFewPoints {
-        /// What was being computed.
-        what: &'static str,
-        /// Points available.
-        count: usize,
-        /// Points needed.
-        needed: usize,
-    },
+    /// A principal-axes or sphere fit that the points do not allow.
+    #[error(transparent)]
+    Fit(#[from] PointCloudError),
     /// A landmark a definition needs is not in the set.
     #[error("landmark {name:?} of bone {bone:?} is missing")]
     MissingLandmark {

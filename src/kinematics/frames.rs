@@ -9,9 +9,9 @@ use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
 
 use super::KinematicsError;
-use super::fit::PrincipalAxes;
 use super::landmarks::{EL, EM, GH, HUMERUS, LandmarkSet, LandmarkSource, RADIUS, RS, ULNA, US};
 use crate::model::Pose;
+use crate::model::fit::PrincipalAxes;
 
 /// How an anatomical frame was defined.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]

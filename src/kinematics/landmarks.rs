@@ -10,8 +10,8 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use super::KinematicsError;
-use super::fit::PrincipalAxes;
 use crate::error::LoadError;
+use crate::model::fit::PrincipalAxes;
 
 /// Bone name of the humerus, as in `study.json` and the pose CSV.
 pub const HUMERUS: &str = "humerus";

@@ -8,7 +8,6 @@
 pub mod angles;
 pub mod error;
 pub mod events;
-pub mod fit;
 pub mod frames;
 pub mod helical;
 pub mod landmarks;

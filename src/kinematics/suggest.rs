@@ -10,11 +10,11 @@
 use glam::{DMat3, DVec3};
 
 use super::KinematicsError;
-use super::fit::{PrincipalAxes, Sphere, fit_sphere, principal_axes};
 use super::landmarks::{
     CAPITELLUM_CENTRE, EL, EM, GH, HUMERUS, Landmark, LandmarkSet, LandmarkSource,
     RADIAL_HEAD_CENTRE, RADIUS, RS, Side, ULNA, US,
 };
+use crate::model::fit::{PrincipalAxes, Sphere, fit_sphere, principal_axes};
 use crate::model::{BoneLabels, Volume};
 
 /// Height of the distal humerus slab searched for the epicondyles (mm from the distal end).

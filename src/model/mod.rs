@@ -4,6 +4,7 @@
 
 pub mod camera;
 pub mod error;
+pub mod fit;
 pub mod labels;
 pub mod pose;
 pub mod study;

@@ -7,8 +7,8 @@
 
 use glam::{DMat3, DVec3};
 
-use crate::kinematics::fit::PrincipalAxes;
 use crate::model::Pose;
+use crate::model::fit::PrincipalAxes;
 
 /// Maps parameter vectors `[r0, r1, r2, tx, ty, tz (mm)]` to poses near `start`; the rotation
 /// vector (deg, lab) is `rotation_basis * [r0, r1, r2]`.

@@ -1,12 +1,41 @@
 //! Geometric fits on point clouds (CT mm): principal axes (PCA of the points' covariance) and
 //! least-squares spheres (an algebraic fit refined by Gauss-Newton on the geometric distance).
-//! The landmark suggestions of [`super::suggest`] are built from these.
+//! The bone model's principal axes, the optimiser's rotation units and the landmark
+//! suggestions of [`crate::kinematics::suggest`] are built from these.
 
 use glam::DVec3;
 use nalgebra::{Matrix3, Matrix4, SymmetricEigen, Vector4};
 use serde::{Deserialize, Serialize};
 
-use super::KinematicsError;
+/// Why a fit cannot be made to a point cloud.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PointCloudError {
+    /// The fit needs more points than it was given.
+    #[error("{what} needs at least {needed} points, got {count}")]
+    TooFewPoints {
+        /// What was being computed.
+        what: &'static str,
+        /// Points available.
+        count: usize,
+        /// Points needed.
+        needed: usize,
+    },
+    /// The points do not determine the fit (all on a plane, no real sphere, no convergence).
+    #[error("{what} is degenerate: {why}")]
+    Degenerate {
+        /// What was being fitted.
+        what: &'static str,
+        /// Why it failed.
+        why: &'static str,
+    },
+}
+
+impl PointCloudError {
+    /// A [`PointCloudError::Degenerate`] for `what` with the reason `why`.
+    fn degenerate(what: &'static str, why: &'static str) -> Self {
+        Self::Degenerate { what, why }
+    }
+}
 
 /// Principal axes of a point cloud (CT frame, mm).
 ///
@@ -62,9 +91,9 @@ fn signed_toward(v: DVec3, toward: DVec3) -> DVec3 {
 
 /// Principal axes of `points` (CT mm): centroid, covariance eigenvectors sorted by decreasing
 /// variance, signed as described at [`PrincipalAxes`]. Needs at least 4 points.
-pub fn principal_axes(points: &[DVec3]) -> Result<PrincipalAxes, KinematicsError> {
+pub fn principal_axes(points: &[DVec3]) -> Result<PrincipalAxes, PointCloudError> {
     if points.len() < 4 {
-        return Err(KinematicsError::TooFewPoints {
+        return Err(PointCloudError::TooFewPoints {
             what: "principal axes",
             count: points.len(),
             needed: 4,
@@ -124,9 +153,9 @@ const SPHERE_ITERATIONS: usize = 50;
 /// (linear, on points centred first for conditioning) gives the start; Gauss-Newton on the
 /// geometric residuals `|p - c| - r` refines it, so a partial cap (an articular surface) is
 /// fitted without the algebraic fit's bias. Needs at least 4 points not on one plane.
-pub fn fit_sphere(points: &[DVec3]) -> Result<Sphere, KinematicsError> {
+pub fn fit_sphere(points: &[DVec3]) -> Result<Sphere, PointCloudError> {
     if points.len() < 4 {
-        return Err(KinematicsError::TooFewPoints {
+        return Err(PointCloudError::TooFewPoints {
             what: "sphere fit",
             count: points.len(),
             needed: 4,
@@ -145,11 +174,11 @@ pub fn fit_sphere(points: &[DVec3]) -> Result<Sphere, KinematicsError> {
     let sol = ata
         .lu()
         .solve(&atb)
-        .ok_or_else(|| KinematicsError::degenerate("sphere fit", "the points lie on a plane"))?;
+        .ok_or_else(|| PointCloudError::degenerate("sphere fit", "the points lie on a plane"))?;
     let mut c = DVec3::new(sol[0], sol[1], sol[2]);
     let r2 = sol[3] + c.length_squared();
     if !(r2.is_finite() && r2 > 0.0) {
-        return Err(KinematicsError::degenerate(
+        return Err(PointCloudError::degenerate(
             "sphere fit",
             "no real sphere fits the points",
         ));
@@ -189,7 +218,7 @@ pub fn fit_sphere(points: &[DVec3]) -> Result<Sphere, KinematicsError> {
         rms_mm: (ss / points.len() as f64).sqrt(),
     };
     if !(sphere.centre.is_finite() && sphere.radius_mm.is_finite()) {
-        return Err(KinematicsError::degenerate(
+        return Err(PointCloudError::degenerate(
             "sphere fit",
             "did not converge",
         ));
