@@ -3,8 +3,10 @@
 //! normalised cross-correlation, gradient information (Pluim et al. 2000) and patch-wise
 //! gradient NCC (as in xReg). All are in [-1, 1] (GI in [0, 1]); 1 is a perfect match. The
 //! fixed image is prepared once per frame ([`PreparedFixed`]) so that scoring a whole CMA-ES
-//! population touches only the DRRs.
+//! population touches only the DRRs. The image operations the scores and filters share live
+//! here too: Sobel gradients and separable Gaussian blur ([`blur`]).
 
+pub mod blur;
 mod gradient;
 mod ncc;
 

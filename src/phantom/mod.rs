@@ -8,7 +8,6 @@
 //! [`xray_sim`]) -> the study folder ([`demo`]).
 
 pub mod anatomy;
-pub mod blur;
 pub mod carm;
 pub mod demo;
 pub mod motion;

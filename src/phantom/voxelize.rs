@@ -12,9 +12,9 @@ use super::anatomy::{
     BEAD_RADIUS_MM, BoneSpec, CANCELLOUS_BONE_FRACTION, Cortex, HU_AIR, HU_CORTICAL, HU_SOFT,
     HU_STEEL, Phantom,
 };
-use super::blur::gaussian_blur;
 use super::rng::Rng;
 use super::sdf::Shape;
+use crate::metric::blur::gaussian_blur;
 use crate::model::Volume;
 use crate::model::volume::VolumeSizeError;
 

@@ -9,11 +9,11 @@ use glam::{DMat3, DVec2, DVec3, Vec3};
 use rayon::prelude::*;
 
 use super::anatomy::BEAD_RADIUS_MM;
-use super::blur::gaussian_blur;
 use super::carm::CArmView;
 use super::rng::Rng;
 use super::spectrum::Spectrum;
 use super::voxelize::{DensityGrid, DistanceGrid, Grid};
+use crate::metric::blur::gaussian_blur;
 use crate::model::{Pose, Ray};
 
 /// Largest detector value (12-bit).

@@ -8,8 +8,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::metric::blur::gaussian_blur;
 use crate::metric::{erode_3x3, sobel};
-use crate::phantom::blur::gaussian_blur;
 
 /// The filters; all off by default.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]

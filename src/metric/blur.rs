@@ -1,6 +1,7 @@
 //! Separable Gaussian blurring of images and volumes (f32, `data[i + nx * (j + ny * k)]`),
-//! used for the CT's mild blur and the simulator's scatter and detector blur. Edges are
-//! clamped (the border value repeats), so a flat field stays flat.
+//! used by the tracker's image filters ([`crate::track::filters`]) and by the phantom (the
+//! CT's mild blur, the simulator's scatter and detector blur). Edges are clamped (the border
+//! value repeats), so a flat field stays flat.
 
 use rayon::prelude::*;
 
