@@ -12,6 +12,7 @@ use std::thread::JoinHandle;
 use egui::{Color32, ColorImage};
 
 use crate::drr::{BoneModel, DrrImage, DrrRenderer, DrrRequest};
+use crate::metric::sobel;
 use crate::model::{Pose, Study, XrayFrame};
 
 /// ROI margin around a bone's projected box (full-resolution px): room for the edge filter.
@@ -257,7 +258,7 @@ pub fn colourise(drr: &DrrImage, look: &Look, xray: Option<&XrayFrame>) -> Color
             .map(|&v| tint(opacity * (v / max).sqrt()))
             .collect(),
         OverlayMode::Edges => {
-            let grad = gradient_magnitude(&drr.values, w, h);
+            let grad = sobel(&drr.values, w, h).magnitude();
             let gmax = peak(grad.iter().copied());
             // A soft threshold: faint texture inside the bone stays out, the outline is solid.
             grad.iter()
@@ -321,30 +322,6 @@ fn line_integrals(drr: &DrrImage, xray: &XrayFrame) -> Vec<f32> {
     }
     let i0 = peak(raw.iter().copied());
     raw.iter().map(|&i| (i0 / i).ln()).collect()
-}
-
-/// Sobel gradient magnitude of a `w x h` row-major image (edges replicated).
-pub fn gradient_magnitude(values: &[f32], w: usize, h: usize) -> Vec<f32> {
-    let at = |x: isize, y: isize| {
-        let x = x.clamp(0, w as isize - 1) as usize;
-        let y = y.clamp(0, h as isize - 1) as usize;
-        values[y * w + x]
-    };
-    let mut out = vec![0.0; w * h];
-    for y in 0..h as isize {
-        for x in 0..w as isize {
-            let gx = at(x + 1, y - 1) + 2.0 * at(x + 1, y) + at(x + 1, y + 1)
-                - at(x - 1, y - 1)
-                - 2.0 * at(x - 1, y)
-                - at(x - 1, y + 1);
-            let gy = at(x - 1, y + 1) + 2.0 * at(x, y + 1) + at(x + 1, y + 1)
-                - at(x - 1, y - 1)
-                - 2.0 * at(x, y - 1)
-                - at(x + 1, y - 1);
-            out[y as usize * w + x as usize] = (gx * gx + gy * gy).sqrt();
-        }
-    }
-    out
 }
 
 #[cfg(test)]

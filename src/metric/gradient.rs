@@ -9,6 +9,18 @@ pub struct Gradients {
     pub gy: Vec<f32>,
 }
 
+impl Gradients {
+    /// The gradient magnitude `sqrt(gx^2 + gy^2)` of every pixel (zero on the border); the
+    /// app's edge overlay draws it.
+    pub fn magnitude(&self) -> Vec<f32> {
+        self.gx
+            .iter()
+            .zip(&self.gy)
+            .map(|(gx, gy)| (gx * gx + gy * gy).sqrt())
+            .collect()
+    }
+}
+
 /// Sobel gradients of the `w` x `h` image `img`.
 pub fn sobel(img: &[f32], w: usize, h: usize) -> Gradients {
     let mut gx = vec![0.0f32; w * h];
@@ -44,5 +56,8 @@ mod tests {
         assert_eq!(g.gx[2 + w * 2], 16.0); // 8 * 2 per pixel
         assert_eq!(g.gy[2 + w * 2], 8.0);
         assert_eq!(g.gx[0], 0.0);
+        let m = g.magnitude();
+        assert_eq!(m[2 + w * 2], (16.0f32 * 16.0 + 8.0 * 8.0).sqrt());
+        assert_eq!(m[0], 0.0);
     }
 }
