@@ -22,8 +22,8 @@ use std::ops::Range;
 use glam::DVec3;
 
 use super::RayGrid;
-use super::cpu::Planes;
 use super::occupancy::Occupancy;
+use super::sampler::Planes;
 
 /// Renders the pixels `span` of ROI row `b` of `grid` into `row` (the others are left as
 /// they are); `planes[a]` samples the planes normal to axis `a` of the model that

@@ -26,6 +26,7 @@ mod footprint;
 pub mod gpu;
 pub mod march;
 mod occupancy;
+mod sampler;
 #[cfg(test)]
 mod siddon;
 #[cfg(test)]
