@@ -421,18 +421,12 @@ mod tests {
 
     /// Two pinholes 90 degrees apart looking at the origin from 1000 mm.
     fn cameras() -> [Camera; 2] {
-        let k = DMat3::from_cols(
-            DVec3::new(2000.0, 0.0, 0.0),
-            DVec3::new(0.0, 2000.0, 0.0),
-            DVec3::new(128.0, 128.0, 1.0),
-        );
         // Camera 0 looks along +Y (source at -Y), camera 1 along -X (source at +X).
-        let r0 = DMat3::from_cols(DVec3::X, DVec3::NEG_Z, DVec3::Y).transpose();
-        let r1 = DMat3::from_cols(DVec3::Y, DVec3::NEG_Z, DVec3::NEG_X).transpose();
-        let cam = |r: DMat3, centre: DVec3| Camera::new(k, r, -(r * centre), 256, 256).unwrap();
+        let cam =
+            |source: DVec3| Camera::aimed(source, -source, DVec3::NEG_Z, 2000.0, 256).unwrap();
         [
-            cam(r0, DVec3::new(0.0, -1000.0, 0.0)),
-            cam(r1, DVec3::new(1000.0, 0.0, 0.0)),
+            cam(DVec3::new(0.0, -1000.0, 0.0)),
+            cam(DVec3::new(1000.0, 0.0, 0.0)),
         ]
     }
 

@@ -105,17 +105,8 @@ pub fn synthetic_radius() -> Result<BoneModel, DrrError> {
 /// the identity pose.
 pub fn biplane_cameras(target: DVec3) -> Result<[Camera; 2], DrrError> {
     let make = |forward: DVec3| -> Result<Camera, DrrError> {
-        let z = forward.normalize();
-        let x = DVec3::Z.cross(z).normalize();
-        let y = z.cross(x);
-        let r = DMat3::from_cols(x, y, z).transpose();
-        let source = target - z * 1000.0;
-        let k = DMat3::from_cols(
-            DVec3::new(3000.0, 0.0, 0.0),
-            DVec3::new(0.0, 3000.0, 0.0),
-            DVec3::new(511.5, 511.5, 1.0),
-        );
-        Camera::new(k, r, -(r * source), 1024, 1024)
+        let source = target - forward.normalize() * 1000.0;
+        Camera::aimed(source, forward, DVec3::Z, 3000.0, 1024)
             .map_err(|e| DrrError::BadOption(format!("bench camera: {e}")))
     };
     Ok([make(DVec3::X)?, make(DVec3::new(0.3, 1.0, 0.0))?])

@@ -43,18 +43,13 @@ impl Rng {
 /// A pinhole camera at `from` looking at `target` (lab mm), square image of `size` pixels,
 /// focal length `f` pixels, principal point at the image centre.
 fn look_at(target: DVec3, from: DVec3, f: f64, size: u32) -> Camera {
-    let z = (target - from).normalize();
-    let helper = if z.x.abs() < 0.9 { DVec3::X } else { DVec3::Y };
-    let x = helper.cross(z).normalize();
-    let y = z.cross(x);
-    let r = DMat3::from_cols(x, y, z).transpose();
-    let c = (f64::from(size) - 1.0) / 2.0;
-    let k = DMat3::from_cols(
-        DVec3::new(f, 0.0, 0.0),
-        DVec3::new(0.0, f, 0.0),
-        DVec3::new(c, c, 1.0),
-    );
-    Camera::new(k, r, -(r * from), size, size).unwrap()
+    let forward = target - from;
+    let across = if forward.normalize().x.abs() < 0.9 {
+        DVec3::X
+    } else {
+        DVec3::Y
+    };
+    Camera::aimed(from, forward, across, f, size).unwrap()
 }
 
 /// An oblique index -> CT affine: `spacing`, then `rotation`, voxel (0,0,0) at `origin`.

@@ -98,6 +98,30 @@ impl Camera {
         })
     }
 
+    /// A square `size_px` image seen from `source` (lab mm) along `forward`: square pixels of
+    /// focal length `focal_px`, the principal point at the image centre, the image u axis
+    /// along `across x forward` (normalised; `across` must not be parallel to `forward`) and
+    /// v along `forward x u`. The test scenes and the DRR benchmark are built with it.
+    pub fn aimed(
+        source: DVec3,
+        forward: DVec3,
+        across: DVec3,
+        focal_px: f64,
+        size_px: u32,
+    ) -> Result<Self, GeometryError> {
+        let z = forward.normalize();
+        let x = across.cross(z).normalize();
+        let y = z.cross(x);
+        let r = DMat3::from_cols(x, y, z).transpose();
+        let c = (f64::from(size_px) - 1.0) / 2.0;
+        let k = DMat3::from_cols(
+            DVec3::new(focal_px, 0.0, 0.0),
+            DVec3::new(0.0, focal_px, 0.0),
+            DVec3::new(c, c, 1.0),
+        );
+        Self::new(k, r, -(r * source), size_px, size_px)
+    }
+
     /// Focal lengths `(fx, fy)` in pixels.
     pub fn focal_px(&self) -> DVec2 {
         DVec2::new(self.k.x_axis.x, self.k.y_axis.y)
@@ -185,6 +209,19 @@ mod tests {
         let ray = cam.ray(px);
         let s = (x - ray.origin).dot(ray.direction);
         assert!((ray.at(s) - x).length() < 1e-9);
+    }
+
+    #[test]
+    fn an_aimed_camera_sees_along_its_forward_axis_from_its_source() {
+        let source = DVec3::new(10.0, -900.0, 30.0);
+        let forward = DVec3::new(0.1, 1.0, -0.05);
+        let cam = Camera::aimed(source, forward, DVec3::Z, 1500.0, 256).unwrap();
+        assert!((cam.center() - source).length() < 1e-9);
+        assert!((cam.axis() - forward.normalize()).length() < 1e-12);
+        let centre = cam.project(source + forward * 3.0).unwrap();
+        assert!((centre - DVec2::splat(127.5)).length() < 1e-9, "{centre}");
+        assert_eq!(cam.focal_px(), DVec2::splat(1500.0));
+        assert!(Camera::aimed(source, DVec3::Z, DVec3::Z, 1500.0, 256).is_err());
     }
 
     #[test]

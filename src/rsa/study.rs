@@ -187,19 +187,10 @@ mod tests {
     use super::*;
     use crate::model::xray::InMemoryFrames;
     use crate::model::{View, XraySequence};
-    use glam::DMat3;
 
     /// A 256 px camera 900 mm from the origin looking along `forward`, focal `f` px.
     fn camera(forward: DVec3, f: f64) -> Camera {
-        let z = forward.normalize();
-        let x = DVec3::Z.cross(z).normalize();
-        let r = DMat3::from_cols(x, z.cross(x), z).transpose();
-        let k = DMat3::from_cols(
-            DVec3::new(f, 0.0, 0.0),
-            DVec3::new(0.0, f, 0.0),
-            DVec3::new(127.5, 127.5, 1.0),
-        );
-        Camera::new(k, r, -(r * (-z * 900.0)), 256, 256).unwrap()
+        Camera::aimed(-forward.normalize() * 900.0, forward, DVec3::Z, f, 256).unwrap()
     }
 
     #[test]

@@ -31,20 +31,13 @@ fn bone() -> BoneModel {
     BoneModel::from_attenuation(v).unwrap()
 }
 
+/// A 256 px view of the origin from 900 mm along `forward`, focal length 1400 px.
+fn camera(forward: DVec3) -> Camera {
+    Camera::aimed(-forward.normalize() * 900.0, forward, DVec3::Z, 1400.0, 256).unwrap()
+}
+
 fn cameras() -> [Camera; 2] {
-    let make = |forward: DVec3, up: DVec3| {
-        let z = forward.normalize();
-        let x = up.cross(z).normalize();
-        let y = z.cross(x);
-        let r = DMat3::from_cols(x, y, z).transpose();
-        let k = DMat3::from_cols(
-            DVec3::new(1400.0, 0.0, 0.0),
-            DVec3::new(0.0, 1400.0, 0.0),
-            DVec3::new(127.5, 127.5, 1.0),
-        );
-        Camera::new(k, r, -(r * (-z * 900.0)), 256, 256).unwrap()
-    };
-    [make(DVec3::Y, DVec3::Z), make(DVec3::X, DVec3::Z)]
+    [camera(DVec3::Y), camera(DVec3::X)]
 }
 
 /// The X-ray frame of `model` at `pose`: `I = 3000 exp(-(p + 0.3))` (0.3 = soft tissue).
@@ -340,12 +333,7 @@ fn tracker_follows_motion_in_three_views() {
 
     let model = bone();
     let [ap, lat] = cameras();
-    let oblique = {
-        let z = DVec3::new(1.0, 1.0, 0.3).normalize();
-        let x = DVec3::Z.cross(z).normalize();
-        let r = DMat3::from_cols(x, z.cross(x), z).transpose();
-        Camera::new(ap.k, r, -(r * (-z * 900.0)), 256, 256).unwrap()
-    };
+    let oblique = camera(DVec3::new(1.0, 1.0, 0.3));
     let views = [(ap, 0.0), (lat, 0.04), (oblique, 0.02)]
         .into_iter()
         .enumerate()
