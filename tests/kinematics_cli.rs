@@ -14,7 +14,7 @@ use biplane::io::pose_csv::{PoseRecord, PoseTable};
 use biplane::kinematics::landmarks::{
     EL, EM, GH, HUMERUS, RADIAL_HEAD_CENTRE, RADIUS, RS, ULNA, US,
 };
-use biplane::kinematics::{FrameSource, LandmarkSet};
+use biplane::kinematics::{FrameDefinition, LandmarkSet};
 use biplane::model::{Pose, Study};
 use glam::DVec3;
 
@@ -95,7 +95,7 @@ fn kinematics_reports_angles_point_pronation_and_events() {
     )
     .unwrap();
     assert_eq!(report.frames, FRAMES);
-    assert_eq!(report.reference_frame, FrameSource::Isb);
+    assert_eq!(report.reference_frame, FrameDefinition::Isb);
     assert_eq!(report.point, "origin");
     // The ulna's Y runs from US to EM, 2.29 degrees medial: a valgus carrying angle.
     let carrying = -(10.0f64 / 250.0).atan().to_degrees();

@@ -33,7 +33,7 @@ use crate::cli::multict::{MultiCtOptions, MultiCtReport, multict};
 use crate::io::pose_csv::PoseTable;
 use crate::kinematics::landmarks::{HUMERUS, RADIUS, ULNA};
 use crate::kinematics::{
-    AnatomicalFrame, Butterworth2, Event, FrameSource, Landmark, LandmarkSet, LandmarkSource,
+    AnatomicalFrame, Butterworth2, Event, FrameDefinition, Landmark, LandmarkSet, LandmarkSource,
     anatomical_frame, cardan_zxy, relative_motion,
 };
 use crate::model::Study;
@@ -118,22 +118,22 @@ pub fn bone_frame(
             bone: name.to_string(),
             origin: centroid_ct,
             axes: DMat3::IDENTITY,
-            source: FrameSource::PrincipalAxes {
+            source: FrameDefinition::PrincipalAxes {
                 missing: vec!["CT axes at the centroid (no landmarks)".into()],
             },
         })
 }
 
-fn frame_kind(f: &FrameSource) -> &'static str {
+fn frame_kind(f: &FrameDefinition) -> &'static str {
     match f {
-        FrameSource::Isb => "ISB frame",
-        FrameSource::IsbWithStandIns { .. } => "ISB frame with stand-ins",
-        FrameSource::PrincipalAxes { missing }
+        FrameDefinition::Isb => "ISB frame",
+        FrameDefinition::IsbWithStandIns { .. } => "ISB frame with stand-ins",
+        FrameDefinition::PrincipalAxes { missing }
             if missing.iter().any(|m| m.starts_with("CT axes")) =>
         {
             "CT axes at centroid"
         }
-        FrameSource::PrincipalAxes { .. } => "principal axes",
+        FrameDefinition::PrincipalAxes { .. } => "principal axes",
     }
 }
 

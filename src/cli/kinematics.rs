@@ -16,8 +16,9 @@ use crate::io::pose_csv::PoseTable;
 use crate::kinematics::landmarks::{HUMERUS, RADIAL_HEAD_CENTRE, RADIUS, ULNA};
 use crate::kinematics::smoothing::Butterworth2;
 use crate::kinematics::{
-    AnatomicalFrame, Event, EventRule, FrameSource, KinematicsError, LandmarkSet, LandmarkSource,
-    RelativeMotion, Side, anatomical_frame, find_events, relative_motion, suggest_arm,
+    AnatomicalFrame, Event, EventRule, FrameDefinition, KinematicsError, LandmarkSet,
+    LandmarkSource, RelativeMotion, Side, anatomical_frame, find_events, relative_motion,
+    suggest_arm,
 };
 use crate::model::Study;
 
@@ -229,9 +230,9 @@ pub struct KinematicsReport {
     /// Where the point's landmark came from (absent for the origin).
     pub point_source: Option<LandmarkSource>,
     /// How the reference frame was defined.
-    pub reference_frame: FrameSource,
+    pub reference_frame: FrameDefinition,
     /// How the moving frame was defined.
-    pub moving_frame: FrameSource,
+    pub moving_frame: FrameDefinition,
     /// Frames with poses of both bones.
     pub frames: usize,
     /// Cutoff of the smoothed columns (Hz), if any.

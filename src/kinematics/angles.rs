@@ -153,7 +153,7 @@ impl RelativeMotion {
 mod tests {
     use super::*;
     use crate::io::pose_csv::PoseRecord;
-    use crate::kinematics::frames::FrameSource;
+    use crate::kinematics::frames::FrameDefinition;
 
     fn angles(a: f64, b: f64, g: f64) -> JointAngles {
         JointAngles {
@@ -204,7 +204,7 @@ mod tests {
             bone: bone.into(),
             origin,
             axes,
-            source: FrameSource::Isb,
+            source: FrameDefinition::Isb,
         }
     }
 

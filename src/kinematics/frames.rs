@@ -16,7 +16,7 @@ use crate::model::fit::PrincipalAxes;
 /// How an anatomical frame was defined.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
-pub enum FrameSource {
+pub enum FrameDefinition {
     /// The ISB definition, from picked or suggested landmarks.
     Isb,
     /// The ISB definition, where some landmarks are principal-axes stand-ins (listed); for
@@ -47,7 +47,7 @@ pub struct AnatomicalFrame {
     /// Axes X, Y, Z as columns (CT frame), right-handed orthonormal.
     pub axes: DMat3,
     /// How it was defined.
-    pub source: FrameSource,
+    pub source: FrameDefinition,
 }
 
 impl AnatomicalFrame {
@@ -103,11 +103,11 @@ impl Lookup<'_> {
         Ok(l.position_mm)
     }
 
-    fn source(self) -> FrameSource {
+    fn source(self) -> FrameDefinition {
         if self.stand_ins.is_empty() {
-            FrameSource::Isb
+            FrameDefinition::Isb
         } else {
-            FrameSource::IsbWithStandIns {
+            FrameDefinition::IsbWithStandIns {
                 stand_ins: self.stand_ins,
             }
         }
@@ -182,7 +182,7 @@ pub fn principal_axes_frame(
         bone: bone.to_string(),
         origin: axes.centroid,
         axes: DMat3::from_cols(axes.axes[2], axes.axes[0], axes.axes[1]),
-        source: FrameSource::PrincipalAxes { missing },
+        source: FrameDefinition::PrincipalAxes { missing },
     }
 }
 
@@ -233,7 +233,7 @@ mod tests {
         let set = arm();
         let (ant, prox, right) = (-DVec3::Y, DVec3::Z, -DVec3::X);
         let h = anatomical_frame(&set, HUMERUS).unwrap();
-        assert_eq!(h.source, FrameSource::Isb);
+        assert_eq!(h.source, FrameDefinition::Isb);
         assert_eq!(h.origin, DVec3::new(0.0, 0.0, 300.0));
         assert!(
             h.axes
@@ -284,7 +284,7 @@ mod tests {
         let h = anatomical_frame(&set, HUMERUS).unwrap();
         assert_eq!(
             h.source,
-            FrameSource::IsbWithStandIns {
+            FrameDefinition::IsbWithStandIns {
                 stand_ins: vec![GH.to_string()]
             }
         );
@@ -308,7 +308,7 @@ mod tests {
         let r = anatomical_frame(&set, RADIUS).unwrap();
         assert_eq!(
             r.source,
-            FrameSource::PrincipalAxes {
+            FrameDefinition::PrincipalAxes {
                 missing: vec![RS.to_string()]
             }
         );

@@ -18,7 +18,7 @@ pub mod suggest;
 pub use angles::{JointAngles, RelativeMotion, cardan_zxy, relative_motion};
 pub use error::KinematicsError;
 pub use events::{Event, EventRule, find_events};
-pub use frames::{AnatomicalFrame, FrameSource, anatomical_frame};
+pub use frames::{AnatomicalFrame, FrameDefinition, anatomical_frame};
 pub use helical::{Screw, interpolate, screw_between};
 pub use landmarks::{Landmark, LandmarkSet, LandmarkSource, Side};
 pub use multict::{MultiCt, default_key_frames, simulate_multict};

@@ -423,7 +423,7 @@ mod tests {
     use glam::DMat4;
 
     use super::*;
-    use crate::kinematics::frames::{FrameSource, anatomical_frame};
+    use crate::kinematics::frames::{FrameDefinition, anatomical_frame};
 
     /// Distance-to-segment test: whether `p` lies within `r` of the segment `a`-`b`.
     fn capsule(p: DVec3, a: DVec3, b: DVec3, r: f64) -> bool {
@@ -530,7 +530,7 @@ mod tests {
             assert!(deg(f.axes.z_axis, right) < 6.0, "{bone} {f:?}");
         }
         let h = anatomical_frame(&set, HUMERUS).unwrap();
-        assert!(matches!(h.source, FrameSource::IsbWithStandIns { .. }));
+        assert!(matches!(h.source, FrameDefinition::IsbWithStandIns { .. }));
         let pa = set.principal_axes[RADIUS];
         assert!(
             pa.axes[0].dot(prox) > 0.99 && pa.axes[1].dot(right) > 0.9,

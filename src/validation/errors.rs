@@ -10,7 +10,7 @@ use glam::{DMat3, DQuat, DVec3};
 use serde::Serialize;
 
 use crate::io::pose_csv::PoseTable;
-use crate::kinematics::{AnatomicalFrame, FrameSource, cardan_zxy};
+use crate::kinematics::{AnatomicalFrame, FrameDefinition, cardan_zxy};
 use crate::model::Pose;
 
 /// The difference between pose `a` and reference pose `b` of one bone in one frame.
@@ -192,12 +192,14 @@ impl BoneFrame {
     /// A short description of how the axes were defined, for the report.
     pub fn describe(&self) -> String {
         match &self.frame.source {
-            FrameSource::Isb => "ISB".into(),
-            FrameSource::IsbWithStandIns { stand_ins } => {
+            FrameDefinition::Isb => "ISB".into(),
+            FrameDefinition::IsbWithStandIns { stand_ins } => {
                 format!("ISB, stand-ins for {}", stand_ins.join(", "))
             }
-            FrameSource::PrincipalAxes { missing } if missing.is_empty() => "principal axes".into(),
-            FrameSource::PrincipalAxes { missing } => {
+            FrameDefinition::PrincipalAxes { missing } if missing.is_empty() => {
+                "principal axes".into()
+            }
+            FrameDefinition::PrincipalAxes { missing } => {
                 format!("principal axes (missing {})", missing.join(", "))
             }
         }

@@ -14,7 +14,7 @@ use serde::Serialize;
 use super::errors::{ANATOMICAL_ROWS, BoneFrame, Quantity, Row, differences};
 use super::stats::{ErrorStats, Tost, TostDesign, tost_paired, tost_welch};
 use crate::io::pose_csv::PoseTable;
-use crate::kinematics::FrameSource;
+use crate::kinematics::FrameDefinition;
 
 /// The level of each one-sided test of the repeatability TOST.
 pub const TOST_ALPHA: f64 = 0.05;
@@ -60,7 +60,7 @@ pub struct BoneAccuracy {
     /// Frames held by both pose sets.
     pub frames: usize,
     /// How its anatomical frame was defined (ISB, with stand-ins, principal axes).
-    pub frame_source: FrameSource,
+    pub frame_source: FrameDefinition,
     /// The same in words.
     pub frame: String,
     /// The rows in the order of [`ANATOMICAL_ROWS`].
