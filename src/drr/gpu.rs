@@ -280,12 +280,6 @@ impl GpuRenderer {
         })
     }
 
-    /// Whether the adapter is a software one (llvmpipe, WARP): correct, but slower than the
-    /// CPU renderer.
-    pub fn is_software(&self) -> bool {
-        self.info.device_type == wgpu::DeviceType::Cpu
-    }
-
     /// The adapter's name and graphics API, e.g. "llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan)".
     pub fn adapter_name(&self) -> String {
         format!("{} ({:?})", self.info.name, self.info.backend)

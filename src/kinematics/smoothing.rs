@@ -4,8 +4,6 @@
 //! and the filter starts in its steady state, so a trial's first and last frames neither
 //! droop nor ring. Callers keep the raw series; these functions return new ones.
 
-use glam::DVec3;
-
 use super::KinematicsError;
 
 /// Padding at each end, in multiples of the filter's time constant in samples (`fs / fc`),
@@ -88,15 +86,6 @@ impl Butterworth2 {
         buf.reverse();
         buf[pad..pad + n].to_vec()
     }
-
-    /// [`Butterworth2::filtfilt`] of each coordinate of a point series (mm).
-    pub fn filtfilt_points(&self, points: &[DVec3]) -> Vec<DVec3> {
-        let coord = |k: usize| self.filtfilt(&points.iter().map(|p| p[k]).collect::<Vec<_>>());
-        let (x, y, z) = (coord(0), coord(1), coord(2));
-        (0..points.len())
-            .map(|i| DVec3::new(x[i], y[i], z[i]))
-            .collect()
-    }
 }
 
 #[cfg(test)]
@@ -161,7 +150,5 @@ mod tests {
         assert!(Butterworth2::low_pass(6.25, 12.5).is_err());
         assert!(Butterworth2::low_pass(0.0, 12.5).is_err());
         assert!(Butterworth2::low_pass(1.0, f64::NAN).is_err());
-        let pts = vec![DVec3::new(1.0, 2.0, 3.0); 5];
-        assert_eq!(f.filtfilt_points(&pts), pts);
     }
 }
