@@ -227,10 +227,7 @@ fn registration_with_the_filters_on_recovers_a_perturbed_pose() {
 fn cancel_returns_within_a_generation() {
     let model = bone();
     let cams = cameras();
-    let images = [
-        xray(&model, &truth(), &cams[0]),
-        xray(&model, &truth(), &cams[1]),
-    ];
+    let images = both_xrays(&model, &truth(), &cams);
     let views = simultaneous_views(&cams, &images);
     let cancel = std::sync::atomic::AtomicBool::new(false);
     let mut calls = 0;
@@ -257,10 +254,7 @@ fn cancel_returns_within_a_generation() {
 fn a_bone_outside_both_views_is_an_error() {
     let model = bone();
     let cams = cameras();
-    let images = [
-        xray(&model, &truth(), &cams[0]),
-        xray(&model, &truth(), &cams[1]),
-    ];
+    let images = both_xrays(&model, &truth(), &cams);
     let views = simultaneous_views(&cams, &images);
     let far = Pose::from_translation(DVec3::new(500.0, 500.0, 0.0));
     let err = register(
@@ -287,30 +281,10 @@ fn moving(model: &BoneModel, t: f64) -> Pose {
 
 #[test]
 fn tracker_follows_motion_with_a_delayed_lat_view() {
-    use crate::model::xray::InMemoryFrames;
-    use crate::model::{View, XraySequence};
     use std::collections::BTreeMap;
 
     let model = bone();
-    let cams = cameras();
-    let rate = 12.5;
-    let offsets = [0.0, 0.04];
-    let views = cams
-        .iter()
-        .zip(offsets)
-        .enumerate()
-        .map(|(i, (camera, offset))| {
-            let frames = (0..4)
-                .map(|f| xray_frame(&model, &moving(&model, f as f64 / rate + offset), camera))
-                .collect();
-            View {
-                name: format!("view{i}"),
-                camera: *camera,
-                time_offset_s: offset,
-                images: XraySequence::new(Box::new(InMemoryFrames(frames)), 4),
-            }
-        })
-        .collect();
+    let views = moving_views(&model, cameras().into_iter().zip([0.0, 0.04]));
     let study = study_of("moving", views);
     let models = BTreeMap::from([("bone".to_string(), model.clone())]);
     for lag_from in [LagSource::History, LagSource::Candidate] {
@@ -327,31 +301,62 @@ fn tracker_follows_motion_with_a_delayed_lat_view() {
 /// between the others, takes part in every frame.
 #[test]
 fn tracker_follows_motion_in_three_views() {
-    use crate::model::xray::InMemoryFrames;
-    use crate::model::{View, XraySequence};
     use std::collections::BTreeMap;
 
     let model = bone();
     let [ap, lat] = cameras();
     let oblique = camera(DVec3::new(1.0, 1.0, 0.3));
-    let views = [(ap, 0.0), (lat, 0.04), (oblique, 0.02)]
+    let views = moving_views(&model, [(ap, 0.0), (lat, 0.04), (oblique, 0.02)]);
+    let study = study_of("three views", views);
+    let models = BTreeMap::from([("bone".to_string(), model)]);
+    track_the_moving_bone(&study, &models, &two_levels());
+}
+
+/// Runs `job` on `ctx` to its end (never cancelled): its results, and the bone and frame of
+/// every `FrameDone` event in the order they came.
+fn track_to_the_end(
+    ctx: &TrackContext<'_>,
+    job: &TrackJob,
+) -> (Vec<(String, FrameResult)>, Vec<(String, usize)>) {
+    let mut done = Vec::new();
+    let results = track(
+        ctx,
+        job,
+        &std::sync::atomic::AtomicBool::new(false),
+        &mut |e| {
+            if let TrackEvent::FrameDone { bone, result } = e {
+                done.push((bone, result.frame));
+            }
+        },
+    )
+    .unwrap();
+    (results, done)
+}
+
+/// Views of `model` over frames 0-3 (12.5 Hz) of [`moving`], one per camera, each exposed
+/// `offset` s after the frame's time.
+fn moving_views(
+    model: &BoneModel,
+    cameras: impl IntoIterator<Item = (Camera, f64)>,
+) -> Vec<crate::model::View> {
+    cameras
         .into_iter()
         .enumerate()
         .map(|(i, (camera, offset))| {
             let frames = (0..4)
-                .map(|f| xray_frame(&model, &moving(&model, f as f64 / 12.5 + offset), &camera))
+                .map(|f| xray_frame(model, &moving(model, f as f64 / 12.5 + offset), &camera))
                 .collect();
-            View {
+            crate::model::View {
                 name: format!("view{i}"),
                 camera,
                 time_offset_s: offset,
-                images: XraySequence::new(Box::new(InMemoryFrames(frames)), 4),
+                images: crate::model::XraySequence::new(
+                    Box::new(crate::model::xray::InMemoryFrames(frames)),
+                    4,
+                ),
             }
         })
-        .collect();
-    let study = study_of("three views", views);
-    let models = BTreeMap::from([("bone".to_string(), model)]);
-    track_the_moving_bone(&study, &models, &two_levels());
+        .collect()
 }
 
 /// Tracks `moving` over frames 0-3 of `study` from its true pose and checks every frame.
@@ -380,19 +385,9 @@ fn track_the_moving_bone(
         keyframes: BTreeMap::from([("bone".to_string(), BTreeMap::from([(0, start)]))]),
         done: BTreeMap::new(),
     };
-    let mut done = Vec::new();
-    let results = track(
-        &ctx,
-        &job,
-        &std::sync::atomic::AtomicBool::new(false),
-        &mut |e| {
-            if let TrackEvent::FrameDone { result, .. } = e {
-                done.push(result.frame);
-            }
-        },
-    )
-    .unwrap();
-    assert_eq!(done, [0, 1, 2, 3]);
+    let (results, done) = track_to_the_end(&ctx, &job);
+    let frames: Vec<usize> = done.iter().map(|(_, f)| *f).collect();
+    assert_eq!(frames, [0, 1, 2, 3]);
     assert_eq!(results[0].1.status, FrameStatus::Keyframe);
     let c = model.centroid_ct();
     for (_, r) in &results[1..] {
@@ -556,18 +551,7 @@ fn an_earlier_bone_is_polished_again_once_the_later_ones_have_their_results() {
             .collect(),
         done: BTreeMap::new(),
     };
-    let mut done = Vec::new();
-    let results = track(
-        &ctx,
-        &job,
-        &std::sync::atomic::AtomicBool::new(false),
-        &mut |e| {
-            if let TrackEvent::FrameDone { bone, result } = e {
-                done.push((bone, result.frame));
-            }
-        },
-    )
-    .unwrap();
+    let (results, done) = track_to_the_end(&ctx, &job);
     // Each frame's results are reported once all its bones are done.
     let order: Vec<(&str, usize)> = done.iter().map(|(b, f)| (b.as_str(), *f)).collect();
     assert_eq!(order, [("a", 0), ("b", 0), ("a", 1), ("b", 1)]);
