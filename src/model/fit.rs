@@ -35,6 +35,19 @@ impl PointCloudError {
     fn degenerate(what: &'static str, why: &'static str) -> Self {
         Self::Degenerate { what, why }
     }
+
+    /// `Ok` when `points` holds the four points both fits need at the least, else a
+    /// [`PointCloudError::TooFewPoints`] for `what`.
+    fn at_least_four(points: &[DVec3], what: &'static str) -> Result<(), Self> {
+        if points.len() < 4 {
+            return Err(Self::TooFewPoints {
+                what,
+                count: points.len(),
+                needed: 4,
+            });
+        }
+        Ok(())
+    }
 }
 
 /// Principal axes of a point cloud (CT frame, mm).
@@ -92,13 +105,7 @@ fn signed_toward(v: DVec3, toward: DVec3) -> DVec3 {
 /// Principal axes of `points` (CT mm): centroid, covariance eigenvectors sorted by decreasing
 /// variance, signed as described at [`PrincipalAxes`]. Needs at least 4 points.
 pub fn principal_axes(points: &[DVec3]) -> Result<PrincipalAxes, PointCloudError> {
-    if points.len() < 4 {
-        return Err(PointCloudError::TooFewPoints {
-            what: "principal axes",
-            count: points.len(),
-            needed: 4,
-        });
-    }
+    PointCloudError::at_least_four(points, "principal axes")?;
     let n = points.len() as f64;
     let centroid = points.iter().copied().sum::<DVec3>() / n;
     let mut cov = Matrix3::<f64>::zeros();
@@ -154,13 +161,7 @@ const SPHERE_ITERATIONS: usize = 50;
 /// geometric residuals `|p - c| - r` refines it, so a partial cap (an articular surface) is
 /// fitted without the algebraic fit's bias. Needs at least 4 points not on one plane.
 pub fn fit_sphere(points: &[DVec3]) -> Result<Sphere, PointCloudError> {
-    if points.len() < 4 {
-        return Err(PointCloudError::TooFewPoints {
-            what: "sphere fit",
-            count: points.len(),
-            needed: 4,
-        });
-    }
+    PointCloudError::at_least_four(points, "sphere fit")?;
     let mean = points.iter().copied().sum::<DVec3>() / points.len() as f64;
     // Algebraic fit on q = p - mean: |q|^2 = 2 c.q + d, unknowns (c, d).
     let mut ata = Matrix4::<f64>::zeros();
