@@ -312,14 +312,14 @@ fn tracker_follows_motion_in_three_views() {
     track_the_moving_bone(&study, &models, &two_levels());
 }
 
-/// Runs `job` on `ctx` to its end (never cancelled): its results, and the bone and frame of
-/// every `FrameDone` event in the order they came.
+/// Runs `job` on `ctx` to its end (never cancelled) and returns its results; the bone and
+/// frame of every `FrameDone` event go to `done` in the order they came.
 fn track_to_the_end(
     ctx: &TrackContext<'_>,
     job: &TrackJob,
-) -> (Vec<(String, FrameResult)>, Vec<(String, usize)>) {
-    let mut done = Vec::new();
-    let results = track(
+    done: &mut Vec<(String, usize)>,
+) -> Vec<(String, FrameResult)> {
+    track(
         ctx,
         job,
         &std::sync::atomic::AtomicBool::new(false),
@@ -329,8 +329,7 @@ fn track_to_the_end(
             }
         },
     )
-    .unwrap();
-    (results, done)
+    .unwrap()
 }
 
 /// Views of `model` over frames 0-3 (12.5 Hz) of [`moving`], one per camera, each exposed
@@ -385,7 +384,8 @@ fn track_the_moving_bone(
         keyframes: BTreeMap::from([("bone".to_string(), BTreeMap::from([(0, start)]))]),
         done: BTreeMap::new(),
     };
-    let (results, done) = track_to_the_end(&ctx, &job);
+    let mut done = Vec::new();
+    let results = track_to_the_end(&ctx, &job, &mut done);
     let frames: Vec<usize> = done.iter().map(|(_, f)| *f).collect();
     assert_eq!(frames, [0, 1, 2, 3]);
     assert_eq!(results[0].1.status, FrameStatus::Keyframe);
@@ -551,7 +551,8 @@ fn an_earlier_bone_is_polished_again_once_the_later_ones_have_their_results() {
             .collect(),
         done: BTreeMap::new(),
     };
-    let (results, done) = track_to_the_end(&ctx, &job);
+    let mut done = Vec::new();
+    let results = track_to_the_end(&ctx, &job, &mut done);
     // Each frame's results are reported once all its bones are done.
     let order: Vec<(&str, usize)> = done.iter().map(|(b, f)| (b.as_str(), *f)).collect();
     assert_eq!(order, [("a", 0), ("b", 0), ("a", 1), ("b", 1)]);
