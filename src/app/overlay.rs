@@ -16,6 +16,7 @@ use egui::{Color32, ColorImage, Rect, TextureOptions, pos2};
 use serde::{Deserialize, Serialize};
 
 use crate::drr::{BoneModel, DrrImage, DrrRenderer, DrrRequest};
+use crate::metric::sobel;
 use crate::model::{Pose, Study, XrayFrame};
 
 use super::xray_view::OverlayQuad;
@@ -405,7 +406,7 @@ pub fn colourise(drr: &DrrImage, look: &Look, xray: Option<&XrayFrame>) -> Color
             .map(|&v| tint(opacity * (v / max).sqrt()))
             .collect(),
         OverlayMode::Edges => {
-            let grad = gradient_magnitude(&drr.values, w, h);
+            let grad = sobel(&drr.values, w, h).magnitude();
             let gmax = peak(grad.iter().copied());
             // A soft threshold: faint texture inside the bone stays out, the outline is solid.
             grad.iter()
@@ -469,30 +470,6 @@ fn line_integrals(drr: &DrrImage, xray: &XrayFrame) -> Vec<f32> {
     }
     let i0 = peak(raw.iter().copied());
     raw.iter().map(|&i| (i0 / i).ln()).collect()
-}
-
-/// Sobel gradient magnitude of a `w x h` row-major image (edges replicated).
-pub fn gradient_magnitude(values: &[f32], w: usize, h: usize) -> Vec<f32> {
-    let at = |x: isize, y: isize| {
-        let x = x.clamp(0, w as isize - 1) as usize;
-        let y = y.clamp(0, h as isize - 1) as usize;
-        values[y * w + x]
-    };
-    let mut out = vec![0.0; w * h];
-    for y in 0..h as isize {
-        for x in 0..w as isize {
-            let gx = at(x + 1, y - 1) + 2.0 * at(x + 1, y) + at(x + 1, y + 1)
-                - at(x - 1, y - 1)
-                - 2.0 * at(x - 1, y)
-                - at(x - 1, y + 1);
-            let gy = at(x - 1, y + 1) + 2.0 * at(x, y + 1) + at(x + 1, y + 1)
-                - at(x - 1, y - 1)
-                - 2.0 * at(x, y - 1)
-                - at(x + 1, y - 1);
-            out[y as usize * w + x as usize] = (gx * gx + gy * gy).sqrt();
-        }
-    }
-    out
 }
 
 #[cfg(test)]
