@@ -239,8 +239,10 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
 /// the radius plotted relative to the humerus) with the plots shown, measuring the UI frame
 /// time. The figures go to the output; only a loose sanity bound is asserted (shared machines
 /// vary). The full demo takes minutes to generate the first time (then cached by
-/// `cached_demo`).
+/// `cached_demo`), so run on request:
+/// `xvfb-run -a cargo test --release --test app_kinematics -- --ignored --nocapture`.
 #[test]
+#[ignore = "generates the full demo (minutes) the first time"]
 fn dragging_the_gizmo_on_the_full_demo_with_the_plots_shown() {
     let study = cached_demo(Trial::PhantomRotation, DemoSize::Full, &mut |_, _| {}).unwrap();
     let mut h = open_app(&study);
