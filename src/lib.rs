@@ -1,13 +1,15 @@
 //! biplane: 3D bone motion from biplane X-ray video by intensity-based 2D-3D registration.
 //!
-//! The library holds everything but the window: the data model ([`model`]), the readers and
-//! writers of the file formats a biplane study is made of ([`io`]) and the command
-//! implementations behind the `biplane` binary ([`cli`]), and the desktop app ([`app`], egui). Conventions (frames, units, the
+//! The library holds the data model ([`model`]), the readers and writers of the file formats
+//! a biplane study is made of ([`io`]), the use-cases both front ends share (e.g.
+//! [`kinematics::report`]), the commands behind the `biplane` binary ([`cli`]), and, with the
+//! `gui` feature (default), the desktop app (`app`, egui). Conventions (frames, units, the
 //! pose and camera models) are in `docs/ARCHITECTURE.md`; in short: millimetres and degrees at
 //! every interface, poses are rigid CT -> lab transforms in f64, cameras are OpenCV pinholes.
 
 #![forbid(unsafe_code)]
 
+#[cfg(feature = "gui")]
 pub mod app;
 pub mod cli;
 pub mod drr;

@@ -13,10 +13,10 @@ use std::time::{Duration, Instant};
 
 use biplane::app::plots::PointChoice;
 use biplane::app::{StudySource, TrackScope};
-use biplane::cli::kinematics::{KinematicsOptions, kinematics};
 use biplane::io::pose_csv::read_pose_csv;
 use biplane::kinematics::LandmarkSource;
 use biplane::kinematics::landmarks::{RADIAL_HEAD_CENTRE, read_landmarks};
+use biplane::kinematics::report::{KinematicsOptions, kinematics};
 use biplane::model::Pose;
 use biplane::phantom::Trial;
 use egui::{Event, PointerButton, Pos2};
@@ -116,7 +116,6 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
         app(&h).study().unwrap(),
         &landmarks,
         &app(&h).state().unwrap().pose_table(),
-        Path::new("poses"),
         &KinematicsOptions::default(),
     )
     .unwrap();
@@ -154,7 +153,7 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
     let smoothed = app(&h).kinematics_report().unwrap().clone();
     assert_eq!(smoothed.rows, report.rows, "raw kept");
     let sm = smoothed.smoothed.as_ref().expect("smoothed rows");
-    let bump = |rows: &[biplane::cli::kinematics::KinematicsRow]| {
+    let bump = |rows: &[biplane::kinematics::report::KinematicsRow]| {
         (DVec3::from_array(rows[5].point_mm) - DVec3::from_array(rows[4].point_mm)).length()
     };
     assert!(
@@ -204,7 +203,7 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
         .and_then(|k| k.report.as_ref())
         .unwrap()
         .rows;
-    let worst = |f: &dyn Fn(&biplane::cli::kinematics::KinematicsRow) -> f64| {
+    let worst = |f: &dyn Fn(&biplane::kinematics::report::KinematicsRow) -> f64| {
         tracked
             .rows
             .iter()
@@ -245,7 +244,7 @@ fn the_multiple_ct_curve_misses_the_dislocation() {
     app_mut(&mut h).plots_mut().unwrap().multict = true;
     h.step();
     h.step();
-    let describe = |m: &biplane::cli::multict::MultiCtReport| {
+    let describe = |m: &biplane::kinematics::multict_report::MultiCtReport| {
         format!(
             "keys {:?}: max deviation {:.2} mm at {:.2} s; events tracked {:?}; multiple CT {:?}",
             m.key_frames, m.max_deviation_mm, m.max_deviation_s, m.events_tracked, m.events_multict

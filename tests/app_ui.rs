@@ -359,7 +359,7 @@ fn a_saved_project_reopens_exactly_where_it_was() {
     let png = dir.path().join("views.png");
     assert!(app_mut(&mut h).export_views_png(&png));
     let image = image::open(&png).unwrap().to_rgb8();
-    let Ok(biplane::cli::open::Opened::Study(study)) = biplane::cli::open::open_path(&demo.study)
+    let Ok(biplane::io::open::Opened::Study(study)) = biplane::io::open::open_path(&demo.study)
     else {
         panic!("the demo study opens");
     };

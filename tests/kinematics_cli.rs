@@ -5,14 +5,15 @@
 
 use std::path::Path;
 
-use biplane::cli::kinematics::{
-    KinematicsOptions, Pair, format_kinematics, format_kinematics_csv, kinematics,
-    write_kinematics_csv,
-};
-use biplane::cli::multict::{MultiCtOptions, format_multict, format_multict_csv, multict};
+use biplane::cli::kinematics::{format_kinematics, in_file};
+use biplane::cli::multict::format_multict;
 use biplane::io::pose_csv::{PoseRecord, PoseTable};
 use biplane::kinematics::landmarks::{
     EL, EM, GH, HUMERUS, RADIAL_HEAD_CENTRE, RADIUS, RS, ULNA, US,
+};
+use biplane::kinematics::multict_report::{MultiCtOptions, format_multict_csv, multict};
+use biplane::kinematics::report::{
+    KinematicsOptions, Pair, format_kinematics_csv, kinematics, write_kinematics_csv,
 };
 use biplane::kinematics::{FrameSource, LandmarkSet};
 use biplane::model::{Pose, Study};
@@ -86,14 +87,7 @@ fn kinematics_reports_angles_point_pronation_and_events() {
         smooth_hz: Some(2.0),
         ..KinematicsOptions::default()
     };
-    let report = kinematics(
-        &study(),
-        &landmarks(),
-        &poses(),
-        Path::new("p.csv"),
-        &options,
-    )
-    .unwrap();
+    let report = kinematics(&study(), &landmarks(), &poses(), &options).unwrap();
     assert_eq!(report.frames, FRAMES);
     assert_eq!(report.reference_frame, FrameSource::Isb);
     assert_eq!(report.point, "origin");
@@ -130,7 +124,6 @@ fn kinematics_reports_angles_point_pronation_and_events() {
         &study(),
         &landmarks(),
         &poses(),
-        Path::new("p.csv"),
         &KinematicsOptions::default(),
     )
     .unwrap();
@@ -145,13 +138,7 @@ fn kinematics_reports_angles_point_pronation_and_events() {
 
 #[test]
 fn multict_misses_the_dislocation_between_key_frames() {
-    let report = multict(
-        &landmarks(),
-        &poses(),
-        Path::new("p.csv"),
-        &MultiCtOptions::default(),
-    )
-    .unwrap();
+    let report = multict(&landmarks(), &poses(), &MultiCtOptions::default()).unwrap();
     assert_eq!(report.key_frames, vec![0, 15, 30, 45, 59]);
     assert_eq!(report.events_tracked.len(), 2);
     assert!(
@@ -196,7 +183,10 @@ fn multict_misses_the_dislocation_between_key_frames() {
         key_frames: Some(vec![0, 99]),
         ..MultiCtOptions::default()
     };
-    let err = multict(&landmarks(), &poses(), Path::new("p.csv"), &bad).unwrap_err();
+    let err = multict(&landmarks(), &poses(), &bad).unwrap_err();
+    assert!(err.to_string().contains("99"), "{err}");
+    // The command names the pose file the frames are missing from.
+    let err = in_file(Path::new("p.csv"))(err);
     assert!(
         err.to_string().contains("p.csv") && err.to_string().contains("99"),
         "{err}"
@@ -205,7 +195,7 @@ fn multict_misses_the_dislocation_between_key_frames() {
         pair: Pair::parse("scaphoid:humerus").unwrap(),
         ..MultiCtOptions::default()
     };
-    let err = multict(&landmarks(), &poses(), Path::new("p.csv"), &pair).unwrap_err();
+    let err = multict(&landmarks(), &poses(), &pair).unwrap_err();
     assert!(err.to_string().contains("scaphoid"), "{err}");
     assert!(Pair::parse("radius").is_err() && Pair::parse("ulna:ulna").is_err());
 }

@@ -11,9 +11,9 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use biplane::cli::multict::{MultiCtOptions, multict, write_multict_csv};
 use biplane::io::pose_csv::{PoseRecord, PoseTable};
 use biplane::kinematics::landmarks::RADIAL_HEAD_CENTRE;
+use biplane::kinematics::multict_report::{MultiCtOptions, multict, write_multict_csv};
 use biplane::kinematics::{LandmarkSource, Side, suggest_arm};
 use biplane::model::BoneLabels;
 use biplane::phantom::anatomy::{BoneId, Phantom};
@@ -58,7 +58,7 @@ fn plri_dislocation_found_by_tracking_and_missed_by_multiple_ct() {
             }
         }
         let options = MultiCtOptions::default();
-        let report = multict(&landmarks, &truth, Path::new("truth.csv"), &options).unwrap();
+        let report = multict(&landmarks, &truth, &options).unwrap();
         println!("seed {seed}: {}", serde_json::to_string(&report).unwrap());
         let true_shift = motion.radial_head_offset_ct(2.4).length();
         let [out, back] = report.events_tracked[..] else {

@@ -8,11 +8,11 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use biplane::cli::demo::cached_demo;
 use biplane::cli::rsa::{RsaArgs, run_rsa};
 use biplane::cli::validate::validate;
 use biplane::io::pose_csv::read_pose_csv;
 use biplane::io::study_file::load_study;
+use biplane::phantom::cache::cached_demo;
 use biplane::phantom::{DemoSize, Trial, write_demo};
 use biplane::rsa::study::layouts_from_ct;
 use biplane::rsa::{
@@ -194,7 +194,7 @@ fn rsa_of_the_small_demo_matches_the_truth() {
 }
 
 /// Full size (1024 px, 0.5 mm CT): minutes to generate the first time (cached in the temp
-/// folder by `biplane::cli::demo::cached_demo`), so run on request:
+/// folder by `biplane::phantom::cache::cached_demo`), so run on request:
 /// `cargo test --release --test rsa_demo -- --ignored --nocapture`.
 #[test]
 #[ignore]

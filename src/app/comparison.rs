@@ -155,7 +155,7 @@ impl BiplaneApp {
     }
 
     /// The multiple-CT result on the point path, once drawn with the toggle on.
-    pub fn multict_report(&self) -> Option<&crate::cli::multict::MultiCtReport> {
+    pub fn multict_report(&self) -> Option<&crate::kinematics::multict_report::MultiCtReport> {
         self.session.as_ref()?.plots.multict_report()
     }
 

@@ -38,7 +38,7 @@ const MARKER_COLOURS: [Color32; 2] = [
 /// by the suggestions from the CT labels for landmarks (and principal axes) the file lacks;
 /// else the suggestions alone; else none.
 pub fn study_landmarks(study: &Study) -> (Option<LandmarkSet>, String) {
-    let suggested = crate::cli::kinematics::study_landmarks(study, Side::Right);
+    let suggested = crate::kinematics::report::study_landmarks(study, Side::Right);
     let Some(file) = &study.landmarks else {
         return match suggested {
             Ok(set) => (Some(set), "suggested from the CT labels".into()),

@@ -43,8 +43,8 @@ use std::time::{Duration, Instant};
 use egui::{Color32, Pos2, Rect, TextureHandle, TextureOptions, pos2};
 use glam::{DVec2, DVec3};
 
-use crate::cli::open::{Opened, open_path};
 use crate::drr::{Backend, BoneModel, DrrImage, DrrRenderer, create_renderer};
+use crate::io::open::{Opened, open_path};
 use crate::io::pose_csv::{read_pose_csv, write_pose_csv};
 use crate::io::project_file::{PROJECT_FORMAT, Project, read_project, write_project};
 use crate::kinematics::LandmarkSet;
@@ -703,7 +703,7 @@ impl BiplaneApp {
 
     /// The kinematics report plotted (selected bone relative to the reference bone), once the
     /// plots have been drawn with a reference bone.
-    pub fn kinematics_report(&self) -> Option<&crate::cli::kinematics::KinematicsReport> {
+    pub fn kinematics_report(&self) -> Option<&crate::kinematics::report::KinematicsReport> {
         self.session.as_ref()?.plots.report()
     }
 
@@ -714,7 +714,7 @@ impl BiplaneApp {
             let reason = "choose a reference bone in the plots first".to_string();
             return self.fail("No kinematics to export", path, reason);
         };
-        match crate::cli::kinematics::write_kinematics_csv(path, report) {
+        match crate::kinematics::report::write_kinematics_csv(path, report) {
             Ok(()) => true,
             Err(e) => self.fail("Could not export the kinematics", path, e.to_string()),
         }
@@ -1072,9 +1072,11 @@ fn load(path: Option<&Path>, progress: &mut dyn FnMut(&str, f32)) -> Result<Load
         }
         Some(p) => (p.to_path_buf(), None),
         None => (
-            crate::cli::demo::cached_demo(Trial::PhantomRotation, DemoSize::Small, &mut |m, f| {
-                progress(&format!("generating the demo: {m}"), f * 0.8)
-            })
+            crate::phantom::cache::cached_demo(
+                Trial::PhantomRotation,
+                DemoSize::Small,
+                &mut |m, f| progress(&format!("generating the demo: {m}"), f * 0.8),
+            )
             .map_err(|e| fail("Could not generate the demo study", None, e.to_string()))?,
             None,
         ),
@@ -1156,7 +1158,7 @@ fn start_poses(
     study: &Study,
     models: &BTreeMap<String, BoneModel>,
 ) -> (BTreeMap<String, Pose>, String) {
-    let truth = crate::cli::track::truth_path(path);
+    let truth = crate::io::study_file::truth_path(path);
     if let Ok(table) = read_pose_csv(&truth) {
         let poses: BTreeMap<String, Pose> = models
             .keys()

@@ -7,10 +7,10 @@
 //! coordinates) in the reference frame. A click on a plot jumps to that frame.
 //!
 //! With a reference bone and landmarks for both bones the curves are the rows of
-//! [`crate::cli::kinematics::kinematics`] (the CSV the File menu exports), its dislocation /
+//! [`crate::kinematics::report::kinematics`] (the CSV the File menu exports), its dislocation /
 //! subluxation events drawn on every plot with a "next event" jump. A smoothing cutoff (Hz,
 //! 0 = raw) adds the zero-lag low-pass copy while the raw curve stays, faint, behind it. The
-//! "multiple CT" toggle overlays [`crate::cli::multict::multict`]'s screw interpolation
+//! "multiple CT" toggle overlays [`crate::kinematics::multict_report::multict`]'s screw interpolation
 //! between key frames (dashed) on the point path, with its largest deviation and the events
 //! each method finds. Comparison poses (RSA, truth; [`super::comparison`]) are drawn as a
 //! second, dashed curve per DOF.
@@ -20,18 +20,17 @@
 //! or CT axes at the centroid when there are no landmarks at all.
 
 use std::hash::{DefaultHasher, Hash, Hasher};
-use std::path::Path;
 
 use egui::Color32;
 use egui_plot::{Legend, Line, LineStyle, Plot, PlotPoint, PlotPoints, Points, VLine};
 use glam::{DMat3, DVec3};
 
-use crate::cli::kinematics::{
-    KinematicsOptions, KinematicsReport, KinematicsRow, ORIGIN_POINT, Pair, kinematics, unwrap_deg,
-};
-use crate::cli::multict::{MultiCtOptions, MultiCtReport, multict};
 use crate::io::pose_csv::PoseTable;
 use crate::kinematics::landmarks::{HUMERUS, RADIUS, ULNA};
+use crate::kinematics::multict_report::{MultiCtOptions, MultiCtReport, multict};
+use crate::kinematics::report::{
+    KinematicsOptions, KinematicsReport, KinematicsRow, ORIGIN_POINT, Pair, kinematics, unwrap_deg,
+};
 use crate::kinematics::{
     AnatomicalFrame, Butterworth2, Event, FrameSource, Landmark, LandmarkSet, LandmarkSource,
     anatomical_frame, cardan_zxy, relative_motion,
@@ -248,14 +247,7 @@ pub fn pair_report(inputs: &Inputs, table: &PoseTable) -> Result<KinematicsRepor
         smooth_hz,
         ..KinematicsOptions::default()
     };
-    kinematics(
-        inputs.study,
-        &set,
-        table,
-        Path::new("the poses on screen"),
-        &options,
-    )
-    .map_err(|e| e.to_string())
+    kinematics(inputs.study, &set, table, &options).map_err(|e| e.to_string())
 }
 
 /// The simulated multiple-CT method on the pair and point of `inputs` from `table`, with key
@@ -273,7 +265,7 @@ pub fn pair_multict(
         key_frames: keys,
         ..MultiCtOptions::default()
     };
-    multict(&set, table, Path::new("the poses on screen"), &options).map_err(|e| e.to_string())
+    multict(&set, table, &options).map_err(|e| e.to_string())
 }
 
 /// The series of a report's rows (raw or smoothed); pronation only for a pair other than

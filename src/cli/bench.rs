@@ -4,11 +4,16 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use crate::drr::bench::{BenchConfig, BenchResult, run};
+use crate::drr::bench::{self as drr_bench, BenchConfig, BenchResult};
 use crate::drr::{BoneModelOptions, CpuRenderer, DrrRenderer, GpuRenderer};
 use crate::io::pose_csv::read_pose_csv;
-use crate::io::study_file::load_study;
+use crate::io::study_file::{load_study, truth_path};
 use crate::track::{TrackError, bone_models};
+
+use super::args::{BenchCommand, BenchDrr};
+use super::{capture, print_json, scan};
+use crate::phantom::cache::cached_demo;
+use crate::phantom::{DemoSize, Trial};
 
 /// Runs the benchmark on bone `bone` of the study at `study_path`, posed by the study's
 /// `truth.csv` at frame 0. Returns the result and the GPU adapter's name (or why none).
@@ -20,14 +25,14 @@ pub fn bench_drr(
     let study = load_study(study_path)?;
     let models = bone_models(&study, &[bone.to_string()], &BoneModelOptions::default())?;
     let model = &models[bone];
-    let truth_path = super::track::truth_path(study_path);
-    let truth = read_pose_csv(&truth_path)?;
+    let truth_file = truth_path(study_path);
+    let truth = read_pose_csv(&truth_file)?;
     let pose = truth
         .pose(bone, 0)
         .ok_or_else(|| {
             TrackError::Setup(format!(
                 "{} has no pose of {bone} at frame 0",
-                truth_path.display()
+                truth_file.display()
             ))
         })?
         .pose;
@@ -38,7 +43,10 @@ pub fn bench_drr(
         Ok(g) => (vec![&cpu, g], g.adapter_name()),
         Err(e) => (vec![&cpu], format!("none ({e})")),
     };
-    Ok((run(model, pose, &cameras, &renderers, config)?, gpu_name))
+    Ok((
+        drr_bench::run(model, pose, &cameras, &renderers, config)?,
+        gpu_name,
+    ))
 }
 
 /// The benchmark as a text table.
@@ -69,4 +77,30 @@ pub fn format_bench(result: &BenchResult, gpu: &str) -> String {
     }
     let _ = writeln!(out, "memcpy bandwidth: {:.1} GB/s", result.memcpy_gb_per_s);
     out
+}
+
+/// Runs `biplane bench`: the benchmark `what` names.
+pub fn run(what: BenchCommand) -> anyhow::Result<()> {
+    match what {
+        BenchCommand::Drr(args) => run_drr(args),
+        BenchCommand::Capture(args) => capture::run(args),
+        BenchCommand::Scan(args) => scan::run(args),
+    }
+}
+
+/// Runs `biplane bench drr` (on the cached demo without `--study`) and prints the table.
+fn run_drr(args: BenchDrr) -> anyhow::Result<()> {
+    let study = match args.study {
+        Some(s) => s,
+        None => cached_demo(Trial::PhantomRotation, DemoSize::Small, &mut |msg, f| {
+            eprintln!("{:3.0}% {msg}", f * 100.0)
+        })?,
+    };
+    let (result, gpu) = bench_drr(&study, &args.bone, &Default::default())?;
+    if args.json {
+        print_json(&result)
+    } else {
+        print!("{}", format_bench(&result, &gpu));
+        Ok(())
+    }
 }

@@ -20,6 +20,9 @@ use crate::track::{RegistrationSettings, TrackError, register};
 use super::track::perturb;
 use super::truth_frame::TruthFrame;
 
+use super::args::Capture;
+use super::print_report;
+
 /// Error below which a trial counts as captured (deg and mm alike).
 pub const CAPTURE_TOLERANCE: f64 = 0.5;
 
@@ -165,4 +168,31 @@ pub fn format_capture(rows: &[CaptureRow]) -> String {
         let _ = writeln!(out, "missed at {:.1} deg/mm: {}", r.size, list.join(", "));
     }
     out
+}
+
+/// Runs `biplane bench capture`: trial counts on stderr, the table (or JSON) on stdout.
+pub fn run(args: Capture) -> anyhow::Result<()> {
+    let demo = args.demo;
+    let (renderer, settings, preprocess) = demo.engine.setup(&demo.study)?;
+    let config = CaptureConfig {
+        bone: demo.bone,
+        frame: demo.frame,
+        sizes: args.sizes,
+        seeds: if args.seeds.is_empty() {
+            (1..=args.trials).collect()
+        } else {
+            args.seeds
+        },
+        others: demo.others,
+        preprocess,
+    };
+    let rows = run_capture(
+        &demo.study,
+        &config,
+        &settings,
+        renderer.as_ref(),
+        &mut |done, total| eprint!("\rtrial {done}/{total}"),
+    )?;
+    eprintln!();
+    print_report(&rows, demo.json, |r| format_capture(r))
 }

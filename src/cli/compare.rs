@@ -22,6 +22,11 @@ use crate::validation::errors::{BoneFrame, common_bones};
 use crate::validation::report::{Accuracy, CompareReport, Repeatability, anatomical_errors};
 use crate::validation::stats::TostDesign;
 
+use super::args::Compare;
+use super::print_report;
+use crate::io::atomic::write_atomic;
+use crate::validation::format_markdown;
+
 /// Default equivalence margin of the rotation rows (deg).
 pub const DEFAULT_MARGIN_DEG: f64 = 0.5;
 /// Default equivalence margin of the translation rows (mm).
@@ -181,4 +186,24 @@ pub fn compare(args: &CompareArgs) -> Result<CompareReport, TrackError> {
         trial2,
         repeatability,
     })
+}
+
+/// Runs `biplane compare`: prints the report (Markdown or JSON), and writes the Markdown to
+/// `--out` too.
+pub fn run(args: Compare) -> anyhow::Result<()> {
+    let compare_args = CompareArgs {
+        a: args.a,
+        b: args.b,
+        study: args.study,
+        landmarks: args.landmarks,
+        trial2: args.trial2.zip(args.b2),
+        margin_deg: args.margin_deg,
+        margin_mm: args.margin_mm,
+        paired: args.paired,
+    };
+    let report = compare(&compare_args)?;
+    if let Some(out) = &args.out {
+        write_atomic(out, format_markdown(&report).as_bytes())?;
+    }
+    print_report(&report, args.json, format_markdown)
 }

@@ -5,13 +5,16 @@ use std::path::{Path, PathBuf};
 
 use glam::DMat3;
 
-use super::open::open_study;
 use crate::drr::{BoneModelOptions, DrrRenderer, Roi};
 use crate::error::LoadError;
+use crate::io::open::open_study;
 use crate::io::pose_csv::{PoseTable, read_pose_csv};
 use crate::metric::sobel;
 use crate::model::{Camera, Study};
 use crate::track::{TrackError, bone_models};
+
+use super::args::Drr;
+use crate::drr::create_renderer;
 
 /// What to render.
 #[derive(Debug, Clone, PartialEq)]
@@ -184,4 +187,27 @@ pub fn overlay_rgb(xray: &[f32], drr: &[f32], w: u32, h: u32) -> Vec<u8> {
         }
     }
     rgb
+}
+
+/// Runs `biplane drr`: writes the PNG and prints where, the renderer and the largest line
+/// integral.
+pub fn run(args: Drr) -> anyhow::Result<()> {
+    let renderer = create_renderer(args.backend)?;
+    let args = DrrArgs {
+        study: args.study,
+        bone: args.bone,
+        frame: args.frame,
+        view: args.view,
+        poses: args.pose,
+        size: args.size,
+        overlay: args.overlay,
+        out: args.out,
+    };
+    let max = run_drr(&args, renderer.as_ref())?;
+    println!(
+        "{} ({}; largest line integral {max:.3})",
+        args.out.display(),
+        renderer.description()
+    );
+    Ok(())
 }

@@ -7,9 +7,12 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::open::{Opened, open_path};
 use crate::error::LoadError;
+use crate::io::open::{Opened, open_path};
 use crate::model::{BoneData, Camera, Study, Volume, XraySequence};
+
+use super::args::Info;
+use super::print_report;
 
 /// The report printed by `biplane info`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -201,6 +204,12 @@ pub fn format_info(report: &InfoReport) -> String {
         out.push('\n');
     }
     out
+}
+
+/// Runs `biplane info`: prints what the path holds.
+pub fn run(args: Info) -> anyhow::Result<()> {
+    let report = info(&args.path)?;
+    print_report(&report, args.json, format_info)
 }
 
 #[cfg(test)]

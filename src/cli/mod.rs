@@ -1,6 +1,9 @@
-//! Implementations of the `biplane` subcommands; `main.rs` parses arguments and calls these.
-//! Each returns plain data (serialisable for `--json`) plus a text rendering.
+//! The `biplane` subcommands: [`args`] holds their clap definitions, and each `<command>.rs`
+//! its `run`: the arguments turned into a library call, the result printed as text or JSON
+//! (`--json`). `main.rs` parses the arguments and calls these.
 
+pub mod app;
+pub mod args;
 pub mod bench;
 pub mod capture;
 pub mod compare;
@@ -10,9 +13,36 @@ pub mod info;
 pub mod kinematics;
 pub mod multict;
 pub mod new_study;
-pub mod open;
+pub mod progress;
+pub mod register;
 pub mod rsa;
 pub mod scan;
+pub mod settings;
 pub mod track;
 pub mod truth_frame;
 pub mod validate;
+
+use anyhow::Context as _;
+
+/// Prints `value` as pretty JSON.
+fn print_json(value: &impl serde::Serialize) -> anyhow::Result<()> {
+    println!(
+        "{}",
+        serde_json::to_string_pretty(value).context("serialising the report")?
+    );
+    Ok(())
+}
+
+/// Prints `report` as JSON or as its text rendering.
+fn print_report<R: serde::Serialize>(
+    report: &R,
+    json: bool,
+    text: impl Fn(&R) -> String,
+) -> anyhow::Result<()> {
+    if json {
+        print_json(report)
+    } else {
+        print!("{}", text(report));
+        Ok(())
+    }
+}

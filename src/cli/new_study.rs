@@ -7,6 +7,9 @@ use std::path::{Path, PathBuf};
 use crate::error::LoadError;
 use crate::io::study_assembly::{StudyParts, ViewParts, check_images, create_study};
 
+use super::args::NewStudy;
+use super::print_report;
+
 /// What `biplane new-study` wrote.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct NewStudyReport {
@@ -93,4 +96,28 @@ pub fn format_new_study(r: &NewStudyReport) -> String {
         ));
     }
     text
+}
+
+/// Runs `biplane new-study`: writes the study and prints what it holds.
+pub fn run(args: NewStudy) -> anyhow::Result<()> {
+    let parts = StudyParts {
+        name: args.name.unwrap_or_else(|| {
+            args.out
+                .file_stem()
+                .map_or("new study".into(), |s| s.to_string_lossy().into_owned())
+        }),
+        frame_rate_hz: args.fps,
+        ct: args.ct,
+        spacing_mm: args.spacing,
+        labels: args.labels,
+        bone_labels: args.bones.unwrap_or_default(),
+        bone_volumes: args.bone_volume,
+        views: biplane_views(
+            (&args.ap, &args.ap_calib),
+            (&args.lat, &args.lat_calib),
+            args.lat_offset,
+        ),
+    };
+    let report = new_study(&parts, &args.out)?;
+    print_report(&report, args.json, format_new_study)
 }

@@ -11,12 +11,16 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::cli::open::{Opened, open_path};
+use crate::io::open::{Opened, open_path};
 use crate::io::pose_csv::{PoseRecord, PoseTable, write_pose_csv};
 use crate::rsa::study::{
     bead_diameters_px, layouts_from_ct, observe_frames, read_layout_csv, study_cameras,
 };
 use crate::rsa::{CtBeadSettings, RsaError, RsaPose, RsaSettings, RsaStatus, solve_rsa};
+
+use super::args::Rsa;
+use super::print_report;
+use super::track::parse_bones;
 
 /// The extra columns of the RSA pose CSV, after the matrix.
 pub const RSA_COLUMNS: [&str; 4] = ["fre_mm", "beads", "status", "max_ray_mm"];
@@ -209,4 +213,19 @@ pub fn format_rsa(report: &RsaReport) -> String {
         );
     }
     out
+}
+
+/// Runs `biplane rsa`: writes the pose CSV and prints the report, notes going to stderr.
+pub fn run(args: Rsa) -> anyhow::Result<()> {
+    let rsa_args = RsaArgs {
+        study: args.study,
+        bones: parse_bones(&args.bones),
+        out: args.out,
+        bead_mm: args.bead_mm,
+        beads_ct: args.beads_ct,
+        from: args.from,
+        to: args.to,
+    };
+    let (report, _) = run_rsa(&rsa_args, &mut |msg| eprintln!("{msg}"))?;
+    print_report(&report, args.json, format_rsa)
 }

@@ -22,6 +22,9 @@ use crate::track::{Objective, RegistrationSettings, TrackError, register};
 use super::compare::voxel_axes_frame;
 use super::truth_frame::TruthFrame;
 
+use super::args::Scan as ScanArgs;
+use super::print_report;
+
 /// Steps on each side of the truth along every cut.
 const STEPS: i32 = 3;
 
@@ -226,4 +229,21 @@ pub fn format_scan(scan: &Scan, step: f64) -> String {
         m.cost_at_truth
     );
     out
+}
+
+/// Runs `biplane bench scan`: prints the cuts and the nearest minimum.
+pub fn run(args: ScanArgs) -> anyhow::Result<()> {
+    let demo = args.demo;
+    let (renderer, settings, preprocess) = demo.engine.setup(&demo.study)?;
+    let config = ScanConfig {
+        bone: demo.bone,
+        frame: demo.frame,
+        step: args.step,
+        level: args.level,
+        others: demo.others,
+        start_turn_deg: args.start_turn,
+        preprocess,
+    };
+    let rows = run_scan(&demo.study, &config, &settings, renderer.as_ref())?;
+    print_report(&rows, demo.json, |r| format_scan(r, args.step))
 }

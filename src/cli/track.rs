@@ -14,9 +14,10 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use rand_distr::{Distribution, UnitSphere};
 
-use super::open::open_study;
 use crate::drr::{BoneModel, DrrRenderer};
+use crate::io::open::open_study;
 use crate::io::pose_csv::{PoseCsvAppender, PoseRecord, PoseTable, read_existing, read_pose_csv};
+use crate::io::study_file::truth_path;
 use crate::model::{Pose, Study};
 use crate::track::preprocess::PreprocessOptions;
 use crate::track::tracker::load_frame;
@@ -24,6 +25,9 @@ use crate::track::{
     FrameResult, FrameStatus, RegistrationSettings, TrackContext, TrackError, TrackEvent, TrackJob,
     bone_models, register, simultaneous_views, track,
 };
+
+use super::args::Track;
+use super::progress::ProgressBar;
 
 /// Where a registration starts.
 #[derive(Debug, Clone, PartialEq)]
@@ -103,11 +107,6 @@ impl Init {
         }
         Ok(Self::Csv(PathBuf::from(text)))
     }
-}
-
-/// `truth.csv` beside the study.
-pub fn truth_path(study: &Path) -> PathBuf {
-    study.with_file_name("truth.csv")
 }
 
 /// The pose of `bone` at `frame` in `table` (read from `path`), or an error naming both.
@@ -570,4 +569,50 @@ pub fn parse_bones(text: &str) -> Vec<String> {
         .filter(|s| !s.is_empty())
         .map(String::from)
         .collect()
+}
+
+/// Runs `biplane track`: tracks with a progress bar on stderr, prints the summary, and fails
+/// when every bone-frame failed.
+pub fn run(args: Track) -> anyhow::Result<()> {
+    let (renderer, settings, preprocess) = args.engine.setup(&args.study)?;
+    let track_args = TrackArgs {
+        study: args.study,
+        bones: parse_bones(&args.bones),
+        from: args.from,
+        to: args.to,
+        init: Init::parse(&args.init).map_err(anyhow::Error::msg)?,
+        seed: args.seed,
+        out: args.out,
+        resume: args.resume,
+        force: args.force,
+        preprocess,
+    };
+    let cancel = AtomicBool::new(false);
+    let mut bar = ProgressBar::default();
+    let summary = run_track(
+        &track_args,
+        &settings,
+        renderer.as_ref(),
+        &cancel,
+        &mut |e| bar.update(e),
+        &mut |note| eprintln!("{note}"),
+    )?;
+    eprintln!();
+    println!(
+        "{}: {} bone-frames ({} suspect, {} failed), {:.2} s per bone-frame on {}",
+        track_args.out.display(),
+        summary.done,
+        summary.suspect,
+        summary.failed,
+        summary.seconds_per_bone_frame,
+        renderer.description()
+    );
+    if summary.done > 0 && summary.failed == summary.done {
+        anyhow::bail!(
+            "every one of the {} bone-frames failed: check the start poses (--init) \
+             and --settings",
+            summary.done
+        );
+    }
+    Ok(())
 }

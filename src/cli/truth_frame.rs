@@ -15,7 +15,7 @@ use glam::DVec3;
 
 use crate::drr::{BoneModel, DrrRenderer};
 use crate::io::pose_csv::{PoseTable, read_pose_csv};
-use crate::io::study_file::load_study;
+use crate::io::study_file::{load_study, truth_path};
 use crate::model::{Pose, Study};
 use crate::track::motion::{exposure_lags, motion_between};
 use crate::track::preprocess::{PreprocessOptions, Preprocessed};
@@ -24,7 +24,7 @@ use crate::track::{
     ExposureLag, RegistrationSettings, TrackContext, TrackError, ViewFrame, bone_models,
 };
 
-use super::track::{pose_from, truth_path};
+use super::track::pose_from;
 
 /// A demo frame of one bone, posed by the truth.
 pub struct TruthFrame {

@@ -14,16 +14,20 @@ use std::path::Path;
 use glam::DMat3;
 use serde::Serialize;
 
-use super::open::open_study;
 use crate::drr::BoneModelOptions;
+use crate::io::open::open_study;
 use crate::io::pose_csv::read_pose_csv;
 use crate::track::{TrackError, bone_models};
+
+use super::args::Validate;
+use super::print_report;
 pub use crate::validation::ErrorStats;
 use crate::validation::errors::{PoseDifference, common_bones, differences};
 
-/// Accuracy of one bone.
+/// Accuracy of one bone, its errors taken in CT axes (`biplane compare` takes them in the
+/// anatomical frames: [`crate::validation::report::BoneAccuracy`]).
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct BoneAccuracy {
+pub struct CtAxesAccuracy {
     /// Frames present in both files.
     pub frames: usize,
     /// MAE of the rotation error angle (deg).
@@ -50,7 +54,7 @@ pub struct BoneAccuracy {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ValidateReport {
     /// Per bone.
-    pub bones: BTreeMap<String, BoneAccuracy>,
+    pub bones: BTreeMap<String, CtAxesAccuracy>,
 }
 
 /// The names of the six DOF rows, in order.
@@ -106,7 +110,7 @@ pub fn validate(
         let (r, t) = (ErrorStats::of(&rot), ErrorStats::of(&trans));
         bones.insert(
             name.clone(),
-            BoneAccuracy {
+            CtAxesAccuracy {
                 frames: rot.len(),
                 rotation_mae_deg: r.mae,
                 rotation_sd_deg: r.sd,
@@ -163,4 +167,10 @@ pub fn format_validate(report: &ValidateReport) -> String {
         );
     }
     out
+}
+
+/// Runs `biplane validate`: prints the accuracy table.
+pub fn run(args: Validate) -> anyhow::Result<()> {
+    let report = validate(&args.poses, &args.truth, args.study.as_deref())?;
+    print_report(&report, args.json, format_validate)
 }

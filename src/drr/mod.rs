@@ -23,6 +23,7 @@ pub mod bone_model;
 pub mod checked;
 pub mod cpu;
 mod footprint;
+#[cfg_attr(not(feature = "gpu"), path = "gpu_absent.rs")]
 pub mod gpu;
 pub mod march;
 mod occupancy;

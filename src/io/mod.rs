@@ -13,6 +13,7 @@ pub mod image_sequence;
 pub mod labels;
 pub mod metaimage;
 pub mod nifti;
+pub mod open;
 pub mod pose_csv;
 pub mod project_file;
 pub(crate) mod raw_voxels;

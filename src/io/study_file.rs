@@ -225,6 +225,11 @@ pub fn load_study(path: &Path) -> Result<Study, LoadError> {
     })
 }
 
+/// `truth.csv` beside the study.
+pub fn truth_path(study: &Path) -> PathBuf {
+    study.with_file_name("truth.csv")
+}
+
 /// Loads the views `entries` of the study file `study_path` and checks that their frames pair
 /// up ([`check_views_pair`]).
 fn load_views(

@@ -41,6 +41,14 @@ pub enum KinematicsError {
         /// Why it failed.
         why: String,
     },
+    /// A pose table holds no pose of a bone at all.
+    #[error("no poses of bone {bone:?} (bones: {})", bones.join(", "))]
+    NoPoses {
+        /// The bone name.
+        bone: String,
+        /// The bones the table holds.
+        bones: Vec<String>,
+    },
     /// A bone has no pose in a frame that needs one.
     #[error("bone {bone:?} has no pose in frame {frame}")]
     MissingPose {

@@ -173,6 +173,22 @@ pub fn find_events(
     Ok(events)
 }
 
+/// One line per event (start, end, peak speed, displacement), or a line saying there is none.
+pub fn format_events(events: &[Event]) -> String {
+    if events.is_empty() {
+        return "  no events\n".to_string();
+    }
+    events
+        .iter()
+        .map(|e| {
+            format!(
+                "  event {:.2} .. {:.2} s: peak {:.0} mm/s at {:.2} s, displacement {:.1} mm\n",
+                e.start_s, e.end_s, e.peak_speed_mm_s, e.peak_s, e.displacement_mm
+            )
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -13,12 +13,14 @@ pub mod frames;
 pub mod helical;
 pub mod landmarks;
 pub mod multict;
+pub mod multict_report;
+pub mod report;
 pub mod smoothing;
 pub mod suggest;
 
 pub use angles::{JointAngles, RelativeMotion, cardan_zxy, relative_motion};
 pub use error::KinematicsError;
-pub use events::{Event, EventRule, find_events};
+pub use events::{Event, EventRule, find_events, format_events};
 pub use frames::{AnatomicalFrame, FrameSource, anatomical_frame};
 pub use helical::{Screw, interpolate, screw_between};
 pub use landmarks::{Landmark, LandmarkSet, LandmarkSource, Side};

@@ -21,18 +21,22 @@ pub struct Butterworth2 {
 }
 
 impl Butterworth2 {
+    /// The `what` of the [`KinematicsError::BadParameter`]s [`Butterworth2::low_pass`]
+    /// returns: the sample rate, then the cutoff.
+    pub const PARAMETERS: [&str; 2] = ["sample rate", "smoothing cutoff"];
+
     /// The low-pass with its -3 dB point at `cutoff_hz` for samples at `sample_rate_hz`;
     /// the cutoff must lie strictly between 0 and the Nyquist frequency.
     pub fn low_pass(cutoff_hz: f64, sample_rate_hz: f64) -> Result<Self, KinematicsError> {
         if !(sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
             return Err(KinematicsError::bad_parameter(
-                "sample rate",
+                Self::PARAMETERS[0],
                 format!("must be positive, got {sample_rate_hz} Hz"),
             ));
         }
         if !(cutoff_hz > 0.0 && cutoff_hz < 0.5 * sample_rate_hz) {
             return Err(KinematicsError::bad_parameter(
-                "smoothing cutoff",
+                Self::PARAMETERS[1],
                 format!(
                     "must lie between 0 and the Nyquist frequency {} Hz, got {cutoff_hz} Hz",
                     0.5 * sample_rate_hz

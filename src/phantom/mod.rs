@@ -9,6 +9,7 @@
 
 pub mod anatomy;
 pub mod blur;
+pub mod cache;
 pub mod carm;
 pub mod demo;
 pub mod motion;

@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
+use super::{autoscoper, frames, image_sequence, study_file, volume};
 use crate::error::LoadError;
-use crate::io::{autoscoper, frames, image_sequence, study_file, volume};
 use crate::model::xray::DEFAULT_CACHE_FRAMES;
 use crate::model::{Study, Volume, XraySequence};
 

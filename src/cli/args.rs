@@ -1,0 +1,496 @@
+//! The `biplane` command line's clap definitions: every subcommand, flag, default and help
+//! text. `main.rs` parses them and hands each subcommand's arguments to its `run`.
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+
+use crate::drr::Backend;
+
+/// biplane: 3D bone motion from biplane X-ray video.
+#[derive(Parser)]
+#[command(version, about)]
+pub struct Cli {
+    /// What to do; without one, the desktop app opens on the demo study.
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+/// The subcommands.
+#[derive(Subcommand)]
+pub enum Command {
+    /// Open the desktop app on a study (default: the small demo, generated on first use).
+    App(App),
+    /// Assemble a study.json from a CT (or bone volumes), two image folders and two calibrations.
+    NewStudy(NewStudy),
+    /// Describe a study (study.json or Autoscoper .cfg), a volume or an image folder.
+    Info(Info),
+    /// Write a demo study: a simulated arm phantom filmed by a biplane C-arm, with truth.
+    Demo(Demo),
+    /// Render the DRR of a bone at a pose as a 16-bit PNG (or its edges over the X-ray).
+    Drr(Drr),
+    /// Register one bone in one frame and print the pose and cost.
+    Register(Register),
+    /// Track bones frame by frame from a start pose, writing a pose CSV as it goes.
+    Track(Track),
+    /// Radiostereometric analysis: bone poses from the beads seen in both views.
+    Rsa(Rsa),
+    /// Compare two pose files bone by bone (accuracy table).
+    Validate(Validate),
+    /// Validation report: per bone and anatomical DOF errors of A against B (Table 1 layout),
+    /// and the repeatability between two trials by TOST.
+    Compare(Compare),
+    /// Benchmarks.
+    Bench {
+        /// Which benchmark.
+        #[command(subcommand)]
+        what: BenchCommand,
+    },
+    /// Joint angles, translations and a point's path of one bone relative to another.
+    Kinematics(Kinematics),
+    /// Simulate the multiple-CT method (screw interpolation between key frames) and compare.
+    Multict(Multict),
+}
+
+/// The benchmarks of `biplane bench`.
+#[derive(Subcommand)]
+pub enum BenchCommand {
+    /// DRR rendering speed on the demo radius, CPU and GPU, for several ROI and batch sizes.
+    Drr(BenchDrr),
+    /// Capture range of single-frame registration: success rate from seeded starts moved by
+    /// each size (deg and mm) away from the demo truth.
+    Capture(Capture),
+    /// The cost of one demo frame along each degree of freedom through the truth: the rise
+    /// one step away per view and the fitted minimum (how well each DOF is seen).
+    Scan(Scan),
+}
+
+/// What the single-frame demo benchmarks (`bench capture`, `bench scan`) share.
+#[derive(Debug, clap::Args)]
+pub struct DemoFrameArgs {
+    /// A demo study (it needs `truth.csv` beside it).
+    pub study: PathBuf,
+    /// Bone.
+    #[arg(long, default_value = "radius")]
+    pub bone: String,
+    /// Frame.
+    #[arg(long, default_value_t = 0)]
+    pub frame: usize,
+    /// Model the study's other bones at their true poses in every view, as tracking models
+    /// them at their results (default: the bone alone in the DRRs).
+    #[arg(long)]
+    pub others: bool,
+    /// How registration runs.
+    #[command(flatten)]
+    pub engine: EngineArgs,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// How registration runs, shared by `register`, `track` and the demo benchmarks.
+#[derive(Debug, clap::Args)]
+pub struct EngineArgs {
+    /// X-ray pre-processing: a JSON file, or the JSON object itself (fields left out keep
+    /// their defaults), e.g. `{"inpaint_beads": false}` to leave the beads in,
+    /// `{"background_sigma_px": 60}`.
+    #[arg(long)]
+    pub preprocess: Option<PathBuf>,
+    /// DRR backend.
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
+    /// Registration settings: a JSON file, or the JSON object itself; the defaults for the
+    /// study's image width, with the fields it gives replaced.
+    #[arg(long)]
+    pub settings: Option<PathBuf>,
+}
+
+/// The arguments of `biplane app`.
+#[derive(Debug, clap::Args)]
+pub struct App {
+    /// A study.json or Autoscoper .cfg.
+    pub study: Option<PathBuf>,
+}
+
+/// The arguments of `biplane new-study`.
+#[derive(Debug, clap::Args)]
+pub struct NewStudy {
+    /// The CT: DICOM folder, .nii/.nii.gz, .mha/.mhd or TIFF stack (without --labels: one
+    /// bone named after the file).
+    #[arg(long)]
+    pub ct: Option<PathBuf>,
+    /// Label volume on the CT grid.
+    #[arg(long)]
+    pub labels: Option<PathBuf>,
+    /// Bone names of the labels, e.g. radius=1,ulna=2 (default: "label N" for each label).
+    #[arg(long, value_parser = crate::io::study_assembly::parse_bone_labels)]
+    pub bones: Option<std::collections::BTreeMap<String, u16>>,
+    /// A bone given as its own volume (repeatable).
+    #[arg(long)]
+    pub bone_volume: Vec<PathBuf>,
+    /// Voxel size of TIFF stacks, mm: X,Y,Z.
+    #[arg(long, value_parser = parse_spacing)]
+    pub spacing: Option<[f64; 3]>,
+    /// AP image folder (or multi-frame DICOM).
+    #[arg(long)]
+    pub ap: PathBuf,
+    /// LAT image folder (or multi-frame DICOM).
+    #[arg(long)]
+    pub lat: PathBuf,
+    /// AP calibration (MayaCam, XMALab DLT, 3x4 projection).
+    #[arg(long)]
+    pub ap_calib: PathBuf,
+    /// LAT calibration.
+    #[arg(long)]
+    pub lat_calib: PathBuf,
+    /// Frames per second.
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// Exposure time of LAT frame 0 after AP frame 0 (s).
+    #[arg(long, default_value_t = 0.0)]
+    pub lat_offset: f64,
+    /// Study name (default: the output file's name).
+    #[arg(long)]
+    pub name: Option<String>,
+    /// The study file to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The arguments of `biplane info`.
+#[derive(Debug, clap::Args)]
+pub struct Info {
+    /// The study, trial, volume (.nii/.nii.gz/.mha/.mhd/.tif/DICOM folder) or image folder.
+    pub path: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The arguments of `biplane demo`.
+#[derive(Debug, clap::Args)]
+pub struct Demo {
+    /// Output folder: new, empty, or an earlier demo's (any other is refused).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// phantom-rotation or plri-dislocation.
+    #[arg(long, default_value = "phantom-rotation")]
+    pub trial: String,
+    /// small (256 px, seconds) or full (1024 px, minutes).
+    #[arg(long, default_value = "small")]
+    pub size: String,
+    /// Seed of the noise and of the motion's speed profile.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+/// The arguments of `biplane drr`.
+#[derive(Debug, clap::Args)]
+pub struct Drr {
+    /// The study file.
+    pub study: PathBuf,
+    /// Bone name, or "all".
+    #[arg(long)]
+    pub bone: String,
+    /// Frame index (0-based).
+    #[arg(long, default_value_t = 0)]
+    pub frame: usize,
+    /// View name.
+    #[arg(long)]
+    pub view: String,
+    /// Pose CSV (default: poses.csv beside the study, else its truth.csv).
+    #[arg(long)]
+    pub pose: Option<PathBuf>,
+    /// Output size WxH (default: the view's).
+    #[arg(long, value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
+    /// Draw the DRR's edges over the X-ray frame instead.
+    #[arg(long)]
+    pub overlay: bool,
+    /// Output PNG.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// DRR backend.
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
+}
+
+/// The arguments of `biplane register`.
+#[derive(Debug, clap::Args)]
+pub struct Register {
+    /// The study file.
+    pub study: PathBuf,
+    /// Bone name.
+    #[arg(long)]
+    pub bone: String,
+    /// Frame index (0-based).
+    #[arg(long, default_value_t = 0)]
+    pub frame: usize,
+    /// Start pose: a pose CSV, `truth` (demo), or `perturb:DEG,MM[@CSV]` (the CSV's pose,
+    /// else the demo truth, moved).
+    #[arg(long, default_value = "truth")]
+    pub init: String,
+    /// Seed of the perturbation and the optimiser.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// How registration runs.
+    #[command(flatten)]
+    pub engine: EngineArgs,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The arguments of `biplane track`.
+#[derive(Debug, clap::Args)]
+pub struct Track {
+    /// The study file.
+    pub study: PathBuf,
+    /// Bones, comma separated.
+    #[arg(long, default_value = "radius,ulna")]
+    pub bones: String,
+    /// First frame.
+    #[arg(long, default_value_t = 0)]
+    pub from: usize,
+    /// Last frame (inclusive; default the last); smaller than --from tracks backwards.
+    #[arg(long)]
+    pub to: Option<usize>,
+    /// Start poses at --from: a pose CSV, `truth` (truth.csv beside a demo study), or
+    /// `perturb:DEG,MM[@CSV]` (the CSV's poses, else the demo truth, each bone moved by a
+    /// seeded random turn and shift).
+    #[arg(long, default_value = "truth")]
+    pub init: String,
+    /// Seed of a perturbed start (bone k of --bones draws from seed + k).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output pose CSV.
+    #[arg(long, default_value = "poses.csv")]
+    pub out: PathBuf,
+    /// Continue an interrupted run in --out: each bone after its own last row, with its
+    /// motion history (a row cut short by the interruption is dropped and redone).
+    #[arg(long, conflicts_with = "force")]
+    pub resume: bool,
+    /// Replace a non-empty --out (refused without --resume or --force).
+    #[arg(long)]
+    pub force: bool,
+    /// How registration runs.
+    #[command(flatten)]
+    pub engine: EngineArgs,
+}
+
+/// The arguments of `biplane rsa`.
+#[derive(Debug, clap::Args)]
+pub struct Rsa {
+    /// The study file (study.json or Autoscoper .cfg).
+    pub study: PathBuf,
+    /// Bones, comma separated.
+    #[arg(long, default_value = "radius,ulna")]
+    pub bones: String,
+    /// Output pose CSV (with fre_mm, beads, status, max_ray_mm columns).
+    #[arg(long, default_value = "rsa.csv")]
+    pub out: PathBuf,
+    /// Bead diameter (mm).
+    #[arg(long, default_value_t = 1.0)]
+    pub bead_mm: f64,
+    /// Bead CSV (bead,bone,x_mm,y_mm,z_mm in the CT frame) instead of finding them in the CT.
+    #[arg(long)]
+    pub beads_ct: Option<PathBuf>,
+    /// First frame.
+    #[arg(long, default_value_t = 0)]
+    pub from: usize,
+    /// Last frame (inclusive; default the last).
+    #[arg(long)]
+    pub to: Option<usize>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The arguments of `biplane validate`.
+#[derive(Debug, clap::Args)]
+pub struct Validate {
+    /// Poses to judge.
+    #[arg(long)]
+    pub poses: PathBuf,
+    /// Reference poses.
+    #[arg(long)]
+    pub truth: PathBuf,
+    /// Study for the bone centroids, a study.json or Autoscoper .cfg (default: study.json
+    /// beside --truth).
+    #[arg(long)]
+    pub study: Option<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The arguments of `biplane compare`.
+#[derive(Debug, clap::Args)]
+pub struct Compare {
+    /// Poses to judge.
+    #[arg(long)]
+    pub a: PathBuf,
+    /// Reference poses (truth, RSA).
+    #[arg(long)]
+    pub b: PathBuf,
+    /// The study (bone models and CT labels for the anatomical frames).
+    #[arg(long)]
+    pub study: PathBuf,
+    /// Landmarks JSON (default: suggested from the bone shapes).
+    #[arg(long)]
+    pub landmarks: Option<PathBuf>,
+    /// Poses to judge in a second trial (needs --b2).
+    #[arg(long, requires = "b2")]
+    pub trial2: Option<PathBuf>,
+    /// Reference poses of the second trial.
+    #[arg(long, requires = "trial2")]
+    pub b2: Option<PathBuf>,
+    /// Equivalence margin of the rotations (deg).
+    #[arg(long, default_value_t = super::compare::DEFAULT_MARGIN_DEG)]
+    pub margin_deg: f64,
+    /// Equivalence margin of the translations (mm).
+    #[arg(long, default_value_t = super::compare::DEFAULT_MARGIN_MM)]
+    pub margin_mm: f64,
+    /// Pair the two trials frame by frame (repeated runs on the same images).
+    #[arg(long)]
+    pub paired: bool,
+    /// Write the Markdown report here too.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print JSON instead of Markdown.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// What `kinematics` and `multict` share: the study, the poses, the pair and its point, the
+/// landmarks and the outputs.
+#[derive(Debug, clap::Args)]
+pub struct PairArgs {
+    /// The study file.
+    pub study: PathBuf,
+    /// Pose CSV.
+    #[arg(long)]
+    pub poses: PathBuf,
+    /// moving:reference bones.
+    #[arg(long, default_value = "radius:humerus")]
+    pub pair: String,
+    /// Landmark of the moving bone to follow.
+    #[arg(long)]
+    pub point: Option<String>,
+    /// Landmarks JSON (default: suggested from the bone shapes).
+    #[arg(long)]
+    pub landmarks: Option<PathBuf>,
+    /// Output CSV.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+// Help lists options by display order (numbered 0, 1, ... as declared: --poses 0, --pair 1,
+// --point 2, --landmarks 3, ...), ties by name: --smooth at 2 follows --point, --frames at 3
+// precedes --landmarks, each where it stood before the shared options were one group.
+
+/// The arguments of `biplane kinematics`.
+#[derive(Debug, clap::Args)]
+#[command(mut_arg("point", |a| a.help(
+    "Landmark of the moving bone to follow (default: radial_head_centre for the radius)"
+)))]
+pub struct Kinematics {
+    /// Study, poses, pair, point, landmarks and outputs.
+    #[command(flatten)]
+    pub inputs: PairArgs,
+    /// Zero-lag low-pass cutoff (Hz) for extra smoothed columns.
+    #[arg(long, display_order = 2)]
+    pub smooth: Option<f64>,
+}
+
+/// The arguments of `biplane multict`.
+#[derive(Debug, clap::Args)]
+pub struct Multict {
+    /// Study, poses, pair, point, landmarks and outputs.
+    #[command(flatten)]
+    pub inputs: PairArgs,
+    /// Key frames, comma separated (default: first, 1/4, 1/2, 3/4, last).
+    #[arg(long, value_delimiter = ',', display_order = 3)]
+    pub frames: Option<Vec<usize>>,
+}
+
+/// The arguments of `biplane bench drr`.
+#[derive(Debug, clap::Args)]
+pub struct BenchDrr {
+    /// Study to use (default: the cached small phantom-rotation demo, made if missing).
+    #[arg(long)]
+    pub study: Option<PathBuf>,
+    /// Bone to render.
+    #[arg(long, default_value = "radius")]
+    pub bone: String,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The arguments of `biplane bench capture`.
+#[derive(Debug, clap::Args)]
+pub struct Capture {
+    /// The demo frame.
+    #[command(flatten)]
+    pub demo: DemoFrameArgs,
+    /// Start perturbations, deg and mm alike, comma-separated.
+    #[arg(long, default_value = "2,4,6,8,10", value_delimiter = ',')]
+    pub sizes: Vec<f64>,
+    /// Trials per size (at least one), with seeds 1 to this.
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..))]
+    pub trials: u64,
+    /// The seeds to run instead of 1 to --trials, comma-separated (a missed trial again).
+    #[arg(long, value_delimiter = ',')]
+    pub seeds: Vec<u64>,
+}
+
+/// The arguments of `biplane bench scan`.
+#[derive(Debug, clap::Args)]
+pub struct Scan {
+    /// The demo frame.
+    #[command(flatten)]
+    pub demo: DemoFrameArgs,
+    /// Step along each cut (deg and mm).
+    #[arg(long, default_value_t = 0.5)]
+    pub step: f64,
+    /// Pyramid level (0 = full resolution). Default: the settings' finest level.
+    #[arg(long)]
+    pub level: Option<u32>,
+    /// Start the registration from the truth turned this much about the long axis (deg),
+    /// as a tracked frame starts from a prediction off by its error.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub start_turn: f64,
+}
+
+/// `X,Y,Z` voxel size (mm, each positive).
+fn parse_spacing(text: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f64>().map_err(|e| format!("{s:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    match v.as_slice() {
+        [x, y, z] if v.iter().all(|a| a.is_finite() && *a > 0.0) => Ok([*x, *y, *z]),
+        _ => Err("expected three positive numbers X,Y,Z (mm)".into()),
+    }
+}
+
+/// `WxH` image size (pixels, each positive).
+fn parse_size(text: &str) -> Result<(u32, u32), String> {
+    let (w, h) = text
+        .split_once(['x', 'X'])
+        .ok_or("expected WxH, e.g. 512x512")?;
+    let parse = |s: &str| {
+        s.parse::<u32>()
+            .ok()
+            .filter(|v| *v > 0)
+            .ok_or(format!("{s:?} is not a positive integer"))
+    };
+    Ok((parse(w)?, parse(h)?))
+}
