@@ -7,11 +7,11 @@
 use std::path::Path;
 use std::process::Command;
 
-use biplane::cli::compare::{CompareArgs, bone_frames, compare};
 use biplane::io::pose_csv::{PoseTable, read_pose_csv, write_pose_csv};
 use biplane::io::study_file::load_study;
 use biplane::model::Pose;
 use biplane::phantom::{DemoSize, Trial, write_demo};
+use biplane::validation::study::{CompareArgs, bone_frames, compare};
 use biplane::validation::{BoneFrame, TostDesign, format_markdown};
 
 /// The flexion error of frame `f` (deg): 0.2, 0.3 or 0.4, alternating in sign.

@@ -4,7 +4,6 @@
 
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] fns panic on purpose
 
-use biplane::cli::track::perturb;
 use biplane::drr::{BoneModelOptions, CpuRenderer};
 use biplane::io::pose_csv::read_pose_csv;
 use biplane::io::study_file::load_study;
@@ -12,6 +11,7 @@ use biplane::metric::Similarity;
 use biplane::optim::PoseParameters;
 use biplane::phantom::{DemoSize, DemoSummary, Trial, write_demo};
 use biplane::track::preprocess::{PreprocessOptions, Preprocessed};
+use biplane::track::run::perturb;
 use biplane::track::{Objective, bone_models, simultaneous_views};
 
 /// The small demo of `trial`, written into a temporary directory (kept while it lives).

@@ -8,17 +8,17 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use biplane::cli::rsa::{RsaArgs, run_rsa};
-use biplane::cli::validate::validate;
 use biplane::io::pose_csv::read_pose_csv;
 use biplane::io::study_file::load_study;
 use biplane::phantom::cache::cached_demo;
 use biplane::phantom::{DemoSize, Trial, write_demo};
+use biplane::rsa::run::{RsaArgs, run_rsa};
 use biplane::rsa::study::layouts_from_ct;
 use biplane::rsa::{
     CtBeadSettings, DetectSettings, RsaStatus, detect_beads, find_ct_beads, inpaint_ct,
     inpaint_frame, inpaint_radius_px,
 };
+use biplane::validation::ct_axes::validate;
 use glam::{DVec2, DVec3};
 
 /// Rows of a demo bead CSV as string fields (header dropped).

@@ -16,12 +16,12 @@ use std::sync::OnceLock;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
-use biplane::cli::track::{Init, TRACK_COLUMNS, TrackArgs, TrackSummary, run_track};
 use biplane::drr::CpuRenderer;
 use biplane::io::pose_csv::{PoseRecord, PoseTable, parse_pose_csv, read_pose_csv, write_pose_csv};
 use biplane::model::Pose;
 use biplane::phantom::rng::Rng;
 use biplane::phantom::{DemoSize, Trial, write_demo};
+use biplane::track::run::{Init, TRACK_COLUMNS, TrackArgs, TrackSummary, run_track};
 use biplane::track::{RegistrationSettings, TrackError};
 use glam::DVec3;
 

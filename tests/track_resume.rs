@@ -6,10 +6,10 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use biplane::cli::track::{Init, TrackArgs, run_track};
 use biplane::drr::CpuRenderer;
 use biplane::io::pose_csv::read_pose_csv;
 use biplane::phantom::{DemoSize, Trial, write_demo};
+use biplane::track::run::{Init, TrackArgs, run_track};
 use biplane::track::{RegistrationSettings, TrackEvent};
 use glam::DVec3;
 

@@ -349,10 +349,10 @@ pub struct Compare {
     #[arg(long, requires = "trial2")]
     pub b2: Option<PathBuf>,
     /// Equivalence margin of the rotations (deg).
-    #[arg(long, default_value_t = super::compare::DEFAULT_MARGIN_DEG)]
+    #[arg(long, default_value_t = crate::validation::study::DEFAULT_MARGIN_DEG)]
     pub margin_deg: f64,
     /// Equivalence margin of the translations (mm).
-    #[arg(long, default_value_t = super::compare::DEFAULT_MARGIN_MM)]
+    #[arg(long, default_value_t = crate::validation::study::DEFAULT_MARGIN_MM)]
     pub margin_mm: f64,
     /// Pair the two trials frame by frame (repeated runs on the same images).
     #[arg(long)]

@@ -14,10 +14,10 @@ use std::time::Instant;
 use crate::drr::DrrRenderer;
 use crate::track::motion::{motion_between, motion_size};
 use crate::track::preprocess::PreprocessOptions;
+use crate::track::run::perturb;
 use crate::track::tracker::median;
 use crate::track::{RegistrationSettings, TrackError, register};
 
-use super::track::perturb;
 use super::truth_frame::TruthFrame;
 
 use super::args::Capture;

@@ -1,9 +1,9 @@
-//! `biplane register`: registers one bone in one frame ([`super::track::run_register`]) and
+//! `biplane register`: registers one bone in one frame ([`crate::track::run::run_register`]) and
 //! prints the pose, the cost and, for a demo study, the error against the truth.
 
 use super::args::Register;
 use super::print_json;
-use super::track::{Init, run_register};
+use crate::track::run::{Init, run_register};
 
 /// Runs `biplane register`.
 pub fn run(args: Register) -> anyhow::Result<()> {

@@ -18,8 +18,8 @@ use crate::optim::{PoseParameters, parabola_vertex};
 use crate::track::motion::{motion_between, motion_size};
 use crate::track::preprocess::PreprocessOptions;
 use crate::track::{Objective, RegistrationSettings, TrackError, register};
+use crate::validation::study::voxel_axes_frame;
 
-use super::compare::voxel_axes_frame;
 use super::truth_frame::TruthFrame;
 
 use super::args::Scan as ScanArgs;

@@ -7,11 +7,11 @@ use std::path::Path;
 use anyhow::Context as _;
 
 use super::args::EngineArgs;
-use super::track::study_settings_problem;
 use crate::drr::{DrrRenderer, create_renderer};
 use crate::io::open::open_study;
 use crate::track::RegistrationSettings;
 use crate::track::preprocess::PreprocessOptions;
+use crate::track::run::study_settings_problem;
 
 impl EngineArgs {
     /// The renderer, registration settings (defaults from `study`) and pre-processing

@@ -19,12 +19,11 @@ use crate::io::study_file::{load_study, truth_path};
 use crate::model::{Pose, Study};
 use crate::track::motion::{exposure_lags, motion_between};
 use crate::track::preprocess::{PreprocessOptions, Preprocessed};
+use crate::track::run::pose_from;
 use crate::track::tracker::load_frame;
 use crate::track::{
     ExposureLag, RegistrationSettings, TrackContext, TrackError, ViewFrame, bone_models,
 };
-
-use super::track::pose_from;
 
 /// A demo frame of one bone, posed by the truth.
 pub struct TruthFrame {

@@ -6,7 +6,8 @@
 //! its CT frame; beads in every X-ray frame ([`detect`]) are matched across the views and to
 //! the layout ([`correspond`]), aligned in time, triangulated, and Horn's method ([`horn`])
 //! gives the CT -> lab pose with its fiducial registration error ([`pose`]). [`study`] runs
-//! it on a loaded [`crate::model::Study`]; [`inpaint`] removes beads from frames and CT.
+//! it on a loaded [`crate::model::Study`], [`run`] on a study file; [`inpaint`] removes beads
+//! from frames and CT.
 
 pub mod correspond;
 pub mod ct_beads;
@@ -14,6 +15,7 @@ pub mod detect;
 pub mod horn;
 pub mod inpaint;
 pub mod pose;
+pub mod run;
 pub mod study;
 
 pub use correspond::{StereoPoint, match_layout, stereo_candidates, triangulate};

@@ -1,6 +1,6 @@
 //! Registration and tracking: X-ray pre-processing and filters, the objective that scores candidate poses
 //! by rendering their DRRs in one batch, single-frame registration (CMA-ES, then a 1-D polish
-//! about the long axis) and frame-by-frame tracking.
+//! about the long axis) and frame-by-frame tracking; [`run`] runs both on a study file.
 
 pub mod axis_polish;
 pub mod filters;
@@ -9,6 +9,7 @@ pub mod objective;
 pub mod preprocess;
 pub mod protocol;
 pub mod register;
+pub mod run;
 pub mod tracker;
 
 pub use objective::{ExposureLag, Objective, ViewFrame, simultaneous_views};

@@ -1,12 +1,15 @@
 //! Validation of one pose set against another (2D-3D against RSA, a tracking run against
 //! the demo's truth) and of the repeatability between two trials: per-frame differences in
 //! the bones' anatomical frames ([`errors`]), their statistics and the two one-sided tests
-//! ([`stats`]), and the report as Markdown and JSON ([`report`]). Definitions:
+//! ([`stats`]), the report as Markdown and JSON ([`report`]) and its wiring to a study's
+//! files ([`study`]); [`ct_axes`] the simpler accuracy in CT axes of `biplane validate`. Definitions:
 //! `docs/VALIDATION.md`. Degrees and millimetres.
 
+pub mod ct_axes;
 pub mod errors;
 pub mod report;
 pub mod stats;
+pub mod study;
 
 pub use errors::{ANATOMICAL_ROWS, BoneFrame, PoseDifference};
 pub use report::{CompareReport, format_markdown};
