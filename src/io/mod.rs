@@ -10,6 +10,7 @@ pub(crate) mod dicom_lengths;
 pub mod dicom_series;
 pub mod frames;
 pub mod image_sequence;
+pub mod info;
 pub mod labels;
 pub mod metaimage;
 pub mod nifti;
