@@ -485,3 +485,69 @@ mod tests {
         assert_eq!(bone_name(Path::new("dicom_dir")), "dicom_dir");
     }
 }
+
+/// What [`new_study`] wrote (the report of `biplane new-study`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct NewStudyReport {
+    /// The study file written.
+    pub study_file: PathBuf,
+    /// The study's name.
+    pub name: String,
+    /// Bone names, in study order.
+    pub bones: Vec<String>,
+    /// The names (study, bones) taken from file or folder names, which may say more than the
+    /// user wants published: they are shown so that they can be changed.
+    pub names_from_paths: Vec<String>,
+    /// Frames per view.
+    pub frames: usize,
+    /// Frame size `(width, height)` of each view (px).
+    pub image_px: Vec<(u32, u32)>,
+}
+
+/// Builds the AP/LAT parts of a two-view study (`images` and `calibration` per view, in order).
+pub fn ap_lat_view_parts(
+    ap: (&Path, &Path),
+    lat: (&Path, &Path),
+    lat_offset_s: f64,
+) -> Vec<ViewParts> {
+    [("AP", ap, 0.0), ("LAT", lat, lat_offset_s)]
+        .into_iter()
+        .map(|(name, (images, calibration), time_offset_s)| ViewParts {
+            name: name.to_string(),
+            images: images.to_path_buf(),
+            calibration: calibration.to_path_buf(),
+            time_offset_s,
+        })
+        .collect()
+}
+
+/// Assembles and writes the study at `out`; errors name the part that does not fit.
+pub fn new_study(parts: &StudyParts, out: &Path) -> Result<NewStudyReport, LoadError> {
+    let file = create_study(parts, out)?;
+    let image_px = parts
+        .views
+        .iter()
+        .map(|v| check_images(&v.images).map(|s| s.size))
+        .collect::<Result<_, _>>()?;
+    let frames = check_images(&parts.views[0].images)?.frames;
+    let mut bones: Vec<String> = file
+        .labels
+        .iter()
+        .flat_map(|l| l.bones.keys().cloned())
+        .collect();
+    bones.extend(file.bone_volumes.iter().map(|b| b.name.clone()));
+    let from_out = out.file_stem().is_some_and(|s| *s == *file.name);
+    let names_from_paths = from_out
+        .then(|| file.name.clone())
+        .into_iter()
+        .chain(file.bone_volumes.iter().map(|b| b.name.clone()))
+        .collect();
+    Ok(NewStudyReport {
+        study_file: out.to_path_buf(),
+        name: file.name,
+        bones,
+        names_from_paths,
+        frames,
+        image_px,
+    })
+}
