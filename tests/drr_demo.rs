@@ -171,8 +171,8 @@ fn tracking_removes_the_demo_beads_from_models_and_frames() {
 
 #[test]
 fn the_cost_scan_finds_the_long_axis_turn_the_weakest_and_the_translations_unbiased() {
-    use biplane::cli::scan::{ScanConfig, run_scan};
     use biplane::track::RegistrationSettings;
+    use biplane::validation::scan::{ScanConfig, run_scan};
     let (_dir, summary) = small_demo(Trial::PhantomRotation);
     let config = ScanConfig {
         bone: "radius".into(),
@@ -226,8 +226,9 @@ fn the_cost_scan_finds_the_long_axis_turn_the_weakest_and_the_translations_unbia
 
 #[test]
 fn the_capture_bench_counts_the_trials_it_missed_and_names_their_seeds() {
-    use biplane::cli::capture::{CAPTURE_TOLERANCE, CaptureConfig, format_capture, run_capture};
+    use biplane::cli::capture::format_capture;
     use biplane::track::RegistrationSettings;
+    use biplane::validation::capture::{CAPTURE_TOLERANCE, CaptureConfig, run_capture};
     let (_dir, summary) = small_demo(Trial::PhantomRotation);
     let config = CaptureConfig {
         bone: "ulna".into(),

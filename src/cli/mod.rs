@@ -19,7 +19,6 @@ pub mod rsa;
 pub mod scan;
 pub mod settings;
 pub mod track;
-pub mod truth_frame;
 pub mod validate;
 
 use anyhow::Context as _;

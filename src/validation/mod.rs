@@ -2,14 +2,19 @@
 //! the demo's truth) and of the repeatability between two trials: per-frame differences in
 //! the bones' anatomical frames ([`errors`]), their statistics and the two one-sided tests
 //! ([`stats`]), the report as Markdown and JSON ([`report`]) and its wiring to a study's
-//! files ([`study`]); [`ct_axes`] the simpler accuracy in CT axes of `biplane validate`. Definitions:
+//! files ([`study`]); [`ct_axes`] the simpler accuracy in CT axes of `biplane validate`;
+//! [`capture`] and [`scan`] the single-frame registration benchmarks on a demo frame posed
+//! by its truth ([`truth_frame`]). Definitions:
 //! `docs/VALIDATION.md`. Degrees and millimetres.
 
+pub mod capture;
 pub mod ct_axes;
 pub mod errors;
 pub mod report;
+pub mod scan;
 pub mod stats;
 pub mod study;
+pub mod truth_frame;
 
 pub use errors::{ANATOMICAL_ROWS, BoneFrame, PoseDifference};
 pub use report::{CompareReport, format_markdown};

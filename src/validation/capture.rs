@@ -1,0 +1,137 @@
+//! The capture range of single-frame registration on a demo study (`biplane bench capture`).
+//! For each perturbation size, seeded starts are drawn around the true pose (a random rotation
+//! of that many degrees about the centroid plus a random translation of that many mm), the
+//! frame is registered with the first-frame (wide) settings, and a trial counts as captured
+//! when it ends within 0.5 deg and 0.5 mm of the truth. The other bones are either left out
+//! of the DRRs or modelled at their true poses (as tracking models them at their results).
+//! The LAT view's delay is modelled from the neighbouring truth ([`super::truth_frame`]), so
+//! the figure measures the optimiser's reach and not the lag model.
+
+use std::path::Path;
+use std::time::Instant;
+
+use crate::drr::DrrRenderer;
+use crate::track::motion::{motion_between, motion_size};
+use crate::track::preprocess::PreprocessOptions;
+use crate::track::run::perturb;
+use crate::track::tracker::median;
+use crate::track::{RegistrationSettings, TrackError, register};
+
+use super::truth_frame::TruthFrame;
+
+/// Error below which a trial counts as captured (deg and mm alike).
+pub const CAPTURE_TOLERANCE: f64 = 0.5;
+
+/// What to measure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaptureConfig {
+    /// Bone to register.
+    pub bone: String,
+    /// Frame to register.
+    pub frame: usize,
+    /// Perturbation sizes (each is degrees and mm at once).
+    pub sizes: Vec<f64>,
+    /// The seeds of the trials run at each size (one trial per seed: its start and search).
+    pub seeds: Vec<u64>,
+    /// Model the study's other bones at their true poses in every view.
+    pub others: bool,
+    /// X-ray pre-processing (and bead removal from the CT with it).
+    pub preprocess: PreprocessOptions,
+}
+
+/// The outcome of one perturbation size.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct CaptureRow {
+    /// Perturbation (deg and mm).
+    pub size: f64,
+    /// Trials run.
+    pub trials: usize,
+    /// Trials that ended within [`CAPTURE_TOLERANCE`] of the truth.
+    pub captured: usize,
+    /// Median final rotation error (deg).
+    pub median_deg: f64,
+    /// Median final translation error at the centroid (mm).
+    pub median_mm: f64,
+    /// Mean wall time per trial (s).
+    pub seconds: f64,
+    /// Mean objective evaluations per trial.
+    pub evaluations: f64,
+    /// The trials that were not captured, worst first.
+    pub missed: Vec<MissedTrial>,
+}
+
+/// A trial that did not end within [`CAPTURE_TOLERANCE`] (a NaN error counts as missed): the
+/// seed of its start and search, and its final errors.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct MissedTrial {
+    /// Seed of the start and the search.
+    pub seed: u64,
+    /// Final rotation error (deg).
+    pub deg: f64,
+    /// Final translation error at the centroid (mm).
+    pub mm: f64,
+}
+
+/// Runs the capture-range experiment; `progress` gets (trials done, trials in all).
+pub fn run_capture(
+    study_path: &Path,
+    config: &CaptureConfig,
+    settings: &RegistrationSettings,
+    renderer: &dyn DrrRenderer,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Vec<CaptureRow>, TrackError> {
+    let setup = TruthFrame::load(
+        study_path,
+        &config.bone,
+        config.frame,
+        settings,
+        renderer,
+        config.others,
+        config.preprocess,
+    )?;
+    let (model, truth_pose, pivot) = (setup.model(), setup.truth, setup.pivot_ct);
+    let others = setup.others();
+    let views = setup.views(&others);
+    let total = config.sizes.len() * config.seeds.len();
+    let mut rows = Vec::new();
+    for (si, &size) in config.sizes.iter().enumerate() {
+        let mut errors = Vec::new();
+        let mut seconds = 0.0;
+        let mut evaluations = 0;
+        for (k, &seed) in config.seeds.iter().enumerate() {
+            let start = perturb(&truth_pose, pivot, size, size, seed);
+            let wide = RegistrationSettings {
+                seed,
+                ..settings.wide()
+            };
+            let started = Instant::now();
+            let reg = register(model, renderer, &views, start, &wide, None, &mut |_| {})?;
+            seconds += started.elapsed().as_secs_f64();
+            evaluations += reg.evaluations;
+            errors.push(motion_size(
+                &motion_between(&truth_pose, &reg.pose),
+                truth_pose.apply(pivot),
+            ));
+            progress(si * config.seeds.len() + k + 1, total);
+        }
+        let n = errors.len().max(1) as f64;
+        let mut missed: Vec<MissedTrial> = errors
+            .iter()
+            .zip(&config.seeds)
+            .filter(|((d, m), _)| !(*d < CAPTURE_TOLERANCE && *m < CAPTURE_TOLERANCE))
+            .map(|(&(deg, mm), &seed)| MissedTrial { seed, deg, mm })
+            .collect();
+        missed.sort_by(|a, b| (b.deg.max(b.mm)).total_cmp(&a.deg.max(a.mm)));
+        rows.push(CaptureRow {
+            size,
+            trials: errors.len(),
+            captured: errors.len() - missed.len(),
+            median_deg: median(errors.iter().map(|e| e.0).collect()),
+            median_mm: median(errors.iter().map(|e| e.1).collect()),
+            seconds: seconds / n,
+            evaluations: evaluations as f64 / n,
+            missed,
+        });
+    }
+    Ok(rows)
+}
