@@ -14,12 +14,12 @@ use std::time::{Duration, Instant};
 use biplane::app::gizmo::Handle;
 use biplane::app::series::PointChoice;
 use biplane::app::{StudySource, TrackScope};
-use biplane::cli::demo::cached_demo;
-use biplane::cli::kinematics::{KinematicsOptions, kinematics};
 use biplane::io::pose_csv::read_pose_csv;
 use biplane::kinematics::LandmarkSource;
 use biplane::kinematics::landmarks::{RADIAL_HEAD_CENTRE, read_landmarks};
+use biplane::kinematics::report::{KinematicsOptions, kinematics};
 use biplane::model::Pose;
+use biplane::phantom::cache::cached_demo;
 use biplane::phantom::{DemoSize, Trial};
 use egui::{Event, PointerButton, Pos2, vec2};
 use egui_kittest::kittest::Queryable;
@@ -119,7 +119,6 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
         app(&h).study().unwrap(),
         &landmarks,
         &app(&h).state().unwrap().pose_table(),
-        Path::new("poses"),
         &KinematicsOptions::default(),
     )
     .unwrap();
@@ -159,7 +158,7 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
     let smoothed = app(&h).kinematics_report().unwrap().clone();
     assert_eq!(smoothed.rows, report.rows, "raw kept");
     let sm = smoothed.smoothed.as_ref().expect("smoothed rows");
-    let bump = |rows: &[biplane::cli::kinematics::KinematicsRow]| {
+    let bump = |rows: &[biplane::kinematics::report::KinematicsRow]| {
         (DVec3::from_array(rows[5].point_mm) - DVec3::from_array(rows[4].point_mm)).length()
     };
     assert!(
@@ -211,7 +210,7 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
         .and_then(|k| k.report.as_ref())
         .unwrap()
         .rows;
-    let worst = |f: &dyn Fn(&biplane::cli::kinematics::KinematicsRow) -> f64| {
+    let worst = |f: &dyn Fn(&biplane::kinematics::report::KinematicsRow) -> f64| {
         tracked
             .rows
             .iter()
@@ -266,7 +265,6 @@ fn dragging_the_gizmo_on_the_full_demo_with_the_plots_shown() {
             app(&h).study().unwrap(),
             &landmarks,
             &table,
-            Path::new("poses"),
             &KinematicsOptions::default(),
         )
         .unwrap();
@@ -334,7 +332,7 @@ fn the_multiple_ct_curve_misses_the_dislocation() {
     h.step();
     h.step();
     wait_for_plots(&mut h);
-    let describe = |m: &biplane::cli::multict::MultiCtReport| {
+    let describe = |m: &biplane::kinematics::multict_report::MultiCtReport| {
         format!(
             "keys {:?}: max deviation {:.2} mm at {:.2} s; events tracked {:?}; multiple CT {:?}",
             m.key_frames, m.max_deviation_mm, m.max_deviation_s, m.events_tracked, m.events_multict

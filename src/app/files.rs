@@ -306,7 +306,7 @@ impl BiplaneApp {
             }
             Err(why) => return self.fail("No kinematics to export", path, why),
         };
-        match crate::cli::kinematics::write_kinematics_csv(path, &report) {
+        match crate::kinematics::report::write_kinematics_csv(path, &report) {
             Ok(()) => true,
             Err(e) => self.fail("Could not export the kinematics", path, e.to_string()),
         }

@@ -8,8 +8,8 @@ use std::time::Instant;
 
 use glam::DVec3;
 
-use crate::cli::open::{Opened, open_path};
 use crate::drr::{Backend, BoneModel, DrrRenderer, create_renderer};
+use crate::io::open::{Opened, open_path};
 use crate::io::pose_csv::read_pose_csv;
 use crate::kinematics::LandmarkSet;
 use crate::model::{Pose, Ray, Study};
@@ -103,9 +103,11 @@ fn load(path: Option<&Path>, progress: &mut dyn FnMut(&str, f32)) -> Result<Load
         }
         Some(p) => (p.to_path_buf(), None),
         None => (
-            crate::cli::demo::cached_demo(Trial::PhantomRotation, DemoSize::Small, &mut |m, f| {
-                progress(&format!("generating the demo: {m}"), f * 0.8)
-            })
+            crate::phantom::cache::cached_demo(
+                Trial::PhantomRotation,
+                DemoSize::Small,
+                &mut |m, f| progress(&format!("generating the demo: {m}"), f * 0.8),
+            )
             .map_err(|e| fail("Could not generate the demo study", None, e.to_string()))?,
             None,
         ),
@@ -187,7 +189,7 @@ fn start_poses(
     study: &Study,
     models: &BTreeMap<String, BoneModel>,
 ) -> (BTreeMap<String, Pose>, String) {
-    let truth = crate::cli::track::truth_path(path);
+    let truth = crate::io::study_file::truth_path(path);
     if let Ok(table) = read_pose_csv(&truth) {
         let poses: BTreeMap<String, Pose> = models
             .keys()

@@ -9,10 +9,10 @@
 //! jumps to that frame.
 //!
 //! With a reference bone and landmarks for both bones the curves are the rows of
-//! [`crate::cli::kinematics::kinematics`] (the CSV the File menu exports), its dislocation /
+//! [`crate::kinematics::report::kinematics`] (the CSV the File menu exports), its dislocation /
 //! subluxation events drawn on every plot with a "next event" jump. A smoothing cutoff (Hz,
 //! 0 = raw) adds the zero-lag low-pass copy while the raw curve stays, faint, behind it. The
-//! "multiple CT" toggle overlays [`crate::cli::multict::multict`]'s screw interpolation
+//! "multiple CT" toggle overlays [`crate::kinematics::multict_report::multict`]'s screw interpolation
 //! between key frames (dashed) on the point path, with its largest deviation and the events
 //! each method finds. Comparison poses (RSA, truth; [`super::comparison`]) are drawn as a
 //! second, dashed curve per DOF.
@@ -22,8 +22,8 @@ use std::sync::Arc;
 use egui::Color32;
 use egui_plot::{Legend, Line, LineStyle, Plot, PlotPoint, PlotPoints, Points, VLine};
 
-use crate::cli::kinematics::{KinematicsReport, ORIGIN_POINT};
-use crate::cli::multict::MultiCtReport;
+use crate::kinematics::multict_report::MultiCtReport;
+use crate::kinematics::report::{KinematicsReport, ORIGIN_POINT};
 use crate::kinematics::{Event, LandmarkSet};
 use crate::model::Study;
 
@@ -213,21 +213,13 @@ fn curves_of(
         .collect()
 }
 
-/// One line per event: start .. end and displacement.
+/// The events on one line, each as [`Event`] prints itself, or "none".
 fn events_text(events: &[Event]) -> String {
     if events.is_empty() {
         return "none".into();
     }
-    events
-        .iter()
-        .map(|e| {
-            format!(
-                "{:.2}-{:.2} s {:.1} mm",
-                e.start_s, e.end_s, e.displacement_mm
-            )
-        })
-        .collect::<Vec<_>>()
-        .join("; ")
+    let texts: Vec<String> = events.iter().map(Event::to_string).collect();
+    texts.join("; ")
 }
 
 impl Plots {

@@ -7,16 +7,14 @@
 //! landmarks, principal axes where landmarks are missing, or CT axes at the centroid when there
 //! are no landmarks at all.
 
-use std::path::Path;
-
 use glam::{DMat3, DVec3};
 
-use crate::cli::kinematics::{
-    KinematicsOptions, KinematicsReport, KinematicsRow, Pair, kinematics, unwrap_deg,
-};
-use crate::cli::multict::{MultiCtOptions, MultiCtReport, multict};
 use crate::io::pose_csv::PoseTable;
 use crate::kinematics::landmarks::{HUMERUS, RADIUS, ULNA};
+use crate::kinematics::multict_report::{MultiCtOptions, MultiCtReport, multict};
+use crate::kinematics::report::{
+    KinematicsOptions, KinematicsReport, KinematicsRow, Pair, kinematics, unwrap_deg,
+};
 use crate::kinematics::{
     AnatomicalFrame, Butterworth2, FrameDefinition, Landmark, LandmarkSet, LandmarkSource,
     anatomical_frame, cardan_zxy, relative_motion,
@@ -35,7 +33,7 @@ pub enum PointChoice {
     /// frame's origin.
     #[default]
     Default,
-    /// A landmark of the moving bone, or [`crate::cli::kinematics::ORIGIN_POINT`].
+    /// A landmark of the moving bone, or [`crate::kinematics::report::ORIGIN_POINT`].
     Named(String),
     /// A point typed in CT coordinates of the moving bone (mm).
     Typed([f64; 3]),
@@ -216,14 +214,7 @@ pub fn pair_report(inputs: &Inputs, table: &PoseTable) -> Result<KinematicsRepor
         smooth_hz,
         ..KinematicsOptions::default()
     };
-    kinematics(
-        inputs.study,
-        &set,
-        table,
-        Path::new("the poses on screen"),
-        &options,
-    )
-    .map_err(|e| e.to_string())
+    kinematics(inputs.study, &set, table, &options).map_err(|e| e.to_string())
 }
 
 /// The simulated multiple-CT method on the pair and point of `inputs` from `table`, with key
@@ -241,7 +232,7 @@ pub fn pair_multict(
         key_frames: keys,
         ..MultiCtOptions::default()
     };
-    multict(&set, table, Path::new("the poses on screen"), &options).map_err(|e| e.to_string())
+    multict(&set, table, &options).map_err(|e| e.to_string())
 }
 
 /// The series of a report's rows (raw or smoothed); pronation only for a pair other than

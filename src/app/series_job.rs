@@ -8,9 +8,9 @@ use std::hash::{DefaultHasher, Hash, Hasher};
 use std::sync::Arc;
 use std::sync::mpsc::{self, Receiver, Sender};
 
-use crate::cli::multict::MultiCtReport;
 use crate::io::pose_csv::PoseTable;
 use crate::kinematics::LandmarkSet;
+use crate::kinematics::multict_report::MultiCtReport;
 use crate::model::Study;
 use crate::track::FrameStatus;
 

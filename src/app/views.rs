@@ -39,7 +39,7 @@ impl BiplaneApp {
 
     /// The kinematics report plotted (selected bone relative to the reference bone), once the
     /// plots have been drawn with a reference bone.
-    pub fn kinematics_report(&self) -> Option<&crate::cli::kinematics::KinematicsReport> {
+    pub fn kinematics_report(&self) -> Option<&crate::kinematics::report::KinematicsReport> {
         self.session.as_ref()?.plots.report()
     }
 }

@@ -173,6 +173,25 @@ pub fn find_events(
     Ok(events)
 }
 
+/// An event as both front ends print it: start, end, peak speed and displacement.
+impl std::fmt::Display for Event {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{:.2} .. {:.2} s: peak {:.0} mm/s at {:.2} s, displacement {:.1} mm",
+            self.start_s, self.end_s, self.peak_speed_mm_s, self.peak_s, self.displacement_mm
+        )
+    }
+}
+
+/// One line per event ([`Event`]'s `Display`), or a line saying there is none.
+pub fn format_events(events: &[Event]) -> String {
+    if events.is_empty() {
+        return "  no events\n".to_string();
+    }
+    events.iter().map(|e| format!("  event {e}\n")).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -8,6 +8,7 @@
 //! [`xray_sim`]) -> the study folder ([`demo`]).
 
 pub mod anatomy;
+pub mod cache;
 pub mod carm;
 pub mod demo;
 pub mod motion;

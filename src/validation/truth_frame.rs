@@ -15,16 +15,15 @@ use glam::DVec3;
 
 use crate::drr::{BoneModel, DrrRenderer};
 use crate::io::pose_csv::{PoseTable, read_pose_csv};
-use crate::io::study_file::load_study;
+use crate::io::study_file::{load_study, truth_path};
 use crate::model::{Pose, Study};
 use crate::track::motion::{exposure_lags, motion_between};
 use crate::track::preprocess::{PreprocessOptions, Preprocessed};
+use crate::track::run::pose_from;
 use crate::track::tracker::load_frame;
 use crate::track::{
     ExposureLag, RegistrationSettings, TrackContext, TrackError, ViewFrame, bone_models,
 };
-
-use super::track::{pose_from, truth_path};
 
 /// A demo frame of one bone, posed by the truth.
 pub struct TruthFrame {
