@@ -11,7 +11,6 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use biplane::app::gizmo::Handle;
 use biplane::app::series::PointChoice;
 use biplane::app::{StudySource, TrackScope};
 use biplane::io::pose_csv::read_pose_csv;
@@ -27,7 +26,9 @@ use glam::DVec3;
 
 mod app_common;
 
-use app_common::{AppHarness, app, app_mut, screenshot, small_demo, wait_for_plots, wait_until};
+use app_common::{
+    AppHarness, app, app_mut, grab_ap_arrow, screenshot, small_demo, wait_for_plots, wait_until,
+};
 
 /// The app opened on `study`, loaded and showing its full-resolution overlays.
 fn open_app(study: &Path) -> AppHarness {
@@ -273,15 +274,7 @@ fn dragging_the_gizmo_on_the_full_demo_with_the_plots_shown() {
         "the kinematics report of the 125 frames: {:.1} ms",
         start.elapsed().as_secs_f64() * 1e3 / f64::from(reps)
     );
-    let handle = (0..3)
-        .map(Handle::Axis)
-        .find(|&a| app(&h).handle_screen_pos(0, a).is_some())
-        .expect("an arrow in the AP view");
-    let from = app(&h).handle_screen_pos(0, handle).unwrap();
-    h.hover_at(from);
-    h.step();
-    h.drag_at(from);
-    h.step();
+    let from = grab_ap_arrow(&mut h);
     let radius_pose = |h: &AppHarness| {
         let s = app(h).state().unwrap();
         s.pose_at(s.bone_index("radius").unwrap(), s.current_frame)

@@ -9,7 +9,6 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use biplane::app::gizmo::Handle;
 use biplane::app::{BiplaneApp, StudySource, TrackScope};
 use biplane::io::pose_csv::read_pose_csv;
 use biplane::model::Pose;
@@ -22,8 +21,8 @@ use egui_kittest::kittest::Queryable;
 mod app_common;
 
 use app_common::{
-    AppHarness, DemoCopy, app, app_mut, open_app, screenshot, small_demo, wait_for_plots,
-    wait_until,
+    AppHarness, DemoCopy, app, app_mut, grab_ap_arrow, open_app, screenshot, small_demo,
+    wait_for_plots, wait_until,
 };
 
 /// A harness around the app opened on a private copy of the small phantom-rotation demo
@@ -78,15 +77,7 @@ fn select_a_bone_move_it_with_keys_and_the_gizmo_and_undo_restores_it_exactly() 
     assert!((moved.rotation_angle_to_deg(&turned) - 1.0).abs() < 1e-9);
 
     // Drag the first arrow of the AP gizmo by 40 points along the screen.
-    let handle = (0..3)
-        .map(Handle::Axis)
-        .find(|&a| app(&h).handle_screen_pos(0, a).is_some())
-        .expect("an arrow in the AP view");
-    let from = app(&h).handle_screen_pos(0, handle).unwrap();
-    h.hover_at(from);
-    h.step();
-    h.drag_at(from);
-    h.step();
+    let from = grab_ap_arrow(&mut h);
     for k in 1..=8 {
         h.hover_at(from + vec2(5.0 * k as f32, 3.0 * k as f32));
         h.step();

@@ -8,9 +8,10 @@ use std::path::{Path, PathBuf};
 use std::sync::{Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
+use biplane::app::gizmo::Handle;
 use biplane::app::{BiplaneApp, StudySource};
 use biplane::phantom::{DemoSize, Trial, write_demo};
-use egui::vec2;
+use egui::{Pos2, vec2};
 use egui_kittest::Harness;
 
 /// The harness type of the app tests.
@@ -157,4 +158,21 @@ pub fn screenshot(h: &mut AppHarness, name: &str) {
         }
         Err(e) => println!("skipped screenshot {name}: no wgpu rendering ({e})"),
     }
+}
+
+/// Presses the pointer on the first arrow of the AP view's gizmo (hovered first, as a user
+/// would) and returns where: the start of a gizmo drag.
+pub fn grab_ap_arrow(h: &mut AppHarness) -> Pos2 {
+    let handle = (0..3)
+        .map(Handle::Axis)
+        .find(|&a| app(h).handle_screen_pos(0, a).is_some())
+        .expect("an arrow in the AP view");
+    let from = app(h)
+        .handle_screen_pos(0, handle)
+        .expect("its screen position");
+    h.hover_at(from);
+    h.step();
+    h.drag_at(from);
+    h.step();
+    from
 }
