@@ -1,0 +1,78 @@
+//! Tests of the DRR benchmark: a small configuration, and the full reports (ignored).
+
+use super::*;
+use crate::drr::bench;
+
+#[test]
+fn bench_runs_on_a_small_configuration() {
+    let model = bench::synthetic_radius().unwrap();
+    let cameras = bench::biplane_cameras(model.centroid_ct()).unwrap();
+    let config = bench::BenchConfig {
+        roi_sizes: vec![32],
+        batches: vec![2],
+        min_time_s: 0.0,
+    };
+    let cpu = CpuRenderer::new();
+    let result = bench::run(&model, Pose::IDENTITY, &cameras, &[&cpu, &cpu], &config).unwrap();
+    assert_eq!(result.rows.len(), 2);
+    assert_eq!((result.rows[0].width, result.rows[0].batch), (32, 2));
+    assert!(result.rows[0].samples_per_s > result.rows[0].rays_per_s);
+    assert_eq!(result.gpu_vs_cpu_max_rel_diff, Some(0.0));
+    assert!(result.memcpy_gb_per_s > 0.0);
+    let json = serde_json::to_string(&result).unwrap();
+    assert!(json.contains("\"ms_per_drr\""));
+}
+
+/// The full benchmark: `cargo test --release --lib drr::tests::bench::bench_report -- --ignored
+/// --nocapture`.
+#[test]
+#[ignore = "benchmark, takes minutes with a software GPU"]
+fn bench_report() {
+    let cpu = CpuRenderer::new();
+    let mut renderers: Vec<&dyn DrrRenderer> = vec![&cpu];
+    if let Some(g) = gpu() {
+        renderers.push(g);
+    }
+    print_bench(&renderers);
+}
+
+/// The benchmark of the CPU renderer alone (no software GPU, so it takes seconds):
+/// `cargo test --release --lib drr::tests::bench::bench_cpu_report -- --ignored --nocapture`.
+#[test]
+#[ignore = "benchmark"]
+fn bench_cpu_report() {
+    print_bench(&[&CpuRenderer::new()]);
+}
+
+/// Runs the default benchmark plus a CMA-ES generation on `renderers` and prints the table.
+fn print_bench(renderers: &[&dyn DrrRenderer]) {
+    let model = bench::synthetic_radius().unwrap();
+    let cameras = bench::biplane_cameras(model.centroid_ct()).unwrap();
+    let mut result = bench::run(
+        &model,
+        Pose::IDENTITY,
+        &cameras,
+        renderers,
+        &bench::BenchConfig::default(),
+    )
+    .unwrap();
+    // A CMA-ES generation: 64 poses x 2 views at 256².
+    let generation = bench::BenchConfig {
+        roi_sizes: vec![256],
+        batches: vec![128],
+        min_time_s: 1.0,
+    };
+    let extra = bench::run(&model, Pose::IDENTITY, &cameras, renderers, &generation).unwrap();
+    result.rows.extend(extra.rows);
+    for r in &result.rows {
+        println!(
+            "{:40} {:5}x{:<5} batch {:4}: {:9.3} ms/DRR {:10.3e} rays/s {:10.3e} samples/s",
+            r.backend, r.width, r.height, r.batch, r.ms_per_drr, r.rays_per_s, r.samples_per_s
+        );
+    }
+    println!(
+        "max rel diff {:?}, memcpy {:.1} GB/s",
+        result.gpu_vs_cpu_max_rel_diff, result.memcpy_gb_per_s
+    );
+    println!("{}", serde_json::to_string(&result).unwrap());
+}
