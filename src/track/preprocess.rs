@@ -1,11 +1,15 @@
 //! Pre-processing of X-ray frames before matching (DESIGN.md §3): the bright unattenuated
 //! level `I0`, the log transform to line integrals `p = -ln(I / I0)` (bone bright, like a DRR),
 //! the circular field-of-view and border masks, and the image pyramid (2x2 block means) whose
-//! pixel grid matches the DRR resolution levels of `crate::drr`.
+//! pixel grid matches the DRR resolution levels of `crate::drr`; and the filling of metal beads
+//! detected in a frame.
+
+use glam::DVec2;
 
 use super::filters::{ImageFilters, MaskedBlur};
 use crate::drr::{BoneModelOptions, DisplacedTissue};
 use crate::model::XrayFrame;
+use crate::rsa::{DetectSettings, detect_beads, inpaint_frame, inpaint_radius_px};
 
 /// Settings of the pre-processing.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -149,6 +153,35 @@ impl Preprocessed {
             filters: options.filters,
         }
     }
+}
+
+/// Fills the beads (`diameter_px` across, at most `count`) detected in `frame` from their
+/// surroundings. Steel beads of one size stand out alike, hundreds of noise levels above
+/// their surroundings, while bone texture reaches tens: a detection counts as a bead when it
+/// is at least a third as strong as the strongest one (on the demo the sixth bead is at 0.6
+/// of the first and the best non-bead at 0.2-0.3).
+pub(super) fn remove_beads(frame: &mut XrayFrame, diameter_px: f64, count: usize) {
+    let (w, h) = (frame.width as usize, frame.height as usize);
+    let found = detect_beads(
+        &frame.data,
+        w,
+        h,
+        &DetectSettings::for_diameter(diameter_px),
+    );
+    let strongest = found.first().map_or(0.0, |b| b.snr);
+    let centres: Vec<DVec2> = found
+        .iter()
+        .take_while(|b| b.snr >= strongest / 3.0)
+        .take(count)
+        .map(|b| b.centre)
+        .collect();
+    inpaint_frame(
+        &mut frame.data,
+        w,
+        h,
+        &centres,
+        inpaint_radius_px(diameter_px),
+    );
 }
 
 /// Subtracts from `values` (w x h) its Gaussian-weighted local mean over the `mask`ed pixels

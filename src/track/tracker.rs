@@ -25,21 +25,18 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use crate::drr::{BoneModel, BoneModelOptions, DrrRenderer};
-use glam::{DVec2, DVec3};
+use glam::DVec3;
 
-use crate::model::{BoneData, Pose, Study, XrayFrame};
+use crate::model::{BoneData, Pose, Study};
 use crate::rsa::study::bead_diameters_in_views;
-use crate::rsa::{
-    CtBeadSettings, DetectSettings, detect_beads, find_ct_beads, inpaint_ct, inpaint_frame,
-    inpaint_radius_px,
-};
+use crate::rsa::{CtBeadSettings, find_ct_beads, inpaint_ct};
 
 use super::motion::{
     exposure_fractions, exposure_lags, fraction_of_motion, motion_between, motion_size,
     velocity_between,
 };
 use super::objective::{ExposureLag, Objective};
-use super::preprocess::{PreprocessOptions, Preprocessed};
+use super::preprocess::{PreprocessOptions, Preprocessed, remove_beads};
 use super::register::{
     FrameStart, LagSource, LevelShape, Registration, RegistrationSettings, polish_long_axis,
     register_warm,
@@ -361,35 +358,6 @@ fn repolish(
         Ok(_) | Err(TrackError::OutOfView) => Ok(()),
         Err(e) => Err(e),
     }
-}
-
-/// Fills the beads (`diameter_px` across, at most `count`) detected in `frame` from their
-/// surroundings. Steel beads of one size stand out alike, hundreds of noise levels above
-/// their surroundings, while bone texture reaches tens: a detection counts as a bead when it
-/// is at least a third as strong as the strongest one (on the demo the sixth bead is at 0.6
-/// of the first and the best non-bead at 0.2-0.3).
-fn remove_beads(frame: &mut XrayFrame, diameter_px: f64, count: usize) {
-    let (w, h) = (frame.width as usize, frame.height as usize);
-    let found = detect_beads(
-        &frame.data,
-        w,
-        h,
-        &DetectSettings::for_diameter(diameter_px),
-    );
-    let strongest = found.first().map_or(0.0, |b| b.snr);
-    let centres: Vec<DVec2> = found
-        .iter()
-        .take_while(|b| b.snr >= strongest / 3.0)
-        .take(count)
-        .map(|b| b.centre)
-        .collect();
-    inpaint_frame(
-        &mut frame.data,
-        w,
-        h,
-        &centres,
-        inpaint_radius_px(diameter_px),
-    );
 }
 
 /// Where a bone is expected in a frame, from its history (constant velocity) or its start.
