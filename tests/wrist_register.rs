@@ -18,11 +18,11 @@ mod wrist_rsa;
 
 use std::path::{Path, PathBuf};
 
-use biplane::cli::drr::overlay_rgb;
 use biplane::drr::{BoneModel, BoneModelOptions, CpuRenderer, DrrRenderer, Roi, default_roi};
 use biplane::io::open::open_study;
 use biplane::io::pose_csv::read_pose_csv;
 use biplane::model::{BoneData, Pose, Study, Volume};
+use biplane::track::drr_export::overlay_rgb;
 use biplane::track::preprocess::PreprocessOptions;
 use biplane::track::run::{Init, RegisterReport, perturb, run_register};
 use biplane::track::tracker::load_frame;
