@@ -327,6 +327,23 @@ fn study(trial: Trial, size: DemoSize, seed: u64, views: &[CArmView; 2]) -> Stud
     }
 }
 
+/// Writes the demo `trial` at `size` with `seed` into `out`, printing progress to stderr.
+pub fn run_demo(
+    out: &Path,
+    trial: Trial,
+    size: DemoSize,
+    seed: u64,
+) -> Result<DemoSummary, LoadError> {
+    let mut last = -1.0f32;
+    write_demo(out, trial, size, seed, &mut |msg, fraction| {
+        // Print at most every 5 % so that a 125-frame study does not flood the terminal.
+        if fraction - last >= 0.05 || fraction >= 1.0 {
+            eprintln!("{:3.0}% {msg}", fraction * 100.0);
+            last = fraction;
+        }
+    })
+}
+
 /// Refuses `out` unless it is missing, empty or a demo study: it holds [`DEMO_MARKER`], or a
 /// `truth.csv` beside a `study.json` whose name is a demo's. The error names the folder.
 pub fn check_demo_folder(out: &Path) -> Result<(), LoadError> {
