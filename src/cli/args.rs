@@ -58,7 +58,9 @@ pub enum BenchCommand {
     /// DRR rendering speed on the demo radius, CPU and GPU, for several ROI and batch sizes.
     Drr(BenchDrr),
     /// Capture range of single-frame registration: success rate from seeded starts moved by
-    /// each size (deg and mm) away from the demo truth.
+    /// each size (deg and mm) away from the demo truth. It borrows from the truth what a
+    /// tracker would estimate: the bone's LAT delay (its motion over one frame from the next
+    /// frame's truth) and, with --others, the other bones' poses.
     Capture(Capture),
     /// The cost of one demo frame along each degree of freedom through the truth: the rise
     /// one step away per view and the fitted minimum (how well each DOF is seen).
@@ -76,8 +78,9 @@ pub struct DemoFrameArgs {
     /// Frame.
     #[arg(long, default_value_t = 0)]
     pub frame: usize,
-    /// Model the study's other bones at their true poses in every view, as tracking models
-    /// them at their results (default: the bone alone in the DRRs).
+    /// Model the study's other bones in every view at their true poses and true LAT delays
+    /// (taken from the truth; tracking models them at its own results for them, errors
+    /// included). Default: the bone alone in the DRRs.
     #[arg(long)]
     pub others: bool,
     /// How registration runs.

@@ -2,10 +2,13 @@
 //! For each perturbation size, seeded starts are drawn around the true pose (a random rotation
 //! of that many degrees about the centroid plus a random translation of that many mm), the
 //! frame is registered with the first-frame (wide) settings, and a trial counts as captured
-//! when it ends within 0.5 deg and 0.5 mm of the truth. The other bones are either left out
-//! of the DRRs or modelled at their true poses (as tracking models them at their results).
-//! The LAT view's delay is modelled from the neighbouring truth ([`super::truth_frame`]), so
-//! the figure measures the optimiser's reach and not the lag model.
+//! when it ends within 0.5 deg and 0.5 mm of the truth. What it takes from the truth, where a
+//! tracker has only its own estimates: the LAT view's delay of the bone (its motion over one
+//! frame from the neighbouring truth, [`super::truth_frame`]; a tracker predicts it from its
+//! own tracked poses) and, when modelled, the other bones' poses and delays (a tracker models
+//! them at its results for them, with their errors); otherwise they are left out of the DRRs.
+//! So the figure measures the optimiser's reach and the cost function, not the lag model nor
+//! the errors of the other bones.
 
 use std::path::Path;
 use std::time::Instant;

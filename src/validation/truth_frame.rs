@@ -1,7 +1,8 @@
 //! One frame of a demo study set up for single-frame experiments (`bench capture`,
 //! `bench scan`): the study, the bone's model, its true pose from `truth.csv`, the
 //! pre-processed views (beads removed as tracking removes them), each view's lag, and
-//! optionally the study's other bones at their true poses (as tracking models them).
+//! optionally the study's other bones at their true poses and delays (where tracking models
+//! them at its own results for them).
 //!
 //! The LAT view of a moving demo trial sees the bone 40 ms after the AP view. A tracker knows
 //! that motion from the neighbouring frames; here it is taken from the truth of the next frame
