@@ -87,10 +87,24 @@ fn cancel_keeps_finished_frames_and_resume_continues() {
     );
     assert_eq!(table.extra_columns, ["cost", "status", "evaluations", "ms"]);
     let truth = read_pose_csv(&dir.path().join("truth.csv")).unwrap();
+    let study = biplane::io::study_file::load_study(&summary.study_file).unwrap();
+    let centroid = biplane::track::bone_models(
+        &study,
+        &["ulna".to_string()],
+        &biplane::drr::BoneModelOptions::default(),
+    )
+    .unwrap()["ulna"]
+        .centroid_ct();
     for r in &table.rows {
         let t = truth.pose("ulna", r.frame).unwrap().pose;
         let deg = t.rotation_angle_to_deg(&r.pose);
-        assert!(deg < 3.0, "frame {}: {deg} deg from the truth", r.frame);
+        let mm = (t.apply(centroid) - r.pose.apply(centroid)).length();
+        println!("frame {}: {deg:.2} deg, {mm:.2} mm from the truth", r.frame);
+        // Measured on the small PLRI demo (seed 1), the ulna alone, the same in repeated
+        // runs: 1.66, 1.53, 1.26 deg and 0.29, 0.29, 0.33 mm at the centroid over frames
+        // 0-2.
+        assert!(deg < 2.5, "frame {}: {deg} deg from the truth", r.frame);
+        assert!(mm < 0.8, "frame {}: {mm} mm from the truth", r.frame);
         assert_ne!(table.extra(r, "status"), Some("failed"));
     }
     // A perturbed start (`--init perturb:2,2`): the truth turned by exactly 2 deg about the
