@@ -229,7 +229,13 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
         errors[0], errors[1], errors[2]
     );
     assert_eq!(tracked.rows.len(), 5);
-    assert!(errors.iter().all(|e| *e < 10.0), "{errors:?}");
+    // Measured on the small PLRI demo (seed 1), the same in repeated runs: flexion 0.13 and
+    // varus 0.08 deg at worst; the rotation about the radius's long axis, which its outline
+    // shows least, 3.26 deg (frames 0-4: 3.26, 2.71, 2.31, 0.69, 2.08). The bounds are about
+    // 3 times the well-seen angles and 1.5 times the long-axis rotation.
+    assert!(errors[0] < 0.4, "flexion {errors:?}");
+    assert!(errors[1] < 0.25, "varus {errors:?}");
+    assert!(errors[2] < 5.0, "rotation {errors:?}");
     app_mut(&mut h).state_mut().unwrap().set_frame(4);
     h.step();
     screenshot(&mut h, "app-joint-angles.png");
