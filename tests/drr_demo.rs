@@ -220,8 +220,20 @@ fn the_cost_scan_finds_the_long_axis_turn_the_weakest_and_the_translations_unbia
     // A registration from the truth stays near it (the cost's own minimum, all DOFs free).
     let m = &scan.minimum;
     println!("{m:?}");
-    assert!(m.translation_mm < 1.0 && m.rotation_deg < 3.0, "{m:?}");
-    assert!(m.long_axis_deg.abs() <= m.rotation_deg + 1e-9, "{m:?}");
+    // Measured on the small phantom-rotation demo (seed 1), radius frame 0: 0.43 deg (0.35
+    // of it about the long axis, 0.23 across), 0.51 mm. The bounds are about twice that.
+    assert!(m.translation_mm < 1.0 && m.rotation_deg < 1.0, "{m:?}");
+    // The weak long-axis turn, and the rest of the rotation (across the axis, well seen),
+    // each bounded on its own.
+    let across_deg = (m.rotation_deg.powi(2) - m.long_axis_deg.powi(2))
+        .max(0.0)
+        .sqrt();
+    println!("across the long axis: {across_deg:.3} deg");
+    assert!(m.long_axis_deg.abs() < 0.8, "{m:?}");
+    assert!(
+        across_deg < 0.5,
+        "{across_deg} deg across the long axis: {m:?}"
+    );
 }
 
 #[test]
