@@ -123,7 +123,7 @@ fn select_a_bone_move_it_with_keys_and_the_gizmo_and_undo_restores_it_exactly() 
 
 #[test]
 fn tracking_fills_the_timeline_cancel_stops_and_the_poses_export() {
-    let (_demo, mut h) = open_demo();
+    let (demo, mut h) = open_demo();
     // Track the radius over frames 0-2 from its frame-0 pose, in the worker.
     h.get_all_by_label("radius")
         .next()
@@ -232,10 +232,33 @@ fn tracking_fills_the_timeline_cancel_stops_and_the_poses_export() {
     });
     let refined = selected_pose(&h);
     assert_ne!(refined, nudged);
+    // Closer to the truth than the nudged start, not only moved. Measured on the small
+    // phantom-rotation demo (seed 1), radius frame 1: nudged 1.07 mm / 0.53 deg from the
+    // truth, refined 0.16 mm / 0.19 deg (the tracked pose 0.14 mm / 0.53 deg); the bounds
+    // are about 2.5 times the refined errors.
     let c = app(&h).state().unwrap().bones[radius].centroid_ct;
+    let truth = read_pose_csv(&demo.study.with_file_name("truth.csv")).unwrap();
+    let t = truth.pose("radius", 1).unwrap().pose;
+    let off = |p: &Pose| {
+        (
+            t.rotation_angle_to_deg(p),
+            (t.apply(c) - p.apply(c)).length(),
+        )
+    };
+    let (nudged_deg, nudged_mm) = off(&nudged);
+    let (refined_deg, refined_mm) = off(&refined);
     println!(
-        "refined frame 1 from 1 mm off: {:.2} mm from the tracked pose",
+        "refined frame 1 from 1 mm off: {nudged_deg:.2} deg, {nudged_mm:.2} mm from the truth \
+         before, {refined_deg:.2} deg, {refined_mm:.2} mm after ({:.2} mm from the tracked pose)",
         (refined.apply(c) - tracked_pose.apply(c)).length()
+    );
+    assert!(
+        refined_mm < 0.4 && refined_mm < 0.5 * nudged_mm,
+        "refined {refined_mm} mm from the truth, nudged {nudged_mm} mm"
+    );
+    assert!(
+        refined_deg < 0.5 && refined_deg <= nudged_deg,
+        "refined {refined_deg} deg from the truth, nudged {nudged_deg} deg"
     );
     h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
     h.step();
