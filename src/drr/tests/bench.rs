@@ -13,14 +13,77 @@ fn bench_runs_on_a_small_configuration() {
         min_time_s: 0.0,
     };
     let cpu = CpuRenderer::new();
-    let result = bench::run(&model, Pose::IDENTITY, &cameras, &[&cpu, &cpu], &config).unwrap();
-    assert_eq!(result.rows.len(), 2);
+    let result = bench::run(&model, Pose::IDENTITY, &cameras, &[&cpu], &config).unwrap();
+    assert_eq!(result.rows.len(), 1);
     assert_eq!((result.rows[0].width, result.rows[0].batch), (32, 2));
     assert!(result.rows[0].samples_per_s > result.rows[0].rays_per_s);
-    assert_eq!(result.gpu_vs_cpu_max_rel_diff, Some(0.0));
+    assert_eq!(
+        result.gpu_vs_cpu_max_rel_diff, None,
+        "one renderer, nothing to compare"
+    );
     assert!(result.memcpy_gb_per_s > 0.0);
     let json = serde_json::to_string(&result).unwrap();
     assert!(json.contains("\"ms_per_drr\""));
+}
+
+/// The agreement figure measures a known difference: the CPU's DRRs against the same DRRs
+/// 1% brighter differ by 1% of the image maximum, at its brightest pixel. (A check of the
+/// comparison's arithmetic, not of any GPU: that is the next test.)
+#[test]
+fn bench_agreement_measures_a_known_difference() {
+    let model = bench::synthetic_radius().unwrap();
+    let cameras = bench::biplane_cameras(model.centroid_ct()).unwrap();
+    let config = bench::BenchConfig {
+        roi_sizes: vec![32],
+        batches: vec![2],
+        min_time_s: 0.0,
+    };
+    let cpu = CpuRenderer::new();
+    let brighter = checked::WrongRenderer { gain: Some(1.01) };
+    let result = bench::run(
+        &model,
+        Pose::IDENTITY,
+        &cameras,
+        &[&cpu, &brighter],
+        &config,
+    )
+    .unwrap();
+    assert_eq!(result.rows.len(), 2);
+    let d = result
+        .gpu_vs_cpu_max_rel_diff
+        .expect("two renderers compared");
+    assert!((d - 0.01).abs() < 1e-5, "{d}");
+}
+
+/// The bench's GPU against the CPU on the small configuration; skipped with the reason
+/// without a wgpu adapter.
+#[test]
+fn bench_compares_the_gpu_with_the_cpu() {
+    let Some(g) = gpu() else {
+        println!("skipping the bench's GPU vs CPU comparison: no wgpu adapter");
+        return;
+    };
+    let model = bench::synthetic_radius().unwrap();
+    let cameras = bench::biplane_cameras(model.centroid_ct()).unwrap();
+    let config = bench::BenchConfig {
+        roi_sizes: vec![32],
+        batches: vec![2],
+        min_time_s: 0.0,
+    };
+    let cpu = CpuRenderer::new();
+    let result = bench::run(&model, Pose::IDENTITY, &cameras, &[&cpu, g], &config).unwrap();
+    assert_eq!(result.rows.len(), 2);
+    let d = result
+        .gpu_vs_cpu_max_rel_diff
+        .expect("two renderers compared");
+    println!(
+        "{}: bench GPU vs CPU max relative difference {d:.2e}",
+        g.description()
+    );
+    // Measured 5.5e-5 on llvmpipe (the GPU samples with a manual trilinear in f32, as the
+    // CPU does, so only rounding differs); the bound is about 4 times that, below the
+    // checked renderer's 1e-3 tolerance.
+    assert!(d < 2e-4, "{d}");
 }
 
 /// The full benchmark: `cargo test --release --lib drr::tests::bench::bench_report -- --ignored

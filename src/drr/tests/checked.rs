@@ -3,9 +3,10 @@
 
 use super::*;
 
-/// A renderer that renders wrongly: the CPU's DRRs times `gain`, or a GPU error.
-struct WrongRenderer {
-    gain: Option<f32>,
+/// A renderer that renders wrongly: the CPU's DRRs times `gain`, or a GPU error (also the
+/// bench tests' known difference).
+pub(super) struct WrongRenderer {
+    pub(super) gain: Option<f32>,
 }
 
 impl DrrRenderer for WrongRenderer {
