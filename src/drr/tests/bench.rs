@@ -81,9 +81,10 @@ fn bench_compares_the_gpu_with_the_cpu() {
         g.description()
     );
     // Measured 5.5e-5 on llvmpipe (the GPU samples with a manual trilinear in f32, as the
-    // CPU does, so only rounding differs); the bound is about 4 times that, below the
-    // checked renderer's 1e-3 tolerance.
-    assert!(d < 2e-4, "{d}");
+    // CPU does, so only rounding differs). The bound is the checked renderer's tolerance,
+    // not a multiple of the llvmpipe figure: real GPUs round differently (fused
+    // multiply-adds) and were not measured here, while a sampling error shows as 1e-2 or more.
+    assert!(d < crate::drr::checked::AGREEMENT_TOLERANCE, "{d}");
 }
 
 /// The full benchmark: `cargo test --release --lib drr::tests::bench::bench_report -- --ignored
