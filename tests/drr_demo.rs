@@ -173,15 +173,18 @@ fn tracking_removes_the_demo_beads_from_models_and_frames() {
 fn the_cost_scan_finds_the_long_axis_turn_the_weakest_and_the_translations_unbiased() {
     use biplane::track::RegistrationSettings;
     use biplane::validation::scan::{ScanConfig, run_scan};
+    use biplane::validation::truth_frame::DemoFrame;
     let (_dir, summary) = small_demo(Trial::PhantomRotation);
     let config = ScanConfig {
-        bone: "radius".into(),
-        frame: 0,
+        demo: DemoFrame {
+            bone: "radius".into(),
+            frame: 0,
+            others: true,
+            preprocess: PreprocessOptions::default(),
+        },
         step: 2.0,
         level: Some(0),
-        others: true,
         start_turn_deg: 0.0,
-        preprocess: PreprocessOptions::default(),
     };
     let scan = run_scan(
         &summary.study_file,
@@ -241,14 +244,17 @@ fn the_capture_bench_counts_the_trials_it_missed_and_names_their_seeds() {
     use biplane::cli::capture::format_capture;
     use biplane::track::RegistrationSettings;
     use biplane::validation::capture::{CAPTURE_TOLERANCE, CaptureConfig, run_capture};
+    use biplane::validation::truth_frame::DemoFrame;
     let (_dir, summary) = small_demo(Trial::PhantomRotation);
     let config = CaptureConfig {
-        bone: "ulna".into(),
-        frame: 3,
+        demo: DemoFrame {
+            bone: "ulna".into(),
+            frame: 3,
+            others: true,
+            preprocess: PreprocessOptions::default(),
+        },
         sizes: vec![3.0],
         seeds: vec![1, 2, 3],
-        others: true,
-        preprocess: PreprocessOptions::default(),
     };
     let mut calls = Vec::new();
     let rows = run_capture(

@@ -39,27 +39,23 @@ pub fn format_capture(rows: &[CaptureRow]) -> String {
 
 /// Runs `biplane bench capture`: trial counts on stderr, the table (or JSON) on stdout.
 pub fn run(args: Capture) -> anyhow::Result<()> {
-    let demo = args.demo;
-    let (renderer, settings, preprocess) = demo.engine.setup(&demo.study)?;
+    let (renderer, settings, demo) = args.demo.setup()?;
     let config = CaptureConfig {
-        bone: demo.bone,
-        frame: demo.frame,
+        demo,
         sizes: args.sizes,
         seeds: if args.seeds.is_empty() {
             (1..=args.trials).collect()
         } else {
             args.seeds
         },
-        others: demo.others,
-        preprocess,
     };
     let rows = run_capture(
-        &demo.study,
+        &args.demo.study,
         &config,
         &settings,
         renderer.as_ref(),
         &mut |done, total| eprint!("\rtrial {done}/{total}"),
     )?;
     eprintln!();
-    print_report(&rows, demo.json, |r| format_capture(r))
+    print_report(&rows, args.demo.json, |r| format_capture(r))
 }

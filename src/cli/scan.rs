@@ -52,17 +52,13 @@ pub fn format_scan(scan: &Scan, step: f64) -> String {
 
 /// Runs `biplane bench scan`: prints the cuts and the nearest minimum.
 pub fn run(args: ScanArgs) -> anyhow::Result<()> {
-    let demo = args.demo;
-    let (renderer, settings, preprocess) = demo.engine.setup(&demo.study)?;
+    let (renderer, settings, demo) = args.demo.setup()?;
     let config = ScanConfig {
-        bone: demo.bone,
-        frame: demo.frame,
+        demo,
         step: args.step,
         level: args.level,
-        others: demo.others,
         start_turn_deg: args.start_turn,
-        preprocess,
     };
-    let rows = run_scan(&demo.study, &config, &settings, renderer.as_ref())?;
-    print_report(&rows, demo.json, |r| format_scan(r, args.step))
+    let rows = run_scan(&args.demo.study, &config, &settings, renderer.as_ref())?;
+    print_report(&rows, args.demo.json, |r| format_scan(r, args.step))
 }

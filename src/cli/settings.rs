@@ -6,12 +6,13 @@ use std::path::Path;
 
 use anyhow::Context as _;
 
-use super::args::EngineArgs;
+use super::args::{DemoFrameArgs, EngineArgs};
 use crate::drr::{DrrRenderer, create_renderer};
 use crate::io::open::open_study;
 use crate::track::RegistrationSettings;
 use crate::track::preprocess::PreprocessOptions;
 use crate::track::run::study_settings_problem;
+use crate::validation::truth_frame::DemoFrame;
 
 impl EngineArgs {
     /// The renderer, registration settings (defaults from `study`) and pre-processing
@@ -29,6 +30,20 @@ impl EngineArgs {
             registration_settings(study, self.settings.as_deref())?,
             preprocess_options(self.preprocess.as_deref())?,
         ))
+    }
+}
+
+impl DemoFrameArgs {
+    /// The renderer, registration settings and demo frame these name.
+    pub fn setup(&self) -> anyhow::Result<(Box<dyn DrrRenderer>, RegistrationSettings, DemoFrame)> {
+        let (renderer, settings, preprocess) = self.engine.setup(&self.study)?;
+        let demo = DemoFrame {
+            bone: self.bone.clone(),
+            frame: self.frame,
+            others: self.others,
+            preprocess,
+        };
+        Ok((renderer, settings, demo))
     }
 }
 

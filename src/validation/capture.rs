@@ -15,12 +15,11 @@ use std::time::Instant;
 
 use crate::drr::DrrRenderer;
 use crate::track::motion::{motion_between, motion_size};
-use crate::track::preprocess::PreprocessOptions;
 use crate::track::run::perturb;
 use crate::track::tracker::median;
 use crate::track::{RegistrationSettings, TrackError, register};
 
-use super::truth_frame::TruthFrame;
+use super::truth_frame::{DemoFrame, TruthFrame};
 
 /// Error below which a trial counts as captured (deg and mm alike).
 pub const CAPTURE_TOLERANCE: f64 = 0.5;
@@ -28,18 +27,12 @@ pub const CAPTURE_TOLERANCE: f64 = 0.5;
 /// What to measure.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CaptureConfig {
-    /// Bone to register.
-    pub bone: String,
-    /// Frame to register.
-    pub frame: usize,
+    /// The bone and frame to register, and what is modelled with it.
+    pub demo: DemoFrame,
     /// Perturbation sizes (each is degrees and mm at once).
     pub sizes: Vec<f64>,
     /// The seeds of the trials run at each size (one trial per seed: its start and search).
     pub seeds: Vec<u64>,
-    /// Model the study's other bones at their true poses in every view.
-    pub others: bool,
-    /// X-ray pre-processing (and bead removal from the CT with it).
-    pub preprocess: PreprocessOptions,
 }
 
 /// The outcome of one perturbation size.
@@ -83,15 +76,7 @@ pub fn run_capture(
     renderer: &dyn DrrRenderer,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Vec<CaptureRow>, TrackError> {
-    let setup = TruthFrame::load(
-        study_path,
-        &config.bone,
-        config.frame,
-        settings,
-        renderer,
-        config.others,
-        config.preprocess,
-    )?;
+    let setup = TruthFrame::load(study_path, &config.demo, settings, renderer)?;
     let (model, truth_pose, pivot) = (setup.model(), setup.truth, setup.pivot_ct);
     let others = setup.others();
     let views = setup.views(&others);

@@ -15,11 +15,10 @@ use glam::DVec3;
 use crate::drr::DrrRenderer;
 use crate::optim::{PoseParameters, parabola_vertex};
 use crate::track::motion::{motion_between, motion_size};
-use crate::track::preprocess::PreprocessOptions;
 use crate::track::{Objective, RegistrationSettings, TrackError, register};
 
 use super::study::voxel_axes_frame;
-use super::truth_frame::TruthFrame;
+use super::truth_frame::{DemoFrame, TruthFrame};
 
 /// Steps on each side of the truth along every cut.
 const STEPS: i32 = 3;
@@ -27,21 +26,15 @@ const STEPS: i32 = 3;
 /// What to scan.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScanConfig {
-    /// Bone.
-    pub bone: String,
-    /// Frame.
-    pub frame: usize,
+    /// The bone and frame scanned, and what is modelled with it.
+    pub demo: DemoFrame,
     /// Step along each cut (deg for rotations, mm for translations).
     pub step: f64,
     /// Pyramid level scored (0 = full resolution); `None` for the settings' finest level.
     pub level: Option<u32>,
-    /// Model the study's other bones at their true poses, as tracking does.
-    pub others: bool,
     /// Start of the registration: the truth turned by this much about the long axis (deg),
     /// as a tracked frame starts from a prediction that is off by its error.
     pub start_turn_deg: f64,
-    /// X-ray pre-processing (and bead removal from the CT with it).
-    pub preprocess: PreprocessOptions,
 }
 
 /// One cut through the truth.
@@ -90,24 +83,16 @@ pub struct Scan {
     pub minimum: NearestMinimum,
 }
 
-/// Scans the cost through the true pose of `config.bone` at `config.frame`.
+/// Scans the cost through the true pose of `config.demo`'s bone at its frame.
 pub fn run_scan(
     study_path: &Path,
     config: &ScanConfig,
     settings: &RegistrationSettings,
     renderer: &dyn DrrRenderer,
 ) -> Result<Scan, TrackError> {
-    let setup = TruthFrame::load(
-        study_path,
-        &config.bone,
-        config.frame,
-        settings,
-        renderer,
-        config.others,
-        config.preprocess,
-    )?;
+    let setup = TruthFrame::load(study_path, &config.demo, settings, renderer)?;
     let model = setup.model();
-    let frame = voxel_axes_frame(&config.bone, model, Vec::new())?;
+    let frame = voxel_axes_frame(&config.demo.bone, model, Vec::new())?;
     // Principal axes by decreasing variance (see `principal_axes_frame`), in the lab.
     let axes =
         [frame.axes.y_axis, frame.axes.z_axis, frame.axes.x_axis].map(|a| setup.truth.rotation * a);

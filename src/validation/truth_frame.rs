@@ -26,6 +26,20 @@ use crate::track::{
     ExposureLag, RegistrationSettings, TrackContext, TrackError, ViewFrame, bone_models,
 };
 
+/// Which demo frame a single-frame experiment runs on, and how it is modelled.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DemoFrame {
+    /// Bone.
+    pub bone: String,
+    /// Frame.
+    pub frame: usize,
+    /// Model the study's other bones in every view at their true poses and delays (from the
+    /// truth; tracking models them at its own results for them).
+    pub others: bool,
+    /// X-ray pre-processing (and bead removal from the CT with it).
+    pub preprocess: PreprocessOptions,
+}
+
 /// A demo frame of one bone, posed by the truth.
 pub struct TruthFrame {
     /// The study.
@@ -46,24 +60,22 @@ pub struct TruthFrame {
 }
 
 impl TruthFrame {
-    /// Loads `frame` of `bone` of the demo study at `study_path` with `truth.csv` beside it,
-    /// pre-processed for `settings`' pyramid levels; with `others`, the study's other bones
-    /// that the truth poses are modelled in every view; `preprocess` as tracking takes it (its
-    /// `inpaint_beads` applies to the CT too).
+    /// Loads `demo`'s frame of its bone of the demo study at `study_path` with `truth.csv`
+    /// beside it, pre-processed for `settings`' pyramid levels; with `demo.others`, the
+    /// study's other bones that the truth poses are modelled in every view; `demo.preprocess`
+    /// as tracking takes it (its `inpaint_beads` applies to the CT too).
     pub fn load(
         study_path: &Path,
-        bone: &str,
-        frame: usize,
+        demo: &DemoFrame,
         settings: &RegistrationSettings,
         renderer: &dyn DrrRenderer,
-        others: bool,
-        preprocess: PreprocessOptions,
     ) -> Result<Self, TrackError> {
+        let (bone, frame, preprocess) = (demo.bone.as_str(), demo.frame, demo.preprocess);
         let study = load_study(study_path)?;
         let truth_file = truth_path(study_path);
         let table = read_pose_csv(&truth_file)?;
         let mut names = vec![bone.to_string()];
-        if others {
+        if demo.others {
             names.extend(
                 study
                     .bones

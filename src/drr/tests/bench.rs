@@ -3,8 +3,8 @@
 use super::*;
 use crate::drr::bench;
 
-#[test]
-fn bench_runs_on_a_small_configuration() {
+/// The bench on the synthetic radius with one 32 px ROI and batches of 2, over `renderers`.
+fn small_bench(renderers: &[&dyn DrrRenderer]) -> bench::BenchResult {
     let model = bench::synthetic_radius().unwrap();
     let cameras = bench::biplane_cameras(model.centroid_ct()).unwrap();
     let config = bench::BenchConfig {
@@ -12,8 +12,13 @@ fn bench_runs_on_a_small_configuration() {
         batches: vec![2],
         min_time_s: 0.0,
     };
+    bench::run(&model, Pose::IDENTITY, &cameras, renderers, &config).unwrap()
+}
+
+#[test]
+fn bench_runs_on_a_small_configuration() {
     let cpu = CpuRenderer::new();
-    let result = bench::run(&model, Pose::IDENTITY, &cameras, &[&cpu], &config).unwrap();
+    let result = small_bench(&[&cpu]);
     assert_eq!(result.rows.len(), 1);
     assert_eq!((result.rows[0].width, result.rows[0].batch), (32, 2));
     assert!(result.rows[0].samples_per_s > result.rows[0].rays_per_s);
@@ -31,23 +36,9 @@ fn bench_runs_on_a_small_configuration() {
 /// comparison's arithmetic, not of any GPU: that is the next test.)
 #[test]
 fn bench_agreement_measures_a_known_difference() {
-    let model = bench::synthetic_radius().unwrap();
-    let cameras = bench::biplane_cameras(model.centroid_ct()).unwrap();
-    let config = bench::BenchConfig {
-        roi_sizes: vec![32],
-        batches: vec![2],
-        min_time_s: 0.0,
-    };
     let cpu = CpuRenderer::new();
     let brighter = checked::WrongRenderer { gain: Some(1.01) };
-    let result = bench::run(
-        &model,
-        Pose::IDENTITY,
-        &cameras,
-        &[&cpu, &brighter],
-        &config,
-    )
-    .unwrap();
+    let result = small_bench(&[&cpu, &brighter]);
     assert_eq!(result.rows.len(), 2);
     let d = result
         .gpu_vs_cpu_max_rel_diff
@@ -63,15 +54,8 @@ fn bench_compares_the_gpu_with_the_cpu() {
         println!("skipping the bench's GPU vs CPU comparison: no wgpu adapter");
         return;
     };
-    let model = bench::synthetic_radius().unwrap();
-    let cameras = bench::biplane_cameras(model.centroid_ct()).unwrap();
-    let config = bench::BenchConfig {
-        roi_sizes: vec![32],
-        batches: vec![2],
-        min_time_s: 0.0,
-    };
     let cpu = CpuRenderer::new();
-    let result = bench::run(&model, Pose::IDENTITY, &cameras, &[&cpu, g], &config).unwrap();
+    let result = small_bench(&[&cpu, g]);
     assert_eq!(result.rows.len(), 2);
     let d = result
         .gpu_vs_cpu_max_rel_diff
