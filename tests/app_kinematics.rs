@@ -19,7 +19,7 @@ use biplane::kinematics::landmarks::{RADIAL_HEAD_CENTRE, read_landmarks};
 use biplane::kinematics::report::{KinematicsOptions, kinematics};
 use biplane::model::Pose;
 use biplane::phantom::cache::cached_demo;
-use biplane::phantom::{DemoSize, Trial};
+use biplane::phantom::{DemoOptions, DemoSize, Trial};
 use egui::{Event, PointerButton, Pos2, vec2};
 use egui_kittest::kittest::Queryable;
 use glam::DVec3;
@@ -250,7 +250,11 @@ fn joint_angles_by_default_with_truth_as_comparison_and_smoothing() {
 #[test]
 #[ignore = "generates the full demo (minutes) the first time"]
 fn dragging_the_gizmo_on_the_full_demo_with_the_plots_shown() {
-    let study = cached_demo(Trial::PhantomRotation, DemoSize::Full, &mut |_, _| {}).unwrap();
+    let study = cached_demo(
+        &DemoOptions::new(Trial::PhantomRotation, DemoSize::Full, 1),
+        &mut |_, _| {},
+    )
+    .unwrap();
     let mut h = open_app(&study);
     pose_from_truth(&mut h, &study);
     select(&mut h, "radius");

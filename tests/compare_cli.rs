@@ -10,7 +10,7 @@ use std::process::Command;
 use biplane::io::pose_csv::{PoseTable, read_pose_csv, write_pose_csv};
 use biplane::io::study_file::load_study;
 use biplane::model::Pose;
-use biplane::phantom::{DemoSize, Trial, write_demo};
+use biplane::phantom::{DemoOptions, DemoSize, Trial, write_demo};
 use biplane::validation::study::{CompareArgs, bone_frames, compare};
 use biplane::validation::{BoneFrame, TostDesign, format_markdown};
 
@@ -64,9 +64,7 @@ fn compare_reports_known_perturbations_and_their_repeatability() {
     let dir = tempfile::tempdir().unwrap();
     let demo = write_demo(
         dir.path(),
-        Trial::PhantomRotation,
-        DemoSize::Small,
-        1,
+        &DemoOptions::new(Trial::PhantomRotation, DemoSize::Small, 1),
         &mut |_, _| {},
     )
     .unwrap();
@@ -232,9 +230,7 @@ fn landmarks_named_in_the_study_file_are_used() {
     let dir = tempfile::tempdir().unwrap();
     let demo = write_demo(
         dir.path(),
-        Trial::PhantomRotation,
-        DemoSize::Small,
-        1,
+        &DemoOptions::new(Trial::PhantomRotation, DemoSize::Small, 1),
         &mut |_, _| {},
     )
     .unwrap();

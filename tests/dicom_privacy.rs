@@ -16,7 +16,7 @@ use biplane::io::frames::open_frames;
 use biplane::io::study_file::load_study;
 use biplane::io::volume::load_volume;
 use biplane::model::{Camera, Volume};
-use biplane::phantom::{DemoSize, Trial, write_demo};
+use biplane::phantom::{DemoOptions, DemoSize, Trial, write_demo};
 use dicom_core::{DataElement, PrimitiveValue, Tag, VR};
 use dicom_dictionary_std::{tags, uids};
 use dicom_object::{FileMetaTableBuilder, InMemDicomObject};
@@ -210,9 +210,7 @@ fn inputs() -> Inputs {
     let demo = dir.path().join("demo");
     write_demo(
         &demo,
-        Trial::PhantomRotation,
-        DemoSize::Small,
-        1,
+        &DemoOptions::new(Trial::PhantomRotation, DemoSize::Small, 1),
         &mut |_, _| {},
     )
     .unwrap();

@@ -9,7 +9,7 @@ use biplane::io::pose_csv::read_pose_csv;
 use biplane::io::study_file::load_study;
 use biplane::metric::Similarity;
 use biplane::optim::PoseParameters;
-use biplane::phantom::{DemoSize, DemoSummary, Trial, write_demo};
+use biplane::phantom::{DemoOptions, DemoSize, DemoSummary, Trial, write_demo};
 use biplane::track::preprocess::{PreprocessOptions, Preprocessed};
 use biplane::track::run::perturb;
 use biplane::track::{Objective, bone_models, simultaneous_views};
@@ -17,7 +17,12 @@ use biplane::track::{Objective, bone_models, simultaneous_views};
 /// The small demo of `trial`, written into a temporary directory (kept while it lives).
 fn small_demo(trial: Trial) -> (tempfile::TempDir, DemoSummary) {
     let dir = tempfile::tempdir().unwrap();
-    let summary = write_demo(dir.path(), trial, DemoSize::Small, 1, &mut |_, _| {}).unwrap();
+    let summary = write_demo(
+        dir.path(),
+        &DemoOptions::new(trial, DemoSize::Small, 1),
+        &mut |_, _| {},
+    )
+    .unwrap();
     (dir, summary)
 }
 

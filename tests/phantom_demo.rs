@@ -9,7 +9,7 @@ use biplane::io::pose_csv::read_pose_csv;
 use biplane::io::study_file::load_study;
 use biplane::model::{Study, XrayFrame};
 use biplane::phantom::anatomy::{BoneId, Phantom};
-use biplane::phantom::demo::{DemoSize, write_demo};
+use biplane::phantom::demo::{DemoOptions, DemoSize, write_demo};
 use biplane::phantom::motion::{LAT_DELAY_S, Motion, Part, Trial};
 use glam::{DVec2, DVec3};
 
@@ -24,8 +24,12 @@ fn demo(trial: Trial) -> &'static Path {
             .map(|&t| {
                 let dir = tempfile::tempdir().expect("temp dir");
                 let start = std::time::Instant::now();
-                let summary = write_demo(dir.path(), t, DemoSize::Small, SEED, &mut |_, _| {})
-                    .expect("demo written");
+                let summary = write_demo(
+                    dir.path(),
+                    &DemoOptions::new(t, DemoSize::Small, SEED),
+                    &mut |_, _| {},
+                )
+                .expect("demo written");
                 println!(
                     "{}: {} frames, CT {:?}, {:.1} s ({:.1} s here)",
                     t.name(),
@@ -317,8 +321,12 @@ fn full_size_demo_and_screenshots() {
     std::fs::create_dir_all(&shots).expect("screenshots folder");
     for (trial, frame) in [(Trial::PhantomRotation, 30), (Trial::PlriDislocation, 20)] {
         let dir = tempfile::tempdir().expect("temp dir");
-        let summary =
-            write_demo(dir.path(), trial, DemoSize::Full, 1, &mut |_, _| {}).expect("demo");
+        let summary = write_demo(
+            dir.path(),
+            &DemoOptions::new(trial, DemoSize::Full, 1),
+            &mut |_, _| {},
+        )
+        .expect("demo");
         println!(
             "{} full: {} frames of {} px, CT {:?}: {:.1} s",
             trial.name(),

@@ -11,7 +11,7 @@ use std::path::Path;
 use biplane::io::pose_csv::read_pose_csv;
 use biplane::io::study_file::load_study;
 use biplane::phantom::cache::cached_demo;
-use biplane::phantom::{DemoSize, Trial, write_demo};
+use biplane::phantom::{DemoOptions, DemoSize, Trial, write_demo};
 use biplane::rsa::run::{RsaArgs, run_rsa};
 use biplane::rsa::study::layouts_from_ct;
 use biplane::rsa::{
@@ -184,9 +184,7 @@ fn rsa_of_the_small_demo_matches_the_truth() {
     let dir = tempfile::tempdir().unwrap();
     write_demo(
         dir.path(),
-        Trial::PhantomRotation,
-        DemoSize::Small,
-        1,
+        &DemoOptions::new(Trial::PhantomRotation, DemoSize::Small, 1),
         &mut |_, _| {},
     )
     .unwrap();
@@ -199,9 +197,10 @@ fn rsa_of_the_small_demo_matches_the_truth() {
 #[test]
 #[ignore]
 fn rsa_of_the_full_demo_matches_the_truth() {
-    let study = cached_demo(Trial::PhantomRotation, DemoSize::Full, &mut |msg, f| {
-        eprintln!("{:3.0}% {msg}", f * 100.0)
-    })
+    let study = cached_demo(
+        &DemoOptions::new(Trial::PhantomRotation, DemoSize::Full, 1),
+        &mut |msg, f| eprintln!("{:3.0}% {msg}", f * 100.0),
+    )
     .unwrap();
     // With the layout found in the CT (0.5 x 0.5 x 1.25 mm voxels) the radius's three beads in
     // the field, nearly in a line, turn the CT centres' ~0.07 mm errors into ~0.12 deg; with
@@ -217,9 +216,7 @@ fn beads_are_removed_from_the_demo_ct_and_frames() {
     let dir = tempfile::tempdir().unwrap();
     let demo = write_demo(
         dir.path(),
-        Trial::PhantomRotation,
-        DemoSize::Small,
-        1,
+        &DemoOptions::new(Trial::PhantomRotation, DemoSize::Small, 1),
         &mut |_, _| {},
     )
     .unwrap();

@@ -20,7 +20,7 @@ use biplane::drr::CpuRenderer;
 use biplane::io::pose_csv::{PoseRecord, PoseTable, parse_pose_csv, read_pose_csv, write_pose_csv};
 use biplane::model::Pose;
 use biplane::phantom::rng::Rng;
-use biplane::phantom::{DemoSize, Trial, write_demo};
+use biplane::phantom::{DemoOptions, DemoSize, Trial, write_demo};
 use biplane::track::run::{Init, TRACK_COLUMNS, TrackArgs, TrackSummary, run_track};
 use biplane::track::{RegistrationSettings, TrackError};
 use glam::DVec3;
@@ -34,9 +34,7 @@ fn study() -> &'static Path {
         std::fs::create_dir_all(&dir).unwrap();
         write_demo(
             &dir,
-            Trial::PhantomRotation,
-            DemoSize::Small,
-            1,
+            &DemoOptions::new(Trial::PhantomRotation, DemoSize::Small, 1),
             &mut |_, _| {},
         )
         .unwrap()

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use biplane::drr::CpuRenderer;
 use biplane::io::pose_csv::read_pose_csv;
-use biplane::phantom::{DemoSize, Trial, write_demo};
+use biplane::phantom::{DemoOptions, DemoSize, Trial, write_demo};
 use biplane::track::run::{Init, TrackArgs, run_track};
 use biplane::track::{RegistrationSettings, TrackEvent};
 use glam::DVec3;
@@ -18,9 +18,7 @@ fn cancel_keeps_finished_frames_and_resume_continues() {
     let dir = tempfile::tempdir().unwrap();
     let summary = write_demo(
         dir.path(),
-        Trial::PlriDislocation,
-        DemoSize::Small,
-        1,
+        &DemoOptions::new(Trial::PlriDislocation, DemoSize::Small, 1),
         &mut |_, _| {},
     )
     .unwrap();

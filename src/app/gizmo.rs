@@ -220,7 +220,7 @@ mod tests {
     use crate::phantom::carm::biplane_views;
 
     fn setup() -> (Camera, Pose, DVec3) {
-        let [ap, _] = biplane_views(256).unwrap();
+        let [ap, _] = biplane_views(256, &crate::phantom::Variant::nominal()).unwrap();
         let centroid = DVec3::new(5.0, -3.0, 20.0);
         let pose = Pose::from_translation(DVec3::new(-5.0, 3.0, -20.0));
         (ap.camera, pose, centroid)

@@ -13,7 +13,7 @@ use crate::io::open::{Opened, open_path};
 use crate::io::pose_csv::read_pose_csv;
 use crate::kinematics::LandmarkSet;
 use crate::model::{Pose, Ray, Study};
-use crate::phantom::{DemoSize, Trial};
+use crate::phantom::{DemoOptions, DemoSize, Trial};
 use crate::track::preprocess::PreprocessOptions;
 use crate::track::{RegistrationSettings, bone_models};
 
@@ -104,8 +104,7 @@ fn load(path: Option<&Path>, progress: &mut dyn FnMut(&str, f32)) -> Result<Load
         Some(p) => (p.to_path_buf(), None),
         None => (
             crate::phantom::cache::cached_demo(
-                Trial::PhantomRotation,
-                DemoSize::Small,
+                &DemoOptions::new(Trial::PhantomRotation, DemoSize::Small, 1),
                 &mut |m, f| progress(&format!("generating the demo: {m}"), f * 0.8),
             )
             .map_err(|e| fail("Could not generate the demo study", None, e.to_string()))?,

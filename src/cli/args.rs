@@ -188,6 +188,13 @@ pub struct Demo {
     /// Seed of the noise and of the motion's speed profile.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Variant of anatomy, C-arm geometry, calibration error and acquisition (0: the standard
+    /// demo; see docs/DEMO_VARIANTS.md). The true factors are written to variant.json.
+    #[arg(long, default_value_t = 0)]
+    pub variant: u32,
+    /// Film only the first N frame pairs (default: all of the size's).
+    #[arg(long)]
+    pub frames: Option<usize>,
 }
 
 /// The arguments of `biplane drr`.

@@ -9,7 +9,7 @@ use crate::track::drr_bench::bench_drr;
 use super::args::{BenchCommand, BenchDrr};
 use super::{capture, print_json, scan};
 use crate::phantom::cache::cached_demo;
-use crate::phantom::{DemoSize, Trial};
+use crate::phantom::{DemoOptions, DemoSize, Trial};
 
 /// The benchmark as a text table.
 pub fn format_bench(result: &BenchResult, gpu: &str) -> String {
@@ -54,9 +54,10 @@ pub fn run(what: BenchCommand) -> anyhow::Result<()> {
 fn run_drr(args: BenchDrr) -> anyhow::Result<()> {
     let study = match args.study {
         Some(s) => s,
-        None => cached_demo(Trial::PhantomRotation, DemoSize::Small, &mut |msg, f| {
-            eprintln!("{:3.0}% {msg}", f * 100.0)
-        })?,
+        None => cached_demo(
+            &DemoOptions::new(Trial::PhantomRotation, DemoSize::Small, 1),
+            &mut |msg, f| eprintln!("{:3.0}% {msg}", f * 100.0),
+        )?,
     };
     let (result, gpu) = bench_drr(&study, &args.bone, &Default::default())?;
     if args.json {

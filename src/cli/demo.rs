@@ -1,6 +1,6 @@
 //! `biplane demo`: writes a demo study (simulated arm phantom) to a folder.
 
-use crate::phantom::{DemoSize, Trial, write_demo};
+use crate::phantom::{DemoOptions, DemoSize, Trial, write_demo};
 
 use anyhow::Context as _;
 
@@ -11,8 +11,13 @@ pub fn run(args: Demo) -> anyhow::Result<()> {
     let trial = Trial::from_name(&args.trial)
         .context("--trial must be phantom-rotation or plri-dislocation")?;
     let size = DemoSize::from_name(&args.size).context("--size must be small or full")?;
+    let mut options = DemoOptions::new(trial, size, args.seed).variant(args.variant);
+    if let Some(n) = args.frames {
+        anyhow::ensure!(n > 0, "--frames must be at least 1");
+        options = options.first_frames(n);
+    }
     let mut last = -1.0f32;
-    let s = write_demo(&args.out, trial, size, args.seed, &mut |msg, fraction| {
+    let s = write_demo(&args.out, &options, &mut |msg, fraction| {
         // Print at most every 5 % so that a 125-frame study does not flood the terminal.
         if fraction - last >= 0.05 || fraction >= 1.0 {
             eprintln!("{:3.0}% {msg}", fraction * 100.0);

@@ -8,6 +8,7 @@ use glam::DVec3;
 
 use super::sdf::Shape;
 use super::shapes;
+use super::variant::{AnatomyVariation, Variant};
 
 /// CT number of the cortical bone material (HU at the CT's effective energy).
 pub const HU_CORTICAL: f64 = 350.0;
@@ -166,6 +167,12 @@ const BEAD_LANDMARKS: [(&str, BoneId, [f64; 3]); 8] = [
 impl Phantom {
     /// The standard phantom (a right arm; deterministic, no parameters).
     pub fn new() -> Self {
+        Self::varied(&Variant::nominal().anatomy)
+    }
+
+    /// The phantom with `variation`'s proportions (nominal: [`Phantom::new`]).
+    pub fn varied(variation: &AnatomyVariation) -> Self {
+        let _ = variation;
         let bones = [
             BoneSpec::new(
                 BoneId::Humerus,

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use super::demo::mark_demo_folder;
-use super::{DemoSize, Trial, write_demo};
+use super::{DemoOptions, write_demo};
 use crate::error::LoadError;
 
 /// The file written last into a cached demo folder: its presence means the folder is complete.
@@ -24,21 +24,67 @@ pub fn cache_dir() -> PathBuf {
     std::env::temp_dir().join("biplane")
 }
 
-/// The study file of the cached demo (`trial`, `size`, seed 1), generating it first when the
-/// cache does not hold a complete copy. `progress` gets a message and a fraction in [0, 1].
+/// The study file of the cached demo `options`, generating it first when the cache does not
+/// hold a complete copy. `progress` gets a message and a fraction in [0, 1].
 pub fn cached_demo(
-    trial: Trial,
-    size: DemoSize,
+    options: &DemoOptions,
     progress: &mut dyn FnMut(&str, f32),
 ) -> Result<PathBuf, LoadError> {
-    let dir = cache_dir().join(format!("demo-{}-{}-seed1", trial.name(), size.name()));
+    let dir = cache_dir().join(cache_name(options));
     let study = dir.join("study.json");
     if dir.join(COMPLETE_MARKER).is_file() && study.is_file() {
         return Ok(study);
     }
     // The folder is the cache's own: what an interrupted generation left there is replaced.
     mark_demo_folder(&dir)?;
-    let summary = write_demo(&dir, trial, size, 1, progress)?;
+    let summary = write_demo(&dir, options, progress)?;
     crate::io::atomic::write_atomic(&dir.join(COMPLETE_MARKER), b"complete\n")?;
     Ok(summary.study_file)
+}
+
+/// The cache folder's name for `options`: the standard demo of seed 1 keeps the name it has
+/// always had (`demo-phantom-rotation-small-seed1`); a variant or a shorter cut adds to it.
+fn cache_name(options: &DemoOptions) -> String {
+    let mut name = format!(
+        "demo-{}-{}-seed{}",
+        options.trial.name(),
+        options.size.name(),
+        options.seed
+    );
+    if options.variant != 0 {
+        name.push_str(&format!("-variant{}", options.variant));
+    }
+    if options.frame_count() < options.size.frames(options.trial) {
+        name.push_str(&format!("-frames{}", options.frame_count()));
+    }
+    name
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::phantom::{DemoSize, Trial};
+
+    #[test]
+    fn every_demo_has_its_own_cache_folder_and_the_standard_one_keeps_its_name() {
+        let base = DemoOptions::new(Trial::PhantomRotation, DemoSize::Small, 1);
+        assert_eq!(cache_name(&base), "demo-phantom-rotation-small-seed1");
+        let names = [
+            cache_name(&base.variant(3)),
+            cache_name(&base.first_frames(10)),
+            cache_name(&base.variant(3).first_frames(10)),
+            cache_name(&DemoOptions { seed: 2, ..base }),
+        ];
+        assert_eq!(
+            names[2],
+            "demo-phantom-rotation-small-seed1-variant3-frames10"
+        );
+        let mut unique = names.to_vec();
+        unique.push(cache_name(&base));
+        unique.sort();
+        unique.dedup();
+        assert_eq!(unique.len(), 5);
+        // Asking for more frames than the size has is the whole demo.
+        assert_eq!(cache_name(&base.first_frames(1000)), cache_name(&base));
+    }
 }

@@ -6,7 +6,7 @@
 
 use glam::{DMat3, DVec2, DVec3};
 
-use super::motion::LAT_DELAY_S;
+use super::variant::Variant;
 use crate::model::{Camera, GeometryError};
 
 /// One view of the C-arm.
@@ -41,10 +41,9 @@ struct ViewSpec {
     /// Principal point offset from the image centre, in pixels of a 1024 px image.
     principal_offset_px: DVec2,
     heel_direction: DVec2,
-    time_offset_s: f64,
 }
 
-fn specs() -> [ViewSpec; 2] {
+fn specs(_variant: &Variant) -> [ViewSpec; 2] {
     [
         ViewSpec {
             name: "AP",
@@ -61,7 +60,6 @@ fn specs() -> [ViewSpec; 2] {
             tilt: (DVec3::new(0.3, 1.0, 0.0), 1.2),
             principal_offset_px: DVec2::new(2.5, -3.0),
             heel_direction: DVec2::Y,
-            time_offset_s: 0.0,
         },
         ViewSpec {
             name: "LAT",
@@ -78,19 +76,23 @@ fn specs() -> [ViewSpec; 2] {
             tilt: (DVec3::new(0.0, 0.4, 1.0), -0.9),
             principal_offset_px: DVec2::new(-1.8, 2.2),
             heel_direction: DVec2::X,
-            time_offset_s: LAT_DELAY_S,
         },
     ]
 }
 
-/// The two views (AP, LAT) for square images of `size_px` pixels; the field of view in mm
-/// does not depend on the size, so a small image has larger pixels.
-pub fn biplane_views(size_px: u32) -> Result<[CArmView; 2], GeometryError> {
-    let [ap, lat] = specs();
-    Ok([view(&ap, size_px)?, view(&lat, size_px)?])
+/// The two views (AP, LAT) of `variant` for images `size_px` pixels wide; the field of view
+/// in mm does not depend on the size, so a small image has larger pixels. The LAT view
+/// exposes `variant`'s true LAT delay after the AP one.
+pub fn biplane_views(size_px: u32, variant: &Variant) -> Result<[CArmView; 2], GeometryError> {
+    let [ap, lat] = specs(variant);
+    Ok([
+        view(&ap, size_px, 0.0)?,
+        view(&lat, size_px, variant.acquisition.lat_delay_s)?,
+    ])
 }
 
-fn view(s: &ViewSpec, size_px: u32) -> Result<CArmView, GeometryError> {
+/// The view `s` at `size_px`, exposing `time_offset_s` after the AP view.
+fn view(s: &ViewSpec, size_px: u32, time_offset_s: f64) -> Result<CArmView, GeometryError> {
     let n = f64::from(size_px);
     let pixel_mm = s.fov_mm / n;
     let f = s.source_to_detector_mm / pixel_mm;
@@ -110,7 +112,7 @@ fn view(s: &ViewSpec, size_px: u32) -> Result<CArmView, GeometryError> {
     Ok(CArmView {
         name: s.name,
         camera,
-        time_offset_s: s.time_offset_s,
+        time_offset_s,
         fov_centre: centre,
         fov_radius_px: 0.485 * n,
         heel_direction: s.heel_direction,
@@ -125,7 +127,7 @@ mod tests {
     #[test]
     fn views_are_perpendicular_and_see_the_isocentre_near_the_centre() {
         for size in [256, 1024] {
-            let [ap, lat] = biplane_views(size).unwrap();
+            let [ap, lat] = biplane_views(size, &Variant::nominal()).unwrap();
             let cos = ap.camera.axis().dot(lat.camera.axis());
             assert!(cos.abs() < 0.05, "axes at {} deg", cos.acos().to_degrees());
             for v in [&ap, &lat] {

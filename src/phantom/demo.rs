@@ -1,14 +1,17 @@
-//! `write_demo`: films one trial of the phantom and writes a complete study folder in the
-//! formats a real study uses, plus its ground truth:
+//! `write_demo`: films one trial of the phantom ([`DemoOptions`]: trial, size, seed, variant,
+//! frames) and writes a complete study folder in the formats a real study uses, plus its
+//! ground truth:
 //!
-//! - `study.json` (cameras inline, AP at 0 s, LAT 40 ms later), `ct.nii.gz` (int16 HU),
+//! - `study.json` (cameras inline, AP at 0 s, LAT 40 ms later; a [`Variant`] writes its
+//!   cameras and LAT delay with its calibration and timing errors), `ct.nii.gz` (int16 HU),
 //!   `labels.nii.gz` (humerus 1, radius 2, ulna 3), `ap/ap_NNNN.png`, `lat/lat_NNNN.png`
 //!   (12-bit values in 16-bit PNGs);
 //! - `.biplane-demo` ([`DEMO_MARKER`]), written first: it marks the folder as a demo's, which
 //!   is the only non-empty folder `write_demo` writes into (it replaces the PNGs there);
 //! - `truth.csv`: pose CSV, every bone in every frame, CT -> lab at the AP exposure time;
 //! - `beads_ct.csv` (`bead,bone,x_mm,y_mm,z_mm`, CT frame) and `beads_truth.csv`
-//!   (`frame,view,bead,x_mm,y_mm,z_mm`, lab frame at that view's exposure time).
+//!   (`frame,view,bead,x_mm,y_mm,z_mm`, lab frame at that view's exposure time);
+//! - `variant.json` ([`VARIANT_FILE`]): the variant's true factors.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -21,6 +24,7 @@ use super::carm::{CArmView, biplane_views};
 use super::motion::{FRAME_RATE_HZ, Motion, Part, Trial, ap_time_s};
 use super::rng::Rng;
 use super::spectrum::Spectrum;
+use super::variant::Variant;
 use super::voxelize::{
     CtNoise, DensityGrid, DistanceGrid, bone_density_grid, envelope_distance_grid, voxelize_ct,
 };
@@ -34,6 +38,10 @@ use crate::io::study_file::{
     CameraEntry, LabelsRef, STUDY_FORMAT, StudyFile, ViewEntry, VolumeRef, parse_study_file,
     write_study_file,
 };
+use crate::model::GeometryError;
+
+/// The file beside a demo study with its [`Variant`]'s true factors (JSON).
+pub const VARIANT_FILE: &str = "variant.json";
 
 /// The file [`write_demo`] writes first into its folder: a folder holding it is a demo's.
 pub const DEMO_MARKER: &str = ".biplane-demo";
@@ -109,6 +117,53 @@ impl DemoSize {
     }
 }
 
+/// Which demo [`write_demo`] films.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DemoOptions {
+    /// The trial.
+    pub trial: Trial,
+    /// Its size.
+    pub size: DemoSize,
+    /// Seed of the noise (CT and images) and of the motion's speed profile.
+    pub seed: u64,
+    /// The [`Variant`] of anatomy, geometry, calibration error and acquisition (0: standard).
+    pub variant: u32,
+    /// Frame pairs to film: the size's ([`DemoSize::frames`]) when `None`, else at most this.
+    pub frames: Option<usize>,
+}
+
+impl DemoOptions {
+    /// The standard demo (variant 0) of `trial` at `size` with `seed`, every frame.
+    pub fn new(trial: Trial, size: DemoSize, seed: u64) -> Self {
+        Self {
+            trial,
+            size,
+            seed,
+            variant: 0,
+            frames: None,
+        }
+    }
+
+    /// The same demo's variant `variant`.
+    pub fn variant(self, variant: u32) -> Self {
+        Self { variant, ..self }
+    }
+
+    /// The same demo cut to its first `frames` frame pairs (at most the size's).
+    pub fn first_frames(self, frames: usize) -> Self {
+        Self {
+            frames: Some(frames),
+            ..self
+        }
+    }
+
+    /// Frame pairs written.
+    pub fn frame_count(&self) -> usize {
+        let all = self.size.frames(self.trial);
+        self.frames.map_or(all, |n| n.min(all))
+    }
+}
+
 /// What [`write_demo`] wrote.
 #[derive(Debug, Clone)]
 pub struct DemoSummary {
@@ -164,26 +219,29 @@ impl Rig {
     }
 }
 
-/// Films `trial` at `size` with noise and motion from `seed` into the folder `out` (created
-/// if missing; earlier PNGs in its `ap/` and `lat/` are replaced). A non-empty `out` that is
+/// Films the demo `options` describes into the folder `out` (created if missing; earlier
+/// PNGs in its `ap/` and `lat/` are replaced). A non-empty `out` that is
 /// not a demo study is refused ([`check_demo_folder`]). `progress` gets a message and the
 /// fraction done (0..1). Errors name the file that could not be written.
 pub fn write_demo(
     out: &Path,
-    trial: Trial,
-    size: DemoSize,
-    seed: u64,
+    options: &DemoOptions,
     progress: &mut dyn FnMut(&str, f32),
 ) -> Result<DemoSummary, LoadError> {
     let start = Instant::now();
+    let DemoOptions {
+        trial, size, seed, ..
+    } = *options;
+    let variant = Variant::new(options.variant);
     check_demo_folder(out)?;
-    let views = biplane_views(size.image_px()).map_err(|e| LoadError::geometry(out, e))?;
+    let views =
+        biplane_views(size.image_px(), &variant).map_err(|e| LoadError::geometry(out, e))?;
     let mut files = vec![mark_demo_folder(out)?];
     for v in &views {
         prepare_image_folder(&out.join(folder(v)))?;
     }
     progress("voxelising the phantom CT", 0.0);
-    let phantom = Phantom::new();
+    let phantom = Phantom::varied(&variant.anatomy);
     let ct_path = out.join("ct.nii.gz");
     let ct = voxelize_ct(
         &phantom,
@@ -215,11 +273,11 @@ pub fn write_demo(
         motion: Motion::new(trial, &phantom, seed),
         phantom,
         views,
-        detector: Detector::for_size(size.image_px()),
+        detector: Detector::for_size(size.image_px()).varied(&variant.acquisition),
         spectrum: Spectrum::fluoroscopy(),
     };
 
-    let frames = size.frames(trial);
+    let frames = options.frame_count();
     let mut truth = PoseTable::default();
     let mut beads_truth = CsvOut::new(
         out.join("beads_truth.csv"),
@@ -274,8 +332,15 @@ pub fn write_demo(
     let beads_ct_path = beads_ct.finish()?;
     let beads_truth_path = beads_truth.finish()?;
     let study_file = out.join("study.json");
-    write_study_file(&study_file, &study(trial, size, seed, &rig.views))?;
+    let written =
+        study(options, &variant, &rig.views).map_err(|e| LoadError::geometry(&study_file, e))?;
+    write_study_file(&study_file, &written)?;
+    let variant_path = out.join(VARIANT_FILE);
+    let variant_json = serde_json::to_string_pretty(&variant)
+        .map_err(|e| LoadError::format(&variant_path, format!("cannot format the variant: {e}")))?;
+    write_atomic(&variant_path, format!("{variant_json}\n").as_bytes())?;
     files.extend([
+        variant_path,
         truth_path,
         beads_ct_path,
         beads_truth_path,
@@ -292,14 +357,39 @@ pub fn write_demo(
     })
 }
 
-/// The study file's content.
-fn study(trial: Trial, size: DemoSize, seed: u64, views: &[CArmView; 2]) -> StudyFile {
-    let size_name = size.name();
-    StudyFile {
+/// The study file's content: the cameras and LAT delay as the (simulated) calibration and
+/// acquisition report them, i.e. with the variant's errors.
+fn study(
+    options: &DemoOptions,
+    variant: &Variant,
+    views: &[CArmView; 2],
+) -> Result<StudyFile, GeometryError> {
+    let size_name = options.size.name();
+    let seed = options.seed;
+    let variant_name = match variant.number {
+        0 => String::new(),
+        n => format!(", variant {n}"),
+    };
+    let mut entries = Vec::new();
+    for (i, v) in views.iter().enumerate() {
+        let camera = variant.calibration.written_camera(i, &v.camera)?;
+        let time_offset_s = if i == 0 {
+            v.time_offset_s
+        } else {
+            variant.acquisition.lat_delay_written_s
+        };
+        entries.push(ViewEntry {
+            name: v.name.to_string(),
+            images: folder(v).into(),
+            time_offset_s,
+            camera: CameraEntry::inline(&camera),
+        });
+    }
+    Ok(StudyFile {
         format: STUDY_FORMAT.to_string(),
         name: format!(
-            "{DEMO_NAME_PREFIX}: {} ({size_name}, seed {seed})",
-            trial.name()
+            "{DEMO_NAME_PREFIX}: {} ({size_name}, seed {seed}{variant_name})",
+            options.trial.name()
         ),
         frame_rate_hz: FRAME_RATE_HZ,
         ct: Some(VolumeRef {
@@ -314,17 +404,9 @@ fn study(trial: Trial, size: DemoSize, seed: u64, views: &[CArmView; 2]) -> Stud
                 .collect::<BTreeMap<_, _>>(),
         }),
         bone_volumes: Vec::new(),
-        views: views
-            .iter()
-            .map(|v| ViewEntry {
-                name: v.name.to_string(),
-                images: folder(v).into(),
-                time_offset_s: v.time_offset_s,
-                camera: CameraEntry::inline(&v.camera),
-            })
-            .collect(),
+        views: entries,
         landmarks: None,
-    }
+    })
 }
 
 /// Refuses `out` unless it is missing, empty or a demo study: it holds [`DEMO_MARKER`], or a
@@ -443,15 +525,9 @@ mod tests {
         let frame = out.join("ap").join("ap_0000.png");
         std::fs::create_dir_all(out.join("ap")).unwrap();
         write_png16(&frame, 2, 1, &[1, 2]).unwrap();
-        let err = write_demo(
-            &out,
-            Trial::PhantomRotation,
-            DemoSize::Small,
-            1,
-            &mut |_, _| {},
-        )
-        .unwrap_err()
-        .to_string();
+        let err = write_demo(&out, &small(), &mut |_, _| {})
+            .unwrap_err()
+            .to_string();
         assert!(
             err.contains("my-study") && err.contains("not empty") && err.contains("no demo"),
             "{err}"
@@ -460,7 +536,7 @@ mod tests {
 
         // A study.json that is not a demo's, beside a truth.csv, is no demo either.
         std::fs::write(out.join("truth.csv"), "frame\n").unwrap();
-        let mut file = study(Trial::PhantomRotation, DemoSize::Small, 1, &views());
+        let mut file = study(&small(), &Variant::nominal(), &views()).unwrap();
         file.name = "patient 12".into();
         write_study_file(&out.join("study.json"), &file).unwrap();
         assert!(check_demo_folder(&out).is_err());
@@ -472,7 +548,7 @@ mod tests {
         assert!(check_demo_folder(dir.path()).is_ok());
         assert!(check_demo_folder(&dir.path().join("new")).is_ok());
         // A demo written before the marker: its study.json names a demo and truth.csv is there.
-        let file = study(Trial::PhantomRotation, DemoSize::Small, 1, &views());
+        let file = study(&small(), &Variant::nominal(), &views()).unwrap();
         write_study_file(&dir.path().join("study.json"), &file).unwrap();
         assert!(check_demo_folder(dir.path()).is_err());
         std::fs::write(dir.path().join("truth.csv"), "frame\n").unwrap();
@@ -487,6 +563,10 @@ mod tests {
     }
 
     fn views() -> [CArmView; 2] {
-        biplane_views(DemoSize::Small.image_px()).unwrap()
+        biplane_views(DemoSize::Small.image_px(), &Variant::nominal()).unwrap()
+    }
+
+    fn small() -> DemoOptions {
+        DemoOptions::new(Trial::PhantomRotation, DemoSize::Small, 1)
     }
 }

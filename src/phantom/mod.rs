@@ -16,8 +16,10 @@ pub mod rng;
 pub mod sdf;
 pub mod shapes;
 pub mod spectrum;
+pub mod variant;
 pub mod voxelize;
 pub mod xray_sim;
 
-pub use demo::{DemoSize, DemoSummary, write_demo};
+pub use demo::{DemoOptions, DemoSize, DemoSummary, write_demo};
 pub use motion::Trial;
+pub use variant::Variant;

@@ -12,6 +12,7 @@ use super::anatomy::BEAD_RADIUS_MM;
 use super::carm::CArmView;
 use super::rng::Rng;
 use super::spectrum::Spectrum;
+use super::variant::AcquisitionVariation;
 use super::voxelize::{DensityGrid, DistanceGrid, Grid};
 use crate::metric::blur::gaussian_blur;
 use crate::model::{Pose, Ray};
@@ -73,6 +74,18 @@ impl Detector {
             vignetting: 0.12,
             open_field_dn: 3600.0,
             outside_dn: 40.0,
+        }
+    }
+}
+
+impl Detector {
+    /// These parameters with `acquisition`'s noise and scatter: the quanta per pixel and the
+    /// scatter fraction times its factors (1 leaves them as they are).
+    pub fn varied(self, acquisition: &AcquisitionVariation) -> Self {
+        Self {
+            quanta_per_pixel: self.quanta_per_pixel * acquisition.quanta_scale,
+            scatter_fraction: self.scatter_fraction * acquisition.scatter_scale,
+            ..self
         }
     }
 }

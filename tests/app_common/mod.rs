@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use biplane::app::gizmo::Handle;
 use biplane::app::{BiplaneApp, StudySource};
-use biplane::phantom::{DemoSize, Trial, write_demo};
+use biplane::phantom::{DemoOptions, DemoSize, Trial, write_demo};
 use egui::{Pos2, vec2};
 use egui_kittest::Harness;
 
@@ -52,8 +52,12 @@ fn shared_demo(trial: Trial) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("app-demo-{}", trial.name()));
     let marker = dir.join(".complete");
     if !marker.is_file() {
-        let summary =
-            write_demo(&dir, trial, DemoSize::Small, 1, &mut |_, _| {}).expect("write the demo");
+        let summary = write_demo(
+            &dir,
+            &DemoOptions::new(trial, DemoSize::Small, 1),
+            &mut |_, _| {},
+        )
+        .expect("write the demo");
         assert!(summary.study_file.is_file());
         std::fs::write(&marker, "complete\n").expect("write the marker");
     }
