@@ -372,7 +372,10 @@ fn study(
     };
     let mut entries = Vec::new();
     for (i, v) in views.iter().enumerate() {
-        let camera = variant.calibration.written_camera(i, &v.camera)?;
+        // The calibration object sat at the isocentre, the lab origin.
+        let camera = variant
+            .calibration
+            .written_camera(i, &v.camera, DVec3::ZERO)?;
         let time_offset_s = if i == 0 {
             v.time_offset_s
         } else {

@@ -226,11 +226,21 @@ impl Variant {
 }
 
 impl CalibrationError {
-    /// The camera of view `index` (0 AP, 1 LAT) as the calibration reports it: `truth`'s
-    /// source moved by [`CalibrationError::source_mm`], its rotation turned about the source
-    /// by [`CalibrationError::rotation`] and its principal point shifted. No error gives
+    /// The camera of view `index` (0 AP, 1 LAT) as a calibration with an object centred on
+    /// `object_lab` (lab, mm) reports it: `truth`'s source moved by
+    /// [`CalibrationError::source_mm`] and its rotation turned about the source by
+    /// [`CalibrationError::rotation`], with the principal point then moved so that
+    /// `object_lab` projects where it truly does (a calibration fits the projections of its
+    /// object, and a turn about the source is nearly the same as a principal point shift),
+    /// plus [`CalibrationError::principal_px`]. What is left is what a real calibration
+    /// leaves: a fraction of a pixel over the object, more away from it. No error gives
     /// `truth` back exactly.
-    pub fn written_camera(&self, index: usize, truth: &Camera) -> Result<Camera, GeometryError> {
+    pub fn written_camera(
+        &self,
+        index: usize,
+        truth: &Camera,
+        object_lab: DVec3,
+    ) -> Result<Camera, GeometryError> {
         let (axis, angle_deg) = self.rotation[index];
         let pp = self.principal_px[index];
         if angle_deg == 0.0 && self.source_mm[index] == DVec3::ZERO && pp == DVec2::ZERO {
@@ -238,10 +248,17 @@ impl CalibrationError {
         }
         let source = truth.center() + self.source_mm[index];
         let r = truth.r * DMat3::from_axis_angle(axis, angle_deg.to_radians());
+        let moved = Camera::new(truth.k, r, -(r * source), truth.width, truth.height)?;
+        let not_seen = || GeometryError::NotFinite {
+            what: "the calibration object's projection",
+        };
+        let want = truth.project(object_lab).ok_or_else(not_seen)?;
+        let got = moved.project(object_lab).ok_or_else(not_seen)?;
+        let shift = want - got + pp;
         let mut k = truth.k;
-        k.z_axis.x += pp.x;
-        k.z_axis.y += pp.y;
-        Camera::new(k, r, -(r * source), truth.width, truth.height)
+        k.z_axis.x += shift.x;
+        k.z_axis.y += shift.y;
+        Camera::new(k, r, moved.t, truth.width, truth.height)
     }
 }
 
@@ -288,23 +305,39 @@ mod tests {
 
     #[test]
     fn the_written_camera_is_off_by_the_drawn_error_and_exact_without_one() {
+        // A view like the demo's AP: 760 mm above the isocentre, 2980 px focal length.
         let truth = Camera::aimed(
-            DVec3::new(0.0, 0.0, 800.0),
+            DVec3::new(0.0, 0.0, 760.0),
             -DVec3::Z,
             DVec3::Y,
-            3000.0,
-            256,
+            2980.0,
+            1024,
         )
         .unwrap();
         let none = Variant::nominal().calibration;
-        assert_eq!(none.written_camera(0, &truth).unwrap(), truth);
-        let c = Variant::new(3).calibration;
-        let written = c.written_camera(1, &truth).unwrap();
-        let moved = (written.center() - truth.center()).length();
-        assert!((moved - c.source_mm[1].length()).abs() < 1e-9, "{moved}");
-        let turned = written.axis().angle_between(truth.axis()).to_degrees();
-        assert!(turned <= c.rotation[1].1 + 1e-9, "{turned}");
-        let shift = written.principal_point() - truth.principal_point();
-        assert!((shift - c.principal_px[1]).length() < 1e-9);
+        assert_eq!(none.written_camera(0, &truth, DVec3::ZERO).unwrap(), truth);
+        for n in 1..=20 {
+            let c = Variant::new(n).calibration;
+            let written = c.written_camera(1, &truth, DVec3::ZERO).unwrap();
+            let moved = (written.center() - truth.center()).length();
+            assert!((moved - c.source_mm[1].length()).abs() < 1e-9, "{moved}");
+            let turned = written.axis().angle_between(truth.axis()).to_degrees();
+            assert!(turned <= c.rotation[1].1 + 1e-9, "{turned}");
+            // The object's centre is off by the principal point error alone ...
+            let px = |cam: &Camera, x: DVec3| cam.project(x).unwrap();
+            let centre = px(&written, DVec3::ZERO) - px(&truth, DVec3::ZERO);
+            assert!(
+                (centre - c.principal_px[1]).length() < 1e-6,
+                "{n}: {centre}"
+            );
+            // ... and a 150 mm cube about it within a pixel or two, as after a calibration.
+            let mut worst: f64 = 0.0;
+            for corner in 0..8 {
+                let s = |bit: i32| if corner & bit == 0 { -75.0 } else { 75.0 };
+                let x = DVec3::new(s(1), s(2), s(4));
+                worst = worst.max((px(&written, x) - px(&truth, x)).length());
+            }
+            assert!(worst < 2.0 && worst > 0.05, "{n}: {worst} px");
+        }
     }
 }
