@@ -195,6 +195,10 @@ pub struct Demo {
     /// Film only the first N frame pairs (default: all of the size's).
     #[arg(long)]
     pub frames: Option<usize>,
+    /// Vary only one factor group of the variant, the others nominal (a one-factor-at-a-time
+    /// sweep): anatomy, geometry, calibration, timing, noise or pincushion.
+    #[arg(long)]
+    pub only: Option<String>,
 }
 
 /// The arguments of `biplane drr`.

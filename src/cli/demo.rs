@@ -1,5 +1,6 @@
 //! `biplane demo`: writes a demo study (simulated arm phantom) to a folder.
 
+use crate::phantom::variant::Factor;
 use crate::phantom::{DemoOptions, DemoSize, Trial, write_demo};
 
 use anyhow::Context as _;
@@ -15,6 +16,15 @@ pub fn run(args: Demo) -> anyhow::Result<()> {
     if let Some(n) = args.frames {
         anyhow::ensure!(n > 0, "--frames must be at least 1");
         options = options.first_frames(n);
+    }
+    if let Some(name) = &args.only {
+        let factor = Factor::from_name(name).with_context(|| {
+            format!(
+                "--only {name}: not a factor group; use one of {}",
+                Factor::ALL.map(Factor::name).join(", ")
+            )
+        })?;
+        options = options.only(factor);
     }
     let mut last = -1.0f32;
     let s = write_demo(&args.out, &options, &mut |msg, fraction| {

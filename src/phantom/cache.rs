@@ -54,6 +54,9 @@ fn cache_name(options: &DemoOptions) -> String {
     if options.variant != 0 {
         name.push_str(&format!("-variant{}", options.variant));
     }
+    if let Some(factor) = options.only {
+        name.push_str(&format!("-only-{}", factor.name()));
+    }
     if options.frame_count() < options.size.frames(options.trial) {
         name.push_str(&format!("-frames{}", options.frame_count()));
     }
@@ -63,6 +66,7 @@ fn cache_name(options: &DemoOptions) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::phantom::variant::Factor;
     use crate::phantom::{DemoSize, Trial};
 
     #[test]
@@ -74,6 +78,7 @@ mod tests {
             cache_name(&base.first_frames(10)),
             cache_name(&base.variant(3).first_frames(10)),
             cache_name(&DemoOptions { seed: 2, ..base }),
+            cache_name(&base.variant(3).only(Factor::Noise)),
         ];
         assert_eq!(
             names[2],
@@ -83,7 +88,7 @@ mod tests {
         unique.push(cache_name(&base));
         unique.sort();
         unique.dedup();
-        assert_eq!(unique.len(), 5);
+        assert_eq!(unique.len(), 6);
         // Asking for more frames than the size has is the whole demo.
         assert_eq!(cache_name(&base.first_frames(1000)), cache_name(&base));
     }

@@ -24,7 +24,7 @@ use super::carm::{CArmView, biplane_views};
 use super::motion::{FRAME_RATE_HZ, Motion, Part, Trial, ap_time_s};
 use super::rng::Rng;
 use super::spectrum::Spectrum;
-use super::variant::Variant;
+use super::variant::{Factor, Variant};
 use super::voxelize::{
     CtNoise, DensityGrid, DistanceGrid, bone_density_grid, envelope_distance_grid, voxelize_ct,
 };
@@ -130,6 +130,8 @@ pub struct DemoOptions {
     pub variant: u32,
     /// Frame pairs to film: the size's ([`DemoSize::frames`]) when `None`, else at most this.
     pub frames: Option<usize>,
+    /// Vary only this factor group of the variant, the others nominal ([`Variant::only`]).
+    pub only: Option<Factor>,
 }
 
 impl DemoOptions {
@@ -141,6 +143,7 @@ impl DemoOptions {
             seed,
             variant: 0,
             frames: None,
+            only: None,
         }
     }
 
@@ -155,6 +158,21 @@ impl DemoOptions {
             frames: Some(frames),
             ..self
         }
+    }
+
+    /// The same demo with only `factor` of its variant varied.
+    pub fn only(self, factor: Factor) -> Self {
+        Self {
+            only: Some(factor),
+            ..self
+        }
+    }
+
+    /// The variant filmed: variant [`DemoOptions::variant`], restricted to
+    /// [`DemoOptions::only`] if set.
+    pub fn varied(&self) -> Variant {
+        let all = Variant::new(self.variant);
+        self.only.map_or(all.clone(), |f| all.only(f))
     }
 
     /// Frame pairs written.
@@ -232,7 +250,7 @@ pub fn write_demo(
     let DemoOptions {
         trial, size, seed, ..
     } = *options;
-    let variant = Variant::new(options.variant);
+    let variant = options.varied();
     check_demo_folder(out)?;
     let views =
         biplane_views(size.image_px(), &variant).map_err(|e| LoadError::geometry(out, e))?;

@@ -17,7 +17,7 @@ use super::rng::Rng;
 use crate::model::{Camera, GeometryError};
 
 /// The stream key (per variant number) of the variants' generator.
-const VARIANT_STREAM: u64 = 0x7661_7269_616e_74;
+const VARIANT_STREAM: u64 = 0x0076_6172_6961_6e74;
 
 /// One seeded variation of the demo: anatomy, geometry, calibration error and acquisition.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -223,6 +223,79 @@ impl Variant {
     pub fn is_nominal(&self) -> bool {
         *self == Self::nominal()
     }
+
+    /// This variant with only `factor` varied and every other factor nominal: one step of a
+    /// one-factor-at-a-time sweep. Its number stays, so its study is still variant N's.
+    pub fn only(&self, factor: Factor) -> Self {
+        let nominal = Self::nominal();
+        let mut out = Self {
+            number: self.number,
+            ..nominal.clone()
+        };
+        match factor {
+            Factor::Anatomy => out.anatomy = self.anatomy,
+            Factor::Geometry => out.geometry = self.geometry,
+            Factor::Calibration => out.calibration = self.calibration,
+            Factor::Timing => {
+                out.acquisition.lat_delay_s = self.acquisition.lat_delay_s;
+                out.acquisition.lat_delay_written_s = self.acquisition.lat_delay_written_s;
+            }
+            Factor::Noise => {
+                out.acquisition.quanta_scale = self.acquisition.quanta_scale;
+                out.acquisition.scatter_scale = self.acquisition.scatter_scale;
+            }
+            Factor::Pincushion => out.acquisition.pincushion_px = self.acquisition.pincushion_px,
+        }
+        out
+    }
+}
+
+/// One group of a variant's factors, for one-factor-at-a-time sweeps ([`Variant::only`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Factor {
+    /// Bone and soft-tissue proportions.
+    Anatomy,
+    /// The C-arm's geometry and image size.
+    Geometry,
+    /// The written cameras' calibration error.
+    Calibration,
+    /// The LAT delay and its written value.
+    Timing,
+    /// Quantum noise and scatter.
+    Noise,
+    /// Image-intensifier pincushion distortion.
+    Pincushion,
+}
+
+impl Factor {
+    /// Every factor group.
+    pub const ALL: [Factor; 6] = [
+        Factor::Anatomy,
+        Factor::Geometry,
+        Factor::Calibration,
+        Factor::Timing,
+        Factor::Noise,
+        Factor::Pincushion,
+    ];
+
+    /// Its name on the command line (`anatomy`, `geometry`, `calibration`, `timing`, `noise`,
+    /// `pincushion`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Factor::Anatomy => "anatomy",
+            Factor::Geometry => "geometry",
+            Factor::Calibration => "calibration",
+            Factor::Timing => "timing",
+            Factor::Noise => "noise",
+            Factor::Pincushion => "pincushion",
+        }
+    }
+
+    /// The factor called `name`, if any.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|f| f.name() == name)
+    }
 }
 
 impl CalibrationError {
@@ -272,6 +345,33 @@ mod tests {
         assert_eq!(Variant::new(7), Variant::new(7));
         assert_ne!(Variant::new(7), Variant::new(8));
         assert!(!Variant::new(1).is_nominal());
+    }
+
+    #[test]
+    fn one_factor_at_a_time_keeps_that_factor_and_nothing_else() {
+        let v = Variant::new(5);
+        for f in Factor::ALL {
+            assert_eq!(Factor::from_name(f.name()), Some(f));
+            let only = v.only(f);
+            assert_eq!(only.number, 5);
+            assert_eq!(only.anatomy == v.anatomy, f == Factor::Anatomy);
+            assert_eq!(only.geometry == v.geometry, f == Factor::Geometry);
+            assert_eq!(only.calibration == v.calibration, f == Factor::Calibration);
+            let q = only.acquisition;
+            assert_eq!(
+                q.lat_delay_s == v.acquisition.lat_delay_s,
+                f == Factor::Timing
+            );
+            assert_eq!(
+                q.quanta_scale == v.acquisition.quanta_scale,
+                f == Factor::Noise
+            );
+            let nominal = Variant::nominal();
+            assert_eq!(
+                q.pincushion_px == nominal.acquisition.pincushion_px,
+                f != Factor::Pincushion || v.acquisition.pincushion_px == 0.0
+            );
+        }
     }
 
     #[test]
