@@ -4,9 +4,11 @@
 //! ([`stats`]), the report as Markdown and JSON ([`report`]) and its wiring to a study's
 //! files ([`study`]); [`ct_axes`] the simpler accuracy in CT axes of `biplane validate`;
 //! [`capture`] and [`scan`] the single-frame registration benchmarks on a demo frame posed
-//! by its truth ([`truth_frame`]). Definitions:
+//! by its truth ([`truth_frame`]); [`accuracy`] tracking on the demo's variants against their
+//! truth (`biplane bench accuracy`). Definitions:
 //! `docs/VALIDATION.md`. Degrees and millimetres.
 
+pub mod accuracy;
 pub mod capture;
 pub mod ct_axes;
 pub mod errors;

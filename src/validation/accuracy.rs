@@ -1,0 +1,512 @@
+//! Tracking accuracy over the demo's variants, what `biplane bench accuracy` runs: for each
+//! trial and [`Variant`], the cached demo study (filmed only as far as the last frame asked
+//! for), the bones tracked together over the frames as `biplane track` does from a start
+//! 2 deg / 2 mm off the truth at the first frame (`--init perturb:2,2`), and the result
+//! judged against `truth.csv` by [`super::ct_axes::validate`] (the errors of `biplane
+//! validate`: per frame the rotation angle of `R_a^T R_b` and the distance between the bone
+//! centroids placed by each pose). Then per trial and bone, the median and the worst over the
+//! variants. Degrees and millimetres; the tracking time excludes the demo's generation.
+
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use serde::{Serialize, Serializer};
+
+use crate::drr::DrrRenderer;
+use crate::io::open::open_study;
+use crate::io::study_file::truth_path;
+use crate::phantom::cache::cached_demo;
+use crate::phantom::{DemoOptions, DemoSize, Trial, Variant};
+use crate::track::preprocess::PreprocessOptions;
+use crate::track::run::{Init, TrackArgs, run_track};
+use crate::track::tracker::median;
+use crate::track::{FrameStatus, RegistrationSettings, TrackError, TrackEvent};
+
+use super::ct_axes::validate;
+
+/// Rotation of the start pose away from the truth at the first frame (deg).
+pub const START_OFFSET_DEG: f64 = 2.0;
+/// Translation of the start pose away from the truth at the first frame (mm).
+pub const START_OFFSET_MM: f64 = 2.0;
+/// Seed of the demos' noise and motion profile (that of the standard demo).
+pub const DEMO_SEED: u64 = 1;
+
+/// What to measure.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AccuracyConfig {
+    /// The trials, each run on every variant.
+    #[serde(serialize_with = "trial_names")]
+    pub trials: Vec<Trial>,
+    /// The variant numbers (0 is the standard demo).
+    pub variants: Vec<u32>,
+    /// First and last frame tracked (inclusive); `None` for every frame of each trial at
+    /// `size`.
+    pub frames: Option<(usize, usize)>,
+    /// The demos' size.
+    #[serde(serialize_with = "size_name")]
+    pub size: DemoSize,
+    /// The bones, tracked together; bone `k` starts from a perturbation of seed `seed + k`.
+    pub bones: Vec<String>,
+    /// Seed of the start perturbations.
+    pub seed: u64,
+    /// A JSON object of registration settings replacing those fields of the defaults for
+    /// each study's image width; `None` for the defaults.
+    pub settings: Option<String>,
+    /// X-ray pre-processing.
+    pub preprocess: PreprocessOptions,
+}
+
+/// Serialises trials by their names.
+fn trial_names<S: Serializer>(trials: &[Trial], s: S) -> Result<S::Ok, S::Error> {
+    s.collect_seq(trials.iter().map(|t| t.name()))
+}
+
+/// Serialises a demo size by its name.
+fn size_name<S: Serializer>(size: &DemoSize, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(size.name())
+}
+
+/// A frame's error.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FrameError {
+    /// The frame.
+    pub frame: usize,
+    /// Its error (deg or mm).
+    pub error: f64,
+}
+
+/// The accuracy of one bone tracked on one variant of one trial.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AccuracyRow {
+    /// The trial's name.
+    pub trial: String,
+    /// The variant's number.
+    pub variant: u32,
+    /// The bone.
+    pub bone: String,
+    /// Frames compared with the truth.
+    pub frames: usize,
+    /// Mean rotation error (deg).
+    pub rotation_mae_deg: f64,
+    /// Mean translation error of the centroid (mm).
+    pub translation_mae_mm: f64,
+    /// The frame of the largest rotation error (deg).
+    pub worst_rotation: FrameError,
+    /// The frame of the largest translation error (mm).
+    pub worst_translation: FrameError,
+    /// Frames the tracker marked suspect.
+    pub suspect: usize,
+    /// Frames the tracker marked failed.
+    pub failed: usize,
+    /// Wall time of the tracking run (all its bones) over its bone-frames (s); the demo's
+    /// generation is not counted.
+    pub seconds_per_bone_frame: f64,
+    /// The variant's true factors.
+    pub factors: Variant,
+}
+
+/// The median and the worst of a quantity over the variants.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Spread {
+    /// Median over the variants (the upper one of an even count, as the tracker's).
+    pub median: f64,
+    /// Largest value.
+    pub worst: f64,
+    /// The variant that has it.
+    pub worst_variant: u32,
+}
+
+impl Spread {
+    /// The spread of `(variant, value)` pairs (the first variant of the largest value is
+    /// the worst); `None` when there are none.
+    pub fn of(values: &[(u32, f64)]) -> Option<Self> {
+        let (worst_variant, worst) = values
+            .iter()
+            .copied()
+            .reduce(|w, v| if v.1 > w.1 { v } else { w })?;
+        Some(Self {
+            median: median(values.iter().map(|v| v.1).collect()),
+            worst,
+            worst_variant,
+        })
+    }
+}
+
+/// One trial and bone over the variants.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AccuracySummary {
+    /// The trial's name.
+    pub trial: String,
+    /// The bone.
+    pub bone: String,
+    /// Variants run.
+    pub variants: usize,
+    /// Rotation MAE (deg) over the variants.
+    pub rotation_mae_deg: Spread,
+    /// Translation MAE (mm) over the variants.
+    pub translation_mae_mm: Spread,
+    /// Suspect frames, all variants together.
+    pub suspect: usize,
+    /// Failed frames, all variants together.
+    pub failed: usize,
+}
+
+/// The whole benchmark.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AccuracyReport {
+    /// What was asked for.
+    pub options: AccuracyConfig,
+    /// The renderer.
+    pub renderer: String,
+    /// Per trial, variant and bone, in that order.
+    pub rows: Vec<AccuracyRow>,
+    /// Per trial and bone.
+    pub summary: Vec<AccuracySummary>,
+    /// Whether the run was cancelled (the rows hold the variants finished before).
+    pub cancelled: bool,
+}
+
+/// What [`run_accuracy`] reports as it goes.
+#[derive(Debug, Clone, Copy)]
+pub enum AccuracyProgress<'a> {
+    /// A variant's demo is being read from the cache or generated.
+    Demo {
+        /// The trial.
+        trial: Trial,
+        /// The variant.
+        variant: u32,
+        /// What the generator is doing.
+        message: &'a str,
+        /// Its progress in [0, 1].
+        fraction: f32,
+    },
+    /// An event of a variant's tracking run.
+    Track {
+        /// The trial.
+        trial: Trial,
+        /// The variant.
+        variant: u32,
+        /// The event.
+        event: &'a TrackEvent,
+    },
+    /// A variant is done.
+    Done {
+        /// Variants done so far, of `total`.
+        done: usize,
+        /// Variants (over all trials).
+        total: usize,
+        /// Its rows.
+        rows: &'a [AccuracyRow],
+    },
+}
+
+/// The first and last frame `config` tracks of `trial`, or an error when they lie outside
+/// the demo at `config.size`.
+fn frame_range(config: &AccuracyConfig, trial: Trial) -> Result<(usize, usize), TrackError> {
+    let count = config.size.frames(trial);
+    let (from, to) = config.frames.unwrap_or((0, count.saturating_sub(1)));
+    if from > to || to >= count {
+        return Err(TrackError::Setup(format!(
+            "frames {from}..{to} asked for: the {} demo of {} has frames 0..{}",
+            config.size.name(),
+            trial.name(),
+            count.saturating_sub(1)
+        )));
+    }
+    Ok((from, to))
+}
+
+/// The registration settings of `config` for the study at `study`.
+fn settings_for(config: &AccuracyConfig, study: &Path) -> Result<RegistrationSettings, TrackError> {
+    let width = open_study(study)?
+        .views
+        .first()
+        .map_or(1024, |v| v.camera.width);
+    let defaults = RegistrationSettings::for_image_width(width);
+    match &config.settings {
+        None => Ok(defaults),
+        Some(json) => RegistrationSettings::from_json_over(json, &defaults)
+            .map_err(|e| TrackError::Setup(format!("registration settings: {e}"))),
+    }
+}
+
+/// Runs the benchmark of `config` on `renderer`; `cancel` stops it (the rows of the variants
+/// finished are kept), `progress` hears what it does.
+pub fn run_accuracy(
+    config: &AccuracyConfig,
+    renderer: &dyn DrrRenderer,
+    cancel: &AtomicBool,
+    progress: &mut dyn FnMut(&AccuracyProgress),
+) -> Result<AccuracyReport, TrackError> {
+    if config.trials.is_empty() || config.variants.is_empty() || config.bones.is_empty() {
+        return Err(TrackError::Setup(
+            "give at least one trial, one variant and one bone".into(),
+        ));
+    }
+    let ranges = config
+        .trials
+        .iter()
+        .map(|&t| frame_range(config, t))
+        .collect::<Result<Vec<_>, _>>()?;
+    let total = config.trials.len() * config.variants.len();
+    let (mut rows, mut done) = (Vec::new(), 0);
+    let mut cancelled = false;
+    'trials: for (&trial, &(from, to)) in config.trials.iter().zip(&ranges) {
+        for &variant in &config.variants {
+            if cancel.load(Ordering::Relaxed) {
+                cancelled = true;
+                break 'trials;
+            }
+            let options = DemoOptions::new(trial, config.size, DEMO_SEED)
+                .variant(variant)
+                .first_frames(to + 1);
+            let study = cached_demo(&options, &mut |message, fraction| {
+                progress(&AccuracyProgress::Demo {
+                    trial,
+                    variant,
+                    message,
+                    fraction,
+                })
+            })?;
+            let Some(new) = run_variant(
+                config, trial, variant, &study, from, to, renderer, cancel, progress,
+            )?
+            else {
+                cancelled = true;
+                break 'trials;
+            };
+            done += 1;
+            progress(&AccuracyProgress::Done {
+                done,
+                total,
+                rows: &new,
+            });
+            rows.extend(new);
+        }
+    }
+    let summary = summarise(&rows);
+    Ok(AccuracyReport {
+        options: config.clone(),
+        renderer: renderer.description(),
+        rows,
+        summary,
+        cancelled,
+    })
+}
+
+/// Tracks the bones of `config` over `from..=to` of the study at `study` (variant `variant`
+/// of `trial`) and compares them with its truth: one row per bone, `None` when cancelled.
+#[allow(clippy::too_many_arguments)]
+fn run_variant(
+    config: &AccuracyConfig,
+    trial: Trial,
+    variant: u32,
+    study: &Path,
+    from: usize,
+    to: usize,
+    renderer: &dyn DrrRenderer,
+    cancel: &AtomicBool,
+    progress: &mut dyn FnMut(&AccuracyProgress),
+) -> Result<Option<Vec<AccuracyRow>>, TrackError> {
+    let dir = tempfile::tempdir()
+        .map_err(|e| TrackError::Setup(format!("cannot make a temporary folder: {e}")))?;
+    let args = TrackArgs {
+        study: study.to_path_buf(),
+        bones: config.bones.clone(),
+        from,
+        to: Some(to),
+        init: Init::Perturb {
+            deg: START_OFFSET_DEG,
+            mm: START_OFFSET_MM,
+            around: None,
+        },
+        seed: config.seed,
+        out: dir.path().join("poses.csv"),
+        resume: false,
+        force: false,
+        preprocess: config.preprocess,
+    };
+    let settings = settings_for(config, study)?;
+    // Suspect and failed frames per bone, in the order of `config.bones`.
+    let mut statuses = vec![(0, 0); config.bones.len()];
+    let summary = run_track(
+        &args,
+        &settings,
+        renderer,
+        cancel,
+        &mut |event| {
+            if let TrackEvent::FrameDone { bone, result } = event
+                && let Some(k) = config.bones.iter().position(|b| b == bone)
+            {
+                statuses[k].0 += usize::from(result.status == FrameStatus::Suspect);
+                statuses[k].1 += usize::from(result.status == FrameStatus::Failed);
+            }
+            progress(&AccuracyProgress::Track {
+                trial,
+                variant,
+                event,
+            });
+        },
+        &mut |_| {},
+    )?;
+    if summary.cancelled {
+        return Ok(None);
+    }
+    let report = validate(&args.out, &truth_path(study), Some(study))?;
+    let factors = Variant::new(variant);
+    let mut rows = Vec::new();
+    for (bone, &(suspect, failed)) in config.bones.iter().zip(&statuses) {
+        let a = report.bones.get(bone).ok_or_else(|| {
+            TrackError::Setup(format!(
+                "{} has no truth of {bone}",
+                truth_path(study).display()
+            ))
+        })?;
+        let frame_error = |(error, frame)| FrameError { frame, error };
+        rows.push(AccuracyRow {
+            trial: trial.name().into(),
+            variant,
+            bone: bone.clone(),
+            frames: a.frames,
+            rotation_mae_deg: a.rotation_mae_deg,
+            translation_mae_mm: a.translation_mae_mm,
+            worst_rotation: frame_error(a.worst_rotation),
+            worst_translation: frame_error(a.worst_translation),
+            suspect,
+            failed,
+            seconds_per_bone_frame: summary.seconds_per_bone_frame,
+            factors: factors.clone(),
+        });
+    }
+    Ok(Some(rows))
+}
+
+/// Per trial and bone (in the order they first appear in `rows`), the spread over the
+/// variants and the status counts.
+pub fn summarise(rows: &[AccuracyRow]) -> Vec<AccuracySummary> {
+    let mut keys: Vec<(&str, &str)> = Vec::new();
+    for r in rows {
+        if !keys.contains(&(&r.trial, &r.bone)) {
+            keys.push((&r.trial, &r.bone));
+        }
+    }
+    keys.into_iter()
+        .filter_map(|(trial, bone)| {
+            let of: Vec<&AccuracyRow> = rows
+                .iter()
+                .filter(|r| r.trial == trial && r.bone == bone)
+                .collect();
+            let spread = |f: fn(&AccuracyRow) -> f64| {
+                Spread::of(&of.iter().map(|r| (r.variant, f(r))).collect::<Vec<_>>())
+            };
+            Some(AccuracySummary {
+                trial: trial.into(),
+                bone: bone.into(),
+                variants: of.len(),
+                rotation_mae_deg: spread(|r| r.rotation_mae_deg)?,
+                translation_mae_mm: spread(|r| r.translation_mae_mm)?,
+                suspect: of.iter().map(|r| r.suspect).sum(),
+                failed: of.iter().map(|r| r.failed).sum(),
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(trial: &str, variant: u32, bone: &str, deg: f64, mm: f64) -> AccuracyRow {
+        let worst = FrameError {
+            frame: 0,
+            error: 0.0,
+        };
+        AccuracyRow {
+            trial: trial.into(),
+            variant,
+            bone: bone.into(),
+            frames: 3,
+            rotation_mae_deg: deg,
+            translation_mae_mm: mm,
+            worst_rotation: worst,
+            worst_translation: worst,
+            suspect: 1,
+            failed: usize::from(variant == 2),
+            seconds_per_bone_frame: 0.5,
+            factors: Variant::new(variant),
+        }
+    }
+
+    #[test]
+    fn spread_is_the_upper_median_and_the_first_largest_value() {
+        let s = Spread::of(&[(1, 0.3), (2, 0.9), (3, 0.1), (4, 0.9)]).unwrap();
+        assert_eq!((s.median, s.worst, s.worst_variant), (0.9, 0.9, 2));
+        let odd = Spread::of(&[(1, 0.3), (2, 0.9), (3, 0.1)]).unwrap();
+        assert_eq!((odd.median, odd.worst_variant), (0.3, 2));
+        let one = Spread::of(&[(7, 0.25)]).unwrap();
+        assert_eq!((one.median, one.worst, one.worst_variant), (0.25, 0.25, 7));
+        assert_eq!(Spread::of(&[]), None);
+    }
+
+    #[test]
+    fn summary_groups_rows_by_trial_and_bone_in_order() {
+        let rows = [
+            row("phantom-rotation", 1, "radius", 0.2, 0.1),
+            row("phantom-rotation", 1, "ulna", 0.4, 0.3),
+            row("phantom-rotation", 2, "radius", 0.6, 0.2),
+            row("phantom-rotation", 2, "ulna", 0.1, 0.5),
+            row("phantom-rotation", 3, "radius", 0.3, 0.7),
+            row("plri-dislocation", 1, "radius", 1.0, 2.0),
+        ];
+        let s = summarise(&rows);
+        let keys: Vec<(&str, &str, usize)> = s
+            .iter()
+            .map(|s| (s.trial.as_str(), s.bone.as_str(), s.variants))
+            .collect();
+        assert_eq!(
+            keys,
+            [
+                ("phantom-rotation", "radius", 3),
+                ("phantom-rotation", "ulna", 2),
+                ("plri-dislocation", "radius", 1)
+            ]
+        );
+        let radius = &s[0];
+        assert_eq!(radius.rotation_mae_deg.median, 0.3);
+        assert_eq!(
+            (
+                radius.rotation_mae_deg.worst,
+                radius.rotation_mae_deg.worst_variant
+            ),
+            (0.6, 2)
+        );
+        assert_eq!(radius.translation_mae_mm.worst_variant, 3);
+        assert_eq!((radius.suspect, radius.failed), (3, 1));
+    }
+
+    #[test]
+    fn frames_outside_the_demo_are_refused_with_its_range() {
+        let config = AccuracyConfig {
+            trials: vec![Trial::PhantomRotation],
+            variants: vec![0],
+            frames: Some((0, 25)),
+            size: DemoSize::Small,
+            bones: vec!["radius".into()],
+            seed: 1,
+            settings: None,
+            preprocess: PreprocessOptions::default(),
+        };
+        let e = frame_range(&config, Trial::PhantomRotation).unwrap_err();
+        assert!(e.to_string().contains("frames 0..24"), "{e}");
+        let all = AccuracyConfig {
+            frames: None,
+            ..config.clone()
+        };
+        assert_eq!(frame_range(&all, Trial::PlriDislocation).unwrap(), (0, 24));
+        let backwards = AccuracyConfig {
+            frames: Some((5, 2)),
+            ..config
+        };
+        assert!(frame_range(&backwards, Trial::PhantomRotation).is_err());
+    }
+}
