@@ -65,6 +65,13 @@ pub enum BenchCommand {
     /// The cost of one demo frame along each degree of freedom through the truth: the rise
     /// one step away per view and the fitted minimum (how well each DOF is seen).
     Scan(Scan),
+    /// Tracking accuracy over the demo's variants: each variant's demo (cached; generated
+    /// once) tracked from a start 2 deg / 2 mm off the truth at the first frame (as `track
+    /// --init perturb:2,2`) with the default tracking settings, and judged against its truth
+    /// as `validate` does; per variant and bone the MAEs, the worst frames, the suspect and
+    /// failed frames and the time per bone-frame, then per trial and bone the median and the
+    /// worst over the variants.
+    Accuracy(BenchAccuracy),
 }
 
 /// What the single-frame demo benchmarks (`bench capture`, `bench scan`) share.
@@ -477,6 +484,39 @@ pub struct Scan {
     /// as a tracked frame starts from a prediction off by its error.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub start_turn: f64,
+}
+
+/// The arguments of `biplane bench accuracy`.
+#[derive(Debug, clap::Args)]
+pub struct BenchAccuracy {
+    /// Variants: an inclusive range A..B, a comma-separated list, or both (e.g. 1..10,
+    /// 0,3,5 or 0,4..6); 0 is the standard demo (see docs/DEMO_VARIANTS.md).
+    #[arg(long, default_value = "1..10")]
+    pub variants: String,
+    /// phantom-rotation, plri-dislocation, or all (both, each on every variant).
+    #[arg(long, default_value = "all")]
+    pub trial: String,
+    /// Frames tracked, an inclusive range A..B (the start pose is perturbed at A; the demo
+    /// is filmed only up to B). Default: every frame of the trial at --size.
+    #[arg(long)]
+    pub frames: Option<String>,
+    /// small (256 px, the first 25 frames) or full (1024 px, the whole trial).
+    #[arg(long, default_value = "full")]
+    pub size: String,
+    /// Bones, comma-separated, tracked together as `track --bones` does.
+    #[arg(long, default_value = "radius,ulna")]
+    pub bones: String,
+    /// Seed of the start perturbations (bone k of --bones draws from seed + k); the demos
+    /// themselves are seed 1's.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// How registration runs (the same for every variant).
+    #[command(flatten)]
+    pub engine: EngineArgs,
+    /// Print JSON: the rows (each with its variant's true factors), the summary and the
+    /// options used.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `X,Y,Z` voxel size (mm, each positive).

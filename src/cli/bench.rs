@@ -7,7 +7,7 @@ use crate::drr::bench::BenchResult;
 use crate::track::drr_bench::bench_drr;
 
 use super::args::{BenchCommand, BenchDrr};
-use super::{capture, print_json, scan};
+use super::{accuracy, capture, print_json, scan};
 use crate::phantom::cache::cached_demo;
 use crate::phantom::{DemoOptions, DemoSize, Trial};
 
@@ -47,6 +47,7 @@ pub fn run(what: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Drr(args) => run_drr(args),
         BenchCommand::Capture(args) => capture::run(args),
         BenchCommand::Scan(args) => scan::run(args),
+        BenchCommand::Accuracy(args) => accuracy::run(args),
     }
 }
 

@@ -2,6 +2,7 @@
 //! its `run`: the arguments turned into a library call, the result printed as text or JSON
 //! (`--json`). `main.rs` parses the arguments and calls these.
 
+pub mod accuracy;
 pub mod app;
 pub mod args;
 pub mod bench;

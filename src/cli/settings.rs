@@ -69,7 +69,7 @@ fn registration_settings(
 }
 
 /// The pre-processing options from a JSON file, or the defaults.
-fn preprocess_options(file: Option<&Path>) -> anyhow::Result<PreprocessOptions> {
+pub(super) fn preprocess_options(file: Option<&Path>) -> anyhow::Result<PreprocessOptions> {
     let Some(f) = file else {
         return Ok(PreprocessOptions::default());
     };
@@ -84,7 +84,7 @@ fn preprocess_options(file: Option<&Path>) -> anyhow::Result<PreprocessOptions> 
 
 /// `T` parsed by `parse` from `f`: the JSON object itself when the argument is one, else the
 /// file it names; errors name the argument and say it is not valid `what`.
-fn read_json<T>(
+pub(super) fn read_json<T>(
     f: &Path,
     what: &str,
     parse: impl FnOnce(&str) -> serde_json::Result<T>,
