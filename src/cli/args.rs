@@ -67,10 +67,13 @@ pub enum BenchCommand {
     Scan(Scan),
     /// Tracking accuracy over the demo's variants: each variant's demo (cached; generated
     /// once) tracked from a start 2 deg / 2 mm off the truth at the first frame (as `track
-    /// --init perturb:2,2`) with the default tracking settings, and judged against its truth
-    /// as `validate` does; per variant and bone the MAEs, the worst frames, the suspect and
-    /// failed frames and the time per bone-frame, then per trial and bone the median and the
-    /// worst over the variants.
+    /// --init perturb:2,2`) with the default tracking settings (or --settings), and judged
+    /// against its truth with the errors of `validate` (per frame the rotation angle of
+    /// R_a^T R_b in deg and the distance between the bone centroids in mm): per variant and
+    /// bone their MAEs over the frames, the frame of the largest of each, the frames the
+    /// tracker marked suspect and failed, and the tracking wall time per bone-frame (demo
+    /// generation excluded); then per trial and bone the median (the upper one of an even
+    /// count) and the worst of the MAEs over the variants.
     Accuracy(BenchAccuracy),
 }
 
