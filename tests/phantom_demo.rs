@@ -328,10 +328,10 @@ fn full_size_demo_and_screenshots() {
         )
         .expect("demo");
         println!(
-            "{} full: {} frames of {} px, CT {:?}: {:.1} s",
+            "{} full: {} frames of {}, CT {:?}: {:.1} s",
             trial.name(),
             summary.frames,
-            summary.image_px,
+            summary.image_size_text(),
             summary.ct_dims,
             summary.seconds
         );

@@ -25,10 +25,10 @@ pub fn run(args: Demo) -> anyhow::Result<()> {
         }
     })?;
     println!(
-        "{} ({} frames of {} px, {:.1} s)",
+        "{} ({} frames of {}, {:.1} s)",
         s.study_file.display(),
         s.frames,
-        s.image_px,
+        s.image_size_text(),
         s.seconds
     );
     Ok(())

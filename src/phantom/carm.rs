@@ -3,11 +3,24 @@
 //! 1100 and 1200 mm, each with a circular image-intensifier field, an anode heel direction and
 //! a little of the misalignment a real installation has (tilts of about a degree, principal
 //! points a few pixels off centre). Cameras are OpenCV pinholes (see [`Camera`]).
+//!
+//! A [`Variant`]'s geometry changes the angle between the beams (the LAT view turned about
+//! the lab's x axis, along which the forearm lies, so that both views still look through the
+//! isocentre), each view's source-to-isocentre and source-to-detector distances, field of
+//! view, image width and aspect, principal point, and the image intensifier's pincushion
+//! distortion (rendered by [`super::xray_sim`], never written to the pinhole cameras).
 
 use glam::{DMat3, DVec2, DVec3};
 
 use super::variant::Variant;
 use crate::model::{Camera, GeometryError};
+
+/// Least distance (mm) between the isocentre and the detector: the arm and its soft tissue
+/// must fit between them. A variant's source-to-isocentre distance is clamped to leave it.
+const MIN_ISOCENTRE_TO_DETECTOR_MM: f64 = 250.0;
+
+/// Image width (px) the principal point offsets and the pincushion are given for.
+const REFERENCE_WIDTH_PX: f64 = 1024.0;
 
 /// One view of the C-arm.
 #[derive(Debug, Clone)]
@@ -18,38 +31,66 @@ pub struct CArmView {
     pub camera: Camera,
     /// Exposure delay of this view after the AP exposure of the same frame (s).
     pub time_offset_s: f64,
-    /// Centre of the circular field of view (px).
+    /// Centre of the circular field of view (px): the image centre.
     pub fov_centre: DVec2,
     /// Radius of the circular field of view (px).
     pub fov_radius_px: f64,
     /// Unit image direction along which the anode heel effect lowers the intensity.
     pub heel_direction: DVec2,
-    /// Detector pixel size (mm) at the image plane.
+    /// Detector pixel size (mm) at the image plane (pixels are square).
     pub pixel_mm: f64,
+    /// Pincushion distortion left uncorrected: the outward displacement (px of this image) of
+    /// what is seen half the image width from [`CArmView::fov_centre`]; 0 for none. See
+    /// [`CArmView::undistorted`].
+    pub pincushion_px: f64,
+}
+
+impl CArmView {
+    /// The pinhole position of what the image intensifier shows at pixel position `px`.
+    /// Pincushion distortion moves every point radially outward from the field's centre `c`
+    /// by `pincushion_px * (r / (width / 2))^3`, `r` the distance from `c` at which it is
+    /// seen; so the point seen at `px` is that far closer to `c`. Without distortion `px`
+    /// itself.
+    pub fn undistorted(&self, px: DVec2) -> DVec2 {
+        if self.pincushion_px == 0.0 {
+            return px;
+        }
+        let half_width = 0.5 * f64::from(self.camera.width);
+        let d = px - self.fov_centre;
+        let r = d.length() / half_width;
+        px - d * (self.pincushion_px * r * r / half_width)
+    }
 }
 
 /// Geometry of one view before it becomes a camera.
 struct ViewSpec {
     name: &'static str,
+    /// Detector width (mm).
     fov_mm: f64,
     source_to_detector_mm: f64,
     source_to_isocentre_mm: f64,
+    /// Image height over width.
+    aspect: f64,
     /// Nominal lab -> camera rotation (rows: image u, image v, beam direction).
     nominal: DMat3,
     /// Small installation tilt: axis (lab) and angle (degrees) about the isocentre.
     tilt: (DVec3, f64),
-    /// Principal point offset from the image centre, in pixels of a 1024 px image.
+    /// Principal point offset from the image centre, in pixels of a 1024 px wide image.
     principal_offset_px: DVec2,
+    /// Further principal point offset as a fraction of the image width and height.
+    principal_offset: DVec2,
     heel_direction: DVec2,
 }
 
-fn specs(_variant: &Variant) -> [ViewSpec; 2] {
+/// The standard views.
+fn nominal_specs() -> [ViewSpec; 2] {
     [
         ViewSpec {
             name: "AP",
             fov_mm: 378.0,
             source_to_detector_mm: 1100.0,
             source_to_isocentre_mm: 760.0,
+            aspect: 1.0,
             // Beam down (-z); u along +x, v along -y.
             nominal: DMat3::from_cols(
                 DVec3::new(1.0, 0.0, 0.0),
@@ -59,6 +100,7 @@ fn specs(_variant: &Variant) -> [ViewSpec; 2] {
             .transpose(),
             tilt: (DVec3::new(0.3, 1.0, 0.0), 1.2),
             principal_offset_px: DVec2::new(2.5, -3.0),
+            principal_offset: DVec2::ZERO,
             heel_direction: DVec2::Y,
         },
         ViewSpec {
@@ -66,6 +108,7 @@ fn specs(_variant: &Variant) -> [ViewSpec; 2] {
             fov_mm: 292.0,
             source_to_detector_mm: 1200.0,
             source_to_isocentre_mm: 840.0,
+            aspect: 1.0,
             // Beam along +y; u along +x, v along -z.
             nominal: DMat3::from_cols(
                 DVec3::new(1.0, 0.0, 0.0),
@@ -75,29 +118,76 @@ fn specs(_variant: &Variant) -> [ViewSpec; 2] {
             .transpose(),
             tilt: (DVec3::new(0.0, 0.4, 1.0), -0.9),
             principal_offset_px: DVec2::new(-1.8, 2.2),
+            principal_offset: DVec2::ZERO,
             heel_direction: DVec2::X,
         },
     ]
 }
 
-/// The two views (AP, LAT) of `variant` for images `size_px` pixels wide; the field of view
-/// in mm does not depend on the size, so a small image has larger pixels. The LAT view
-/// exposes `variant`'s true LAT delay after the AP one.
+/// The views of `variant`: the standard ones with its distances, fields, aspects and
+/// principal point offsets, and the LAT beam turned about the lab's x axis to
+/// [`GeometryVariation::view_angle_deg`] from the AP beam (before the installation tilts).
+/// The source-to-isocentre distance is clamped to leave [`MIN_ISOCENTRE_TO_DETECTOR_MM`].
+///
+/// [`GeometryVariation::view_angle_deg`]: super::variant::GeometryVariation::view_angle_deg
+fn specs(variant: &Variant) -> [ViewSpec; 2] {
+    let g = &variant.geometry;
+    let mut specs = nominal_specs();
+    for (i, s) in specs.iter_mut().enumerate() {
+        s.fov_mm *= g.field_scale[i];
+        s.source_to_detector_mm *= g.source_to_detector_scale[i];
+        s.source_to_isocentre_mm = (s.source_to_isocentre_mm * g.source_to_isocentre_scale[i])
+            .min(s.source_to_detector_mm - MIN_ISOCENTRE_TO_DETECTOR_MM);
+        s.aspect = g.aspect[i];
+        s.principal_offset = g.principal_offset[i];
+    }
+    // The standard 90 degrees leaves the LAT rotation as it is, bit for bit.
+    if g.view_angle_deg != 90.0 {
+        // Turning the LAT beam (+y) by phi about +x gives (0, cos phi, sin phi), at
+        // acos(-sin phi) = 90 + phi degrees from the AP beam (-z).
+        let turn = DMat3::from_axis_angle(DVec3::X, (g.view_angle_deg - 90.0).to_radians());
+        specs[1].nominal *= turn.transpose();
+    }
+    specs
+}
+
+/// The two views (AP, LAT) of `variant` for images `size_px` pixels wide before the
+/// variant's image scale (see [`CArmView`]); the field of view in mm does not depend on the
+/// size, so a small image has larger pixels. Pixels are square: a view's height is its
+/// width times its aspect, rounded. The LAT view exposes `variant`'s true LAT delay after
+/// the AP one.
 pub fn biplane_views(size_px: u32, variant: &Variant) -> Result<[CArmView; 2], GeometryError> {
+    let width = image_width(size_px, variant);
+    let pincushion = variant.acquisition.pincushion_px;
     let [ap, lat] = specs(variant);
     Ok([
-        view(&ap, size_px, 0.0)?,
-        view(&lat, size_px, variant.acquisition.lat_delay_s)?,
+        view(&ap, width, pincushion, 0.0)?,
+        view(&lat, width, pincushion, variant.acquisition.lat_delay_s)?,
     ])
 }
 
-/// The view `s` at `size_px`, exposing `time_offset_s` after the AP view.
-fn view(s: &ViewSpec, size_px: u32, time_offset_s: f64) -> Result<CArmView, GeometryError> {
-    let n = f64::from(size_px);
+/// The width (px) of both views' images at `size_px` under `variant`'s image scale.
+fn image_width(size_px: u32, variant: &Variant) -> u32 {
+    (f64::from(size_px) * variant.geometry.image_scale)
+        .round()
+        .max(1.0) as u32
+}
+
+/// The view `s` at `width_px` with `pincushion_px` (px of a 1024 px wide image), exposing
+/// `time_offset_s` after the AP view.
+fn view(
+    s: &ViewSpec,
+    width_px: u32,
+    pincushion_px: f64,
+    time_offset_s: f64,
+) -> Result<CArmView, GeometryError> {
+    let n = f64::from(width_px);
+    let height_px = (n * s.aspect).round().max(1.0) as u32;
+    let size = DVec2::new(n, f64::from(height_px));
     let pixel_mm = s.fov_mm / n;
     let f = s.source_to_detector_mm / pixel_mm;
-    let centre = DVec2::splat((n - 1.0) / 2.0);
-    let pp = centre + s.principal_offset_px * (n / 1024.0);
+    let centre = (size - 1.0) / 2.0;
+    let pp = centre + s.principal_offset_px * (n / REFERENCE_WIDTH_PX) + s.principal_offset * size;
     let k = DMat3::from_cols(
         DVec3::new(f, 0.0, 0.0),
         DVec3::new(0.0, f, 0.0),
@@ -108,15 +198,16 @@ fn view(s: &ViewSpec, size_px: u32, time_offset_s: f64) -> Result<CArmView, Geom
     // The source sits on the (tilted) beam axis through the isocentre, the lab origin.
     let beam = r.row(2);
     let source = -beam * s.source_to_isocentre_mm;
-    let camera = Camera::new(k, r, -(r * source), size_px, size_px)?;
+    let camera = Camera::new(k, r, -(r * source), width_px, height_px)?;
     Ok(CArmView {
         name: s.name,
         camera,
         time_offset_s,
         fov_centre: centre,
-        fov_radius_px: 0.485 * n,
+        fov_radius_px: 0.485 * size.min_element(),
         heel_direction: s.heel_direction,
         pixel_mm,
+        pincushion_px: pincushion_px * (n / REFERENCE_WIDTH_PX),
     })
 }
 
@@ -146,5 +237,68 @@ mod tests {
             assert!((ap.camera.center() - DVec3::new(0.0, 0.0, 760.0)).length() < 20.0);
             assert!((lat.camera.center() - DVec3::new(0.0, -840.0, 0.0)).length() < 20.0);
         }
+    }
+
+    #[test]
+    fn variant_views_are_at_their_angle_with_room_for_the_arm_and_see_the_isocentre() {
+        for n in 1..=20 {
+            let variant = Variant::new(n);
+            let g = variant.geometry;
+            let [ap, lat] = biplane_views(256, &variant).unwrap();
+            let angle = ap
+                .camera
+                .axis()
+                .angle_between(lat.camera.axis())
+                .to_degrees();
+            // Within the installation tilts (1.2 and 0.9 degrees).
+            assert!(
+                (angle - g.view_angle_deg).abs() < 2.1,
+                "{n}: {angle} vs {g:?}"
+            );
+            let width = (256.0 * g.image_scale).round() as u32;
+            for (i, v) in [&ap, &lat].into_iter().enumerate() {
+                let cam = &v.camera;
+                assert_eq!(cam.width, width, "{n}");
+                let height = (f64::from(width) * g.aspect[i]).round() as u32;
+                assert_eq!(cam.height, height, "{n}");
+                let pincushion = variant.acquisition.pincushion_px * f64::from(width) / 1024.0;
+                assert_eq!(v.pincushion_px, pincushion, "{n}");
+                let px = cam.project(DVec3::ZERO).unwrap();
+                assert!(cam.contains(px), "{n} {}: isocentre at {px}", v.name);
+                let sid = cam.center().length();
+                let sdd = cam.focal_px().x * v.pixel_mm;
+                assert!(
+                    sdd - sid >= MIN_ISOCENTRE_TO_DETECTOR_MM - 1e-9,
+                    "{n}: {sid} {sdd}"
+                );
+                let field = f64::from(width) * v.pixel_mm;
+                let nominal = [378.0, 292.0][i] * g.field_scale[i];
+                assert!((field - nominal).abs() < 1e-9, "{n}: {field}");
+                assert!(v.fov_radius_px <= 0.5 * f64::from(width.min(height)));
+                let centre = (DVec2::new(f64::from(width), f64::from(height)) - 1.0) / 2.0;
+                assert_eq!(v.fov_centre, centre);
+                let offset = cam.principal_point() - centre;
+                let expected =
+                    g.principal_offset[i] * DVec2::new(f64::from(width), f64::from(height));
+                assert!((offset - expected).length() < 4.0 * f64::from(width) / 1024.0);
+            }
+        }
+    }
+
+    #[test]
+    fn pincushion_pulls_what_is_seen_towards_the_centre_by_the_cube_law() {
+        let [mut ap, _] = biplane_views(512, &Variant::nominal()).unwrap();
+        let edge = ap.fov_centre + DVec2::new(256.0, 0.0);
+        assert_eq!(ap.undistorted(edge), edge);
+        ap.pincushion_px = 3.0;
+        let seen = ap.undistorted(edge);
+        assert!(
+            (seen - (edge - DVec2::new(3.0, 0.0))).length() < 1e-12,
+            "{seen}"
+        );
+        let quarter = ap.fov_centre + DVec2::new(0.0, -128.0);
+        let seen = ap.undistorted(quarter);
+        assert!((seen - (quarter + DVec2::new(0.0, 3.0 / 8.0))).length() < 1e-12);
+        assert_eq!(ap.undistorted(ap.fov_centre), ap.fov_centre);
     }
 }

@@ -82,7 +82,8 @@ impl DemoSize {
         }
     }
 
-    /// Image width and height (px).
+    /// Image width and height (px) of the standard demo; a [`Variant`] scales the width and
+    /// sets each view's aspect (see [`biplane_views`]).
     pub fn image_px(self) -> u32 {
         match self {
             Self::Small => 256,
@@ -173,12 +174,23 @@ pub struct DemoSummary {
     pub files: Vec<PathBuf>,
     /// Frame pairs.
     pub frames: usize,
-    /// Image width and height (px).
-    pub image_px: u32,
+    /// Each view's image width and height (px), AP then LAT.
+    pub image_px: [(u32, u32); 2],
     /// CT grid size (voxels).
     pub ct_dims: [usize; 3],
     /// Wall time (s).
     pub seconds: f64,
+}
+
+impl DemoSummary {
+    /// The image size in words: `256 px` when both views' images are that square, else each
+    /// view's width x height (`320 x 240 px (AP), 320 x 280 px (LAT)`).
+    pub fn image_size_text(&self) -> String {
+        match self.image_px {
+            [(w, h), other] if w == h && other == (w, h) => format!("{w} px"),
+            [(aw, ah), (lw, lh)] => format!("{aw} x {ah} px (AP), {lw} x {lh} px (LAT)"),
+        }
+    }
 }
 
 /// Everything the simulator films, built once per study.
@@ -236,6 +248,7 @@ pub fn write_demo(
     check_demo_folder(out)?;
     let views =
         biplane_views(size.image_px(), &variant).map_err(|e| LoadError::geometry(out, e))?;
+    let views_px = views.each_ref().map(|v| (v.camera.width, v.camera.height));
     let mut files = vec![mark_demo_folder(out)?];
     for v in &views {
         prepare_image_folder(&out.join(folder(v)))?;
@@ -272,8 +285,8 @@ pub fn write_demo(
         envelope: envelope_distance_grid(&phantom, ENVELOPE_GRID_MM),
         motion: Motion::new(trial, &phantom, seed),
         phantom,
+        detector: Detector::for_width(views[0].camera.width).varied(&variant.acquisition),
         views,
-        detector: Detector::for_size(size.image_px()).varied(&variant.acquisition),
         spectrum: Spectrum::fluoroscopy(),
     };
 
@@ -351,7 +364,7 @@ pub fn write_demo(
         study_file,
         files,
         frames,
-        image_px: size.image_px(),
+        image_px: views_px,
         ct_dims,
         seconds: start.elapsed().as_secs_f64(),
     })

@@ -58,11 +58,12 @@ pub struct Detector {
 }
 
 impl Detector {
-    /// Parameters for square images of `size_px` pixels over the same field: the quanta per
-    /// pixel grow with the pixel area, the blur is about 0.25 mm at the detector (at least
+    /// Parameters for images `width_px` pixels wide over the same field (pixels are square,
+    /// so the width alone sets a pixel's share of the field, whatever the height): the quanta
+    /// per pixel grow with the pixel area, the blur is about 0.25 mm at the detector (at least
     /// 0.6 px, which also hides the aliasing of one ray per pixel in small images).
-    pub fn for_size(size_px: u32) -> Self {
-        let scale = 1024.0 / f64::from(size_px);
+    pub fn for_width(width_px: u32) -> Self {
+        let scale = 1024.0 / f64::from(width_px);
         Self {
             supersample: 1,
             bead_supersample: 4,
@@ -212,6 +213,7 @@ fn bead_chord(ray: &Ray, c: DVec3) -> f64 {
 /// The scene with its poses inverted and the camera's back-projection computed once per
 /// exposure.
 struct Prepared<'a> {
+    view: &'a CArmView,
     envelope: (&'a DistanceGrid, Pose),
     bones: Vec<(&'a DensityGrid, Pose)>,
     beads: &'a [DVec3],
@@ -222,9 +224,10 @@ struct Prepared<'a> {
 }
 
 impl<'a> Prepared<'a> {
-    fn new(scene: &'a Scene<'a>, view: &CArmView) -> Self {
+    fn new(scene: &'a Scene<'a>, view: &'a CArmView) -> Self {
         let cam = &view.camera;
         Self {
+            view,
             envelope: (scene.envelope.0, scene.envelope.1.inverse()),
             bones: scene.bones.iter().map(|(g, p)| (*g, p.inverse())).collect(),
             beads: &scene.beads_lab,
@@ -234,10 +237,13 @@ impl<'a> Prepared<'a> {
         }
     }
 
-    /// The ray from the source through pixel position `px` (same as [`Camera::ray`]).
+    /// The ray from the source that the image intensifier shows at pixel position `px`: the
+    /// pinhole ray ([`Camera::ray`]) through its undistorted position
+    /// ([`CArmView::undistorted`]), so pincushion distortion moves bones and beads alike.
     ///
     /// [`Camera::ray`]: crate::model::Camera::ray
     fn ray(&self, px: DVec2) -> Ray {
+        let px = self.view.undistorted(px);
         Ray {
             origin: self.source,
             direction: (self.back_project * px.extend(1.0)).normalize(),
@@ -388,4 +394,84 @@ fn blurred_downsampled(image: &[f32], w: usize, h: usize, sigma_px: f64) -> Vec<
             top * (1.0 - fy) + bottom * fy
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::carm::biplane_views;
+    use super::super::variant::Variant;
+    use super::super::voxelize::Grid;
+    use super::*;
+
+    /// The centroid (px) of what is clearly darker (by 100) than the median within `r` px of
+    /// `near` in `image`, weighted by how much darker: a bead on smooth tissue.
+    fn dark_centroid(image: &[u16], w: usize, near: DVec2, r: f64) -> DVec2 {
+        let window: Vec<(DVec2, f64)> = (0..image.len())
+            .map(|n| {
+                (
+                    DVec2::new((n % w) as f64, (n / w) as f64),
+                    f64::from(image[n]),
+                )
+            })
+            .filter(|(p, _)| (*p - near).length() <= r)
+            .collect();
+        let mut values: Vec<f64> = window.iter().map(|(_, dn)| *dn).collect();
+        values.sort_by(f64::total_cmp);
+        let background = values[values.len() / 2] - 100.0;
+        let (mut sum, mut weight) = (DVec2::ZERO, 0.0);
+        for (p, dn) in window {
+            let dark = (background - dn).max(0.0);
+            sum += p * dark;
+            weight += dark;
+        }
+        sum / weight
+    }
+
+    #[test]
+    fn pincushion_moves_a_bead_radially_outward_by_the_modelled_amount() {
+        let [mut ap, _] = biplane_views(256, &Variant::nominal()).unwrap();
+        // A bead in a block of soft tissue, seen about 0.8 of the half width off centre.
+        let bead = DVec3::new(100.0, 0.0, 0.0);
+        let tissue = DistanceGrid {
+            grid: Grid::covering(bead - 10.0, bead + 10.0, DVec3::splat(2.0)),
+            data: vec![-10.0; 11 * 11 * 11],
+        };
+        let scene = Scene {
+            envelope: (&tissue, Pose::IDENTITY),
+            bones: Vec::new(),
+            beads_lab: vec![bead],
+        };
+        let det = Detector {
+            quanta_per_pixel: 1e12,
+            ..Detector::for_width(256)
+        };
+        let spectrum = Spectrum::fluoroscopy();
+        let pinhole = ap.camera.project(bead).unwrap();
+        let seen = |view: &CArmView| {
+            let image = render(view, &scene, &det, &spectrum, 1);
+            dark_centroid(&image, 256, pinhole, 6.0)
+        };
+        let straight = seen(&ap);
+        assert!(
+            (straight - pinhole).length() < 0.2,
+            "{straight} vs {pinhole}"
+        );
+        ap.pincushion_px = 8.0;
+        let distorted = seen(&ap);
+        // Where the model shows the pinhole point: r_seen - P (r_seen / half width)^3 = r.
+        let (radial, half_width) = (pinhole - ap.fov_centre, 128.0);
+        let mut r_seen = radial.length();
+        for _ in 0..20 {
+            r_seen = radial.length() + 8.0 * (r_seen / half_width).powi(3);
+        }
+        let expected = r_seen - radial.length();
+        assert!(expected > 3.0, "{expected}");
+        let shift = distorted - straight;
+        let outward = shift.dot(radial.normalize());
+        assert!(
+            (outward - expected).abs() < 0.15 * expected,
+            "{shift} vs {expected}"
+        );
+        assert!(shift.perp_dot(radial.normalize()).abs() < 0.2, "{shift}");
+    }
 }
