@@ -10,7 +10,7 @@
 //! view, image width and aspect, principal point, and the image intensifier's pincushion
 //! distortion (rendered by [`super::xray_sim`], never written to the pinhole cameras).
 
-use glam::{DMat3, DVec2, DVec3};
+use glam::{DMat3, DQuat, DVec2, DVec3};
 
 use super::variant::Variant;
 use crate::model::{Camera, GeometryError};
@@ -187,17 +187,28 @@ fn view(
     let pixel_mm = s.fov_mm / n;
     let f = s.source_to_detector_mm / pixel_mm;
     let centre = (size - 1.0) / 2.0;
-    let pp = centre + s.principal_offset_px * (n / REFERENCE_WIDTH_PX) + s.principal_offset * size;
+    // The isocentre (where the joint is placed) projects near the field's centre; a variant's
+    // principal point offset moves the detector's foot point away from it, not the joint.
+    let aim = centre + s.principal_offset_px * (n / REFERENCE_WIDTH_PX);
+    let pp = aim + s.principal_offset * size;
     let k = DMat3::from_cols(
         DVec3::new(f, 0.0, 0.0),
         DVec3::new(0.0, f, 0.0),
         DVec3::new(pp.x, pp.y, 1.0),
     );
     let q = DMat3::from_axis_angle(s.tilt.0.normalize(), s.tilt.1.to_radians());
-    let r = s.nominal * q.transpose();
-    // The source sits on the (tilted) beam axis through the isocentre, the lab origin.
-    let beam = r.row(2);
+    let nominal = s.nominal * q.transpose();
+    // The source sits on the (tilted) beam axis through the isocentre, the lab origin ...
+    let beam = nominal.row(2);
     let source = -beam * s.source_to_isocentre_mm;
+    // ... and, with the principal point off the aim, the camera turns about the source so
+    // that the isocentre's ray meets the detector at the aim.
+    let r = if s.principal_offset == DVec2::ZERO {
+        nominal
+    } else {
+        let to_aim = DVec3::new((aim.x - pp.x) / f, (aim.y - pp.y) / f, 1.0).normalize();
+        DMat3::from_quat(DQuat::from_rotation_arc(DVec3::Z, to_aim)) * nominal
+    };
     let camera = Camera::new(k, r, -(r * source), width_px, height_px)?;
     Ok(CArmView {
         name: s.name,
@@ -245,10 +256,11 @@ mod tests {
             let variant = Variant::new(n);
             let g = variant.geometry;
             let [ap, lat] = biplane_views(256, &variant).unwrap();
+            // The beams through the isocentre (the principal axes turn with the offsets).
             let angle = ap
                 .camera
-                .axis()
-                .angle_between(lat.camera.axis())
+                .center()
+                .angle_between(lat.camera.center())
                 .to_degrees();
             // Within the installation tilts (1.2 and 0.9 degrees).
             assert!(
@@ -263,8 +275,15 @@ mod tests {
                 assert_eq!(cam.height, height, "{n}");
                 let pincushion = variant.acquisition.pincushion_px * f64::from(width) / 1024.0;
                 assert_eq!(v.pincushion_px, pincushion, "{n}");
+                // The joint at the isocentre is seen at the field's centre, give or take the
+                // installation's few pixels, wherever the principal point is.
                 let px = cam.project(DVec3::ZERO).unwrap();
-                assert!(cam.contains(px), "{n} {}: isocentre at {px}", v.name);
+                let off = (px - v.fov_centre).length();
+                assert!(
+                    off < 4.0 * f64::from(width) / 1024.0,
+                    "{n} {}: isocentre at {px}",
+                    v.name
+                );
                 let sid = cam.center().length();
                 let sdd = cam.focal_px().x * v.pixel_mm;
                 assert!(

@@ -157,7 +157,11 @@ impl Variant {
         };
         let mut per_view = |lo: f64, hi: f64| [rng.range(lo, hi), rng.range(lo, hi)];
         let source_to_detector_scale = per_view(0.8, 1.2);
-        let source_to_isocentre_scale = per_view(0.8, 1.2);
+        // A lab sets the source distance so that the joint fills the field about as in the
+        // standard demo: the magnification changes by at most -13 % / +15 %.
+        let magnification = per_view(0.87, 1.15);
+        let source_to_isocentre_scale =
+            [0, 1].map(|i| (source_to_detector_scale[i] / magnification[i]).clamp(0.8, 1.2));
         let field_scale = per_view(0.85, 1.15);
         let square = rng.uniform() < 0.5;
         let aspect = if square {
