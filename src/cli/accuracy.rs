@@ -2,6 +2,7 @@
 //! ([`crate::validation::accuracy`]), a progress line per variant on stderr and the table (or
 //! JSON) on stdout.
 
+use super::demo::parse_factor;
 use std::fmt::Write as _;
 use std::sync::atomic::AtomicBool;
 
@@ -195,6 +196,7 @@ pub fn run(args: BenchAccuracy) -> anyhow::Result<()> {
     let config = AccuracyConfig {
         trials: parse_trials(&args.trial)?,
         variants,
+        only: args.only.as_deref().map(parse_factor).transpose()?,
         frames,
         size,
         bones: parse_bones(&args.bones),

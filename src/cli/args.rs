@@ -500,6 +500,11 @@ pub struct BenchAccuracy {
     /// 0,3,5 or 0,4..6); 0 is the standard demo (see docs/DEMO_VARIANTS.md).
     #[arg(long, default_value = "1..10")]
     pub variants: String,
+    /// Vary only one factor group of each variant, the others nominal (one step of a
+    /// one-factor-at-a-time sweep): anatomy, geometry, calibration, timing, noise or
+    /// pincushion.
+    #[arg(long)]
+    pub only: Option<String>,
     /// phantom-rotation, plri-dislocation, or all (both, each on every variant).
     #[arg(long, default_value = "all")]
     pub trial: String,

@@ -18,13 +18,7 @@ pub fn run(args: Demo) -> anyhow::Result<()> {
         options = options.first_frames(n);
     }
     if let Some(name) = &args.only {
-        let factor = Factor::from_name(name).with_context(|| {
-            format!(
-                "--only {name}: not a factor group; use one of {}",
-                Factor::ALL.map(Factor::name).join(", ")
-            )
-        })?;
-        options = options.only(factor);
+        options = options.only(parse_factor(name)?);
     }
     let mut last = -1.0f32;
     let s = write_demo(&args.out, &options, &mut |msg, fraction| {
@@ -42,4 +36,14 @@ pub fn run(args: Demo) -> anyhow::Result<()> {
         s.seconds
     );
     Ok(())
+}
+
+/// The factor group `--only NAME` names, or an error listing the names.
+pub fn parse_factor(name: &str) -> anyhow::Result<Factor> {
+    Factor::from_name(name).with_context(|| {
+        format!(
+            "--only {name}: not a factor group; use one of {}",
+            Factor::ALL.map(Factor::name).join(", ")
+        )
+    })
 }

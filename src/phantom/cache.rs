@@ -6,8 +6,18 @@ use super::demo::mark_demo_folder;
 use super::{DemoOptions, write_demo};
 use crate::error::LoadError;
 
-/// The file written last into a cached demo folder: its presence means the folder is complete.
+/// The file written last into a cached demo folder: its presence, holding
+/// [`complete_text`], means the folder is complete and made by this generator.
 const COMPLETE_MARKER: &str = ".complete";
+
+/// The version of what [`write_demo`] writes: raise it whenever a demo's files change, so
+/// that caches made by an older build are filmed again instead of served.
+const GENERATOR_VERSION: u32 = 2;
+
+/// What [`COMPLETE_MARKER`] holds.
+fn complete_text() -> String {
+    format!("complete, generator {GENERATOR_VERSION}\n")
+}
 
 /// The folder that caches generated demo studies: `$BIPLANE_CACHE_DIR`, else
 /// `$XDG_CACHE_HOME/biplane`, else `~/.cache/biplane`, else the system temp folder.
@@ -32,13 +42,15 @@ pub fn cached_demo(
 ) -> Result<PathBuf, LoadError> {
     let dir = cache_dir().join(cache_name(options));
     let study = dir.join("study.json");
-    if dir.join(COMPLETE_MARKER).is_file() && study.is_file() {
+    let marker = dir.join(COMPLETE_MARKER);
+    let current = std::fs::read_to_string(&marker).is_ok_and(|text| text == complete_text());
+    if current && study.is_file() {
         return Ok(study);
     }
     // The folder is the cache's own: what an interrupted generation left there is replaced.
     mark_demo_folder(&dir)?;
     let summary = write_demo(&dir, options, progress)?;
-    crate::io::atomic::write_atomic(&dir.join(COMPLETE_MARKER), b"complete\n")?;
+    crate::io::atomic::write_atomic(&marker, complete_text().as_bytes())?;
     Ok(summary.study_file)
 }
 

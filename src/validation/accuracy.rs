@@ -16,6 +16,7 @@ use crate::drr::DrrRenderer;
 use crate::io::open::open_study;
 use crate::io::study_file::truth_path;
 use crate::phantom::cache::cached_demo;
+use crate::phantom::variant::Factor;
 use crate::phantom::{DemoOptions, DemoSize, Trial, Variant};
 use crate::track::preprocess::PreprocessOptions;
 use crate::track::run::{Init, TrackArgs, run_track};
@@ -39,6 +40,9 @@ pub struct AccuracyConfig {
     pub trials: Vec<Trial>,
     /// The variant numbers (0 is the standard demo).
     pub variants: Vec<u32>,
+    /// Vary only this factor group of each variant, the others nominal (one step of a
+    /// one-factor-at-a-time sweep); `None` varies them all.
+    pub only: Option<Factor>,
     /// First and last frame tracked (inclusive); `None` for every frame of each trial at
     /// `size`.
     pub frames: Option<(usize, usize)>,
@@ -257,9 +261,12 @@ pub fn run_accuracy(
                 cancelled = true;
                 break 'trials;
             }
-            let options = DemoOptions::new(trial, config.size, DEMO_SEED)
+            let mut options = DemoOptions::new(trial, config.size, DEMO_SEED)
                 .variant(variant)
                 .first_frames(to + 1);
+            if let Some(factor) = config.only {
+                options = options.only(factor);
+            }
             let study = cached_demo(&options, &mut |message, fraction| {
                 progress(&AccuracyProgress::Demo {
                     trial,
@@ -268,8 +275,9 @@ pub fn run_accuracy(
                     fraction,
                 })
             })?;
+            let factors = options.varied();
             let Some(new) = run_variant(
-                config, trial, variant, &study, from, to, renderer, cancel, progress,
+                config, trial, &factors, &study, from, to, renderer, cancel, progress,
             )?
             else {
                 cancelled = true;
@@ -294,13 +302,14 @@ pub fn run_accuracy(
     })
 }
 
-/// Tracks the bones of `config` over `from..=to` of the study at `study` (variant `variant`
-/// of `trial`) and compares them with its truth: one row per bone, `None` when cancelled.
+/// Tracks the bones of `config` over `from..=to` of the study at `study` (the variant
+/// `factors` of `trial`) and compares them with its truth: one row per bone, `None` when
+/// cancelled.
 #[allow(clippy::too_many_arguments)]
 fn run_variant(
     config: &AccuracyConfig,
     trial: Trial,
-    variant: u32,
+    factors: &Variant,
     study: &Path,
     from: usize,
     to: usize,
@@ -343,7 +352,7 @@ fn run_variant(
             }
             progress(&AccuracyProgress::Track {
                 trial,
-                variant,
+                variant: factors.number,
                 event,
             });
         },
@@ -353,7 +362,6 @@ fn run_variant(
         return Ok(None);
     }
     let report = validate(&args.out, &truth_path(study), Some(study))?;
-    let factors = Variant::new(variant);
     let mut rows = Vec::new();
     for (bone, &(suspect, failed)) in config.bones.iter().zip(&statuses) {
         let a = report.bones.get(bone).ok_or_else(|| {
@@ -365,7 +373,7 @@ fn run_variant(
         let frame_error = |(error, frame)| FrameError { frame, error };
         rows.push(AccuracyRow {
             trial: trial.name().into(),
-            variant,
+            variant: factors.number,
             bone: bone.clone(),
             frames: a.frames,
             rotation_mae_deg: a.rotation_mae_deg,
@@ -489,6 +497,7 @@ mod tests {
         let config = AccuracyConfig {
             trials: vec![Trial::PhantomRotation],
             variants: vec![0],
+            only: None,
             frames: Some((0, 25)),
             size: DemoSize::Small,
             bones: vec!["radius".into()],
