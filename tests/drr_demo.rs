@@ -178,13 +178,13 @@ fn tracking_removes_the_demo_beads_from_models_and_frames() {
 fn the_cost_scan_finds_the_long_axis_turn_the_weakest_and_the_translations_unbiased() {
     use biplane::track::RegistrationSettings;
     use biplane::validation::scan::{ScanConfig, run_scan};
-    use biplane::validation::truth_frame::DemoFrame;
+    use biplane::validation::truth_frame::{DemoFrame, OtherBones};
     let (_dir, summary) = small_demo(Trial::PhantomRotation);
     let config = ScanConfig {
         demo: DemoFrame {
             bone: "radius".into(),
             frame: 0,
-            others: true,
+            others: OtherBones::Truth,
             preprocess: PreprocessOptions::default(),
         },
         step: 2.0,
@@ -249,13 +249,13 @@ fn the_capture_bench_counts_the_trials_it_missed_and_names_their_seeds() {
     use biplane::cli::capture::format_capture;
     use biplane::track::RegistrationSettings;
     use biplane::validation::capture::{CAPTURE_TOLERANCE, CaptureConfig, run_capture};
-    use biplane::validation::truth_frame::DemoFrame;
+    use biplane::validation::truth_frame::{DemoFrame, OtherBones};
     let (_dir, summary) = small_demo(Trial::PhantomRotation);
     let config = CaptureConfig {
         demo: DemoFrame {
             bone: "ulna".into(),
             frame: 3,
-            others: true,
+            others: OtherBones::Truth,
             preprocess: PreprocessOptions::default(),
         },
         sizes: vec![3.0],
@@ -285,4 +285,64 @@ fn the_capture_bench_counts_the_trials_it_missed_and_names_their_seeds() {
         );
     }
     assert!(row.median_deg < CAPTURE_TOLERANCE && row.median_mm < CAPTURE_TOLERANCE);
+}
+
+#[test]
+fn other_bones_registered_where_the_miscalibrated_cameras_see_them_explain_the_frame_better() {
+    use biplane::track::RegistrationSettings;
+    use biplane::validation::truth_frame::{DemoFrame, OtherBones, TruthFrame};
+    // Variant 2 writes cameras off by its calibration error: the truth is not where they see
+    // the bones, so the other bones at the truth leave a mismatch that registered ones do not.
+    let dir = tempfile::tempdir().unwrap();
+    let options = DemoOptions {
+        variant: 2,
+        frames: Some(2),
+        ..DemoOptions::new(Trial::PhantomRotation, DemoSize::Small, 1)
+    };
+    let summary = write_demo(dir.path(), &options, &mut |_, _| {}).unwrap();
+    let settings = RegistrationSettings::for_image_width(256);
+    let renderer = CpuRenderer::new();
+    let cost_at_truth = |others: OtherBones| {
+        let demo = DemoFrame {
+            bone: "radius".into(),
+            frame: 0,
+            others,
+            preprocess: PreprocessOptions::default(),
+        };
+        let setup = TruthFrame::load(&summary.study_file, &demo, &settings, &renderer).unwrap();
+        let placed = setup.others();
+        assert_eq!(placed.len(), 2);
+        assert!(
+            placed.iter().all(|v| v.len() == 2),
+            "humerus and ulna in each view"
+        );
+        let views = setup.views(&placed);
+        let params = PoseParameters::new(setup.truth, setup.pivot_ct);
+        let mut objective = Objective::new(
+            setup.model(),
+            &renderer,
+            &views,
+            params,
+            0,
+            settings.similarity,
+            settings.roi_margin_px,
+        )
+        .unwrap();
+        let centroids: Vec<_> = placed[0]
+            .iter()
+            .map(|(m, p)| p.apply(m.centroid_ct()))
+            .collect();
+        (objective.costs(&[vec![0.0; 6]]).unwrap()[0], centroids)
+    };
+    let (truth_cost, at_truth) = cost_at_truth(OtherBones::Truth);
+    let (registered_cost, registered) = cost_at_truth(OtherBones::Registered);
+    println!(
+        "radius cost at its truth: others at the truth {truth_cost:.4}, registered {registered_cost:.4}"
+    );
+    assert!(registered_cost < truth_cost);
+    // The registered poses moved (the calibration error), but not far.
+    for (a, b) in at_truth.iter().zip(&registered) {
+        let shift = a.distance(*b);
+        assert!(shift > 1e-3 && shift < 10.0, "{shift} mm");
+    }
 }

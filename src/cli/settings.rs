@@ -12,7 +12,7 @@ use crate::io::open::open_study;
 use crate::track::RegistrationSettings;
 use crate::track::preprocess::PreprocessOptions;
 use crate::track::run::study_settings_problem;
-use crate::validation::truth_frame::DemoFrame;
+use crate::validation::truth_frame::{DemoFrame, OtherBones};
 
 impl EngineArgs {
     /// The renderer, registration settings (defaults from `study`) and pre-processing
@@ -40,7 +40,11 @@ impl DemoFrameArgs {
         let demo = DemoFrame {
             bone: self.bone.clone(),
             frame: self.frame,
-            others: self.others,
+            others: if self.others {
+                OtherBones::Truth
+            } else {
+                OtherBones::Left
+            },
             preprocess,
         };
         Ok((renderer, settings, demo))

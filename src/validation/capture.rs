@@ -5,8 +5,9 @@
 //! when it ends within 0.5 deg and 0.5 mm of the truth. What it takes from the truth, where a
 //! tracker has only its own estimates: the LAT view's delay of the bone (its motion over one
 //! frame from the neighbouring truth, [`super::truth_frame`]; a tracker predicts it from its
-//! own tracked poses) and, when modelled, the other bones' poses and delays (a tracker models
-//! them at its results for them, with their errors); otherwise they are left out of the DRRs.
+//! own tracked poses) and, when modelled, the other bones' poses and delays (at the truth, or
+//! each registered alone from it, [`super::truth_frame::OtherBones`]; a tracker models them at
+//! its results for them, with their errors); otherwise they are left out of the DRRs.
 //! So the figure measures the optimiser's reach and the cost function, not the lag model nor
 //! the errors of the other bones.
 

@@ -1,8 +1,9 @@
 //! One frame of a demo study set up for single-frame experiments (`bench capture`,
 //! `bench scan`): the study, the bone's model, its true pose from `truth.csv`, the
 //! pre-processed views (beads removed as tracking removes them), each view's lag, and
-//! optionally the study's other bones at their true poses and delays (where tracking models
-//! them at its own results for them).
+//! optionally the study's other bones ([`OtherBones`]): at their true poses and delays, or
+//! where the study's cameras see them (each registered alone from its truth first), as
+//! tracking models them at its own results for them.
 //!
 //! The LAT view of a moving demo trial sees the bone 40 ms after the AP view. A tracker knows
 //! that motion from the neighbouring frames; here it is taken from the truth of the next frame
@@ -23,8 +24,28 @@ use crate::track::preprocess::{PreprocessOptions, Preprocessed};
 use crate::track::run::pose_from;
 use crate::track::tracker::load_frame;
 use crate::track::{
-    ExposureLag, RegistrationSettings, TrackContext, TrackError, ViewFrame, bone_models,
+    ExposureLag, RegistrationSettings, TrackContext, TrackError, ViewFrame, bone_models, register,
 };
+
+/// Where a single-frame experiment puts the study's other bones in the DRRs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum OtherBones {
+    /// Left out: the bone alone in the DRRs.
+    #[default]
+    Left,
+    /// At their true poses and delays. Where the study's calibration is off (a demo
+    /// variant's calibration error), that is not where its cameras see them, and a bone
+    /// scored beside them is pulled by their mismatch: on the full demo, seed 3, variant 2,
+    /// frame 0, the humerus's registration from its truth ends 1.4 deg / 3.2 mm away, the
+    /// radius's cost at its truth is 1.355 with the others at the truth against 0.905 with
+    /// them registered, and its registrations from the truth end 1.10 deg off (median of
+    /// three starts) against 0.50 alone and 0.29 with the others registered.
+    Truth,
+    /// Each registered alone from its truth first (the given settings), then placed at the
+    /// pose found with its true delay: where the cameras see it, as tracking models it at its
+    /// own result.
+    Registered,
+}
 
 /// Which demo frame a single-frame experiment runs on, and how it is modelled.
 #[derive(Debug, Clone, PartialEq)]
@@ -33,9 +54,8 @@ pub struct DemoFrame {
     pub bone: String,
     /// Frame.
     pub frame: usize,
-    /// Model the study's other bones in every view at their true poses and delays (from the
-    /// truth; tracking models them at its own results for them).
-    pub others: bool,
+    /// The study's other bones in every view, and where.
+    pub others: OtherBones,
     /// X-ray pre-processing (and bead removal from the CT with it).
     pub preprocess: PreprocessOptions,
 }
@@ -61,9 +81,10 @@ pub struct TruthFrame {
 
 impl TruthFrame {
     /// Loads `demo`'s frame of its bone of the demo study at `study_path` with `truth.csv`
-    /// beside it, pre-processed for `settings`' pyramid levels; with `demo.others`, the
-    /// study's other bones that the truth poses are modelled in every view; `demo.preprocess`
-    /// as tracking takes it (its `inpaint_beads` applies to the CT too).
+    /// beside it, pre-processed for `settings`' pyramid levels; unless `demo.others` leaves
+    /// them out, the study's other bones that the truth poses are modelled in every view
+    /// (registered with `settings` for [`OtherBones::Registered`]); `demo.preprocess` as
+    /// tracking takes it (its `inpaint_beads` applies to the CT too).
     pub fn load(
         study_path: &Path,
         demo: &DemoFrame,
@@ -75,7 +96,7 @@ impl TruthFrame {
         let truth_file = truth_path(study_path);
         let table = read_pose_csv(&truth_file)?;
         let mut names = vec![bone.to_string()];
-        if demo.others {
+        if demo.others != OtherBones::Left {
             names.extend(
                 study
                     .bones
@@ -86,18 +107,35 @@ impl TruthFrame {
         }
         let models = bone_models(&study, &names, &preprocess.bone_model_options())?;
         let (truth, velocity) = truth_and_velocity(&table, &truth_file, bone, frame)?;
-        let mut other_poses = vec![Vec::new(); study.views.len()];
-        for name in &names[1..] {
-            let (pose, step) = truth_and_velocity(&table, &truth_file, name, frame)?;
-            let lags = exposure_lags(&study, &step, pose.apply(models[name].centroid_ct()));
-            for (seen, lag) in other_poses.iter_mut().zip(lags) {
-                seen.push((name.clone(), lag.then_after(&pose)));
-            }
-        }
         let images = {
             let ctx = TrackContext::new(&study, &models, renderer, settings, preprocess);
             load_frame(&ctx, frame)?
         };
+        let mut other_poses = vec![Vec::new(); study.views.len()];
+        for name in &names[1..] {
+            let model = &models[name];
+            let (true_pose, step) = truth_and_velocity(&table, &truth_file, name, frame)?;
+            let lags = exposure_lags(&study, &step, true_pose.apply(model.centroid_ct()));
+            let pose = match demo.others {
+                OtherBones::Registered => {
+                    let views = views_of(&study, &images, &lags, &[]);
+                    register(
+                        model,
+                        renderer,
+                        &views,
+                        true_pose,
+                        settings,
+                        None,
+                        &mut |_| {},
+                    )?
+                    .pose
+                }
+                OtherBones::Left | OtherBones::Truth => true_pose,
+            };
+            for (seen, lag) in other_poses.iter_mut().zip(lags) {
+                seen.push((name.clone(), lag.then_after(&pose)));
+            }
+        }
         let pivot_ct = models[bone].centroid_ct();
         Ok(Self {
             study,
@@ -130,20 +168,31 @@ impl TruthFrame {
     /// [`TruthFrame::others`]; an empty slice models none).
     pub fn views<'a>(&'a self, others: &'a [Vec<(&'a BoneModel, Pose)>]) -> Vec<ViewFrame<'a>> {
         let lags = exposure_lags(&self.study, &self.velocity, self.truth.apply(self.pivot_ct));
-        self.study
-            .views
-            .iter()
-            .zip(&self.images)
-            .zip(lags)
-            .enumerate()
-            .map(|(i, ((v, image), lag))| ViewFrame {
-                camera: &v.camera,
-                image,
-                lag: ExposureLag::Fixed(lag),
-                others: others.get(i).map_or(&[], Vec::as_slice),
-            })
-            .collect()
+        views_of(&self.study, &self.images, &lags, others)
     }
+}
+
+/// `study`'s views of one frame (`images`), each with its lag (`lags`, per view) and its
+/// other bones (`others`, per view; missing views model none).
+fn views_of<'a>(
+    study: &'a Study,
+    images: &'a [Preprocessed],
+    lags: &[Pose],
+    others: &'a [Vec<(&'a BoneModel, Pose)>],
+) -> Vec<ViewFrame<'a>> {
+    study
+        .views
+        .iter()
+        .zip(images)
+        .zip(lags)
+        .enumerate()
+        .map(|(i, ((v, image), lag))| ViewFrame {
+            camera: &v.camera,
+            image,
+            lag: ExposureLag::Fixed(*lag),
+            others: others.get(i).map_or(&[], Vec::as_slice),
+        })
+        .collect()
 }
 
 /// The true pose of `bone` at `frame` and its motion over one frame period, from the next
