@@ -88,17 +88,28 @@ pub struct DemoFrameArgs {
     /// Frame.
     #[arg(long, default_value_t = 0)]
     pub frame: usize,
-    /// Model the study's other bones in every view at their true poses and true LAT delays
-    /// (taken from the truth; tracking models them at its own results for them, errors
-    /// included). Default: the bone alone in the DRRs.
-    #[arg(long)]
-    pub others: bool,
+    /// Model the study's other bones in every view: `--others` (or `--others truth`) at
+    /// their true poses and true LAT delays (taken from the truth; tracking models them at
+    /// its own results for them, errors included); `--others registered` where each one's own
+    /// registration from its truth puts it (where a miscalibrated study's cameras see it).
+    /// Default: the bone alone in the DRRs.
+    #[arg(long, value_enum, num_args = 0..=1, default_missing_value = "truth")]
+    pub others: Option<OthersAt>,
     /// How registration runs.
     #[command(flatten)]
     pub engine: EngineArgs,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+/// Where `--others` puts the other bones.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OthersAt {
+    /// At their true poses.
+    Truth,
+    /// Where their own registrations from the truth put them.
+    Registered,
 }
 
 /// How registration runs, shared by `register`, `track` and the demo benchmarks.

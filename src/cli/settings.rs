@@ -6,7 +6,7 @@ use std::path::Path;
 
 use anyhow::Context as _;
 
-use super::args::{DemoFrameArgs, EngineArgs};
+use super::args::{DemoFrameArgs, EngineArgs, OthersAt};
 use crate::drr::{DrrRenderer, create_renderer};
 use crate::io::open::open_study;
 use crate::track::RegistrationSettings;
@@ -40,10 +40,10 @@ impl DemoFrameArgs {
         let demo = DemoFrame {
             bone: self.bone.clone(),
             frame: self.frame,
-            others: if self.others {
-                OtherBones::Truth
-            } else {
-                OtherBones::Left
+            others: match self.others {
+                None => OtherBones::Left,
+                Some(OthersAt::Truth) => OtherBones::Truth,
+                Some(OthersAt::Registered) => OtherBones::Registered,
             },
             preprocess,
         };
