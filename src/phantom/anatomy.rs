@@ -7,7 +7,7 @@
 use glam::DVec3;
 
 use super::sdf::Shape;
-use super::shapes;
+use super::shapes::{self, Proportions};
 use super::variant::{AnatomyVariation, Variant};
 
 /// CT number of the cortical bone material (HU at the CT's effective energy).
@@ -149,6 +149,8 @@ pub struct Phantom {
     /// Where the A-frame origin lies in the CT frame (mm): `x_CT = x_A + a_to_ct`. The CT is
     /// not centred on the elbow, as a real scan would not be.
     pub a_to_ct: DVec3,
+    /// The proportions it was built with (the standard ones for [`Phantom::new`]).
+    pub proportions: Proportions,
 }
 
 /// Landmarks (A frame, mm) near which the beads are glued, four per forearm bone and not on
@@ -170,39 +172,45 @@ impl Phantom {
         Self::varied(&Variant::nominal().anatomy)
     }
 
-    /// The phantom with `variation`'s proportions (nominal: [`Phantom::new`]).
+    /// The phantom with `variation`'s proportions ([`Proportions`]; nominal: [`Phantom::new`]).
     pub fn varied(variation: &AnatomyVariation) -> Self {
-        let _ = variation;
+        let m = Proportions::new(variation);
+        let cortex = |proximal, distal, end_mm, mid_mm| Cortex {
+            proximal: m.point(proximal),
+            distal: m.point(distal),
+            end_mm: m.cortex(end_mm),
+            mid_mm: m.cortex(mid_mm),
+        };
         let bones = [
             BoneSpec::new(
                 BoneId::Humerus,
-                shapes::humerus(),
-                Cortex {
-                    proximal: DVec3::new(0.0, 1.0, 125.0),
-                    distal: DVec3::new(0.0, 0.0, -10.0),
-                    end_mm: 1.2,
-                    mid_mm: 3.2,
-                },
+                shapes::humerus(&m),
+                cortex(
+                    DVec3::new(0.0, 1.0, 125.0),
+                    DVec3::new(0.0, 0.0, -10.0),
+                    1.2,
+                    3.2,
+                ),
             ),
             BoneSpec::new(
                 BoneId::Radius,
-                shapes::radius(),
-                Cortex {
-                    proximal: shapes::RADIAL_HEAD_CENTRE,
-                    distal: DVec3::new(-20.0, 0.0, -250.0),
-                    end_mm: 1.0,
-                    mid_mm: 2.6,
-                },
+                shapes::radius(&m),
+                cortex(
+                    shapes::RADIAL_HEAD_CENTRE,
+                    DVec3::new(-20.0, 0.0, -250.0),
+                    1.0,
+                    2.6,
+                ),
             ),
             BoneSpec::new(
                 BoneId::Ulna,
-                shapes::ulna(),
-                Cortex {
-                    proximal: DVec3::new(9.0, 12.0, 15.0),
-                    distal: shapes::ULNAR_HEAD_CENTRE,
-                    end_mm: 1.0,
-                    mid_mm: 2.6,
-                },
+                shapes::ulna(&m),
+                cortex(
+                    DVec3::new(9.0, 12.0, 15.0),
+                    shapes::ULNAR_HEAD_CENTRE,
+                    1.0,
+                    2.6,
+                ),
             ),
         ];
         let a_to_ct = DVec3::new(18.5, 142.0, -655.0);
@@ -210,18 +218,20 @@ impl Phantom {
             .iter()
             .map(|&(name, bone, p)| {
                 let spec = &bones[bone.index()];
+                let near = m.point(DVec3::from_array(p));
                 Bead {
                     name: name.to_string(),
                     bone,
-                    centre_ct: spec.shape.project_to_surface(DVec3::from_array(p)) + a_to_ct,
+                    centre_ct: spec.shape.project_to_surface(near) + a_to_ct,
                 }
             })
             .collect();
         Self {
             bones,
-            envelope: shapes::envelope(),
+            envelope: shapes::envelope(&m),
             beads,
             a_to_ct,
+            proportions: m,
         }
     }
 
@@ -233,14 +243,15 @@ impl Phantom {
     /// The forearm (pronation-supination) axis in the CT frame: a point on it (the radial
     /// head centre, mm) and its unit direction pointing proximally (from the ulnar head).
     pub fn forearm_axis_ct(&self) -> (DVec3, DVec3) {
-        let head = shapes::RADIAL_HEAD_CENTRE + self.a_to_ct;
-        let dir = (shapes::RADIAL_HEAD_CENTRE - shapes::ULNAR_HEAD_CENTRE).normalize();
+        let head = self.proportions.radial_head_centre();
+        let dir = (head - self.proportions.ulnar_head_centre()).normalize();
+        let head = head + self.a_to_ct;
         (head, dir)
     }
 
     /// The ulnar head centre in the CT frame (mm), the distal end of the forearm axis.
     pub fn ulnar_head_ct(&self) -> DVec3 {
-        shapes::ULNAR_HEAD_CENTRE + self.a_to_ct
+        self.proportions.ulnar_head_centre() + self.a_to_ct
     }
 }
 
