@@ -264,6 +264,7 @@ impl Default for Phantom {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::phantom::sdf::Shape;
 
     /// A regular lattice of points (mm) over `[lo, hi]` with `step` spacing.
     fn lattice(lo: DVec3, hi: DVec3, step: f64) -> impl Iterator<Item = DVec3> {
@@ -275,45 +276,50 @@ mod tests {
         })
     }
 
-    #[test]
-    fn bones_do_not_touch_and_sit_inside_the_soft_tissue() {
-        let p = Phantom::new();
+    /// Asserts that `p`'s bones (sampled on a lattice of `step` mm) keep 0.5 mm apart and
+    /// 2 mm inside the skin.
+    fn assert_apart_and_inside(p: &Phantom, step: f64, what: &str) {
         for (n, a) in p.bones.iter().enumerate() {
             let [lo, hi] = a.shape.bounds();
             let mut inside = 0;
-            for x in lattice(lo, hi, 1.0) {
+            for x in lattice(lo, hi, step) {
                 if a.shape.distance(x) < 0.0 {
                     inside += 1;
                     assert!(
                         p.envelope.distance(x) < -2.0,
-                        "{:?} at {x} near the skin",
+                        "{what}: {:?} at {x} near the skin",
                         a.id
                     );
                     for b in &p.bones[n + 1..] {
                         assert!(
                             b.shape.distance(x) > 0.5,
-                            "{:?} meets {:?} at {x}",
+                            "{what}: {:?} meets {:?} at {x}",
                             a.id,
                             b.id
                         );
                     }
                 }
             }
-            assert!(inside > 10_000, "{:?} has only {inside} mm^3", a.id);
+            let volume = f64::from(inside) * step.powi(3);
+            assert!(
+                volume > 10_000.0,
+                "{what}: {:?} has only {volume} mm^3",
+                a.id
+            );
         }
     }
 
-    #[test]
-    fn beads_sit_on_their_bones_apart_from_each_other() {
-        let p = Phantom::new();
+    /// Asserts that `p`'s eight beads sit on their bones, apart, four per forearm bone and not
+    /// on one line.
+    fn assert_beads_seated(p: &Phantom, what: &str) {
         assert_eq!(p.beads.len(), 8);
         for b in &p.beads {
             let d = p.bone(b.bone).shape.distance(b.centre_ct - p.a_to_ct);
-            assert!(d.abs() < 1e-3, "{} is {d} mm off its bone", b.name);
+            assert!(d.abs() < 1e-3, "{what}: {} is {d} mm off its bone", b.name);
         }
         for (i, a) in p.beads.iter().enumerate() {
             for b in &p.beads[i + 1..] {
-                assert!((a.centre_ct - b.centre_ct).length() > 10.0);
+                assert!((a.centre_ct - b.centre_ct).length() > 10.0, "{what}");
             }
         }
         // Four beads per bone, not collinear: the smallest singular direction spread is wide.
@@ -330,7 +336,163 @@ mod tests {
                 .iter()
                 .map(|q| (*q - pts[0]).reject_from(axis).length())
                 .fold(0.0, f64::max);
-            assert!(off > 8.0, "{bone:?} beads nearly collinear ({off} mm)");
+            assert!(
+                off > 8.0,
+                "{what}: {bone:?} beads nearly collinear ({off} mm)"
+            );
+        }
+    }
+
+    #[test]
+    fn bones_do_not_touch_and_sit_inside_the_soft_tissue() {
+        assert_apart_and_inside(&Phantom::new(), 1.0, "standard");
+    }
+
+    #[test]
+    fn beads_sit_on_their_bones_apart_from_each_other() {
+        assert_beads_seated(&Phantom::new(), "standard");
+    }
+
+    /// The standard anatomy of variant `n` (1..=20) and its phantom.
+    fn varied(n: u32) -> (AnatomyVariation, Phantom) {
+        let a = Variant::new(n).anatomy;
+        (a, Phantom::varied(&a))
+    }
+
+    #[test]
+    fn varied_bones_do_not_touch_sit_inside_the_skin_and_carry_their_beads() {
+        for n in 1..=20 {
+            let (_, p) = varied(n);
+            let what = format!("variant {n}");
+            assert_apart_and_inside(&p, 1.5, &what);
+            assert_beads_seated(&p, &what);
+        }
+    }
+
+    /// How far (mm) from `from` (inside `shape`) along the unit `dir` its surface lies.
+    fn reach(shape: &Shape, from: DVec3, dir: DVec3) -> f64 {
+        assert!(shape.distance(from) < 0.0, "{from} is outside");
+        let (mut lo, mut hi) = (0.0, 0.0);
+        while shape.distance(from + dir * hi) < 0.0 {
+            lo = hi;
+            hi += 0.25;
+        }
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if shape.distance(from + dir * mid) < 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+
+    /// Sizes of a phantom (mm), measured on its shapes.
+    #[derive(Debug)]
+    struct Sizes {
+        /// The radius's length, head rim to styloid tip, and the rim's z.
+        radius: (f64, f64),
+        /// The ulna's length (bounds along z) and its top's z.
+        ulna: (f64, f64),
+        /// The humerus's width (bounds along x).
+        humerus_width: f64,
+        /// The radial head's radius laterally and posteriorly.
+        head: (f64, f64),
+        /// The x of the radius's lateral surface at mid-shaft.
+        shaft_x: f64,
+        /// The soft tissue's thickness lateral to it.
+        tissue: f64,
+        /// The gaps of the radius to the capitellum and of the ulna to the trochlea.
+        gaps: (f64, f64),
+    }
+
+    /// Standard z (A, mm) of the mid-shaft where [`Sizes`] measures the bow and the tissue.
+    const MID_SHAFT_Z: f64 = -138.0;
+
+    fn sizes(p: &Phantom) -> Sizes {
+        let m = &p.proportions;
+        let radius = &p.bone(BoneId::Radius).shape;
+        let ulna = &p.bone(BoneId::Ulna).shape;
+        let humerus = &p.bone(BoneId::Humerus).shape;
+        let rim = m.point(DVec3::new(-21.0, -1.0, -17.0));
+        let rim_z = rim.z + reach(radius, rim, DVec3::Z);
+        let styloid = m.point(DVec3::new(-29.0, 0.75, -244.0));
+        let tip_z = styloid.z - reach(radius, styloid, -DVec3::Z);
+        let [ulo, uhi] = ulna.bounds();
+        let [hlo, hhi] = humerus.bounds();
+        let head = m.radial_head_centre();
+        // The shaft's axis at mid-shaft, between its standard points at z -100 and -165.
+        let t = (MID_SHAFT_Z + 100.0) / -65.0;
+        let axis = DVec3::new(-18.5, -1.5, -100.0).lerp(DVec3::new(-21.5, -1.0, -165.0), t);
+        let axis = m.point(axis);
+        let lateral = axis - DVec3::X * reach(radius, axis, -DVec3::X);
+        let (cap, cap_r) = m.capitellum();
+        let trochlea = m.point(DVec3::new(9.0, 0.0, 0.0));
+        let trochlea = trochlea - DVec3::Z * reach(humerus, trochlea, -DVec3::Z);
+        Sizes {
+            radius: (rim_z - tip_z, rim_z),
+            ulna: (uhi.z - ulo.z, uhi.z),
+            humerus_width: hhi.x - hlo.x,
+            head: (
+                reach(radius, head, -DVec3::X),
+                reach(radius, head, DVec3::Y),
+            ),
+            shaft_x: lateral.x,
+            tissue: reach(&p.envelope, lateral, -DVec3::X),
+            gaps: (
+                radius.distance(cap - DVec3::Z * cap_r),
+                ulna.distance(trochlea),
+            ),
+        }
+    }
+
+    #[test]
+    fn varied_sizes_change_by_the_drawn_factors() {
+        let s = sizes(&Phantom::new());
+        let standard = Phantom::new();
+        // A length whose part above the joint span's bottom scales by the width factor.
+        let expected = |(length, top): (f64, f64), a: &AnatomyVariation| {
+            let joint = top.min(shapes::JOINT_Z_MM[1]) - shapes::JOINT_Z_MM[0];
+            joint * a.width_scale + (length - joint) * a.length_scale
+        };
+        // The standard tissue lateral to the mid-shaft: between the envelope's stations at
+        // z -80 (14 mm) and -170 (10 mm).
+        let tissue = 14.0 - 4.0 * (MID_SHAFT_Z + 80.0) / -90.0;
+        for n in 1..=20 {
+            let (a, p) = varied(n);
+            let got = sizes(&p);
+            let (w, head) = (a.width_scale, a.radial_head_scale);
+            let what = format!("variant {n}: {a:?}, {got:?}");
+            // Within 1 mm: the bones' round tips scale with the width.
+            assert!(
+                (got.radius.0 - expected(s.radius, &a)).abs() < 1.0,
+                "{what}"
+            );
+            assert!((got.ulna.0 - expected(s.ulna, &a)).abs() < 1.0, "{what}");
+            assert!(
+                (got.humerus_width / s.humerus_width - w).abs() < 1e-9,
+                "{what}"
+            );
+            assert!((got.head.0 - s.head.0 * w * head).abs() < 0.05, "{what}");
+            let posterior = s.head.1 * w * head / a.radial_head_ellipticity;
+            assert!((got.head.1 - posterior).abs() < 0.15, "{what}");
+            // Only the primitives' points bow, so at mid-shaft the bow is that interpolated
+            // between the shaft's points at z -100 and -165 (sin(pi s) = 0.82 and 0.91).
+            let bow = w * s.shaft_x - got.shaft_x;
+            assert!((bow - 0.87 * a.shaft_bow_mm).abs() < 0.05, "{what}");
+            // The skin bows less there (0.78 of it, between the envelope's stations at z -80
+            // and -170), so the bow thins the tissue a little.
+            let thicker = got.tissue / w - s.tissue + 0.1 * a.shaft_bow_mm / w;
+            let drawn = (a.soft_tissue_scale - 1.0) * tissue;
+            assert!((thicker - drawn).abs() < 0.1, "{what}");
+            // The joint scales as a whole: its gaps by the width factor.
+            assert!((got.gaps.0 / s.gaps.0 - w).abs() < 1e-9, "{what}");
+            assert!((got.gaps.1 / s.gaps.1 - w).abs() < 1e-9, "{what}");
+            for (b, sb) in p.bones.iter().zip(&standard.bones) {
+                let scale = b.cortex.mid_mm / sb.cortex.mid_mm;
+                assert!((scale - a.cortex_scale).abs() < 1e-12, "{what}");
+            }
         }
     }
 }
