@@ -464,12 +464,13 @@ mod tests {
             let got = sizes(&p);
             let (w, head) = (a.width_scale, a.radial_head_scale);
             let what = format!("variant {n}: {a:?}, {got:?}");
-            // Within 1 mm: the bones' round tips scale with the width.
+            // The bones' round tips (some 4 mm of them) scale with the width.
+            let tips = 4.0 * (a.width_scale - a.length_scale).abs() + 0.1;
             assert!(
-                (got.radius.0 - expected(s.radius, &a)).abs() < 1.0,
+                (got.radius.0 - expected(s.radius, &a)).abs() < tips,
                 "{what}"
             );
-            assert!((got.ulna.0 - expected(s.ulna, &a)).abs() < 1.0, "{what}");
+            assert!((got.ulna.0 - expected(s.ulna, &a)).abs() < tips, "{what}");
             assert!(
                 (got.humerus_width / s.humerus_width - w).abs() < 1e-9,
                 "{what}"
