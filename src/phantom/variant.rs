@@ -47,7 +47,8 @@ pub struct AnatomyVariation {
     pub cortex_scale: f64,
     /// Factor on the radial head's radius.
     pub radial_head_scale: f64,
-    /// Ellipticity of the radial head: its width across the A frame's y over that along x.
+    /// Factor on the radial head's ellipticity (the ratio of its width along the A frame's x
+    /// to that along y; the standard head's is 1 / 0.9).
     pub radial_head_ellipticity: f64,
     /// Factor on the soft tissue's thickness around the bones.
     pub soft_tissue_scale: f64,
