@@ -35,8 +35,8 @@ pub enum OtherBones {
     Left,
     /// At their true poses and delays. Where the study's calibration is off (a demo
     /// variant's calibration error), that is not where its cameras see them, and a bone
-    /// scored beside them is pulled by their mismatch: on the full demo, seed 3, variant 2,
-    /// frame 0, the humerus's registration from its truth ends 1.4 deg / 3.2 mm away, the
+    /// scored beside them is pulled by their mismatch: on the full demo, seed 3, variant 2
+    /// (with the first, uncompensated calibration-error model), frame 0, the humerus's registration from its truth ends 1.4 deg / 3.2 mm away, the
     /// radius's cost at its truth is 1.355 with the others at the truth against 0.905 with
     /// them registered, and its registrations from the truth end 1.10 deg off (median of
     /// three starts) against 0.50 alone and 0.29 with the others registered.
