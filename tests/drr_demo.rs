@@ -288,11 +288,14 @@ fn the_capture_bench_counts_the_trials_it_missed_and_names_their_seeds() {
 }
 
 #[test]
-fn other_bones_registered_where_the_miscalibrated_cameras_see_them_explain_the_frame_better() {
+fn other_bones_registered_from_the_truth_explain_the_frame_about_as_well_and_stay_near_it() {
     use biplane::track::RegistrationSettings;
     use biplane::validation::truth_frame::{DemoFrame, OtherBones, TruthFrame};
-    // Variant 2 writes cameras off by its calibration error: the truth is not where they see
-    // the bones, so the other bones at the truth leave a mismatch that registered ones do not.
+    // Variant 2 writes cameras off by its calibration error (compensated at the isocentre, as
+    // a calibration fit leaves it): the other bones registered from their truth move to where
+    // those cameras see them, a little, and explain the radius's frame about as well as at
+    // the truth (with an uncompensated 0.1-0.3 deg error they explained it better: 1.10
+    // against 1.46; here 1.075 against 1.059).
     let dir = tempfile::tempdir().unwrap();
     let options = DemoOptions {
         variant: 2,
@@ -339,7 +342,10 @@ fn other_bones_registered_where_the_miscalibrated_cameras_see_them_explain_the_f
     println!(
         "radius cost at its truth: others at the truth {truth_cost:.4}, registered {registered_cost:.4}"
     );
-    assert!(registered_cost < truth_cost);
+    assert!(
+        registered_cost < truth_cost * 1.05,
+        "{registered_cost} {truth_cost}"
+    );
     // The registered poses moved (the calibration error), but not far.
     for (a, b) in at_truth.iter().zip(&registered) {
         let shift = a.distance(*b);
