@@ -11,6 +11,7 @@
 
 #[cfg(feature = "gui")]
 pub mod app;
+pub mod calibrate;
 pub mod cli;
 pub mod drr;
 pub mod error;

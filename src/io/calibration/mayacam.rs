@@ -172,6 +172,32 @@ fn camera(
     Ok(cam)
 }
 
+/// `camera` as MayaCam 2.0 text, the layout [`parse_mayacam2`] reads and XMALab writes
+/// (`image size` width first, then `camera matrix`, `rotation`, `translation`; OpenCV's own
+/// `K`, `R`, `t`, a skew `K[0][1]` included as found). Numbers in Rust's shortest form that
+/// reads back to the same `f64`.
+pub fn format_mayacam2(camera: &Camera) -> String {
+    let rows = |m: DMat3| -> String {
+        (0..3)
+            .map(|i| {
+                let r = m.row(i);
+                format!("{},{},{}\n", r.x, r.y, r.z)
+            })
+            .collect()
+    };
+    let t = camera.t;
+    format!(
+        "{IMAGE_SIZE}\n{},{}\n\n{CAMERA_MATRIX}\n{}\n{ROTATION}\n{}\n{TRANSLATION}\n{}\n{}\n{}\n",
+        camera.width,
+        camera.height,
+        rows(camera.k),
+        rows(camera.r),
+        t.x,
+        t.y,
+        t.z
+    )
+}
+
 /// Parses MayaCam 2.0 text; `image_size` `(width, height)`, when given, must match the file's.
 pub(super) fn parse_mayacam2(
     path: &Path,
@@ -387,5 +413,17 @@ mod tests {
         let negative = text.replacen("camera matrix\n", "camera matrix\n-", 1);
         let err = parse_mayacam2(Path::new("m.txt"), &negative, None).unwrap_err();
         assert!(err.to_string().contains("must be positive"), "{err}");
+    }
+
+    #[test]
+    fn written_mayacam2_reads_back_exactly() {
+        let cam = oblique_camera();
+        let text = format_mayacam2(&cam);
+        assert!(
+            text.starts_with("image size\n1760,1600\n\ncamera matrix\n"),
+            "{text}"
+        );
+        let loaded = parse_mayacam2(Path::new("m.txt"), &text, Some((1760, 1600))).unwrap();
+        assert_eq!(loaded, cam);
     }
 }
