@@ -10,8 +10,8 @@ use clap::Parser;
 
 use biplane::cli::args::{Cli, Command};
 use biplane::cli::{
-    app, bench, compare, demo, drr, info, kinematics, multict, new_study, register, rsa, track,
-    validate,
+    app, bench, calibrate, compare, demo, drr, info, kinematics, multict, new_study, register, rsa,
+    track, validate,
 };
 
 /// Runs the subcommand `cli` names (the app without one).
@@ -33,6 +33,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bench { what } => bench::run(what),
         Command::Kinematics(args) => kinematics::run(args),
         Command::Multict(args) => multict::run(args),
+        Command::Calibrate(args) => calibrate::run(args),
     }
 }
 

@@ -50,6 +50,9 @@ pub enum Command {
     Kinematics(Kinematics),
     /// Simulate the multiple-CT method (screw interpolation between key frames) and compare.
     Multict(Multict),
+    /// Calibrate one view's camera from a calibration object: the markers' lab positions and
+    /// their pixels in the view, fitted by a normalised DLT refined on the reprojection error.
+    Calibrate(Calibrate),
 }
 
 /// The benchmarks of `biplane bench`.
@@ -75,6 +78,10 @@ pub enum BenchCommand {
     /// generation excluded); then per trial and bone the median (the upper one of an even
     /// count) and the worst of the MAEs over the variants.
     Accuracy(BenchAccuracy),
+    /// Calibration from a synthetic object through the full demo's AP and LAT cameras: 64
+    /// markers filling a 150 mm cube, clicks perturbed by seeded Gaussian noise, held-out
+    /// markers' RMS (px), source error (mm) and residual RMS (px) over the draws.
+    Calibrate(BenchCalibrate),
 }
 
 /// What the single-frame demo benchmarks (`bench capture`, `bench scan`) share.
@@ -538,6 +545,58 @@ pub struct BenchAccuracy {
     pub engine: EngineArgs,
     /// Print JSON: the rows (each with its variant's true factors), the summary and the
     /// options used.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The arguments of `biplane calibrate`.
+#[derive(Debug, clap::Args)]
+pub struct Calibrate {
+    /// The object's markers in the lab frame: CSV `name,x_mm,y_mm,z_mm`.
+    #[arg(long)]
+    pub object: PathBuf,
+    /// The markers' pixels in the view: CSV `name,u,v` (u the column to the right, v the row
+    /// down, pixel centres at integers).
+    #[arg(long)]
+    pub points: PathBuf,
+    /// A calibration image (TIFF/PNG file, multi-frame DICOM or image folder): its size is
+    /// the camera's.
+    #[arg(long)]
+    pub image: Option<PathBuf>,
+    /// The image size WxH (px), when no --image is given.
+    #[arg(long, value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
+    /// Where to save the camera (without it the fit is only reported).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// mayacam2 (Autoscoper's MayaCam 2.0) or inline (study.json's camera object). Default:
+    /// inline for a .json --out, else mayacam2.
+    #[arg(long, value_enum)]
+    pub format: Option<crate::calibrate::CameraFileFormat>,
+    /// Allow markers of the object that --points does not click (outside the field).
+    #[arg(long)]
+    pub allow_unseen: bool,
+    /// Only flag outliers; keep them in the fit.
+    #[arg(long)]
+    pub keep_outliers: bool,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The arguments of `biplane bench calibrate`.
+#[derive(Debug, clap::Args)]
+pub struct BenchCalibrate {
+    /// Noise draws per view.
+    #[arg(long, default_value_t = 30)]
+    pub draws: usize,
+    /// Click noise: Gaussian standard deviation per axis (px).
+    #[arg(long, default_value_t = 0.5)]
+    pub noise_px: f64,
+    /// Seed of the noise.
+    #[arg(long, default_value_t = 22)]
+    pub seed: u64,
+    /// Print JSON (every draw too).
     #[arg(long)]
     pub json: bool,
 }

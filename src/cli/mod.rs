@@ -6,6 +6,7 @@ pub mod accuracy;
 pub mod app;
 pub mod args;
 pub mod bench;
+pub mod calibrate;
 pub mod capture;
 pub mod compare;
 pub mod demo;
