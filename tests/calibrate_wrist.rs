@@ -9,6 +9,8 @@
 //! with the shipped cameras'. Skips without the shared data; the table with `--nocapture`.
 
 mod common;
+// Shared with `rsa_wrist.rs`, which reads the bead fields this test does not.
+#[allow(dead_code)]
 mod wrist_rsa;
 
 use biplane::calibrate::{CalibrateSettings, PointPair, calibrate};

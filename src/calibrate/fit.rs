@@ -457,15 +457,16 @@ fn refine(start: &Camera, used: &[&PointPair]) -> Result<Camera, CalibrateError>
 pub(crate) mod tests {
     use super::*;
 
-    /// An oblique camera with an off-centre principal point and no skew.
+    /// An oblique camera 900 mm from the origin with unequal focal lengths, an off-centre
+    /// principal point and no skew.
     pub(crate) fn oblique_camera() -> Camera {
-        let k = DMat3::from_cols(
-            DVec3::new(6100.0, 0.0, 0.0),
-            DVec3::new(0.0, 6150.0, 0.0),
-            DVec3::new(810.0, 870.0, 1.0),
-        );
-        let r = DMat3::from_axis_angle(DVec3::new(0.3, -1.0, 0.2).normalize(), 2.0);
-        Camera::new(k, r, DVec3::new(-16.0, -78.0, 900.0), 1760, 1600).unwrap()
+        let forward = DVec3::new(0.4, -0.2, 1.0);
+        let mut cam =
+            Camera::aimed(-forward.normalize() * 900.0, forward, DVec3::Y, 6100.0, 1760).unwrap();
+        cam.k.y_axis.y = 6150.0;
+        cam.k.z_axis = DVec3::new(810.0, 870.0, 1.0);
+        cam.height = 1600;
+        cam
     }
 
     /// A 5x5x5 grid of markers 40 mm apart about the lab origin, seen by `camera`.
