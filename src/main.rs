@@ -9,6 +9,7 @@ use std::process::ExitCode;
 use clap::Parser;
 
 use biplane::cli::args::{Cli, Command};
+use biplane::cli::batch;
 use biplane::cli::{
     app, bench, compare, demo, drr, info, kinematics, multict, new_study, register, rsa, track,
     validate,
@@ -27,6 +28,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Drr(args) => drr::run(args),
         Command::Register(args) => register::run(args),
         Command::Track(args) => track::run(args),
+        Command::Batch(args) => batch::run(args),
         Command::Rsa(args) => rsa::run(args),
         Command::Validate(args) => validate::run(args),
         Command::Compare(args) => compare::run(args),

@@ -33,6 +33,20 @@ pub enum Command {
     Register(Register),
     /// Track bones frame by frame from a start pose, writing a pose CSV as it goes.
     Track(Track),
+    /// Track the trials of a manifest, several at a time, resuming each trial's pose CSV.
+    ///
+    /// MANIFEST is JSON: {"trials": [{"study": PATH, "out": PATH, "bones": ["radius",
+    /// "ulna"], "from": N, "to": M, "init": "truth", "seed": 1, "settings": {...},
+    /// "preprocess": {...}}, ...]}; each trial is one `biplane track STUDY --resume` run and
+    /// its fields mean what track's options mean (defaults as there; settings and preprocess
+    /// an object or the name of a JSON file), paths relative to the manifest's folder. A
+    /// trial whose CSV holds every bone-frame of its range is skipped, a half-done one
+    /// continues where it stopped. A line on stderr as each trial ends, then a table (per
+    /// trial its bone-frames in the CSV, new in this run, suspect, failed, seconds). A trial
+    /// fails when it cannot be set up or run (missing study, bad settings, unreadable CSV,
+    /// ...) or when every bone-frame of its range failed; it never stops the others, and
+    /// the exit status is non-zero when any trial failed.
+    Batch(Batch),
     /// Radiostereometric analysis: bone poses from the beads seen in both views.
     Rsa(Rsa),
     /// Compare two pose files bone by bone (accuracy table).
@@ -314,6 +328,23 @@ pub struct Track {
     /// How registration runs.
     #[command(flatten)]
     pub engine: EngineArgs,
+}
+
+/// The arguments of `biplane batch`.
+#[derive(Debug, clap::Args)]
+pub struct Batch {
+    /// The manifest (JSON; see `biplane batch --help`).
+    pub manifest: PathBuf,
+    /// Trials run at a time; the cores (RAYON_NUM_THREADS, else all of the machine's) are
+    /// split evenly between them, each job in a thread pool of its own.
+    #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    pub jobs: usize,
+    /// Run only trials[N] of the manifest (from 0), e.g. one trial per Slurm array task.
+    #[arg(long)]
+    pub trial: Option<usize>,
+    /// DRR backend, shared by the jobs.
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
 }
 
 /// The arguments of `biplane rsa`.

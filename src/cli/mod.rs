@@ -5,6 +5,7 @@
 pub mod accuracy;
 pub mod app;
 pub mod args;
+pub mod batch;
 pub mod bench;
 pub mod capture;
 pub mod compare;

@@ -11,7 +11,7 @@ use crate::drr::{DrrRenderer, create_renderer};
 use crate::io::open::open_study;
 use crate::track::RegistrationSettings;
 use crate::track::preprocess::PreprocessOptions;
-use crate::track::run::study_settings_problem;
+use crate::track::run::{settings_for_study, study_settings_problem};
 use crate::validation::truth_frame::{DemoFrame, OtherBones};
 
 impl EngineArgs {
@@ -58,13 +58,11 @@ fn registration_settings(
     file: Option<&Path>,
 ) -> anyhow::Result<RegistrationSettings> {
     let opened = open_study(study)?;
-    let width = opened.views.first().map_or(1024, |v| v.camera.width);
-    let defaults = RegistrationSettings::for_image_width(width);
     let Some(f) = file else {
-        return Ok(defaults);
+        return Ok(settings_for_study(&opened, None)?);
     };
     let settings = read_json(f, "registration settings", |text| {
-        RegistrationSettings::from_json_over(text, &defaults)
+        settings_for_study(&opened, Some(text))
     })?;
     if let Some(problem) = study_settings_problem(&opened, &settings) {
         anyhow::bail!("{}: {problem}", f.display());

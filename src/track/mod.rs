@@ -3,6 +3,8 @@
 //! about the long axis) and frame-by-frame tracking; [`run`] runs both on a study file.
 
 pub mod axis_polish;
+pub mod batch;
+pub mod batch_manifest;
 pub mod drr_bench;
 pub mod drr_export;
 pub mod filters;

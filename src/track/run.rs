@@ -431,6 +431,22 @@ pub fn study_settings_problem(study: &Study, settings: &RegistrationSettings) ->
     settings.problem(width, height)
 }
 
+/// The registration settings of a run on `study`: the defaults for its first view's image
+/// width ([`RegistrationSettings::for_image_width`]; 1024 px without views) with the fields
+/// of the JSON object `overrides` replaced. What `--settings` and a batch trial's `settings`
+/// mean.
+pub fn settings_for_study(
+    study: &Study,
+    overrides: Option<&str>,
+) -> Result<RegistrationSettings, serde_json::Error> {
+    let width = study.views.first().map_or(1024, |v| v.camera.width);
+    let defaults = RegistrationSettings::for_image_width(width);
+    match overrides {
+        None => Ok(defaults),
+        Some(json) => RegistrationSettings::from_json_over(json, &defaults),
+    }
+}
+
 /// An error when `out` exists and is not empty, unless `force`.
 fn refuse_to_replace(out: &Path, force: bool) -> Result<(), TrackError> {
     let holds_data = std::fs::metadata(out).is_ok_and(|m| m.len() > 0);
@@ -445,7 +461,7 @@ fn refuse_to_replace(out: &Path, force: bool) -> Result<(), TrackError> {
 
 /// The results in `table` (read from `path`) of `bones` in the frames between `from` and
 /// `to`, per bone and frame.
-fn known_results(
+pub(crate) fn known_results(
     table: &PoseTable,
     path: &Path,
     bones: &[String],

@@ -19,7 +19,7 @@ use crate::phantom::cache::cached_demo;
 use crate::phantom::variant::Factor;
 use crate::phantom::{DemoOptions, DemoSize, Trial, Variant};
 use crate::track::preprocess::PreprocessOptions;
-use crate::track::run::{Init, TrackArgs, run_track};
+use crate::track::run::{Init, TrackArgs, run_track, settings_for_study};
 use crate::track::tracker::median;
 use crate::track::{FrameStatus, RegistrationSettings, TrackError, TrackEvent};
 
@@ -222,16 +222,8 @@ fn frame_range(config: &AccuracyConfig, trial: Trial) -> Result<(usize, usize), 
 
 /// The registration settings of `config` for the study at `study`.
 fn settings_for(config: &AccuracyConfig, study: &Path) -> Result<RegistrationSettings, TrackError> {
-    let width = open_study(study)?
-        .views
-        .first()
-        .map_or(1024, |v| v.camera.width);
-    let defaults = RegistrationSettings::for_image_width(width);
-    match &config.settings {
-        None => Ok(defaults),
-        Some(json) => RegistrationSettings::from_json_over(json, &defaults)
-            .map_err(|e| TrackError::Setup(format!("registration settings: {e}"))),
-    }
+    settings_for_study(&open_study(study)?, config.settings.as_deref())
+        .map_err(|e| TrackError::Setup(format!("registration settings: {e}")))
 }
 
 /// Runs the benchmark of `config` on `renderer`; `cancel` stops it (the rows of the variants
