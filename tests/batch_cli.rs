@@ -9,6 +9,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use std::sync::OnceLock;
 use std::time::Instant;
 
 use biplane::io::pose_csv::read_pose_csv;
@@ -22,6 +23,20 @@ fn demo(dir: &Path, trial: Trial, seed: u64, frames: usize) -> PathBuf {
         .unwrap()
         .study_file
 }
+
+/// The study of a two-frame small demo shared by the tests of this file (written once per
+/// test run into Cargo's scratch folder for integration tests).
+fn shared_demo() -> &'static Path {
+    static STUDY: OnceLock<PathBuf> = OnceLock::new();
+    STUDY.get_or_init(|| {
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("batch_cli_demo");
+        demo(&dir, Trial::PhantomRotation, 1, 2)
+    })
+}
+
+/// Registration settings that make a tracked frame take about a second on the small demo
+/// (one coarse pyramid level, a loose tolerance); what they track is not looked at here.
+const FAST: &str = r#"{"levels": [3], "tol_fun": 1.0}"#;
 
 /// Runs the built `biplane` with `args` in the folder `cwd`, on two rayon threads.
 fn biplane(cwd: &Path, args: &[&str]) -> Output {
@@ -64,17 +79,21 @@ fn rows(csv: &Path) -> Vec<(usize, String)> {
 fn trials_run_two_at_a_time_a_bad_one_fails_by_name_and_a_rerun_skips_and_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let lab = dir.path().join("lab");
-    demo(&lab.join("demo"), Trial::PhantomRotation, 1, 3);
-    std::fs::write(lab.join("fast.json"), r#"{"settle_generations": 0}"#).unwrap();
+    std::fs::create_dir_all(&lab).unwrap();
+    std::fs::write(lab.join("fast.json"), FAST).unwrap();
+    let study = shared_demo().display().to_string();
     let manifest = lab.join("batch.json");
     std::fs::write(
         &manifest,
-        r#"{"trials": [
-            {"study": "demo/study.json", "bones": ["radius"], "to": 1, "out": "out/radius.csv"},
-            {"study": "demo/study.json", "bones": ["ulna"], "from": 0, "to": 1,
-             "settings": "fast.json", "out": "out/ulna.csv"},
-            {"study": "missing/study.json", "bones": ["radius"], "out": "out/missing.csv"}
-        ]}"#,
+        format!(
+            r#"{{"trials": [
+            {{"study": "{study}", "bones": ["radius"], "to": 1, "settings": {FAST},
+             "out": "out/radius.csv"}},
+            {{"study": "{study}", "bones": ["ulna"], "from": 0, "to": 1,
+             "settings": "fast.json", "out": "out/ulna.csv"}},
+            {{"study": "missing/study.json", "bones": ["radius"], "out": "out/missing.csv"}}
+        ]}}"#
+        ),
     )
     .unwrap();
     let m = manifest.to_str().unwrap();
@@ -88,7 +107,11 @@ fn trials_run_two_at_a_time_a_bad_one_fails_by_name_and_a_rerun_skips_and_resume
         "{stderr}"
     );
     assert!(
-        stderr.contains("trials[2] (out/missing.csv): FAILED") && stderr.contains("missing"),
+        stderr.contains("trials[2] (out/missing.csv): FAILED")
+            && stderr.contains(&format!(
+                "{}: cannot read",
+                lab.join("missing/study.json").display()
+            )),
         "{stderr}"
     );
     assert!(
@@ -96,8 +119,14 @@ fn trials_run_two_at_a_time_a_bad_one_fails_by_name_and_a_rerun_skips_and_resume
         "{stderr}"
     );
     let out = lab.join("out");
-    assert_eq!(rows(&out.join("radius.csv")), [(0, "radius".into()), (1, "radius".into())]);
-    assert_eq!(rows(&out.join("ulna.csv")), [(0, "ulna".into()), (1, "ulna".into())]);
+    assert_eq!(
+        rows(&out.join("radius.csv")),
+        [(0, "radius".into()), (1, "radius".into())]
+    );
+    assert_eq!(
+        rows(&out.join("ulna.csv")),
+        [(0, "ulna".into()), (1, "ulna".into())]
+    );
     assert!(!out.join("missing.csv").exists());
     for k in [0, 1] {
         let row = table_row(&stdout, k);
@@ -105,14 +134,22 @@ fn trials_run_two_at_a_time_a_bad_one_fails_by_name_and_a_rerun_skips_and_resume
     }
     let row = table_row(&stdout, 2);
     assert!(row.contains(" error ") && row.contains(" 0/? "), "{row}");
-    assert!(stdout.contains("total: 3 trial(s), 1 failed; 4 bone-frames"), "{stdout}");
+    assert!(
+        stdout.contains("total: 3 trial(s), 1 failed; 4 bone-frames"),
+        "{stdout}"
+    );
 
     // The ulna's run stopped while writing its frame 1: that line cut short.
     let radius_before = std::fs::read(out.join("radius.csv")).unwrap();
     let ulna = std::fs::read_to_string(out.join("ulna.csv")).unwrap();
     let lines: Vec<&str> = ulna.lines().collect();
     assert_eq!(lines.len(), 3, "{ulna}");
-    let cut = format!("{}\n{}\n{}", lines[0], lines[1], &lines[2][..lines[2].len() / 2]);
+    let cut = format!(
+        "{}\n{}\n{}",
+        lines[0],
+        lines[1],
+        &lines[2][..lines[2].len() / 2]
+    );
     std::fs::write(out.join("ulna.csv"), &cut).unwrap();
 
     let second = biplane(dir.path(), &args);
@@ -123,20 +160,41 @@ fn trials_run_two_at_a_time_a_bad_one_fails_by_name_and_a_rerun_skips_and_resume
         row.contains(" finished earlier ") && row.contains(" 2/2      0 "),
         "{row}"
     );
-    assert_eq!(std::fs::read(out.join("radius.csv")).unwrap(), radius_before);
+    assert_eq!(
+        std::fs::read(out.join("radius.csv")).unwrap(),
+        radius_before
+    );
     let row = table_row(&stdout, 1);
-    assert!(row.contains(" tracked ") && row.contains(" 2/2      1 "), "{row}");
+    assert!(
+        row.contains(" tracked ") && row.contains(" 2/2      1 "),
+        "{row}"
+    );
     assert!(stderr.contains("line 3 was cut short"), "{stderr}");
     let ulna = std::fs::read_to_string(out.join("ulna.csv")).unwrap();
-    assert!(ulna.starts_with(&format!("{}\n{}\n", lines[0], lines[1])), "{ulna}");
-    assert_eq!(rows(&out.join("ulna.csv")), [(0, "ulna".into()), (1, "ulna".into())]);
-    assert!(stderr.contains("trials[2] (out/missing.csv): FAILED"), "{stderr}");
+    assert!(
+        ulna.starts_with(&format!("{}\n{}\n", lines[0], lines[1])),
+        "{ulna}"
+    );
+    assert_eq!(
+        rows(&out.join("ulna.csv")),
+        [(0, "ulna".into()), (1, "ulna".into())]
+    );
+    assert!(
+        stderr.contains("trials[2] (out/missing.csv): FAILED"),
+        "{stderr}"
+    );
 
     // Only the finished trial: nothing fails.
-    let only = biplane(dir.path(), &["batch", m, "--trial", "0", "--backend", "cpu"]);
+    let only = biplane(
+        dir.path(),
+        &["batch", m, "--trial", "0", "--backend", "cpu"],
+    );
     let (stdout, stderr) = texts(&only);
     assert!(only.status.success(), "{stdout}\n{stderr}");
-    assert!(table_row(&stdout, 0).contains(" finished earlier "), "{stdout}");
+    assert!(
+        table_row(&stdout, 0).contains(" finished earlier "),
+        "{stdout}"
+    );
     assert!(!stdout.contains("trials[1]"), "{stdout}");
 }
 
@@ -155,7 +213,10 @@ fn a_malformed_manifest_is_refused_naming_the_file_the_trial_and_the_field() {
             r#"{"trials": [{"study": "s.json", "out": "a.csv", "bone": "radius"}]}"#,
             "trials[0].bone: unknown field",
         ),
-        (r#"{"trials": [{"study": "s.json"}]}"#, "trials[0].out: missing"),
+        (
+            r#"{"trials": [{"study": "s.json"}]}"#,
+            "trials[0].out: missing",
+        ),
         ("not json", "not valid JSON"),
     ];
     for (text, expected) in cases {
@@ -168,12 +229,18 @@ fn a_malformed_manifest_is_refused_naming_the_file_the_trial_and_the_field() {
             "{text}: {stderr}"
         );
     }
-    std::fs::write(&manifest, r#"{"trials": [{"study": "s.json", "out": "a.csv"}]}"#).unwrap();
+    std::fs::write(
+        &manifest,
+        r#"{"trials": [{"study": "s.json", "out": "a.csv"}]}"#,
+    )
+    .unwrap();
     let o = biplane(dir.path(), &["batch", m, "--trial", "1"]);
     let (_, stderr) = texts(&o);
     assert!(!o.status.success());
     assert!(
-        stderr.contains(&format!("trial 1 asked for: {m} has 1 (trials[0] to trials[0])")),
+        stderr.contains(&format!(
+            "trial 1 asked for: {m} has 1 (trials[0] to trials[0])"
+        )),
         "{stderr}"
     );
     let o = biplane(dir.path(), &["batch", m, "--jobs", "0"]);
@@ -184,14 +251,18 @@ fn a_malformed_manifest_is_refused_naming_the_file_the_trial_and_the_field() {
 #[test]
 fn the_slurm_array_script_runs_its_tasks_trial_and_skips_it_when_requeued() {
     let dir = tempfile::tempdir().unwrap();
-    demo(&dir.path().join("demo"), Trial::PlriDislocation, 1, 1);
+    let study = shared_demo().display().to_string();
     let manifest = dir.path().join("batch.json");
     std::fs::write(
         &manifest,
-        r#"{"trials": [
-            {"study": "demo/study.json", "bones": ["ulna"], "to": 0, "out": "t0/poses.csv"},
-            {"study": "demo/study.json", "bones": ["radius"], "to": 0, "out": "t1/poses.csv"}
-        ]}"#,
+        format!(
+            r#"{{"trials": [
+            {{"study": "{study}", "bones": ["ulna"], "to": 0, "settings": {FAST},
+             "out": "t0/poses.csv"}},
+            {{"study": "{study}", "bones": ["radius"], "to": 0, "settings": {FAST},
+             "out": "t1/poses.csv"}}
+        ]}}"#
+        ),
     )
     .unwrap();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/slurm/track_array.sh");
@@ -215,7 +286,10 @@ fn the_slurm_array_script_runs_its_tasks_trial_and_skips_it_when_requeued() {
     let (stdout, stderr) = texts(&run);
     assert!(run.status.success(), "{stdout}\n{stderr}");
     assert!(stderr.contains("task 77_1 on "), "{stderr}");
-    assert!(stderr.contains("1 trial(s), 1 at a time on 1 cores"), "{stderr}");
+    assert!(
+        stderr.contains("1 trial(s), 1 at a time on 1 cores"),
+        "{stderr}"
+    );
     assert!(table_row(&stdout, 1).contains(" tracked "), "{stdout}");
     let t1 = dir.path().join("t1/poses.csv");
     assert_eq!(rows(&t1), [(0, "radius".into())]);
@@ -226,7 +300,10 @@ fn the_slurm_array_script_runs_its_tasks_trial_and_skips_it_when_requeued() {
     let again = task(Some("1"));
     let (stdout, stderr) = texts(&again);
     assert!(again.status.success(), "{stdout}\n{stderr}");
-    assert!(table_row(&stdout, 1).contains(" finished earlier "), "{stdout}");
+    assert!(
+        table_row(&stdout, 1).contains(" finished earlier "),
+        "{stdout}"
+    );
     assert_eq!(std::fs::read(&t1).unwrap(), before);
 
     let outside = task(None);
@@ -261,43 +338,41 @@ fn timed_batch(cwd: &Path, manifest: &Path, jobs: usize) -> (f64, usize) {
     (seconds, new)
 }
 
-/// Throughput of four small demo trials (both bones, frames 0-5, from the truth) with
-/// `--jobs 1` against `--jobs 2`, alternated twice: prints wall seconds and bone-frames/s.
+/// Throughput of four small demo trials (both bones, frames 0-3, from the truth, default
+/// settings) with `--jobs 1`, then `--jobs 2`, on two rayon threads: prints wall seconds and
+/// bone-frames/s, and the machine's load average around them.
 /// `cargo test --release --test batch_cli -- --ignored --nocapture`
 #[test]
-#[ignore = "a measurement: about three minutes on 2 cores"]
+#[ignore = "a measurement: about ten minutes on 2 cores"]
 fn batch_throughput_jobs_1_against_2() {
     let dir = tempfile::tempdir().unwrap();
-    let mut trials = Vec::new();
-    for (k, (trial, seed)) in [
+    let demos = [
         (Trial::PhantomRotation, 1),
         (Trial::PhantomRotation, 2),
         (Trial::PlriDislocation, 1),
         (Trial::PlriDislocation, 2),
-    ]
-    .into_iter()
-    .enumerate()
-    {
-        demo(&dir.path().join(format!("demo{k}")), trial, seed, 6);
-        trials.push(k);
+    ];
+    for (k, &(trial, seed)) in demos.iter().enumerate() {
+        demo(&dir.path().join(format!("demo{k}")), trial, seed, 4);
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!("cores: {cores}; load average before: {}", load_average());
     println!("| run | --jobs | wall s | bone-frames | bone-frames/s |");
     println!("| --- | --- | --- | --- | --- |");
-    for (run, jobs) in [1, 2, 1, 2].into_iter().enumerate() {
-        let entries: Vec<String> = trials
-            .iter()
+    for (run, jobs) in [1, 2].into_iter().enumerate() {
+        let entries: Vec<String> = (0..demos.len())
             .map(|k| {
-                format!(
-                    r#"{{"study": "demo{k}/study.json", "to": 5, "out": "run{run}/t{k}.csv"}}"#
-                )
+                format!(r#"{{"study": "demo{k}/study.json", "to": 3, "out": "run{run}/t{k}.csv"}}"#)
             })
             .collect();
         let manifest = dir.path().join(format!("run{run}.json"));
-        std::fs::write(&manifest, format!(r#"{{"trials": [{}]}}"#, entries.join(","))).unwrap();
+        std::fs::write(
+            &manifest,
+            format!(r#"{{"trials": [{}]}}"#, entries.join(",")),
+        )
+        .unwrap();
         let (seconds, new) = timed_batch(dir.path(), &manifest, jobs);
-        assert_eq!(new, 4 * 2 * 6);
+        assert_eq!(new, 4 * 2 * 4);
         println!(
             "| {} | {jobs} | {seconds:.1} | {new} | {:.3} |",
             run + 1,

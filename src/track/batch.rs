@@ -172,8 +172,9 @@ pub fn run_batch(
     let reports = Mutex::new(Vec::with_capacity(plan.trials.len()));
     let progress = Mutex::new(progress);
     std::thread::scope(|scope| {
+        let (next, reports, progress) = (&next, &reports, &progress);
         for (pool, &threads) in pools.iter().zip(&plan.threads) {
-            scope.spawn(|| {
+            scope.spawn(move || {
                 while let Some(&index) = plan.trials.get(next.fetch_add(1, Ordering::Relaxed)) {
                     let trial = &manifest.trials[index];
                     let report = if cancel.load(Ordering::Relaxed) {
@@ -287,7 +288,9 @@ fn track_trial(
     let overrides = trial.settings.as_ref().map(json_text).transpose()?;
     let settings = settings_for_study(&study, overrides.as_ref().map(|(text, _)| text.as_str()))
         .map_err(|e| {
-            let name = overrides.as_ref().map_or("settings", |(_, name)| name.as_str());
+            let name = overrides
+                .as_ref()
+                .map_or("settings", |(_, name)| name.as_str());
             TrackError::Setup(format!("{name}: not valid registration settings: {e}"))
         })?;
     drop(study);

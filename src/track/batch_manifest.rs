@@ -206,8 +206,8 @@ fn relative_init(base: &Path, init: Init) -> Init {
 /// Pre-processing options from JSON (fields left out keep their defaults), their filters
 /// checked, as `--preprocess` reads them.
 pub fn preprocess_from_json(text: &str) -> Result<PreprocessOptions, String> {
-    let options: PreprocessOptions = serde_json::from_str(text)
-        .map_err(|e| format!("not valid pre-processing options: {e}"))?;
+    let options: PreprocessOptions =
+        serde_json::from_str(text).map_err(|e| format!("not valid pre-processing options: {e}"))?;
     match options.filters.problem() {
         Some(problem) => Err(problem),
         None => Ok(options),
