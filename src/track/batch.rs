@@ -380,6 +380,32 @@ mod tests {
     }
 
     #[test]
+    fn a_cancelled_batch_starts_no_trial_and_touches_no_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let manifest = Manifest::parse(
+            &dir.path().join("m.json"),
+            r#"{"trials": [{"study": "s", "out": "a.csv"}, {"study": "s", "out": "b.csv"}]}"#,
+        )
+        .unwrap();
+        let plan = BatchPlan::new(&manifest, 2, None, 2).unwrap();
+        let mut heard = Vec::new();
+        let report = run_batch(
+            &manifest,
+            &plan,
+            &crate::drr::CpuRenderer::new(),
+            &AtomicBool::new(true),
+            &mut |t| heard.push(t.index),
+        )
+        .unwrap();
+        heard.sort_unstable();
+        assert_eq!(heard, [0, 1]);
+        let states: Vec<_> = report.trials.iter().map(|t| &t.state).collect();
+        assert_eq!(states, [&TrialState::NotStarted, &TrialState::NotStarted]);
+        assert!(report.failures().is_empty());
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    }
+
+    #[test]
     fn a_plan_runs_every_trial_or_the_one_asked_for_and_no_more_jobs_than_trials() {
         let manifest = Manifest::parse(
             Path::new("m.json"),

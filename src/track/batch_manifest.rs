@@ -140,9 +140,14 @@ fn parse_trial(base: &Path, value: Value) -> Result<BatchTrial, String> {
     let init = field::<String>(&fields, "init")?
         .map_or(Ok(Init::Truth), |text| Init::parse(&text))
         .map_err(|e| format!(".init: {e}"))?;
+    let bones: Vec<String> =
+        field(&fields, "bones")?.unwrap_or_else(|| vec!["radius".into(), "ulna".into()]);
+    if bones.is_empty() {
+        return Err(".bones: empty: give at least one bone".into());
+    }
     Ok(BatchTrial {
         study: required("study")?,
-        bones: field(&fields, "bones")?.unwrap_or_else(|| vec!["radius".into(), "ulna".into()]),
+        bones,
         from: field(&fields, "from")?.unwrap_or(0),
         to: field(&fields, "to")?,
         init: relative_init(base, init),
@@ -277,6 +282,10 @@ mod tests {
                 "trials[0].bone: unknown field",
             ),
             (r#"{"trials": [{"out": "o"}]}"#, "trials[0].study: missing"),
+            (
+                r#"{"trials": [{"study": "s", "out": "o", "bones": []}]}"#,
+                "trials[0].bones: empty",
+            ),
             (r#"{"trials": [{"study": "s"}]}"#, "trials[0].out: missing"),
             (
                 r#"{"trials": [{"study": "s", "out": "o", "init": "perturb:2"}]}"#,
