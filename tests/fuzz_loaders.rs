@@ -14,6 +14,7 @@
 
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] fns panic on purpose
 
+mod cine_writer;
 mod fuzz_seeds;
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -115,8 +116,8 @@ fn study(views: Vec<biplane::model::View>) -> Result<(), LoadError> {
         .try_for_each(|v| (0..v.images.len()).try_for_each(|i| v.images.frame(i).map(drop)))
 }
 
-/// Every format of issue 27's list.
-const FORMATS: [Format; 18] = [
+/// Every format of issue 27's list, and the Phantom `.cine` (issue 32).
+const FORMATS: [Format; 19] = [
     Format {
         name: "nifti",
         setup: fuzz_seeds::nifti,
@@ -168,6 +169,12 @@ const FORMATS: [Format; 18] = [
     Format {
         name: "dicom_multiframe",
         setup: fuzz_seeds::dicom_multiframe,
+        encode: as_is,
+        load: frames,
+    },
+    Format {
+        name: "cine",
+        setup: fuzz_seeds::cine,
         encode: as_is,
         load: frames,
     },

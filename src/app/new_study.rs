@@ -1,11 +1,12 @@
 //! The "New study" window (File > New study...): the user picks the parts of a study (a CT or
-//! bone volumes, an optional label volume with bone names, the AP and LAT image folders and
-//! calibrations, the frame rate) with file pickers or by dropping files onto the fields. Each
-//! part is checked on a thread of its own as soon as it is picked (dims, frame count, image
-//! size against the calibration) and the result shown beside it, naming the file and the
-//! reason when it does not fit. "Create" assembles and writes `study.json` through
-//! [`crate::io::study_assembly`] (also on a thread) and hands its path back for the app to
-//! open. The UI thread never loads anything itself.
+//! bone volumes, an optional label volume with bone names, the AP and LAT image folders (or
+//! videos, `.cine` files, multi-frame DICOMs) and calibrations, the frame rate, which the rate a
+//! video or `.cine` records fills in when its check comes back) with file pickers or by
+//! dropping files onto the fields. Each part is checked on a thread of its own as soon as it is
+//! picked (dims, frame count, image size against the calibration) and the result shown beside
+//! it, naming the file and the reason when it does not fit. "Create" assembles and writes
+//! `study.json` through [`crate::io::study_assembly`] (also on a thread) and hands its path
+//! back for the app to open. The UI thread never loads anything itself.
 
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{self, Receiver, TryRecvError};
@@ -13,8 +14,8 @@ use std::sync::mpsc::{self, Receiver, TryRecvError};
 use egui::{Color32, Rect};
 
 use crate::io::study_assembly::{
-    StudyParts, ViewParts, check_calibration, check_images, check_labels, check_volume,
-    create_study, parse_bone_labels,
+    DEFAULT_FRAME_RATE_HZ, StudyParts, ViewParts, check_calibration, check_images, check_labels,
+    check_volume, create_study, parse_bone_labels,
 };
 use crate::io::volume::load_volume;
 
@@ -53,7 +54,10 @@ impl StudyPart {
             Self::Ct | Self::Labels | Self::BoneVolume => {
                 &[("file...", false), ("DICOM folder...", true)]
             }
-            Self::Images(_) => &[("folder...", true), ("DICOM file...", false)],
+            Self::Images(_) => &[
+                ("folder...", true),
+                ("video, .cine or DICOM file...", false),
+            ],
             Self::Calibration(_) => &[("file...", false)],
         }
     }
@@ -77,6 +81,8 @@ struct Checked {
     text: String,
     /// Frame size of an image part (px).
     size: Option<(u32, u32)>,
+    /// The frame rate an image part's file records (1/s).
+    rate: Option<f64>,
 }
 
 /// A picked part and its check.
@@ -140,7 +146,7 @@ impl NewStudyDialog {
             open: false,
             ctx: ctx.clone(),
             name: String::new(),
-            frame_rate_hz: 30.0,
+            frame_rate_hz: DEFAULT_FRAME_RATE_HZ,
             spacing_mm: [1.0; 3],
             bone_names: String::new(),
             ct: Field::empty(),
@@ -243,6 +249,7 @@ impl NewStudyDialog {
                     Ok(Checked {
                         text: s.to_string(),
                         size: None,
+                        rate: None,
                     })
                 })
             }
@@ -262,6 +269,7 @@ impl NewStudyDialog {
                     Ok(Checked {
                         text: format!("bones {}", list.join(", ")),
                         size: None,
+                        rate: None,
                     })
                 })
             }
@@ -274,6 +282,7 @@ impl NewStudyDialog {
                     Ok(Checked {
                         text: s.to_string(),
                         size: Some(s.size),
+                        rate: s.frame_rate_hz,
                     })
                 })
             }
@@ -297,6 +306,7 @@ impl NewStudyDialog {
                             c.center().length()
                         ),
                         size: None,
+                        rate: None,
                     })
                 })
             }
@@ -424,6 +434,9 @@ impl NewStudyDialog {
             self.images[v].poll();
             if was_running && !matches!(self.images[v].check, Check::Running(_)) {
                 self.recheck(StudyPart::Calibration(v));
+                if let Check::Ok(Checked { rate: Some(r), .. }) = &self.images[v].check {
+                    self.frame_rate_hz = *r;
+                }
             }
         }
         let picked = self
@@ -500,7 +513,9 @@ impl NewStudyDialog {
                         ui.text_edit_singleline(&mut self.name);
                         ui.end_row();
                         ui.label("Frame rate (1/s)");
-                        ui.add(egui::DragValue::new(&mut self.frame_rate_hz).range(0.1..=10_000.0));
+                        ui.add(
+                            egui::DragValue::new(&mut self.frame_rate_hz).range(0.1..=1_000_000.0),
+                        );
                         ui.end_row();
                         ui.label("LAT time offset (s)");
                         ui.add(egui::DragValue::new(&mut self.lat_offset_s).speed(0.001));

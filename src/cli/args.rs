@@ -155,10 +155,11 @@ pub struct NewStudy {
     /// Voxel size of TIFF stacks, mm: X,Y,Z.
     #[arg(long, value_parser = parse_spacing)]
     pub spacing: Option<[f64; 3]>,
-    /// AP image folder (or multi-frame DICOM).
+    /// AP image folder, or multi-frame DICOM, video (.avi, .mp4, .mov, .mkv; needs ffmpeg) or
+    /// Phantom .cine.
     #[arg(long)]
     pub ap: PathBuf,
-    /// LAT image folder (or multi-frame DICOM).
+    /// LAT image folder, or multi-frame DICOM, video or .cine.
     #[arg(long)]
     pub lat: PathBuf,
     /// AP calibration (MayaCam, XMALab DLT, 3x4 projection).
@@ -167,9 +168,9 @@ pub struct NewStudy {
     /// LAT calibration.
     #[arg(long)]
     pub lat_calib: PathBuf,
-    /// Frames per second.
-    #[arg(long, default_value_t = 30.0)]
-    pub fps: f64,
+    /// Frames per second (default: the rate the videos or .cine files record, else 30).
+    #[arg(long)]
+    pub fps: Option<f64>,
     /// Exposure time of LAT frame 0 after AP frame 0 (s).
     #[arg(long, default_value_t = 0.0)]
     pub lat_offset: f64,

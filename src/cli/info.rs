@@ -20,6 +20,9 @@ pub fn format_info(report: &InfoReport) -> String {
             "  {:<8} {}x{} px, {} frames",
             v.name, v.width, v.height, v.frames
         );
+        if let Some(rate) = v.recorded_frame_rate_hz {
+            let _ = write!(out, " recorded at {rate} fps");
+        }
         if let (Some(c), Some(pp), Some(f)) = (v.camera_center_mm, v.principal_point_px, v.focal_px)
         {
             let _ = write!(

@@ -1,30 +1,38 @@
-//! Opens the frames of one view from a path: a folder of TIFF/PNG files or a multi-frame
-//! DICOM file; and the checks every study loader makes on its views together: at least
+//! Opens the frames of one view from a path: a folder of TIFF/PNG files, a multi-frame DICOM
+//! file, a video (through ffmpeg) or a Phantom `.cine`; and the checks every study loader makes on its views together: at least
 //! [`MIN_VIEWS`] of them, and frames that pair up (same count, numbers stepping alike).
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use crate::error::LoadError;
+use crate::io::cine::{CineFrames, is_cine_name};
 use crate::io::dicom_frames::DicomFrames;
 use crate::io::image_sequence::ImageFolder;
+use crate::io::video::{VideoFrames, is_video_name};
 use crate::model::xray::DEFAULT_CACHE_FRAMES;
 use crate::model::{FrameSource, View, XraySequence};
 
 /// Opens `path` as an X-ray sequence with the default frame cache
-/// ([`DEFAULT_CACHE_FRAMES`]): a folder becomes an [`ImageFolder`], a file with the DICOM
-/// preamble (`DICM` at byte 128) or a `.dcm` extension a [`DicomFrames`]. Anything else is an
-/// error naming the path.
+/// ([`DEFAULT_CACHE_FRAMES`]): a folder becomes an [`ImageFolder`], a `.cine` a
+/// [`CineFrames`], an `.avi`/`.mp4`/`.mov`/`.mkv` a [`VideoFrames`] (decoded by ffmpeg), a
+/// file with the DICOM preamble (`DICM` at byte 128) or a `.dcm` extension a [`DicomFrames`].
+/// Anything else is an error naming the path.
 pub fn open_frames(path: &Path) -> Result<XraySequence, LoadError> {
     let metadata = std::fs::metadata(path).map_err(|e| LoadError::read(path, e))?;
     let source: Box<dyn FrameSource> = if metadata.is_dir() {
         Box::new(ImageFolder::open(path)?)
+    } else if is_cine_name(path) {
+        Box::new(CineFrames::open(path)?)
+    } else if is_video_name(path) {
+        Box::new(VideoFrames::open(path)?)
     } else if has_dcm_extension(path) || has_dicom_preamble(path)? {
         Box::new(DicomFrames::open(path)?)
     } else {
         return Err(LoadError::format(
             path,
-            "X-ray frames must be a folder of TIFF/PNG images or a multi-frame DICOM file",
+            "X-ray frames must be a folder of TIFF/PNG images, a multi-frame DICOM file, a \
+             video (.avi, .mp4, .mov, .mkv) or a Phantom .cine",
         ));
     };
     Ok(XraySequence::new(source, DEFAULT_CACHE_FRAMES))
@@ -283,11 +291,13 @@ mod tests {
         let err = open_frames(&fake).unwrap_err().to_string();
         assert!(err.contains("fake.DCM") && err.contains("DICOM"), "{err}");
 
-        let other = dir.path().join("movie.avi");
+        let other = dir.path().join("movie.webm");
         std::fs::write(&other, [0u8; 200]).unwrap();
         let err = open_frames(&other).unwrap_err().to_string();
         assert!(
-            err.contains("movie.avi") && err.contains("folder of TIFF/PNG"),
+            err.contains("movie.webm")
+                && err.contains("folder of TIFF/PNG")
+                && err.contains(".cine"),
             "{err}"
         );
         assert!(matches!(

@@ -1,5 +1,6 @@
-//! What a study, Autoscoper trial, volume or image folder holds (the report of `biplane info`):
-//! views (size, frame count, camera centre, principal point, focal length) and volumes or
+//! What a study, Autoscoper trial, volume, image folder, video or `.cine` holds (the report of
+//! `biplane info`): views (size, frame count, the frame rate a video or `.cine` records,
+//! camera centre, principal point, focal length) and volumes or
 //! bones (dims, spacing, physical extent in CT mm, value range).
 
 use std::path::Path;
@@ -32,6 +33,8 @@ pub struct ViewInfo {
     pub height: u32,
     /// Number of frames.
     pub frames: usize,
+    /// The frame rate the file records (frames per second; videos and `.cine` only).
+    pub recorded_frame_rate_hz: Option<f64>,
     /// X-ray source position in lab mm (absent without a calibration).
     pub camera_center_mm: Option<[f64; 3]>,
     /// Principal point (px).
@@ -133,6 +136,7 @@ fn view_info(name: &str, seq: &XraySequence, camera: Option<&Camera>) -> ViewInf
         width,
         height,
         frames: seq.len(),
+        recorded_frame_rate_hz: seq.frame_rate_hz(),
         camera_center_mm: camera.map(|c| c.center().to_array()),
         principal_point_px: camera.map(|c| c.principal_point().to_array()),
         focal_px: camera.map(|c| c.focal_px().to_array()),

@@ -5,6 +5,7 @@
 pub mod atomic;
 pub mod autoscoper;
 pub mod calibration;
+pub mod cine;
 pub mod dicom_frames;
 pub(crate) mod dicom_lengths;
 pub mod dicom_series;
@@ -22,6 +23,7 @@ pub mod study_assembly;
 pub mod study_file;
 pub mod tiff_stack;
 pub mod tra;
+pub mod video;
 pub mod volume;
 
 pub use crate::error::LoadError;

@@ -1,9 +1,9 @@
 //! Opens whatever path the user names on the command line: a study file, an Autoscoper trial,
-//! a volume or an image folder, recognised by its name and content.
+//! a volume, an image folder, a video or a `.cine`, recognised by its name and content.
 
 use std::path::Path;
 
-use super::{autoscoper, frames, image_sequence, study_file, volume};
+use super::{autoscoper, cine, frames, image_sequence, study_file, video, volume};
 use crate::error::LoadError;
 use crate::model::xray::DEFAULT_CACHE_FRAMES;
 use crate::model::{Study, Volume, XraySequence};
@@ -15,7 +15,7 @@ pub enum Opened {
     Study(Box<Study>),
     /// A CT or bone volume (file or DICOM folder).
     Volume(Volume),
-    /// A folder of X-ray images or a multi-frame DICOM.
+    /// A folder of X-ray images, a multi-frame DICOM, a video or a `.cine`.
     Frames(XraySequence),
 }
 
@@ -34,7 +34,7 @@ pub fn open_study(path: &Path) -> Result<Study, LoadError> {
 
 /// Opens `path`: `.json` -> study, `.cfg` -> Autoscoper trial, a folder with TIFF/PNG files ->
 /// image sequence (a first image that does not read is that image's error), another folder ->
-/// DICOM series, `.dcm` -> multi-frame X-ray if it has more
+/// DICOM series, a video or `.cine` -> its frames, `.dcm` -> multi-frame X-ray if it has more
 /// than one frame else a volume, other files -> volume by extension.
 pub fn open_path(path: &Path) -> Result<Opened, LoadError> {
     let name = path
@@ -54,6 +54,9 @@ pub fn open_path(path: &Path) -> Result<Opened, LoadError> {
             Box::new(folder),
             DEFAULT_CACHE_FRAMES,
         )));
+    }
+    if video::is_video_name(path) || cine::is_cine_name(path) {
+        return frames::open_frames(path).map(Opened::Frames);
     }
     if name.ends_with(".dcm") {
         let seq = frames::open_frames(path)?;

@@ -1,5 +1,6 @@
 //! A new `study.json` assembled from its parts: a CT (with an optional label volume) or bone
-//! volumes, and per view an image folder (or multi-frame DICOM) and a calibration file. Each
+//! volumes, and per view an image folder (or multi-frame DICOM, video or Phantom `.cine`) and a
+//! calibration file. Each
 //! part can be checked on its own as the user picks it ([`check_volume`], [`check_images`],
 //! [`check_calibration`], [`check_labels`]); [`assemble_study`] checks them together (equal
 //! frame counts and numbers, image size against calibration, labels on the CT grid) and gives the
@@ -32,7 +33,8 @@ use crate::model::{Camera, Volume, XraySequence};
 pub struct ViewParts {
     /// View name ("AP", "LAT"), unique in the study.
     pub name: String,
-    /// Image folder (TIFF/PNG/DICOM files) or multi-frame DICOM file.
+    /// Image folder (TIFF/PNG/DICOM files), multi-frame DICOM file, video (`.avi`, `.mp4`,
+    /// `.mov`, `.mkv`) or Phantom `.cine`.
     pub images: PathBuf,
     /// Calibration file (MayaCam 2.0/1.0, XMALab DLT, 3x4 projection; sniffed).
     pub calibration: PathBuf,
@@ -85,12 +87,55 @@ pub struct ImagesSummary {
     pub frames: usize,
     /// Frame size `(width, height)` in pixels.
     pub size: (u32, u32),
+    /// The frame rate the file records (videos and `.cine`; frames per second).
+    pub frame_rate_hz: Option<f64>,
 }
 
 impl std::fmt::Display for ImagesSummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let (w, h) = self.size;
-        write!(f, "{} frames of {w} x {h} px", self.frames)
+        write!(f, "{} frames of {w} x {h} px", self.frames)?;
+        match self.frame_rate_hz {
+            Some(rate) => write!(f, ", recorded at {rate} fps"),
+            None => Ok(()),
+        }
+    }
+}
+
+/// The frame rate of a new study when neither the user nor the files give one (1/s).
+pub const DEFAULT_FRAME_RATE_HZ: f64 = 30.0;
+
+/// The frame rate of a new study (1/s): `given` when the user gave one; else the rate the
+/// files of the views record (videos, `.cine`) when every view records one and they agree;
+/// else [`DEFAULT_FRAME_RATE_HZ`]. Views recording different rates with none given are an
+/// error naming both files.
+pub fn choose_frame_rate(given: Option<f64>, views: &[ViewParts]) -> Result<f64, LoadError> {
+    if let Some(rate) = given {
+        return Ok(rate);
+    }
+    let mut recorded = Vec::new();
+    for v in views {
+        match check_images(&v.images)?.frame_rate_hz {
+            Some(rate) => recorded.push((rate, &v.images)),
+            None => return Ok(DEFAULT_FRAME_RATE_HZ),
+        }
+    }
+    let Some(&(first, first_path)) = recorded.first() else {
+        return Ok(DEFAULT_FRAME_RATE_HZ);
+    };
+    match recorded
+        .iter()
+        .find(|(r, _)| (r - first).abs() > 1e-9 * first)
+    {
+        None => Ok(first),
+        Some((rate, path)) => Err(LoadError::format(
+            path,
+            format!(
+                "records {rate} frames per second but {} records {first}: give the study's \
+                 frame rate",
+                first_path.display()
+            ),
+        )),
     }
 }
 
@@ -113,6 +158,7 @@ pub fn check_images(path: &Path) -> Result<ImagesSummary, LoadError> {
     Ok(ImagesSummary {
         frames: seq.len(),
         size: seq.size(),
+        frame_rate_hz: seq.frame_rate_hz(),
     })
 }
 
@@ -502,6 +548,8 @@ pub struct NewStudyReport {
     pub frames: usize,
     /// Frame size `(width, height)` of each view (px).
     pub image_px: Vec<(u32, u32)>,
+    /// The study's frame rate (1/s).
+    pub frame_rate_hz: f64,
 }
 
 /// Builds the AP/LAT parts of a two-view study (`images` and `calibration` per view, in order).
@@ -549,5 +597,6 @@ pub fn new_study(parts: &StudyParts, out: &Path) -> Result<NewStudyReport, LoadE
         names_from_paths,
         frames,
         image_px,
+        frame_rate_hz: file.frame_rate_hz,
     })
 }

@@ -82,7 +82,8 @@ pub struct BoneVolumeRef {
 pub struct ViewEntry {
     /// View name ("AP", "LAT").
     pub name: String,
-    /// Image folder or multi-frame DICOM, relative to the study file.
+    /// Image folder, multi-frame DICOM, video (`.avi`, `.mp4`, `.mov`, `.mkv`, decoded by the
+    /// system ffmpeg) or Phantom `.cine`, relative to the study file.
     pub images: PathBuf,
     /// Exposure time of frame 0 on the study clock (s).
     #[serde(default)]

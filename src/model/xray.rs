@@ -23,8 +23,9 @@ pub struct XrayFrame {
     pub data: Vec<f32>,
 }
 
-/// Where the frames of a view come from: a folder of image files, a multi-frame DICOM, or
-/// frames made in memory. Implementations decode one frame per call and hold no pixels.
+/// Where the frames of a view come from: a folder of image files, a multi-frame DICOM, a video
+/// (through ffmpeg), a Phantom `.cine`, or frames made in memory. Implementations decode on
+/// request and hold no pixels.
 pub trait FrameSource: Send + Sync {
     /// Number of frames.
     fn len(&self) -> usize;
@@ -36,12 +37,24 @@ pub trait FrameSource: Send + Sync {
     fn size(&self) -> (u32, u32);
     /// Decodes frame `index` (0-based, `< len()`).
     fn load(&self, index: usize) -> Result<XrayFrame, LoadError>;
+    /// Decodes frame `first` and, where decoding several in one go is cheaper (a video
+    /// decoder started once for a run of frames), up to `most - 1` frames after it, in order.
+    /// The result starts with frame `first` and holds at least that frame.
+    fn load_run(&self, first: usize, most: usize) -> Result<Vec<XrayFrame>, LoadError> {
+        let _ = most;
+        self.load(first).map(|f| vec![f])
+    }
     /// A human-readable name of frame `index` (its file, or file and frame number).
     fn describe(&self, index: usize) -> String;
     /// The number each frame carries in its file name, in frame order, when the frames are a
     /// numbered sequence (every name holds a number, rising from frame to frame); `None`
     /// otherwise, and for sources without file names.
     fn frame_numbers(&self) -> Option<Vec<u64>> {
+        None
+    }
+    /// The frame rate the file records (frames per second), when it records one (videos,
+    /// `.cine`); `None` for image folders and frames without one.
+    fn frame_rate_hz(&self) -> Option<f64> {
         None
     }
 }
@@ -119,6 +132,11 @@ impl XraySequence {
         self.source.frame_numbers()
     }
 
+    /// The frame rate the file records (see [`FrameSource::frame_rate_hz`]).
+    pub fn frame_rate_hz(&self) -> Option<f64> {
+        self.source.frame_rate_hz()
+    }
+
     /// Number of frames currently decoded in the cache.
     pub fn cached_frames(&self) -> usize {
         self.cache.lock().map_or(0, |c| c.len())
@@ -144,22 +162,28 @@ impl XraySequence {
         {
             return Ok(frame);
         }
-        let frame = self.source.load(index)?;
+        // A run fills at most half the cache, so it never evicts the frames just before it.
+        let most = self.cache.lock().map_or(1, |c| c.cap().get() / 2).max(1);
+        let run = self.source.load_run(index, most)?;
         let (w, h) = self.size();
-        if (frame.width, frame.height) != (w, h) {
-            return Err(LoadError::format(
-                self.describe(index),
-                format!(
-                    "frame is {}x{} but the sequence's frames are {w}x{h}",
-                    frame.width, frame.height
-                ),
-            ));
+        let mut first = None;
+        for (k, frame) in run.into_iter().enumerate().take(most) {
+            if (frame.width, frame.height) != (w, h) {
+                return Err(LoadError::format(
+                    self.describe(index + k),
+                    format!(
+                        "frame is {}x{} but the sequence's frames are {w}x{h}",
+                        frame.width, frame.height
+                    ),
+                ));
+            }
+            let frame = Arc::new(frame);
+            if let Ok(mut cache) = self.cache.lock() {
+                cache.put(index + k, Arc::clone(&frame));
+            }
+            first.get_or_insert(frame);
         }
-        let frame = Arc::new(frame);
-        if let Ok(mut cache) = self.cache.lock() {
-            cache.put(index, Arc::clone(&frame));
-        }
-        Ok(frame)
+        first.ok_or_else(|| LoadError::format(self.describe(index), "the frame decoded to nothing"))
     }
 }
 
@@ -190,5 +214,53 @@ mod tests {
         let err = seq.frame(10).unwrap_err().to_string();
         assert!(err.contains("5x3") && err.contains("4x3"), "{err}");
         assert!(seq.frame(11).is_err());
+    }
+
+    /// Frames `0..n` of value `k`, decoded in runs of up to `most` frames; counts the runs.
+    struct Runs {
+        n: usize,
+        runs: Arc<std::sync::atomic::AtomicUsize>,
+    }
+
+    impl FrameSource for Runs {
+        fn len(&self) -> usize {
+            self.n
+        }
+        fn size(&self) -> (u32, u32) {
+            (2, 1)
+        }
+        fn load(&self, index: usize) -> Result<XrayFrame, LoadError> {
+            Ok(frame(2, 1, index as f32))
+        }
+        fn load_run(&self, first: usize, most: usize) -> Result<Vec<XrayFrame>, LoadError> {
+            self.runs.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            (first..self.n.min(first + most))
+                .map(|i| self.load(i))
+                .collect()
+        }
+        fn describe(&self, index: usize) -> String {
+            format!("run frame {index}")
+        }
+    }
+
+    #[test]
+    fn runs_fill_half_the_cache_and_are_served_from_it() {
+        let runs = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        let source = Runs {
+            n: 10,
+            runs: Arc::clone(&runs),
+        };
+        let seq = XraySequence::new(Box::new(source), 8);
+        for i in 0..10 {
+            assert_eq!(seq.frame(i).unwrap().data[0], i as f32);
+        }
+        // Runs of 4 (half of 8): frames 0-3, 4-7, 8-9; the last evicted frames 0 and 1.
+        let count = || runs.load(std::sync::atomic::Ordering::Relaxed);
+        assert_eq!((count(), seq.cached_frames()), (3, 8));
+        assert_eq!(seq.frame(3).unwrap().data[0], 3.0);
+        assert_eq!(seq.frame(9).unwrap().data[0], 9.0);
+        assert_eq!(count(), 3);
+        assert_eq!(seq.frame(0).unwrap().data[0], 0.0);
+        assert_eq!(count(), 4);
     }
 }

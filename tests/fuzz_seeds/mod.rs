@@ -9,6 +9,7 @@ use std::fs::File;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
+use crate::cine_writer::CineSpec;
 use biplane::app::project_file::{Project, write_project};
 use biplane::io::image_sequence::write_png16;
 use biplane::io::nifti::{NiftiDataType, write_nifti};
@@ -160,6 +161,31 @@ fn tiff_fields(bytes: &[u8]) -> Vec<(usize, usize)> {
 /// Pixel `i` of frame `k`, in 0..4096.
 fn pixel(k: u32, i: u32) -> u16 {
     ((i * 37 + k * 500) % 4096) as u16
+}
+
+/// A 3-image 16 x 12 16-bit grey Phantom `.cine` (12 bits in use), from `cine_writer`.
+pub fn cine(dir: &Path) -> Seed {
+    let target = dir.join("run.cine");
+    let frames: Vec<Vec<u16>> = (0..3)
+        .map(|k| (0..FRAME.0 * FRAME.1).map(|i| pixel(k, i)).collect())
+        .collect();
+    crate::cine_writer::write_cine(&target, &CineSpec::grey16(FRAME.0, FRAME.1), &frames);
+    // CINEFILEHEADER, BITMAPINFOHEADER (at 44), SETUP (at 84) fields, the offsets table.
+    let mut fields = vec![
+        (2, 2),
+        (4, 2),
+        (6, 2),
+        (16, 4),
+        (20, 4),
+        (24, 4),
+        (28, 4),
+        (32, 4),
+    ];
+    fields.extend([(48, 4), (52, 4), (58, 2), (60, 4)]);
+    fields.extend([(224, 2), (226, 2), (844, 4), (852, 4), (980, 4)]);
+    let table = 84 + 0x163C;
+    fields.extend((0..3).map(|k| (table + 8 * k, 4)));
+    Seed::file(target, fields, false)
 }
 
 /// A 3-page 16-bit TIFF stack (6 x 5 x 3).
