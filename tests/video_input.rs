@@ -100,14 +100,15 @@ fn lossless_videos_give_frame_k_exactly_in_any_order() {
     }
     let dir = tempfile::tempdir().unwrap();
     let size = (24, 16);
-    let cases: [(&str, bool, &[&str]); 3] = [
+    let cases: [(&str, bool, &[&str]); 4] = [
         ("ffv1_16.avi", true, &["-c:v", "ffv1"]),
         ("ffv1_16_long_gop.mkv", true, &["-c:v", "ffv1", "-g", "100"]),
         (
-            "raw_8.mov",
+            "raw_8.avi",
             false,
             &["-c:v", "rawvideo", "-pix_fmt", "gray"],
         ),
+        ("png_8.mov", false, &["-c:v", "png"]),
     ];
     for (name, sixteen, codec) in cases {
         let frames: Vec<Vec<u16>> = (0..12).map(|k| pattern(k, size, sixteen)).collect();
@@ -129,6 +130,54 @@ fn lossless_videos_give_frame_k_exactly_in_any_order() {
         let err = seq.frame(12).unwrap_err().to_string();
         assert!(err.contains(name) && err.contains("12 frames"), "{err}");
     }
+}
+
+/// Every frame of `path` as ffmpeg decodes it from the start, 8-bit grey.
+fn decode_all(path: &Path) -> Vec<u8> {
+    let out = Command::new("ffmpeg")
+        .args(["-v", "error", "-i"])
+        .arg(path)
+        .args([
+            "-vsync",
+            "passthrough",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "gray",
+            "-",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    out.stdout
+}
+
+/// A palettised (`pal8`) MOV carries its palette in its first packet only: its frames are
+/// decoded from the start, never seeked, and frame `k` is the `k`-th frame ffmpeg decodes
+/// from the start (the palette rounds some greys, so the values written are not compared).
+#[test]
+fn palettised_video_frames_match_a_decode_from_the_start() {
+    if !have_ffmpeg() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let size = (24, 16);
+    let frames: Vec<Vec<u16>> = (0..12).map(|k| pattern(k, size, false)).collect();
+    let codec = ["-c:v", "rawvideo", "-pix_fmt", "gray"];
+    let path = encode(dir.path(), "pal8.mov", size, &frames, false, &codec);
+    let all = decode_all(&path);
+    let px = (size.0 * size.1) as usize;
+    assert_eq!(all.len(), 12 * px);
+    let seq = XraySequence::new(Box::new(VideoFrames::open(&path).unwrap()), 4);
+    for k in ORDER {
+        let expected: Vec<f32> = all[k * px..(k + 1) * px]
+            .iter()
+            .map(|&v| f32::from(v))
+            .collect();
+        assert!(seq.frame(k).unwrap().data == expected, "frame {k}");
+    }
+    // The frames differ from each other, so a frame found at the wrong index would show.
+    assert_ne!(all[..px], all[px..2 * px]);
 }
 
 /// Frame `k` of the lossy test: `k` in binary as five vertical stripes (bright = 1).
@@ -231,12 +280,23 @@ fn cine_8_and_16_bit_frames_read_as_written() {
                 "{name}: frame {k} is not the frame written"
             );
         }
-        // FFmpeg's own cine demuxer reads the generated file alike (rows, order, values).
+        // FFmpeg's own cine demuxer reads the generated file alike (rows, order, values; it
+        // widens RealBPP bits to 16 by bit replication).
         if have_ffmpeg() {
             let theirs = VideoFrames::open(&path).unwrap();
+            let (bpp, shift) = (spec.real_bpp, 16 - spec.real_bpp);
+            let widen = |v: f32| {
+                let v = v as u32;
+                if spec.bits == 16 {
+                    (v << shift) | (v >> (bpp - shift))
+                } else {
+                    v
+                }
+            };
             for k in [0, 5] {
                 let (a, b) = (theirs.load(k).unwrap(), seq.frame(k).unwrap());
-                assert!(a.data == b.data, "{name}: ffmpeg reads frame {k} otherwise");
+                let ours: Vec<f32> = b.data.iter().map(|&v| widen(v) as f32).collect();
+                assert!(a.data == ours, "{name}: ffmpeg reads frame {k} otherwise");
             }
         }
     }

@@ -4,14 +4,22 @@
 //!
 //! Frame numbering: frame `k` of the view is the `k`-th frame of the first video stream in
 //! presentation order, counted from 0. At open, `ffprobe` lists every packet of that stream
-//! (its timestamp and flags; packets the demuxer marks discarded, as MP4 edit lists do, left
+//! (timestamps and flags; packets the demuxer marks discarded, as MP4 edit lists do, left
 //! out), so the frame count is counted, not estimated from the container's duration, and
-//! frame `k`'s presentation time is the `k`-th smallest timestamp. Random access to frame `k`
-//! is an accurate input seek (`ffmpeg -ss`) to halfway between frames `k - 1` and `k`:
-//! ffmpeg seeks to the keyframe before it and decodes, dropping every frame before the seek
-//! time, so the first frame out is frame `k` whatever the GOP; `-ss` is relative to the
-//! container's start time, which is subtracted. A request decodes a run of consecutive
-//! frames in one `ffmpeg` call ([`FrameSource::load_run`]; tracking reads frames in order).
+//! frame `k`'s presentation time `t_k` is the `k`-th smallest timestamp (pts, else dts).
+//!
+//! Random access to frame `k`: `ffmpeg -copyts -noaccurate_seek -ss S` seeks to the keyframe
+//! at or before `S`, the earlier of the decode and presentation times of the last keyframe
+//! shown at or before `t_k` (so that the demuxer, whichever of the two it seeks by, starts
+//! at or before that keyframe, and frame `k` decodes whatever the GOP: a plain accurate seek
+//! lands one frame late on MP4s with open-GOP B-frames, tested), then the filter
+//! `select=gte(t, (t_{k-1} + t_k) / 2)` keeps the frames from `k` on by their own
+//! timestamps, kept as in the file (`-copyts`). `-ss` counts from the container's start time,
+//! which is subtracted. A palettised (`pal8`) stream, whose palette may travel with its first
+//! packet only, is never seeked: it is decoded from its start through the same filter. A
+//! request decodes a run of consecutive frames in one `ffmpeg` call
+//! ([`FrameSource::load_run`]; tracking reads frames in order); a run that comes back short
+//! is an error, never fewer frames passed on.
 //!
 //! Pixels: ffmpeg converts to grey, `gray16le` (`max_value` 65535) when the stream's pixel
 //! format has more than 8 bits in a component (as `ffprobe -show_pixel_formats` lists them;
@@ -127,9 +135,13 @@ pub struct VideoFrames {
     path: PathBuf,
     tools: Ffmpeg,
     size: (u32, u32),
-    /// Per frame, the `-ss` time (s) that makes frame `k` the first decoded: `None` for frame
-    /// 0 (decoded from the start), else halfway between frames `k - 1` and `k`.
-    seeks: Vec<Option<f64>>,
+    /// Presentation time of each frame (s, the file's timeline), rising.
+    times: Vec<f64>,
+    /// Per keyframe, its presentation time and the earlier of that and its decode time (s),
+    /// in presentation order; empty when the stream is not to be seeked (`pal8`).
+    keyframes: Vec<(f64, f64)>,
+    /// The container's start time (s), from which `-ss` counts.
+    start_s: f64,
     grey: Grey,
     rate: Option<f64>,
 }
@@ -190,15 +202,11 @@ impl VideoFrames {
             .and_then(|s| s.parse::<f64>().ok())
             .filter(|s| s.is_finite())
             .unwrap_or(0.0);
-        let times = frame_times(path, &probe.packets, time_base)?;
-        let seeks = std::iter::once(None)
-            .chain(
-                times
-                    .windows(2)
-                    .map(|w| Some(((w[0] + w[1]) / 2.0 - start_s).max(0.0))),
-            )
-            .collect();
+        let (times, mut keyframes) = frame_times(path, &probe.packets, time_base)?;
         let pix_fmt = stream.pix_fmt.as_deref().unwrap_or_default();
+        if pix_fmt == "pal8" {
+            keyframes.clear();
+        }
         let grey = if component_bits(path, tools, pix_fmt)? > 8 {
             Grey::Sixteen
         } else {
@@ -211,24 +219,43 @@ impl VideoFrames {
             path: path.to_path_buf(),
             tools: tools.clone(),
             size,
-            seeks,
+            times,
+            keyframes,
+            start_s,
             grey,
             rate,
         })
     }
 
+    /// The `-ss` value (s from the container's start) that starts decoding at or before the
+    /// last keyframe shown at or before frame `index`; `None` to decode from the start.
+    fn seek_before(&self, index: usize) -> Option<f64> {
+        let t = self.times[index];
+        let (_, start) = self.keyframes.iter().rev().find(|(pts, _)| *pts <= t)?;
+        Some(start - self.start_s).filter(|s| *s > 0.0)
+    }
+
     /// Decodes frames `first..first + count` (all within the video) in one `ffmpeg` call.
     fn decode_run(&self, first: usize, count: usize) -> Result<Vec<XrayFrame>, LoadError> {
-        let mut args: Vec<OsString> = ["-v", "error", "-nostdin"].map(OsString::from).into();
-        if let Some(Some(seek)) = self.seeks.get(first) {
-            args.extend(["-ss".into(), format!("{seek:.6}").into()]);
+        let mut args: Vec<OsString> = ["-v", "error", "-nostdin", "-copyts", "-noaccurate_seek"]
+            .map(OsString::from)
+            .into();
+        if let Some(seek) = self.seek_before(first) {
+            args.extend(["-ss".into(), format!("{seek:.9}").into()]);
         }
-        args.extend(["-i".into(), input_url(&self.path)]);
+        args.extend([
+            "-i".into(),
+            input_url(&self.path),
+            "-map".into(),
+            "0:v:0".into(),
+        ]);
+        if first > 0 {
+            let from = (self.times[first - 1] + self.times[first]) / 2.0;
+            args.extend(["-vf".into(), format!("select=gte(t\\,{from:.9})").into()]);
+        }
         let count_text = count.to_string();
         args.extend(
             [
-                "-map",
-                "0:v:0",
                 "-frames:v",
                 &count_text,
                 "-vsync",
@@ -281,7 +308,7 @@ impl VideoFrames {
 
 impl FrameSource for VideoFrames {
     fn len(&self) -> usize {
-        self.seeks.len()
+        self.times.len()
     }
     fn size(&self) -> (u32, u32) {
         self.size
@@ -329,16 +356,21 @@ fn ratio(text: &str) -> Option<f64> {
     (r.is_finite() && r > 0.0).then_some(r)
 }
 
-/// The presentation times (s) of the frames, in order, from the packets (discarded ones left
-/// out); errors name `path`.
+/// The presentation times (s) of the frames, rising, and per keyframe its presentation time
+/// and the earlier of that and its decode time (s), in presentation order, from the packets
+/// (discarded ones left out); errors name `path`.
+type FrameTimes = (Vec<f64>, Vec<(f64, f64)>);
+
 fn frame_times(
     path: &Path,
     packets: &[ProbePacket],
     time_base: f64,
-) -> Result<Vec<f64>, LoadError> {
+) -> Result<FrameTimes, LoadError> {
     let mut stamps = Vec::with_capacity(packets.len());
+    let mut keyframes = Vec::new();
     for (i, p) in packets.iter().enumerate() {
-        if p.flags.as_deref().is_some_and(|f| f.contains('D')) {
+        let flags = p.flags.as_deref().unwrap_or_default();
+        if flags.contains('D') {
             continue;
         }
         let ts = p.pts.or(p.dts).ok_or_else(|| {
@@ -351,6 +383,9 @@ fn frame_times(
             )
         })?;
         stamps.push(ts);
+        if flags.contains('K') {
+            keyframes.push((ts, p.dts.map_or(ts, |d| d.min(ts))));
+        }
     }
     if stamps.is_empty() {
         return Err(LoadError::format(path, "the video stream holds no frames"));
@@ -365,7 +400,15 @@ fn frame_times(
             ),
         ));
     }
-    Ok(stamps.into_iter().map(|t| t as f64 * time_base).collect())
+    keyframes.sort_unstable();
+    let seconds = |t: i64| t as f64 * time_base;
+    Ok((
+        stamps.into_iter().map(seconds).collect(),
+        keyframes
+            .into_iter()
+            .map(|(p, s)| (seconds(p), seconds(s)))
+            .collect(),
+    ))
 }
 
 /// The most bits any component of the pixel format `pix_fmt` holds, from `ffprobe
@@ -475,7 +518,14 @@ mod tests {
             packet(Some(1), "__"),
             packet(Some(2), "__"),
         ];
-        assert_eq!(frame_times(p, &packets, 0.5).unwrap(), [0.0, 0.5, 1.0, 1.5]);
+        let (times, keys) = frame_times(p, &packets, 0.5).unwrap();
+        assert_eq!(times, [0.0, 0.5, 1.0, 1.5]);
+        assert_eq!(keys, [(0.0, 0.0)]);
+        // A keyframe decoded before it is shown starts the seek at its decode time.
+        let mut late = packet(Some(4), "K_");
+        late.dts = Some(2);
+        let (_, keys) = frame_times(p, &[packet(Some(0), "K_"), late], 0.5).unwrap();
+        assert_eq!(keys, [(0.0, 0.0), (2.0, 1.0)]);
         let err = frame_times(p, &[packet(Some(1), "K_"), packet(Some(1), "__")], 1.0)
             .unwrap_err()
             .to_string();
