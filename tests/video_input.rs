@@ -13,7 +13,6 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
-use biplane::io::cine::CineFrames;
 use biplane::io::frames::open_frames;
 use biplane::io::info::info;
 use biplane::io::nifti::{NiftiDataType, write_nifti};
