@@ -433,6 +433,47 @@ fn new_study_study_json_and_info_take_a_video_and_a_cine() {
     );
     let report = info(&ap).unwrap();
     assert_eq!(report.views[0].frames, 12);
+
+    // The command line: `new-study --ap X.cine` without --fps takes the rate the files record.
+    let second = d.join("lat2.cine");
+    write_cine(&second, &CineSpec::grey16(size.0, size.1), &frames);
+    let run = |args: &[&std::ffi::OsStr]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_biplane"))
+            .args(args)
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert!(
+            out.status.success(),
+            "{text}{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        text
+    };
+    let out = d.join("cli.json");
+    let (bone, ap_cal, lat_cal) = (d.join("bone.nii"), d.join("ap.txt"), d.join("lat.txt"));
+    let text = run(&[
+        "new-study".as_ref(),
+        "--bone-volume".as_ref(),
+        bone.as_os_str(),
+        "--ap".as_ref(),
+        cine_path.as_os_str(),
+        "--lat".as_ref(),
+        second.as_os_str(),
+        "--ap-calib".as_ref(),
+        ap_cal.as_os_str(),
+        "--lat-calib".as_ref(),
+        lat_cal.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ]);
+    assert!(
+        text.contains("12 frames per view") && text.contains("at 1000 fps"),
+        "{text}"
+    );
+    assert_eq!(load_study(&out).unwrap().frame_rate_hz, 1000.0);
+    let text = run(&["info".as_ref(), cine_path.as_os_str()]);
+    assert!(text.contains("12 frames recorded at 1000 fps"), "{text}");
 }
 
 /// Seconds per frame reading all of `seq` in order, and reading `picks` at random.
