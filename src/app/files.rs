@@ -67,6 +67,8 @@ pub fn store_state(state: &AppState, project: &mut Project) {
                 evaluations: 0,
                 ms: 0.0,
                 status: p.status.unwrap_or(FrameStatus::Keyframe),
+                doubt: None,
+                uncertainty: None,
             });
         }
         if !results.is_empty() {
@@ -386,6 +388,8 @@ mod tests {
                 evaluations: 9,
                 ms: 1.0,
                 status: FrameStatus::Suspect,
+                doubt: None,
+                uncertainty: None,
             },
         );
         s.selected = Some(1);

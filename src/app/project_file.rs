@@ -283,6 +283,8 @@ pub fn parse_project(path: &Path, text: &str) -> Result<Project, LoadError> {
                 evaluations: e.evaluations,
                 ms: e.ms,
                 status: e.status,
+                doubt: None,
+                uncertainty: None,
             });
         }
         tracking.insert(bone, results);
@@ -438,6 +440,8 @@ mod tests {
             evaluations: 1234 + frame,
             ms: 1.0 / 7.0,
             status,
+            doubt: None,
+            uncertainty: None,
         };
         p.tracking.insert(
             RADIUS.into(),

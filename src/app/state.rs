@@ -574,6 +574,8 @@ mod tests {
             evaluations: 1,
             ms: 1.0,
             status,
+            doubt: None,
+            uncertainty: None,
         };
         s.apply_result(0, &result(1, FrameStatus::Converged));
         s.apply_result(0, &result(3, FrameStatus::Suspect));

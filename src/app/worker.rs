@@ -231,6 +231,8 @@ fn run(
                         } else {
                             FrameStatus::Converged
                         },
+                        doubt: None,
+                        uncertainty: None,
                     },
                 });
             }

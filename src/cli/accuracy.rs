@@ -18,6 +18,7 @@ use crate::phantom::{DemoSize, Trial};
 use crate::validation::accuracy::{
     AccuracyConfig, AccuracyProgress, AccuracyReport, AccuracyRow, run_accuracy,
 };
+use crate::validation::uncertainty::UncertaintyCheck;
 
 /// `A..B` (inclusive, `A <= B`) as `(A, B)`, or a single `N` as `(N, N)`.
 fn parse_range(text: &str) -> Result<(usize, usize), String> {
@@ -70,10 +71,25 @@ fn parse_trials(text: &str) -> anyhow::Result<Vec<Trial>> {
     })
 }
 
+/// The coverage columns of a row: within 1 and 2 SD, the long axis's rank correlation and the
+/// 68th percentile of `|error| / sd` (dashes without deviations).
+fn uncertainty_cells(check: Option<&UncertaintyCheck>) -> String {
+    match check {
+        Some(u) => format!(
+            "{:>5.2} {:>5.2} {:>5} {:>5.2}",
+            u.coverage_1sd,
+            u.coverage_2sd,
+            u.spearman.map_or_else(|| "-".into(), |r| format!("{r:.2}")),
+            u.z_68
+        ),
+        None => format!("{:>5} {:>5} {:>5} {:>5}", "-", "-", "-", "-"),
+    }
+}
+
 /// The rows and the summary as text tables.
 pub fn format_accuracy(report: &AccuracyReport) -> String {
     let mut out = format!(
-        "{:<17} {:>7} {:<7} {:>6} {:>8} {:>7} {:>16} {:>16} {:>7} {:>6} {:>8}\n",
+        "{:<17} {:>7} {:<7} {:>6} {:>8} {:>7} {:>16} {:>16} {:>7} {:>6} {:>8} {:>5} {:>5} {:>5} {:>5}\n",
         "trial",
         "variant",
         "bone",
@@ -84,12 +100,16 @@ pub fn format_accuracy(report: &AccuracyReport) -> String {
         "worst mm (fr)",
         "suspect",
         "failed",
-        "s/b-fr"
+        "s/b-fr",
+        "in1sd",
+        "in2sd",
+        "rho",
+        "z68"
     );
     for r in &report.rows {
         let _ = writeln!(
             out,
-            "{:<17} {:>7} {:<7} {:>6} {:>8.3} {:>7.3} {:>16} {:>16} {:>7} {:>6} {:>8.2}",
+            "{:<17} {:>7} {:<7} {:>6} {:>8.3} {:>7.3} {:>16} {:>16} {:>7} {:>6} {:>8.2} {}",
             r.trial,
             r.variant,
             r.bone,
@@ -103,7 +123,8 @@ pub fn format_accuracy(report: &AccuracyReport) -> String {
             ),
             r.suspect,
             r.failed,
-            r.seconds_per_bone_frame
+            r.seconds_per_bone_frame,
+            uncertainty_cells(r.uncertainty.as_ref())
         );
     }
     let _ = writeln!(

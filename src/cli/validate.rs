@@ -42,6 +42,20 @@ pub fn format_validate(report: &ValidateReport) -> String {
             b.worst_translation.0,
             b.worst_translation.1
         );
+        if let Some(u) = &b.uncertainty {
+            let spearman = u.spearman.map_or_else(|| "-".into(), |r| format!("{r:.2}"));
+            let _ = writeln!(
+                out,
+                "  uncertainty ({} frames): {:.0}% of DOF errors within 1 SD, {:.0}% within 2 SD; \
+                 long axis: spearman {spearman}, median SD {:.2} deg; 68% of errors within \
+                 {:.2} SD",
+                u.frames,
+                100.0 * u.coverage_1sd,
+                100.0 * u.coverage_2sd,
+                u.median_sd[0],
+                u.z_68
+            );
+        }
     }
     out
 }

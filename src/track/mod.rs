@@ -13,14 +13,16 @@ pub mod protocol;
 pub mod register;
 pub mod run;
 pub mod tracker;
+pub mod uncertainty;
 
 pub use objective::{ExposureLag, Objective, ViewFrame, simultaneous_views};
-pub use protocol::{FrameResult, FrameStatus, TrackEvent, TrackJob};
+pub use protocol::{Doubt, FrameResult, FrameStatus, TrackEvent, TrackJob};
 pub use register::{
     FrameStart, LagSource, LevelShape, Registration, RegistrationSettings, RotationUnits, register,
     register_warm,
 };
 pub use tracker::{TrackContext, bone_models, track};
+pub use uncertainty::{Uncertainty, estimate_uncertainty};
 
 use crate::drr::DrrError;
 use crate::error::LoadError;

@@ -101,6 +101,8 @@ struct ScoredView<'a> {
     camera: Camera,
     lag: ExposureLag,
     roi: Roi,
+    /// Pixels of the ROI inside the image's mask (those scored).
+    pixels: usize,
     fixed: PreparedFixed,
     /// The other bones' DRR over the ROI, when there are any.
     background: Option<Vec<f32>>,
@@ -149,7 +151,8 @@ impl<'a> Objective<'a> {
                 continue;
             };
             let (mut values, mask) = crop(image, roi);
-            if mask.iter().filter(|m| **m).count() < 16 {
+            let pixels = mask.iter().filter(|m| **m).count();
+            if pixels < 16 {
                 continue;
             }
             let (width, height) = (roi.width as usize, roi.height as usize);
@@ -169,6 +172,7 @@ impl<'a> Objective<'a> {
                 camera: *view.camera,
                 lag: view.lag,
                 roi,
+                pixels,
                 fixed,
                 background,
                 filters,
@@ -197,6 +201,11 @@ impl<'a> Objective<'a> {
     /// Number of views that take part.
     pub fn view_count(&self) -> usize {
         self.views.len()
+    }
+
+    /// Per view that takes part, the pixels of its region of interest that are scored.
+    pub fn pixel_counts(&self) -> Vec<usize> {
+        self.views.iter().map(|v| v.pixels).collect()
     }
 
     /// Costs of a population of parameter vectors, rendered as one batch.

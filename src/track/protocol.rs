@@ -7,6 +7,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::Pose;
 
+use super::uncertainty::{Uncertainty, dof_label, dof_unit};
+
 /// How a frame's pose came about and whether to trust it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -40,6 +42,85 @@ impl FrameStatus {
     }
 }
 
+/// Why a frame is suspect or failed: the rule of the tracker that judged it so, with the
+/// numbers it judged ([`Doubt::parse`] reads back what `Display` writes, as in a pose CSV's
+/// `reason` column).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Doubt {
+    /// The cost rose far above the recent frames' (`cost` against their median `typical`).
+    CostJump {
+        /// The frame's cost.
+        cost: f64,
+        /// Median cost of the recent frames.
+        typical: f64,
+    },
+    /// The pose ended far from where the motion so far predicted it.
+    MotionJump {
+        /// Rotation away from the prediction (deg).
+        deg: f64,
+        /// Centroid shift away from the prediction (mm).
+        mm: f64,
+    },
+    /// The final search about the long axis found no floor within its reach.
+    AxisUnresolved,
+    /// Degree of freedom `dof` (an index into [`super::uncertainty::SD_COLUMNS`]) has a
+    /// standard deviation `sd` above the tracker's limit.
+    Uncertain {
+        /// Index of the degree of freedom.
+        dof: usize,
+        /// Its standard deviation (deg or mm).
+        sd: f64,
+    },
+    /// The cost is above the failure limit: no match.
+    NoMatch {
+        /// The frame's cost (NaN when it had none).
+        cost: f64,
+    },
+    /// The bone projects into none of the views.
+    OutOfView,
+}
+
+impl std::fmt::Display for Doubt {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Self::CostJump { cost, typical } => write!(f, "cost {cost:.4} recent {typical:.4}"),
+            Self::MotionJump { deg, mm } => write!(f, "jump {deg:.2} deg {mm:.2} mm"),
+            Self::AxisUnresolved => write!(f, "long axis unresolved"),
+            Self::Uncertain { dof, sd } => {
+                write!(f, "{} {sd:.2} {}", dof_label(dof), dof_unit(dof))
+            }
+            Self::NoMatch { cost } => write!(f, "no match cost {cost:.4}"),
+            Self::OutOfView => write!(f, "out of view"),
+        }
+    }
+}
+
+impl Doubt {
+    /// Parses what [`Display`](std::fmt::Display) writes; `None` for other text.
+    pub fn parse(text: &str) -> Option<Self> {
+        let words: Vec<&str> = text.split_whitespace().collect();
+        let num = |i: usize| words.get(i).and_then(|w| w.parse::<f64>().ok());
+        match words.as_slice() {
+            ["cost", _, "recent", _] => Some(Self::CostJump {
+                cost: num(1)?,
+                typical: num(3)?,
+            }),
+            ["jump", _, "deg", _, "mm"] => Some(Self::MotionJump {
+                deg: num(1)?,
+                mm: num(3)?,
+            }),
+            ["long", "axis", "unresolved"] => Some(Self::AxisUnresolved),
+            ["no", "match", "cost", _] => Some(Self::NoMatch { cost: num(3)? }),
+            ["out", "of", "view"] => Some(Self::OutOfView),
+            [label, _, unit] => {
+                let dof = (0..6).find(|&i| dof_label(i) == *label && dof_unit(i) == *unit)?;
+                Some(Self::Uncertain { dof, sd: num(1)? })
+            }
+            _ => None,
+        }
+    }
+}
+
 /// The outcome of registering one bone in one frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FrameResult {
@@ -58,6 +139,10 @@ pub struct FrameResult {
     pub ms: f64,
     /// Trust in the result.
     pub status: FrameStatus,
+    /// Why it is suspect or failed, when the tracker said.
+    pub doubt: Option<Doubt>,
+    /// Standard deviation of each degree of freedom, when estimated.
+    pub uncertainty: Option<Uncertainty>,
 }
 
 /// What a tracking run should do.

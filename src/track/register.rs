@@ -74,6 +74,15 @@ pub struct RegistrationSettings {
     /// tracking defaults ([`Self::for_image_width`]) use 10, the first-frame settings
     /// ([`Self::wide`]) 25.
     pub settle_generations: usize,
+    /// Tracking and `register`: estimate each result's standard deviation per degree of
+    /// freedom ([`super::uncertainty`]; 43 evaluations at the polish's level).
+    pub uncertainty: bool,
+    /// Tracking only: a converged frame whose rotation about a principal axis has a standard
+    /// deviation above this (deg) is suspect.
+    pub suspect_sd_deg: f64,
+    /// Tracking only: a converged frame whose translation along a principal axis has a
+    /// standard deviation above this (mm) is suspect.
+    pub suspect_sd_mm: f64,
 }
 
 /// Where tracking starts the search in a frame once the bone's velocity is known (the
@@ -125,6 +134,9 @@ impl Default for RegistrationSettings {
             axis_polish_level: None,
             warm_start: true,
             settle_generations: 0,
+            uncertainty: true,
+            suspect_sd_deg: 1.0,
+            suspect_sd_mm: 1.0,
         }
     }
 }
@@ -205,6 +217,8 @@ impl RegistrationSettings {
             ("sigma_decay", self.sigma_decay),
             ("bound", self.bound),
             ("tol_x", self.tol_x),
+            ("suspect_sd_deg", self.suspect_sd_deg),
+            ("suspect_sd_mm", self.suspect_sd_mm),
         ];
         let non_negative = [
             ("tol_fun", self.tol_fun),

@@ -16,9 +16,10 @@ use rand_distr::{Distribution, UnitSphere};
 
 use super::preprocess::PreprocessOptions;
 use super::tracker::load_frame;
+use super::uncertainty::{SD_COLUMNS, Uncertainty, estimate_uncertainty};
 use super::{
-    FrameResult, FrameStatus, RegistrationSettings, TrackContext, TrackError, TrackEvent, TrackJob,
-    bone_models, register, simultaneous_views, track,
+    Doubt, FrameResult, FrameStatus, RegistrationSettings, TrackContext, TrackError, TrackEvent,
+    TrackJob, bone_models, register, simultaneous_views, track,
 };
 use crate::drr::{BoneModel, DrrRenderer};
 use crate::io::open::open_study;
@@ -151,6 +152,9 @@ pub struct RegisterReport {
     pub start_error: Option<[f64; 2]>,
     /// Final error against the demo truth (deg, mm at the centroid), when there is a truth.
     pub error: Option<[f64; 2]>,
+    /// Standard deviation of each degree of freedom by its pose CSV column name
+    /// ([`SD_COLUMNS`]), when estimated.
+    pub uncertainty: Option<BTreeMap<String, f64>>,
 }
 
 /// Registers one bone in one frame (frames and bone models pre-processed by `preprocess`).
@@ -204,6 +208,11 @@ pub fn run_register(
         ..settings.wide()
     };
     let reg = register(model, renderer, &views, start, &wide, None, &mut |_| {})?;
+    let uncertainty = if settings.uncertainty {
+        estimate_uncertainty(model, renderer, &views, reg.pose, &wide)?
+    } else {
+        None
+    };
     let error_of = |p: &Pose| {
         truth.map(|t| {
             let c = model.centroid_ct();
@@ -222,6 +231,13 @@ pub fn run_register(
         seconds: started.elapsed().as_secs_f64(),
         start_error: error_of(&start),
         error: error_of(&reg.pose),
+        uncertainty: uncertainty.map(|u| {
+            SD_COLUMNS
+                .iter()
+                .zip(u.sd)
+                .map(|(c, v)| (c.to_string(), v))
+                .collect()
+        }),
     })
 }
 
@@ -266,8 +282,47 @@ pub struct TrackSummary {
     pub cancelled: bool,
 }
 
-/// The extra columns `biplane track` writes after the pose.
-pub const TRACK_COLUMNS: [&str; 4] = ["cost", "status", "evaluations", "ms"];
+/// The extra columns `biplane track` writes after the pose: the cost, the status and why
+/// (`reason`: a [`Doubt`], empty when converged), the evaluations and milliseconds spent,
+/// and the standard deviation of each degree of freedom ([`SD_COLUMNS`]; empty when not
+/// estimated).
+pub const TRACK_COLUMNS: [&str; 11] = [
+    "cost",
+    "status",
+    "evaluations",
+    "ms",
+    "reason",
+    SD_COLUMNS[0],
+    SD_COLUMNS[1],
+    SD_COLUMNS[2],
+    SD_COLUMNS[3],
+    SD_COLUMNS[4],
+    SD_COLUMNS[5],
+];
+
+/// The extra columns of track's pose CSVs before the reason and the uncertainty were added
+/// (such files are resumed in their own layout).
+const TRACK_COLUMNS_BEFORE_UNCERTAINTY: [&str; 4] = ["cost", "status", "evaluations", "ms"];
+
+/// The values of `result` for the extra columns `columns` (a name `biplane track` does not
+/// write gets an empty field).
+fn track_fields(result: &FrameResult, columns: &[String]) -> Vec<String> {
+    columns
+        .iter()
+        .map(|c| match c.as_str() {
+            "cost" => result.cost.to_string(),
+            "status" => result.status.as_str().to_string(),
+            "evaluations" => result.evaluations.to_string(),
+            "ms" => format!("{:.1}", result.ms),
+            "reason" => result.doubt.map_or_else(String::new, |d| d.to_string()),
+            other => SD_COLUMNS
+                .iter()
+                .position(|s| *s == other)
+                .zip(result.uncertainty)
+                .map_or_else(String::new, |(i, u)| u.sd[i].to_string()),
+        })
+        .collect()
+}
 
 /// Tracks the bones, appending each frame's results to `out` as soon as they are known
 /// (one write and one sync per frame); `progress` gets every event (the terminal progress
@@ -292,7 +347,9 @@ pub fn run_track(
     }
     let models = bone_models(&study, &args.bones, &args.preprocess.bone_model_options())?;
     let existing = if args.resume && args.out.is_file() {
-        Some(read_existing(&args.out, &TRACK_COLUMNS)?)
+        Some(read_existing(&args.out, &TRACK_COLUMNS).or_else(|e| {
+            read_existing(&args.out, &TRACK_COLUMNS_BEFORE_UNCERTAINTY).map_err(|_| e)
+        })?)
     } else {
         refuse_to_replace(&args.out, args.force)?;
         None
@@ -316,9 +373,16 @@ pub fn run_track(
         .map(|&f| (f, job.bones_to_do(f)))
         .filter(|&(_, n)| n > 0)
         .collect();
-    if existing.is_some() {
+    if let Some(e) = &existing {
         for line in resume_notes(&job, &frames, &args.out) {
             notes(&line);
+        }
+        if e.table.extra_columns.len() < TRACK_COLUMNS.len() {
+            notes(&format!(
+                "{}: written before the reason and uncertainty columns: the resumed rows \
+                 keep its columns, without them",
+                args.out.display()
+            ));
         }
     }
     if remaining.is_empty() {
@@ -358,6 +422,10 @@ pub fn run_track(
         seconds_per_bone_frame: 0.0,
         cancelled: false,
     };
+    let columns = existing.as_ref().map_or_else(
+        || TRACK_COLUMNS.iter().map(|c| c.to_string()).collect(),
+        |e| e.table.extra_columns.clone(),
+    );
     let mut write_error = None;
     let mut pending: Vec<PoseRecord> = Vec::new();
     track(&ctx, &job, cancel, &mut |event| {
@@ -367,12 +435,7 @@ pub fn run_track(
                 time_s: study.frame_time_s(0, result.frame),
                 bone: bone.clone(),
                 pose: result.pose,
-                extra: vec![
-                    result.cost.to_string(),
-                    result.status.as_str().to_string(),
-                    result.evaluations.to_string(),
-                    format!("{:.1}", result.ms),
-                ],
+                extra: track_fields(result, &columns),
             });
             // The frame's rows go out together once all its bones are done.
             if remaining.get(&result.frame) == Some(&pending.len()) {
@@ -479,6 +542,8 @@ fn known_results(
             evaluations: evaluations.ok_or_else(|| bad("evaluations", column("evaluations")))?,
             ms: ms.ok_or_else(|| bad("ms", column("ms")))?,
             status: status.ok_or_else(|| bad("status", column("status")))?,
+            doubt: column("reason").and_then(Doubt::parse),
+            uncertainty: Uncertainty::from_fields(SD_COLUMNS.iter().map(|c| column(c))),
         };
         done.entry(r.bone.clone())
             .or_default()

@@ -16,7 +16,10 @@
 //! or when it moved more than `4 x` the median recent step plus 2 deg / 2 mm away from its
 //! starting prediction (a jump no smooth motion explains), or when the final search about the
 //! bone's long axis found no floor within its reach (`Registration::axis_unresolved`: the
-//! turn about its own axis, the one the cost barely sees, is not pinned down). It is failed
+//! turn about its own axis, the one the cost barely sees, is not pinned down), or, once every
+//! bone of the frame has its result, when the standard deviation of one of its degrees of
+//! freedom ([`super::uncertainty`]) exceeds `RegistrationSettings::suspect_sd_deg` /
+//! `suspect_sd_mm`; the rule that fired is kept as the result's [`Doubt`]. It is failed
 //! when its cost exceeds [`FAIL_COST_PER_VIEW`] per view (no real match) or the bone left
 //! every view.
 
@@ -41,7 +44,8 @@ use super::register::{
     FrameStart, LagSource, LevelShape, Registration, RegistrationSettings, polish_long_axis,
     register_warm,
 };
-use super::{FrameResult, FrameStatus, TrackError, TrackEvent, TrackJob, ViewFrame};
+use super::uncertainty::{STENCIL_POSES, estimate_uncertainty};
+use super::{Doubt, FrameResult, FrameStatus, TrackError, TrackEvent, TrackJob, ViewFrame};
 use crate::optim::PoseParameters;
 
 /// Cost per view above which a frame counts as failed: similarity below 0.1, i.e. no match at
@@ -228,6 +232,9 @@ pub fn track(
         // The bones searched in this frame before the last one, in order: they are polished
         // again once all have their results.
         let mut early_bones = Vec::new();
+        // All the bones searched in this frame that did not fail: their uncertainty is
+        // estimated once every bone has its result.
+        let mut searched_bones = Vec::new();
         for (bi, bone) in job.bones.iter().enumerate() {
             if cancel.load(Ordering::Relaxed) {
                 on_event(TrackEvent::Finished {
@@ -251,6 +258,8 @@ pub fn track(
                     evaluations: 0,
                     ms: 0.0,
                     status: FrameStatus::Keyframe,
+                    doubt: None,
+                    uncertainty: None,
                 },
                 None => {
                     let start = job.start_poses.get(bone).copied();
@@ -287,8 +296,11 @@ pub fn track(
                     if r.status == FrameStatus::Converged {
                         shapes.insert(bone.as_str(), last_shapes);
                     }
-                    if Some(bi) != last_searched && r.status != FrameStatus::Failed {
-                        early_bones.push(bone.as_str());
+                    if r.status != FrameStatus::Failed {
+                        searched_bones.push(bone.as_str());
+                        if Some(bi) != last_searched {
+                            early_bones.push(bone.as_str());
+                        }
                     }
                     r
                 }
@@ -297,6 +309,11 @@ pub fn track(
         }
         for bone in early_bones {
             repolish(ctx, job, bone, frame, &images, &mut histories)?;
+        }
+        if ctx.settings.uncertainty {
+            for bone in searched_bones {
+                assess(ctx, job, bone, frame, &images, &mut histories)?;
+            }
         }
         for bone in job.bones.iter().filter(|b| known(b, frame).is_none()) {
             let Some(&result) = histories.get(bone.as_str()).and_then(|h| h.last()) else {
@@ -332,6 +349,66 @@ fn repolish(
     images: &[Preprocessed],
     histories: &mut BTreeMap<&str, Vec<FrameResult>>,
 ) -> Result<(), TrackError> {
+    let model = &ctx.models[bone];
+    at_frame_end(ctx, job, bone, frame, images, histories, |views, result| {
+        match polish_long_axis(model, ctx.renderer, views, result.pose, ctx.settings) {
+            Ok(Some(p)) if !p.unresolved => {
+                // The cost stays the search's, so that the suspect rule compares each frame's
+                // search with the earlier frames' searches alike.
+                result.pose = p.pose;
+                result.evaluations += p.evaluations;
+                Ok(())
+            }
+            Ok(_) | Err(TrackError::OutOfView) => Ok(()),
+            Err(e) => Err(e),
+        }
+    })
+}
+
+/// Estimates the uncertainty of `bone`'s result in `frame` with every other bone at its
+/// result ([`estimate_uncertainty`]), and judges a converged result suspect when a degree
+/// of freedom's standard deviation exceeds the settings' limit.
+fn assess(
+    ctx: &TrackContext<'_>,
+    job: &TrackJob,
+    bone: &str,
+    frame: usize,
+    images: &[Preprocessed],
+    histories: &mut BTreeMap<&str, Vec<FrameResult>>,
+) -> Result<(), TrackError> {
+    let model = &ctx.models[bone];
+    let settings = ctx.settings;
+    at_frame_end(ctx, job, bone, frame, images, histories, |views, result| {
+        let estimate = match estimate_uncertainty(model, ctx.renderer, views, result.pose, settings)
+        {
+            Ok(u) => u,
+            Err(TrackError::OutOfView) => None,
+            Err(e) => return Err(e),
+        };
+        result.evaluations += usize::from(estimate.is_some()) * STENCIL_POSES;
+        result.uncertainty = estimate;
+        let exceeding =
+            estimate.and_then(|u| u.exceeding(settings.suspect_sd_deg, settings.suspect_sd_mm));
+        if let (FrameStatus::Converged, Some((dof, sd))) = (result.status, exceeding) {
+            result.status = FrameStatus::Suspect;
+            result.doubt = Some(Doubt::Uncertain { dof, sd });
+        }
+        Ok(())
+    })
+}
+
+/// Runs `step` on `bone`'s last result (that of `frame`) with the frame's views as that bone
+/// sees them once every bone has its result in the frame (its exposure lag from its history,
+/// the other bones at their results), adding the time it took to the result's.
+fn at_frame_end(
+    ctx: &TrackContext<'_>,
+    job: &TrackJob,
+    bone: &str,
+    frame: usize,
+    images: &[Preprocessed],
+    histories: &mut BTreeMap<&str, Vec<FrameResult>>,
+    step: impl FnOnce(&[ViewFrame<'_>], &mut FrameResult) -> Result<(), TrackError>,
+) -> Result<(), TrackError> {
     let started = Instant::now();
     let others = other_bones(ctx, job, bone, frame, histories);
     let model = &ctx.models[bone];
@@ -346,18 +423,9 @@ fn repolish(
         return Ok(());
     };
     let views = views_of(ctx, images, lags, &others);
-    match polish_long_axis(model, ctx.renderer, &views, result.pose, ctx.settings) {
-        Ok(Some(p)) if !p.unresolved => {
-            // The cost stays the search's, so that the suspect rule compares each frame's
-            // search with the earlier frames' searches alike.
-            result.pose = p.pose;
-            result.evaluations += p.evaluations;
-            result.ms += started.elapsed().as_secs_f64() * 1e3;
-            Ok(())
-        }
-        Ok(_) | Err(TrackError::OutOfView) => Ok(()),
-        Err(e) => Err(e),
-    }
+    step(&views, result)?;
+    result.ms += started.elapsed().as_secs_f64() * 1e3;
+    Ok(())
 }
 
 /// Where a bone is expected in a frame, from its history (constant velocity) or its start.
@@ -600,7 +668,7 @@ fn track_one(
     if reg.cancelled {
         return Ok(None);
     }
-    let mut status = judge(&reg, &prediction, good.as_slice(), pivot_ct);
+    let (mut status, mut doubt) = judge(&reg, &prediction, good.as_slice(), pivot_ct);
     if matches!(status, FrameStatus::Suspect | FrameStatus::Failed) && !first {
         let from = good.last().map_or(prediction, |r| r.pose);
         if let Some(retry) = attempt(from, &ctx.settings.wide(), &[], on_generation)? {
@@ -608,7 +676,7 @@ fn track_one(
                 return Ok(None);
             }
             if retry.cost < reg.cost {
-                status = judge(&retry, &prediction, good.as_slice(), pivot_ct);
+                (status, doubt) = judge(&retry, &prediction, good.as_slice(), pivot_ct);
                 let evaluations = reg.evaluations + retry.evaluations;
                 reg = retry;
                 reg.evaluations = evaluations;
@@ -622,6 +690,8 @@ fn track_one(
         evaluations: reg.evaluations,
         ms: 0.0,
         status,
+        doubt,
+        uncertainty: None,
     };
     Ok(Some((result, reg.shapes)))
 }
@@ -710,22 +780,25 @@ fn failed(frame: usize, pose: Pose) -> FrameResult {
         evaluations: 0,
         ms: 0.0,
         status: FrameStatus::Failed,
+        doubt: Some(Doubt::OutOfView),
+        uncertainty: None,
     }
 }
 
-/// The status of a result by the rule in the module documentation.
+/// The status of a result by the rule in the module documentation, and why when it is not
+/// converged.
 fn judge(
     reg: &Registration,
     prediction: &Pose,
     good: &[&FrameResult],
     pivot_ct: DVec3,
-) -> FrameStatus {
+) -> (FrameStatus, Option<Doubt>) {
     let (pose, cost) = (&reg.pose, reg.cost);
     if cost.is_nan() || cost > FAIL_COST_PER_VIEW * reg.views as f64 {
-        return FrameStatus::Failed;
+        return (FrameStatus::Failed, Some(Doubt::NoMatch { cost }));
     }
     if reg.axis_unresolved {
-        return FrameStatus::Suspect;
+        return (FrameStatus::Suspect, Some(Doubt::AxisUnresolved));
     }
     let recent = &good[good.len().saturating_sub(8)..];
     let costs: Vec<f64> = recent
@@ -733,8 +806,12 @@ fn judge(
         .map(|r| r.cost)
         .filter(|c| c.is_finite())
         .collect();
-    if costs.len() >= 3 && cost > 1.5 * median(costs) + 0.02 {
-        return FrameStatus::Suspect;
+    let typical = median(costs.clone());
+    if costs.len() >= 3 && cost > 1.5 * typical + 0.02 {
+        return (
+            FrameStatus::Suspect,
+            Some(Doubt::CostJump { cost, typical }),
+        );
     }
     let steps: Vec<(f64, f64)> = recent
         .windows(2)
@@ -753,10 +830,10 @@ fn judge(
         let step_deg = median(steps.iter().map(|s| s.0).collect());
         let step_mm = median(steps.iter().map(|s| s.1).collect());
         if deg > 4.0 * step_deg + 2.0 || mm > 4.0 * step_mm + 2.0 {
-            return FrameStatus::Suspect;
+            return (FrameStatus::Suspect, Some(Doubt::MotionJump { deg, mm }));
         }
     }
-    FrameStatus::Converged
+    (FrameStatus::Converged, None)
 }
 
 /// The median of `v` (the upper one for an even count); NaN when empty.

@@ -24,6 +24,7 @@ use crate::track::tracker::median;
 use crate::track::{FrameStatus, RegistrationSettings, TrackError, TrackEvent};
 
 use super::ct_axes::validate;
+use super::uncertainty::UncertaintyCheck;
 
 /// Rotation of the start pose away from the truth at the first frame (deg).
 pub const START_OFFSET_DEG: f64 = 2.0;
@@ -105,6 +106,9 @@ pub struct AccuracyRow {
     /// Wall time of the tracking run (all its bones) over its bone-frames (s); the demo's
     /// generation is not counted.
     pub seconds_per_bone_frame: f64,
+    /// How well the tracker's per-DOF standard deviations cover the errors, when it
+    /// estimated them.
+    pub uncertainty: Option<UncertaintyCheck>,
     /// The variant's true factors.
     pub factors: Variant,
 }
@@ -383,6 +387,7 @@ fn run_variant(
             suspect,
             failed,
             seconds_per_bone_frame: summary.seconds_per_bone_frame,
+            uncertainty: a.uncertainty.clone(),
             factors: factors.clone(),
         });
     }
@@ -441,6 +446,7 @@ mod tests {
             suspect: 1,
             failed: usize::from(variant == 2),
             seconds_per_bone_frame: 0.5,
+            uncertainty: None,
             factors: Variant::new(variant),
         }
     }

@@ -20,6 +20,7 @@ use crate::track::{TrackError, bone_models};
 
 use super::ErrorStats;
 use super::errors::{PoseDifference, common_bones, differences};
+use super::uncertainty::{UncertaintyCheck, check_uncertainty};
 
 /// Accuracy of one bone, its errors taken in CT axes (`biplane compare` takes them in the
 /// anatomical frames: [`crate::validation::report::BoneAccuracy`]).
@@ -45,6 +46,10 @@ pub struct CtAxesAccuracy {
     pub worst_rotation: (f64, usize),
     /// Largest translation error (mm) and its frame.
     pub worst_translation: (f64, usize),
+    /// How well the poses' standard deviations (pose CSV `sd_*` columns) cover the errors,
+    /// when the poses carry them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<UncertaintyCheck>,
 }
 
 /// The accuracy of every bone the two files share (what `biplane validate` reports).
@@ -122,6 +127,9 @@ pub fn validate(
                     .collect(),
                 worst_rotation: worst_r,
                 worst_translation: worst_t,
+                uncertainty: models[name]
+                    .principal_axes()
+                    .and_then(|axes| check_uncertainty(&a, &b, name, axes)),
             },
         );
     }

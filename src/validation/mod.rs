@@ -5,7 +5,8 @@
 //! files ([`study`]); [`ct_axes`] the simpler accuracy in CT axes of `biplane validate`;
 //! [`capture`] and [`scan`] the single-frame registration benchmarks on a demo frame posed
 //! by its truth ([`truth_frame`]); [`accuracy`] tracking on the demo's variants against their
-//! truth (`biplane bench accuracy`). Definitions:
+//! truth (`biplane bench accuracy`); [`uncertainty`] whether a pose file's per-DOF standard
+//! deviations cover its errors. Definitions:
 //! `docs/VALIDATION.md`. Degrees and millimetres.
 
 pub mod accuracy;
@@ -17,6 +18,7 @@ pub mod scan;
 pub mod stats;
 pub mod study;
 pub mod truth_frame;
+pub mod uncertainty;
 
 pub use errors::{ANATOMICAL_ROWS, BoneFrame, PoseDifference};
 pub use report::{CompareReport, format_markdown};

@@ -578,6 +578,8 @@ pub fn project(dir: &Path) -> Seed {
         evaluations: 100 + frame,
         ms: 12.5,
         status,
+        doubt: None,
+        uncertainty: None,
     };
     p.tracking.insert(
         "radius".into(),
