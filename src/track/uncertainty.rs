@@ -11,7 +11,8 @@
 //! residual whose variance the cost at the pose `c0` estimates. Pixels are not independent
 //! (gradients, blur, interpolation), so `N` counts [`PIXELS_PER_SAMPLE`] pixels as one sample,
 //! a constant calibrated on the tuning variants. The information matrix is the sum over views
-//! of each Hessian times `N / (PIXELS_PER_SAMPLE c0)`; its inverse is the covariance.
+//! of each Hessian times `N / (PIXELS_PER_SAMPLE c0)`; its inverse, plus an isotropic
+//! [`MODEL_FLOOR_MM`] of voxel motion for what the noise does not explain, is the covariance.
 //! Directions the cost does not curve upwards in (not a minimum there) get the search box's
 //! width as their standard deviation.
 
@@ -47,6 +48,11 @@ pub const STEP_MM: f64 = 0.5;
 /// Pixels of a view's region of interest that count as one independent sample of the
 /// residual (see the module documentation; calibrated in `docs/UNCERTAINTY.md`).
 pub const PIXELS_PER_SAMPLE: f64 = 1.0;
+
+/// The RMS voxel displacement (mm) of the error that the image noise does not explain (the
+/// model's mismatch with the images: calibration, the other bones, the CT), added in every
+/// direction (calibrated in `docs/UNCERTAINTY.md`).
+pub const MODEL_FLOOR_MM: f64 = 0.0;
 
 /// The cost at the pose below which it is taken as this floor (a perfect match would
 /// otherwise claim infinite certainty).
@@ -142,7 +148,8 @@ pub fn estimate_uncertainty(
     // In step units (each step STEP_MM of voxel motion): the search box's half-width bounds
     // the deviation of a direction the cost does not hold.
     let max_steps = settings.bound.max(STEP_MM) / STEP_MM;
-    let covariance = inverse_within(&information, max_steps);
+    let floor = (MODEL_FLOOR_MM / STEP_MM).powi(2);
+    let covariance = inverse_within(&information, max_steps) + Matrix6::identity() * floor;
     let sd = std::array::from_fn(|i| covariance[(i, i)].max(0.0).sqrt() * frame.steps[i]);
     Ok(Some(Uncertainty { sd }))
 }
@@ -158,6 +165,14 @@ struct PrincipalFrame {
     steps: [f64; 6],
 }
 
+/// Per principal axis, the turn (deg) about it that moves the bone's voxels by 1 mm RMS
+/// (`1 / radius of gyration` radians, the radius at least [`MIN_GYRATION_MM`]).
+pub fn deg_per_mm_rms(axes: &PrincipalAxes) -> [f64; 3] {
+    let v = axes.variances_mm2;
+    let gyration = [v[1] + v[2], v[0] + v[2], v[0] + v[1]];
+    gyration.map(|g| (1.0 / g.sqrt().max(MIN_GYRATION_MM)).to_degrees())
+}
+
 impl PrincipalFrame {
     fn new(pose: Pose, centroid_ct: DVec3, axes: &PrincipalAxes) -> Self {
         let axes_lab = DMat3::from_cols(
@@ -165,11 +180,9 @@ impl PrincipalFrame {
             pose.rotation * axes.axes[1],
             pose.rotation * axes.axes[2],
         );
-        let v = axes.variances_mm2;
-        let gyration = [v[1] + v[2], v[0] + v[2], v[0] + v[1]];
         let mut steps = [STEP_MM; 6];
-        for (step, g) in steps.iter_mut().zip(gyration) {
-            *step = (STEP_MM / g.sqrt().max(MIN_GYRATION_MM)).to_degrees();
+        for (step, d) in steps.iter_mut().zip(deg_per_mm_rms(axes)) {
+            *step = STEP_MM * d;
         }
         Self {
             params: PoseParameters {

@@ -12,7 +12,7 @@ use serde::Serialize;
 use crate::io::pose_csv::PoseTable;
 use crate::model::fit::PrincipalAxes;
 use crate::track::Uncertainty;
-use crate::track::uncertainty::SD_COLUMNS;
+use crate::track::uncertainty::{SD_COLUMNS, deg_per_mm_rms};
 
 use super::errors::differences;
 
@@ -34,6 +34,21 @@ pub struct UncertaintyCheck {
     pub z_68: f64,
     /// Median predicted SD per DOF (deg, deg, deg, mm, mm, mm).
     pub median_sd: [f64; 6],
+    /// Per principal axis, the turn (deg) that moves the bone's voxels by 1 mm RMS.
+    pub deg_per_mm_rms: [f64; 3],
+    /// Per frame, the errors and the predicted SDs.
+    pub per_frame: Vec<FrameCheck>,
+}
+
+/// One frame's errors and predicted standard deviations, in [`SD_COLUMNS`] order.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrameCheck {
+    /// The frame.
+    pub frame: usize,
+    /// Signed errors (deg, deg, deg, mm, mm, mm).
+    pub error: [f64; 6],
+    /// Predicted standard deviations.
+    pub sd: [f64; 6],
 }
 
 /// The check of `bone`'s deviations in `poses` against `reference`; `axes` are the bone's
@@ -51,6 +66,7 @@ pub fn check_uncertainty(
     let mut per_dof: [Vec<f64>; 6] = Default::default();
     let mut sds: [Vec<f64>; 6] = Default::default();
     let mut long_axis = Vec::new();
+    let mut per_frame = Vec::new();
     for d in differences(poses, reference, bone, axes.centroid, basis) {
         let Some(u) = predicted
             .get(&d.frame)
@@ -74,6 +90,11 @@ pub fn check_uncertainty(
             sds[i].push(u.sd[i]);
         }
         long_axis.push((u.sd[0], error[0].abs()));
+        per_frame.push(FrameCheck {
+            frame: d.frame,
+            error,
+            sd: u.sd,
+        });
     }
     if long_axis.is_empty() {
         return None;
@@ -87,6 +108,8 @@ pub fn check_uncertainty(
         spearman: spearman(&long_axis),
         z_68: quantile(z, 0.68),
         median_sd: std::array::from_fn(|i| quantile(sds[i].clone(), 0.5)),
+        deg_per_mm_rms: deg_per_mm_rms(axes),
+        per_frame,
     })
 }
 
