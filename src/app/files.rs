@@ -67,8 +67,8 @@ pub fn store_state(state: &AppState, project: &mut Project) {
                 evaluations: 0,
                 ms: 0.0,
                 status: p.status.unwrap_or(FrameStatus::Keyframe),
-                doubt: None,
-                uncertainty: None,
+                doubt: p.doubt,
+                uncertainty: p.uncertainty,
             });
         }
         if !results.is_empty() {
@@ -114,9 +114,8 @@ pub fn restore_state(project: &Project, state: &mut AppState) {
                 s => Some(s),
             };
             let entry = FramePose {
-                pose: r.pose,
                 status,
-                cost: r.cost.is_finite().then_some(r.cost),
+                ..FramePose::of_result(r)
             };
             state.restore(i, r.frame, Some(entry));
         }
@@ -133,9 +132,8 @@ pub fn restore_state(project: &Project, state: &mut AppState) {
                 .flatten()
                 .and_then(|p| p.cost);
             let entry = FramePose {
-                pose: *pose,
-                status: Some(FrameStatus::Keyframe),
                 cost,
+                ..FramePose::with_status(*pose, Some(FrameStatus::Keyframe))
             };
             state.restore(i, f, Some(entry));
         }
@@ -366,6 +364,8 @@ mod tests {
     use super::*;
     use crate::drr::Roi;
     use crate::model::Pose;
+    use crate::track::Doubt;
+    use crate::track::uncertainty::Uncertainty;
     use glam::DVec3;
 
     #[test]
@@ -388,8 +388,10 @@ mod tests {
                 evaluations: 9,
                 ms: 1.0,
                 status: FrameStatus::Suspect,
-                doubt: None,
-                uncertainty: None,
+                doubt: Some(Doubt::Uncertain { dof: 4, sd: 1.25 }),
+                uncertainty: Some(Uncertainty {
+                    sd: [0.5, 0.25, 0.125, 0.75, 1.25, 0.1],
+                }),
             },
         );
         s.selected = Some(1);
@@ -409,6 +411,10 @@ mod tests {
             assert_eq!(x.visible, y.visible);
         }
         assert_eq!((back.current_frame, back.selected), (2, Some(1)));
+        assert!(
+            back.bones[1].poses[3].unwrap().uncertainty.is_some(),
+            "the tracker's uncertainty is kept"
+        );
         assert_eq!(
             back.bones[0].poses[0].unwrap().status,
             None,

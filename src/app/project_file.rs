@@ -23,7 +23,8 @@ use crate::io::tra::write_tra;
 use crate::kinematics::LandmarkSet;
 use crate::model::Pose;
 use crate::track::preprocess::PreprocessOptions;
-use crate::track::{FrameResult, FrameStatus};
+use crate::track::uncertainty::Uncertainty;
+use crate::track::{Doubt, FrameResult, FrameStatus};
 
 /// The value of the `format` key this version reads and writes.
 pub const PROJECT_FORMAT: &str = "biplane-project/1";
@@ -159,6 +160,12 @@ struct FrameEntry {
     evaluations: usize,
     ms: f64,
     status: FrameStatus,
+    /// Why the tracker doubted it ([`Doubt`]'s text); absent in older projects.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    reason: Option<String>,
+    /// Standard deviations of the six DOF ([`Uncertainty::sd`]); absent in older projects.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    sd: Option<[f64; 6]>,
 }
 
 /// One keyframe as stored.
@@ -283,8 +290,8 @@ pub fn parse_project(path: &Path, text: &str) -> Result<Project, LoadError> {
                 evaluations: e.evaluations,
                 ms: e.ms,
                 status: e.status,
-                doubt: None,
-                uncertainty: None,
+                doubt: e.reason.as_deref().and_then(Doubt::parse),
+                uncertainty: e.sd.map(|sd| Uncertainty { sd }),
             });
         }
         tracking.insert(bone, results);
@@ -368,6 +375,8 @@ pub fn write_project(path: &Path, project: &Project) -> Result<(), LoadError> {
                     evaluations: r.evaluations,
                     ms: r.ms,
                     status: r.status,
+                    reason: r.doubt.map(|d| d.to_string()),
+                    sd: r.uncertainty.map(|u| u.sd),
                 })
             })
             .collect::<Result<_, LoadError>>()?;
@@ -440,8 +449,13 @@ mod tests {
             evaluations: 1234 + frame,
             ms: 1.0 / 7.0,
             status,
-            doubt: None,
-            uncertainty: None,
+            doubt: (status == FrameStatus::Suspect).then_some(Doubt::CostJump {
+                cost: 0.5,
+                typical: 0.25,
+            }),
+            uncertainty: (frame > 0).then_some(Uncertainty {
+                sd: [1.0 / 3.0, 0.1 + 0.2, 2.0, 5e-324, 1e-3, 0.7],
+            }),
         };
         p.tracking.insert(
             RADIUS.into(),
@@ -529,6 +543,14 @@ mod tests {
             normalised(&dir.path().join("b").join("study.json"))
         );
         assert!(p.study.is_absolute() && p.tracking.is_empty());
+        // A tracked frame of a project older than the reason and sd fields.
+        let text = format!(
+            r#"{{"format": "{PROJECT_FORMAT}", "study": "s.json", "tracking": {{"radius": [
+                {{"frame": 2, "pose": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1], "cost": 0.5,
+                  "evaluations": 3, "ms": 1.0, "status": "suspect"}}]}}}}"#
+        );
+        let r = parse_project(&path, &text).unwrap().tracking["radius"][0];
+        assert_eq!((r.frame, r.doubt, r.uncertainty), (2, None, None));
         assert_eq!(
             p.comparison_poses, None,
             "a project without comparison poses loads"

@@ -18,7 +18,8 @@ use crate::error::LoadError;
 use crate::io::pose_csv::{PoseRecord, PoseTable, read_pose_csv};
 use crate::model::Pose;
 use crate::optim::PoseParameters;
-use crate::track::{FrameResult, FrameStatus};
+use crate::track::uncertainty::{SD_COLUMNS, Uncertainty};
+use crate::track::{Doubt, FrameResult, FrameStatus};
 
 use super::undo::{Edit, UndoStack};
 
@@ -43,15 +44,40 @@ pub struct FramePose {
     pub status: Option<FrameStatus>,
     /// Registration cost (sum over views of `1 - similarity`), when the tracker made it.
     pub cost: Option<f64>,
+    /// Why the tracker judged it suspect or failed, when it said.
+    pub doubt: Option<Doubt>,
+    /// Standard deviations of its six degrees of freedom, when the tracker estimated them.
+    pub uncertainty: Option<Uncertainty>,
 }
 
 impl FramePose {
-    /// A pose set by hand: no status, no cost.
+    /// A pose set by hand: no status, no cost, no doubt, no uncertainty.
     pub fn edited(pose: Pose) -> Self {
         Self {
             pose,
             status: None,
             cost: None,
+            doubt: None,
+            uncertainty: None,
+        }
+    }
+
+    /// A pose set by hand with `status` (a keyframe) and nothing else.
+    pub fn with_status(pose: Pose, status: Option<FrameStatus>) -> Self {
+        Self {
+            status,
+            ..Self::edited(pose)
+        }
+    }
+
+    /// The tracker's result as an entry (a non-finite cost as none).
+    pub fn of_result(result: &FrameResult) -> Self {
+        Self {
+            pose: result.pose,
+            status: Some(result.status),
+            cost: result.cost.is_finite().then_some(result.cost),
+            doubt: result.doubt,
+            uncertainty: result.uncertainty,
         }
     }
 }
@@ -357,11 +383,7 @@ impl AppState {
             .get(bone)
             .and_then(|b| b.poses.get(frame).copied().flatten())
             .is_some_and(|p| p.status == Some(FrameStatus::Keyframe));
-        let entry = FramePose {
-            pose,
-            status: keyframe.then_some(FrameStatus::Keyframe),
-            cost: None,
-        };
+        let entry = FramePose::with_status(pose, keyframe.then_some(FrameStatus::Keyframe));
         self.edit(bone, frame, Some(entry), continuing)
     }
 
@@ -387,11 +409,7 @@ impl AppState {
         };
         let own = self.bones[bone].poses.get(frame).copied().flatten();
         let entry = if keyframe {
-            FramePose {
-                pose,
-                status: Some(FrameStatus::Keyframe),
-                cost: None,
-            }
+            FramePose::with_status(pose, Some(FrameStatus::Keyframe))
         } else {
             match own {
                 Some(p) if p.status == Some(FrameStatus::Keyframe) => FramePose::edited(p.pose),
@@ -430,12 +448,7 @@ impl AppState {
         if own.is_some_and(|p| p.status == Some(FrameStatus::Keyframe)) {
             return;
         }
-        let entry = FramePose {
-            pose: result.pose,
-            status: Some(result.status),
-            cost: result.cost.is_finite().then_some(result.cost),
-        };
-        self.put(bone, result.frame, Some(entry));
+        self.put(bone, result.frame, Some(FramePose::of_result(result)));
     }
 
     /// The keyframes of every bone (frame -> pose), for a tracking job.
@@ -469,27 +482,36 @@ impl AppState {
     }
 
     /// Every bone's own entries as a pose table (frame order, bones in study order) with
-    /// `cost` and `status` columns (empty when unknown; `manual` for hand-set poses).
+    /// `cost`, `status`, `reason` and the [`SD_COLUMNS`] (empty when unknown; status `manual`
+    /// for hand-set poses), as `biplane track` names them.
     pub fn pose_table(&self) -> PoseTable {
         let mut rows = Vec::new();
         for frame in 0..self.frame_count {
             for b in &self.bones {
                 if let Some(p) = b.poses[frame] {
+                    let mut extra = vec![
+                        p.cost.map(|c| c.to_string()).unwrap_or_default(),
+                        p.status.map_or("manual", FrameStatus::as_str).to_string(),
+                        p.doubt.map(|d| d.to_string()).unwrap_or_default(),
+                    ];
+                    extra.extend(
+                        p.uncertainty
+                            .map_or_else(|| vec![String::new(); 6], |u| u.csv_fields()),
+                    );
                     rows.push(PoseRecord {
                         frame,
                         time_s: self.time_s(frame),
                         bone: b.name.clone(),
                         pose: p.pose,
-                        extra: vec![
-                            p.cost.map(|c| c.to_string()).unwrap_or_default(),
-                            p.status.map_or("manual", FrameStatus::as_str).to_string(),
-                        ],
+                        extra,
                     });
                 }
             }
         }
+        let mut extra_columns = vec!["cost".into(), "status".into(), "reason".into()];
+        extra_columns.extend(SD_COLUMNS.iter().map(|c| c.to_string()));
         PoseTable {
-            extra_columns: vec!["cost".into(), "status".into()],
+            extra_columns,
             rows,
         }
     }

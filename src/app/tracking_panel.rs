@@ -117,11 +117,7 @@ impl Session {
                     if let Some(i) = self.state.bone_index(&bone) {
                         if run.refine {
                             // An accepted refinement is a pose edit like any other: undoable.
-                            let entry = FramePose {
-                                pose: result.pose,
-                                status: Some(result.status),
-                                cost: Some(result.cost),
-                            };
+                            let entry = FramePose::of_result(&result);
                             self.state.edit(i, result.frame, Some(entry), false);
                         } else {
                             self.state.apply_result(i, &result);
