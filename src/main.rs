@@ -10,8 +10,8 @@ use clap::Parser;
 
 use biplane::cli::args::{Cli, Command};
 use biplane::cli::{
-    app, bench, compare, demo, drr, info, kinematics, multict, new_study, register, rsa, track,
-    validate,
+    app, bench, compare, demo, drr, info, kinematics, multict, new_study, register, rsa, smooth,
+    track, validate,
 };
 
 /// Runs the subcommand `cli` names (the app without one).
@@ -29,6 +29,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Track(args) => track::run(args),
         Command::Rsa(args) => rsa::run(args),
         Command::Validate(args) => validate::run(args),
+        Command::Smooth(args) => smooth::run(args),
         Command::Compare(args) => compare::run(args),
         Command::Bench { what } => bench::run(what),
         Command::Kinematics(args) => kinematics::run(args),

@@ -20,7 +20,7 @@ use crate::validation::accuracy::{
 };
 
 /// `A..B` (inclusive, `A <= B`) as `(A, B)`, or a single `N` as `(N, N)`.
-fn parse_range(text: &str) -> Result<(usize, usize), String> {
+pub(crate) fn parse_range(text: &str) -> Result<(usize, usize), String> {
     let number = |s: &str| {
         s.trim()
             .parse::<usize>()

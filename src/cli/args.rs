@@ -37,6 +37,9 @@ pub enum Command {
     Rsa(Rsa),
     /// Compare two pose files bone by bone (accuracy table).
     Validate(Validate),
+    /// Smooth tracked poses over time, weighted by their standard deviations: pulled to a
+    /// constant-velocity motion where the images are unsure, kept where they are sure.
+    Smooth(Smooth),
     /// Validation report: per bone and anatomical DOF errors of A against B (Table 1 layout),
     /// and the repeatability between two trials by TOST.
     Compare(Compare),
@@ -314,6 +317,39 @@ pub struct Track {
     /// How registration runs.
     #[command(flatten)]
     pub engine: EngineArgs,
+    /// After tracking, also write the smoothed poses (`biplane smooth` with its defaults)
+    /// to this CSV (without a value: P.smoothed.csv beside --out P.csv); --out keeps the raw
+    /// poses.
+    #[arg(long, num_args = 0..=1, value_name = "CSV")]
+    pub smooth: Option<Option<PathBuf>>,
+}
+
+/// The arguments of `biplane smooth`.
+#[derive(Debug, clap::Args)]
+pub struct Smooth {
+    /// The study file (its bone models give the centroids and principal axes).
+    pub study: PathBuf,
+    /// Tracked poses with their standard deviations (`biplane track`'s CSV).
+    #[arg(long)]
+    pub poses: PathBuf,
+    /// Output pose CSV: the same rows and columns, smoothed poses and their posterior
+    /// standard deviations.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Bones to smooth, comma separated (default: all of --poses; the others are copied).
+    #[arg(long)]
+    pub bones: Option<String>,
+    /// The motion model: velocity (the second differences are small) or acceleration (the
+    /// third).
+    #[arg(long, value_enum, default_value_t)]
+    pub motion: crate::track::smooth::MotionModel,
+    /// Standard deviations DEG,MM of the measured rows that give none (default: such a row
+    /// is an error).
+    #[arg(long, value_name = "DEG,MM")]
+    pub sd: Option<String>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// The arguments of `biplane rsa`.
@@ -442,6 +478,10 @@ pub struct Kinematics {
     /// Zero-lag low-pass cutoff (Hz) for extra smoothed columns.
     #[arg(long, display_order = 2)]
     pub smooth: Option<f64>,
+    /// Smooth the poses first with `biplane smooth`'s smoother (its defaults; the poses
+    /// need their standard deviations), and report the kinematics of the smoothed poses.
+    #[arg(long, display_order = 2)]
+    pub smooth_poses: bool,
 }
 
 /// The arguments of `biplane multict`.

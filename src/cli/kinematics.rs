@@ -1,5 +1,5 @@
 //! `biplane kinematics STUDY --poses P.csv [--pair radius:humerus] [--point NAME]
-//! [--smooth HZ] --out K.csv [--json]`: the kinematics report of a bone pair
+//! [--smooth HZ] [--smooth-poses] --out K.csv [--json]`: the kinematics report of a bone pair
 //! ([`crate::kinematics::report`]) written as a CSV and summarised as text or JSON. Also what
 //! `multict` shares: the study, poses and landmarks the two start from, and the file an error
 //! of theirs names.
@@ -19,15 +19,23 @@ use crate::kinematics::report::{
 };
 use crate::kinematics::{Butterworth2, KinematicsError, LandmarkSet, Side, format_events};
 use crate::model::Study;
+use crate::track::smooth::SmoothOptions;
+use crate::track::smooth::file::smooth_poses;
 
 /// Runs `biplane kinematics`: writes the CSV and prints the summary.
 pub fn run(args: Kinematics) -> anyhow::Result<()> {
     let inputs = args.inputs;
     let (study, table, set) = pair_inputs(&inputs)?;
+    let table = if args.smooth_poses {
+        smooth_poses(&study, &table, &inputs.poses, None, &SmoothOptions::default())?.0
+    } else {
+        table
+    };
     let options = KinematicsOptions {
         pair: Pair::parse(&inputs.pair).map_err(anyhow::Error::msg)?,
         point: inputs.point,
         smooth_hz: args.smooth,
+        poses_smoothed: args.smooth_poses,
         events: Default::default(),
     };
     let report = kinematics(&study, &set, &table, &options).map_err(|e| {
@@ -85,6 +93,9 @@ pub fn format_kinematics(report: &KinematicsReport) -> String {
         let _ = writeln!(out, "  {name:<13} {lo:8.2} .. {hi:8.2}");
     }
     let _ = writeln!(out, "  point {} ({:?})", report.point, report.point_source);
+    if report.poses_smoothed {
+        let _ = writeln!(out, "  from the smoothed poses (biplane smooth)");
+    }
     out.push_str(&format_events(&report.events));
     out
 }

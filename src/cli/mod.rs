@@ -19,6 +19,7 @@ pub mod register;
 pub mod rsa;
 pub mod scan;
 pub mod settings;
+pub mod smooth;
 pub mod track;
 pub mod validate;
 

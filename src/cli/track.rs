@@ -1,11 +1,16 @@
 //! `biplane track`: tracks bones of a study frame by frame ([`crate::track::run::run_track`])
-//! with a progress bar on stderr, and prints the summary.
+//! with a progress bar on stderr, and prints the summary; with `--smooth`, also the smoothed
+//! poses ([`crate::track::smooth`]).
 
+use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
 use super::args::Track;
 use super::progress::ProgressBar;
+use super::smooth::format_smooth;
 use crate::track::run::{Init, TrackArgs, run_track};
+use crate::track::smooth::SmoothOptions;
+use crate::track::smooth::file::{default_smoothed_path, smooth_file};
 
 /// Parses a comma-separated bone list.
 pub fn parse_bones(text: &str) -> Vec<String> {
@@ -21,13 +26,13 @@ pub fn parse_bones(text: &str) -> Vec<String> {
 pub fn run(args: Track) -> anyhow::Result<()> {
     let (renderer, settings, preprocess) = args.engine.setup(&args.study)?;
     let track_args = TrackArgs {
-        study: args.study,
+        study: args.study.clone(),
         bones: parse_bones(&args.bones),
         from: args.from,
         to: args.to,
         init: Init::parse(&args.init).map_err(anyhow::Error::msg)?,
         seed: args.seed,
-        out: args.out,
+        out: args.out.clone(),
         resume: args.resume,
         force: args.force,
         preprocess,
@@ -52,6 +57,9 @@ pub fn run(args: Track) -> anyhow::Result<()> {
         summary.seconds_per_bone_frame,
         renderer.description()
     );
+    if let Some(path) = &args.smooth {
+        smooth_tracked(&track_args, path.as_deref())?;
+    }
     if summary.done > 0 && summary.failed == summary.done {
         anyhow::bail!(
             "every one of the {} bone-frames failed: check the start poses (--init) \
@@ -59,5 +67,21 @@ pub fn run(args: Track) -> anyhow::Result<()> {
             summary.done
         );
     }
+    Ok(())
+}
+
+/// `track --smooth`: smooths the tracked bones of `--out` into `path` (default
+/// `P.smoothed.csv` beside it) and prints where and how.
+fn smooth_tracked(track_args: &TrackArgs, path: Option<&Path>) -> anyhow::Result<()> {
+    let out = path.map_or_else(|| default_smoothed_path(&track_args.out), Path::to_path_buf);
+    let report = smooth_file(
+        &track_args.study,
+        &track_args.out,
+        &out,
+        Some(&track_args.bones),
+        &SmoothOptions::default(),
+    )?;
+    println!("smoothed: {}", out.display());
+    print!("{}", format_smooth(&report));
     Ok(())
 }

@@ -142,6 +142,9 @@ pub struct KinematicsOptions {
     pub point: Option<String>,
     /// Low-pass cutoff (Hz) of the smoothed copy (`--smooth`); raw values are always kept.
     pub smooth_hz: Option<f64>,
+    /// Whether the poses given were smoothed over time first (`--smooth-poses`, the
+    /// trajectory smoother of `biplane smooth`); only reported.
+    pub poses_smoothed: bool,
     /// The rule for the point's events.
     pub events: EventRule,
 }
@@ -233,6 +236,8 @@ pub struct KinematicsReport {
     pub frames: usize,
     /// Cutoff of the smoothed columns (Hz), if any.
     pub smooth_hz: Option<f64>,
+    /// Whether the poses were smoothed over time first (`--smooth-poses`).
+    pub poses_smoothed: bool,
     /// The point's dislocation / subluxation episodes (from the raw path).
     pub events: Vec<Event>,
     /// Raw values per frame.
@@ -328,6 +333,7 @@ pub fn kinematics(
         moving_frame: pm.moving_frame.source,
         frames: rows.len(),
         smooth_hz: options.smooth_hz,
+        poses_smoothed: options.poses_smoothed,
         events,
         smoothed: filter.map(|f| smooth_rows(&rows, &f)),
         rows,

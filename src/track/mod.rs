@@ -12,6 +12,7 @@ pub mod preprocess;
 pub mod protocol;
 pub mod register;
 pub mod run;
+pub mod smooth;
 pub mod tracker;
 
 pub use objective::{ExposureLag, Objective, ViewFrame, simultaneous_views};

@@ -5,7 +5,8 @@
 //! files ([`study`]); [`ct_axes`] the simpler accuracy in CT axes of `biplane validate`;
 //! [`capture`] and [`scan`] the single-frame registration benchmarks on a demo frame posed
 //! by its truth ([`truth_frame`]); [`accuracy`] tracking on the demo's variants against their
-//! truth (`biplane bench accuracy`). Definitions:
+//! truth (`biplane bench accuracy`); [`smoothing`] raw and smoothed poses against a truth
+//! (`biplane smooth --truth`). Definitions:
 //! `docs/VALIDATION.md`. Degrees and millimetres.
 
 pub mod accuracy;
@@ -14,6 +15,7 @@ pub mod ct_axes;
 pub mod errors;
 pub mod report;
 pub mod scan;
+pub mod smoothing;
 pub mod stats;
 pub mod study;
 pub mod truth_frame;

@@ -1,0 +1,90 @@
+//! `biplane smooth STUDY --poses P.csv --out S.csv [--bones B] [--motion velocity|acceleration]
+//! [--sd DEG,MM] [--json]`: the uncertainty-weighted trajectory smoother
+//! ([`crate::track::smooth`]) on a pose CSV, with a summary per bone as text or JSON.
+
+use std::fmt::Write as _;
+
+use super::args::Smooth;
+use super::print_report;
+use super::track::parse_bones;
+use crate::track::smooth::file::smooth_file;
+use crate::track::smooth::{SmoothOptions, SmoothReport};
+
+/// Parses `--sd DEG,MM`: two positive numbers.
+pub fn parse_sd(text: &str) -> Result<(f64, f64), String> {
+    let bad = || format!("--sd {text:?}: expected DEG,MM, two positive numbers");
+    let (a, b) = text.split_once(',').ok_or_else(bad)?;
+    let deg: f64 = a.trim().parse().map_err(|_| bad())?;
+    let mm: f64 = b.trim().parse().map_err(|_| bad())?;
+    if !(deg > 0.0 && mm > 0.0 && deg.is_finite() && mm.is_finite()) {
+        return Err(bad());
+    }
+    Ok((deg, mm))
+}
+
+/// Runs `biplane smooth`: writes the smoothed CSV and prints the summary.
+pub fn run(args: Smooth) -> anyhow::Result<()> {
+    let options = SmoothOptions {
+        model: args.motion,
+        fallback_sd: args
+            .sd
+            .as_deref()
+            .map(parse_sd)
+            .transpose()
+            .map_err(anyhow::Error::msg)?,
+    };
+    let bones = args.bones.as_deref().map(parse_bones);
+    let report = smooth_file(&args.study, &args.poses, &args.out, bones.as_deref(), &options)?;
+    if !args.json {
+        println!("{}", args.out.display());
+    }
+    print_report(&report, args.json, format_smooth)
+}
+
+/// One block per bone: frames, the process SDs, the relaxed frames, the consistency and the
+/// largest change.
+pub fn format_smooth(report: &SmoothReport) -> String {
+    let mut out = String::new();
+    let _ = writeln!(out, "motion model: {:?}", report.model);
+    for (bone, s) in &report.bones {
+        let _ = writeln!(
+            out,
+            "{bone}: {} frames smoothed ({} measured, {} filled, {} keyframes held)",
+            s.smoothed, s.measured, s.filled, s.fixed
+        );
+        let Some(q) = s.process_sd else {
+            let _ = writeln!(out, "  left as measured: too few consecutive poses");
+            continue;
+        };
+        let _ = writeln!(
+            out,
+            "  process SD per frame^n: turns {:.4} {:.4} {:.4} deg, shifts {:.4} {:.4} {:.4} mm",
+            q[0], q[1], q[2], q[3], q[4], q[5]
+        );
+        let _ = writeln!(
+            out,
+            "  motion relaxed at frames {:?} (fast events kept)",
+            s.relaxed_frames
+        );
+        let _ = writeln!(
+            out,
+            "  consistency (1 = the SDs fit): rotations {:.2}, translations {:.2}; largest \
+             change {:.3} deg, {:.3} mm",
+            s.consistency[0], s.consistency[1], s.largest_change[0], s.largest_change[1]
+        );
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sd_needs_two_positive_numbers() {
+        assert_eq!(parse_sd("0.3, 0.2"), Ok((0.3, 0.2)));
+        for bad in ["0.3", "0,0.2", "a,1", "1,-1", "1,inf"] {
+            assert!(parse_sd(bad).is_err(), "{bad}");
+        }
+    }
+}
