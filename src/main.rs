@@ -12,6 +12,7 @@ use biplane::cli::args::{Cli, Command};
 use biplane::cli::batch;
 use biplane::cli::{
     app, bench, calibrate, compare, demo, drr, info, kinematics, multict, new_study, register, rsa,
+    smooth,
     track, validate,
 };
 
@@ -31,6 +32,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Batch(args) => batch::run(args),
         Command::Rsa(args) => rsa::run(args),
         Command::Validate(args) => validate::run(args),
+        Command::Smooth(args) => smooth::run(args),
         Command::Compare(args) => compare::run(args),
         Command::Bench { what } => bench::run(what),
         Command::Kinematics(args) => kinematics::run(args),

@@ -21,6 +21,7 @@ pub mod register;
 pub mod rsa;
 pub mod scan;
 pub mod settings;
+pub mod smooth;
 pub mod track;
 pub mod validate;
 

@@ -14,6 +14,7 @@ pub mod preprocess;
 pub mod protocol;
 pub mod register;
 pub mod run;
+pub mod smooth;
 pub mod tracker;
 pub mod uncertainty;
 

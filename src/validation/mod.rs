@@ -6,7 +6,8 @@
 //! [`capture`] and [`scan`] the single-frame registration benchmarks on a demo frame posed
 //! by its truth ([`truth_frame`]); [`accuracy`] tracking on the demo's variants against their
 //! truth (`biplane bench accuracy`); [`uncertainty`] whether a pose file's per-DOF standard
-//! deviations cover its errors. Definitions:
+//! deviations cover its errors; [`smoothing`] raw and smoothed poses against a truth
+//! (`biplane smooth --truth`). Definitions:
 //! `docs/VALIDATION.md`. Degrees and millimetres.
 
 pub mod accuracy;
@@ -15,6 +16,7 @@ pub mod ct_axes;
 pub mod errors;
 pub mod report;
 pub mod scan;
+pub mod smoothing;
 pub mod stats;
 pub mod study;
 pub mod truth_frame;
