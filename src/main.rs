@@ -12,8 +12,7 @@ use biplane::cli::args::{Cli, Command};
 use biplane::cli::batch;
 use biplane::cli::{
     app, bench, calibrate, compare, demo, drr, info, kinematics, multict, new_study, register, rsa,
-    smooth,
-    track, validate,
+    smooth, track, validate,
 };
 
 /// Runs the subcommand `cli` names (the app without one).

@@ -132,8 +132,16 @@ fn smoothing_brings_noisy_poses_closer_and_keeps_keyframes() {
         assert_eq!(smoothed.extra(filled, "status"), Some("failed"));
         let true_pose = truth.pose(bone, FAILED).unwrap().pose;
         let c = filled.pose.apply(DVec3::ZERO) - true_pose.apply(DVec3::ZERO);
-        assert!(c.length() < 5.0, "{bone}: the filled frame is {} mm off", c.length());
-        let sd: f64 = smoothed.extra(filled, SD_COLUMNS[0]).unwrap().parse().unwrap();
+        assert!(
+            c.length() < 5.0,
+            "{bone}: the filled frame is {} mm off",
+            c.length()
+        );
+        let sd: f64 = smoothed
+            .extra(filled, SD_COLUMNS[0])
+            .unwrap()
+            .parse()
+            .unwrap();
         assert!(sd > 0.0 && sd.is_finite());
     }
     // Against the truth, the failed frame left out of both (its raw pose is 30 mm off).
@@ -159,7 +167,11 @@ fn rows_without_standard_deviations_need_sd_and_the_input_stays() {
     let dir = tempfile::tempdir().unwrap();
     let (study, noisy, _) = noisy_demo(dir.path());
     let mut table = read_pose_csv(&noisy).unwrap();
-    let col = table.extra_columns.iter().position(|c| c == SD_COLUMNS[2]).unwrap();
+    let col = table
+        .extra_columns
+        .iter()
+        .position(|c| c == SD_COLUMNS[2])
+        .unwrap();
     let bare = dir.path().join("bare.csv");
     for r in &mut table.rows {
         for e in &mut r.extra[col - 2..] {
@@ -191,7 +203,10 @@ fn rows_without_standard_deviations_need_sd_and_the_input_stays() {
     table.rows[0].extra[col] = "-1".into();
     write_pose_csv(&bare, &table).unwrap();
     let err = String::from_utf8_lossy(&run(&bare, &["--sd", "0.5,0.2"]).stderr).into_owned();
-    assert!(err.contains("bare.csv") && err.contains(SD_COLUMNS[2]), "{err}");
+    assert!(
+        err.contains("bare.csv") && err.contains(SD_COLUMNS[2]),
+        "{err}"
+    );
     // The raw poses are never overwritten.
     let before = std::fs::read(&noisy).unwrap();
     let o = biplane(&[

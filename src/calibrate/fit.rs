@@ -461,8 +461,14 @@ pub(crate) mod tests {
     /// principal point and no skew.
     pub(crate) fn oblique_camera() -> Camera {
         let forward = DVec3::new(0.4, -0.2, 1.0);
-        let mut cam =
-            Camera::aimed(-forward.normalize() * 900.0, forward, DVec3::Y, 6100.0, 1760).unwrap();
+        let mut cam = Camera::aimed(
+            -forward.normalize() * 900.0,
+            forward,
+            DVec3::Y,
+            6100.0,
+            1760,
+        )
+        .unwrap();
         cam.k.y_axis.y = 6150.0;
         cam.k.z_axis = DVec3::new(810.0, 870.0, 1.0);
         cam.height = 1600;

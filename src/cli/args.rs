@@ -369,6 +369,13 @@ pub struct Smooth {
     /// is an error).
     #[arg(long, value_name = "DEG,MM")]
     pub sd: Option<String>,
+    /// A truth to judge the raw and the smoothed poses against (rotation and translation MAE
+    /// and worst frame per bone, as `validate` measures them).
+    #[arg(long, value_name = "CSV")]
+    pub truth: Option<PathBuf>,
+    /// With --truth, only these frames (`A..B` inclusive, or `N`).
+    #[arg(long, value_name = "A..B", requires = "truth")]
+    pub frames: Option<String>,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,

@@ -27,7 +27,14 @@ pub fn run(args: Kinematics) -> anyhow::Result<()> {
     let inputs = args.inputs;
     let (study, table, set) = pair_inputs(&inputs)?;
     let table = if args.smooth_poses {
-        smooth_poses(&study, &table, &inputs.poses, None, &SmoothOptions::default())?.0
+        smooth_poses(
+            &study,
+            &table,
+            &inputs.poses,
+            None,
+            &SmoothOptions::default(),
+        )?
+        .0
     } else {
         table
     };

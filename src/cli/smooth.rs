@@ -1,14 +1,31 @@
 //! `biplane smooth STUDY --poses P.csv --out S.csv [--bones B] [--motion velocity|acceleration]
-//! [--sd DEG,MM] [--json]`: the uncertainty-weighted trajectory smoother
-//! ([`crate::track::smooth`]) on a pose CSV, with a summary per bone as text or JSON.
+//! [--sd DEG,MM] [--truth T.csv [--frames A..B]] [--json]`: the uncertainty-weighted trajectory
+//! smoother ([`crate::track::smooth`]) on a pose CSV, with a summary per bone as text or JSON,
+//! and with `--truth` the raw and smoothed poses' errors against it
+//! ([`crate::validation::smoothing`]).
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
+use serde::Serialize;
+
+use super::accuracy::parse_range;
 use super::args::Smooth;
 use super::print_report;
 use super::track::parse_bones;
+use crate::io::pose_csv::read_pose_csv;
 use crate::track::smooth::file::smooth_file;
 use crate::track::smooth::{SmoothOptions, SmoothReport};
+use crate::validation::smoothing::{BeforeAfter, before_after};
+
+/// What `biplane smooth` prints: the smoother's report and, with `--truth`, the errors.
+#[derive(Debug, Serialize)]
+struct SmoothOutput {
+    #[serde(flatten)]
+    report: SmoothReport,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    against_truth: Option<Vec<BeforeAfter>>,
+}
 
 /// Parses `--sd DEG,MM`: two positive numbers.
 pub fn parse_sd(text: &str) -> Result<(f64, f64), String> {
@@ -33,12 +50,43 @@ pub fn run(args: Smooth) -> anyhow::Result<()> {
             .transpose()
             .map_err(anyhow::Error::msg)?,
     };
+    let frames = args
+        .frames
+        .as_deref()
+        .map(parse_range)
+        .transpose()
+        .map_err(|e| anyhow::anyhow!("--frames: {e}"))?;
+    let truth = args.truth.as_deref().map(read_pose_csv).transpose()?;
     let bones = args.bones.as_deref().map(parse_bones);
-    let report = smooth_file(&args.study, &args.poses, &args.out, bones.as_deref(), &options)?;
+    let run = smooth_file(
+        &args.study,
+        &args.poses,
+        &args.out,
+        bones.as_deref(),
+        &options,
+    )?;
+    let against_truth = truth.map(|truth| {
+        let centroids: BTreeMap<String, _> = run
+            .geometry
+            .iter()
+            .map(|(bone, g)| (bone.clone(), g.centroid_ct))
+            .collect();
+        before_after(&run.raw, &run.smoothed, &truth, &centroids, frames)
+    });
     if !args.json {
         println!("{}", args.out.display());
     }
-    print_report(&report, args.json, format_smooth)
+    let output = SmoothOutput {
+        report: run.report,
+        against_truth,
+    };
+    print_report(&output, args.json, |o| {
+        let mut text = format_smooth(&o.report);
+        if let Some(rows) = &o.against_truth {
+            text.push_str(&format_before_after(rows));
+        }
+        text
+    })
 }
 
 /// One block per bone: frames, the process SDs, the relaxed frames, the consistency and the
@@ -71,6 +119,31 @@ pub fn format_smooth(report: &SmoothReport) -> String {
             "  consistency (1 = the SDs fit): rotations {:.2}, translations {:.2}; largest \
              change {:.3} deg, {:.3} mm",
             s.consistency[0], s.consistency[1], s.largest_change[0], s.largest_change[1]
+        );
+    }
+    out
+}
+
+/// The table of `--truth`: per bone the raw and smoothed MAE and worst frame.
+fn format_before_after(rows: &[BeforeAfter]) -> String {
+    let mut out = String::from(
+        "against the truth: bone, frames, rotation MAE raw -> smoothed (deg), worst; \
+         translation MAE (mm), worst\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            out,
+            "  {:<8} {:4}  {:.3} -> {:.3} (worst {:.3} -> {:.3})  {:.3} -> {:.3} (worst {:.3} -> {:.3})",
+            r.bone,
+            r.frames,
+            r.raw_mae[0],
+            r.smoothed_mae[0],
+            r.raw_worst[0],
+            r.smoothed_worst[0],
+            r.raw_mae[1],
+            r.smoothed_mae[1],
+            r.raw_worst[1],
+            r.smoothed_worst[1]
         );
     }
     out

@@ -80,7 +80,8 @@ fn smooth_tracked(track_args: &TrackArgs, path: Option<&Path>) -> anyhow::Result
         &out,
         Some(&track_args.bones),
         &SmoothOptions::default(),
-    )?;
+    )?
+    .report;
     println!("smoothed: {}", out.display());
     print!("{}", format_smooth(&report));
     Ok(())

@@ -130,7 +130,8 @@ impl Cholesky {
             p,
             band: vec![0.0; self.l.band.len()],
         };
-        let sym = |s: &BandedMatrix, a: usize, b: usize| if a >= b { s.at(a, b) } else { s.at(b, a) };
+        let sym =
+            |s: &BandedMatrix, a: usize, b: usize| if a >= b { s.at(a, b) } else { s.at(b, a) };
         for i in (0..n).rev() {
             let last = (i + p).min(n - 1);
             let lii = self.l.at(i, i);
@@ -174,7 +175,9 @@ mod tests {
         let mut dense = DMatrix::<f64>::zeros(n, n);
         let mut seed = 7u64;
         let mut next = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
         };
         for r in 0..blocks {

@@ -36,7 +36,10 @@ fn checked_bones(
     bones: Option<&[String]>,
 ) -> Result<Vec<String>, TrackError> {
     let names = bones.map_or_else(|| table.bones(), <[String]>::to_vec);
-    if let Some(missing) = names.iter().find(|b| !table.rows.iter().any(|r| &r.bone == *b)) {
+    if let Some(missing) = names
+        .iter()
+        .find(|b| !table.rows.iter().any(|r| &r.bone == *b))
+    {
         return Err(TrackError::Setup(format!(
             "{} has no rows of {missing}; its bones are {}",
             source.display(),

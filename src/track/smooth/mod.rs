@@ -103,10 +103,11 @@ pub fn smooth_table(
         for (&frame, record) in &rows {
             frames.insert(frame, observation(table, record, options)?);
         }
-        let result = smooth_bone(&frames, g, options.model).map_err(|source| SmoothError::Solve {
-            bone: bone.clone(),
-            source,
-        })?;
+        let result =
+            smooth_bone(&frames, g, options.model).map_err(|source| SmoothError::Solve {
+                bone: bone.clone(),
+                source,
+            })?;
         bones.insert(bone.clone(), result.summary);
         smoothed.insert(bone.clone(), result.frames);
     }

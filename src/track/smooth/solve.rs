@@ -645,12 +645,17 @@ mod tests {
         for model in [MotionModel::Velocity, MotionModel::Acceleration] {
             let out = smooth_bone(&frames, &geometry(), model).unwrap();
             assert_eq!(out.summary.smoothed, 200);
-            let raw = mean((0..200).map(|k| errors(&frames[&k].pose().unwrap(), &truth(k, None)).0));
+            let raw =
+                mean((0..200).map(|k| errors(&frames[&k].pose().unwrap(), &truth(k, None)).0));
             let smooth = mean((0..200).map(|k| errors(&out.frames[&k].pose, &truth(k, None)).0));
             assert!(smooth < 0.7 * raw, "{model:?}: rotation {raw} -> {smooth}");
-            let raw_t = mean((0..200).map(|k| errors(&frames[&k].pose().unwrap(), &truth(k, None)).1));
+            let raw_t =
+                mean((0..200).map(|k| errors(&frames[&k].pose().unwrap(), &truth(k, None)).1));
             let smooth_t = mean((0..200).map(|k| errors(&out.frames[&k].pose, &truth(k, None)).1));
-            assert!(smooth_t < 0.7 * raw_t, "{model:?}: translation {raw_t} -> {smooth_t}");
+            assert!(
+                smooth_t < 0.7 * raw_t,
+                "{model:?}: translation {raw_t} -> {smooth_t}"
+            );
             // The posterior SD of the long-axis turn matches the error it has (RMS over
             // the frames, within 30%), and is below the measured SD.
             let axis_error: Vec<f64> = (0..200)
@@ -668,7 +673,10 @@ mod tests {
                 "{model:?}: error RMS {rms}, posterior SD {posterior}"
             );
             let c = out.summary.consistency;
-            assert!(c[0] > 0.7 && c[0] < 1.4 && c[1] > 0.7 && c[1] < 1.4, "{c:?}");
+            assert!(
+                c[0] > 0.7 && c[0] < 1.4 && c[1] > 0.7 && c[1] < 1.4,
+                "{c:?}"
+            );
         }
     }
 
@@ -685,27 +693,51 @@ mod tests {
             .collect();
         // Frame 70: the images are unsure (SD 20 times larger) and the pose is 4 mm off.
         let unsure = [0.3, 0.1, 0.1, 2.0, 2.0, 2.0];
-        let off = Pose::from_translation(DVec3::new(0.0, 0.0, 4.0)).then_after(&truth(70, Some(jump)));
-        frames.insert(70, Observation::Measured { pose: off, sd: unsure });
+        let off =
+            Pose::from_translation(DVec3::new(0.0, 0.0, 4.0)).then_after(&truth(70, Some(jump)));
+        frames.insert(
+            70,
+            Observation::Measured {
+                pose: off,
+                sd: unsure,
+            },
+        );
         let out = smooth_bone(&frames, &geometry(), MotionModel::Velocity).unwrap();
         // Around the jump the smoothed poses are as close to the truth as the measured ones
         // (the mean over the frames, within 0.05 mm), none more than 3 SDs off, and the
         // jump keeps its full height: nothing is rounded off.
         let around = jump - 3..=jump + 3;
-        let raw = mean(around.clone().map(|k| errors(&frames[&k].pose().unwrap(), &truth(k, Some(jump))).1));
-        let smooth = mean(around.clone().map(|k| errors(&out.frames[&k].pose, &truth(k, Some(jump))).1));
+        let raw = mean(
+            around
+                .clone()
+                .map(|k| errors(&frames[&k].pose().unwrap(), &truth(k, Some(jump))).1),
+        );
+        let smooth = mean(
+            around
+                .clone()
+                .map(|k| errors(&out.frames[&k].pose, &truth(k, Some(jump))).1),
+        );
         assert!(smooth < raw + 0.05, "{raw} -> {smooth} mm");
         for k in around {
             let e = errors(&out.frames[&k].pose, &truth(k, Some(jump))).1;
             assert!(e < 0.3, "frame {k}: {e} mm");
         }
         let c = geometry().centroid_ct;
-        let height = |p: &BTreeMap<usize, Pose>| (p[&(jump + 1)].apply(c) - p[&(jump - 1)].apply(c)).y;
-        let smoothed: BTreeMap<usize, Pose> = out.frames.iter().map(|(k, f)| (*k, f.pose)).collect();
+        let height =
+            |p: &BTreeMap<usize, Pose>| (p[&(jump + 1)].apply(c) - p[&(jump - 1)].apply(c)).y;
+        let smoothed: BTreeMap<usize, Pose> =
+            out.frames.iter().map(|(k, f)| (*k, f.pose)).collect();
         let truths: BTreeMap<usize, Pose> = (0..90).map(|k| (k, truth(k, Some(jump)))).collect();
-        assert!((height(&smoothed) - height(&truths)).abs() < 0.3, "{}", height(&smoothed));
         assert!(
-            out.summary.relaxed_frames.iter().any(|f| (jump - 1..=jump + 1).contains(f)),
+            (height(&smoothed) - height(&truths)).abs() < 0.3,
+            "{}",
+            height(&smoothed)
+        );
+        assert!(
+            out.summary
+                .relaxed_frames
+                .iter()
+                .any(|f| (jump - 1..=jump + 1).contains(f)),
             "{:?}",
             out.summary.relaxed_frames
         );
@@ -736,7 +768,10 @@ mod tests {
             assert_eq!(out.summary.smoothed, 59, "frame 32 is not in the file");
             for k in 30..=32 {
                 let (deg, mm) = errors(&out.frames[&k].pose, &truth(k, None));
-                assert!(deg < 0.5 && mm < 0.3, "{model:?} frame {k}: {deg} deg {mm} mm");
+                assert!(
+                    deg < 0.5 && mm < 0.3,
+                    "{model:?} frame {k}: {deg} deg {mm} mm"
+                );
                 // Nothing was measured there: the posterior is wider than a neighbour's.
                 assert!(out.frames[&k].sd[0] > out.frames[&28].sd[0]);
             }
@@ -747,7 +782,15 @@ mod tests {
     fn too_few_poses_leave_the_bone_as_it_is() {
         let sd = [0.2; 6];
         let frames: BTreeMap<usize, Observation> = (0..2)
-            .map(|k| (k, Observation::Measured { pose: truth(k, None), sd }))
+            .map(|k| {
+                (
+                    k,
+                    Observation::Measured {
+                        pose: truth(k, None),
+                        sd,
+                    },
+                )
+            })
             .collect();
         let out = smooth_bone(&frames, &geometry(), MotionModel::Velocity).unwrap();
         assert!(out.frames.is_empty() && out.summary.process_sd.is_none());

@@ -186,8 +186,12 @@ mod tests {
     }
 
     fn pose(k: f64) -> Pose {
-        Pose::rotation_about(DVec3::new(1.0, 0.2, 0.1), 0.03 * k, DVec3::new(0.0, 0.0, 10.0))
-            .then_after(&Pose::from_translation(DVec3::new(k, 0.5 * k, 0.0)))
+        Pose::rotation_about(
+            DVec3::new(1.0, 0.2, 0.1),
+            0.03 * k,
+            DVec3::new(0.0, 0.0, 10.0),
+        )
+        .then_after(&Pose::from_translation(DVec3::new(k, 0.5 * k, 0.0)))
     }
 
     #[test]
@@ -221,7 +225,11 @@ mod tests {
         let s = segments(&frames);
         assert_eq!(s.len(), 2);
         assert_eq!((s[0].first, s[0].observations.len()), (0, 7));
-        assert_eq!(s[0].observations[4], Observation::Missing, "frame 4 is not in the file");
+        assert_eq!(
+            s[0].observations[4],
+            Observation::Missing,
+            "frame 4 is not in the file"
+        );
         assert_eq!((s[1].first, s[1].observations.len()), (far, 1));
         let guess = initial_poses(&geometry(), &s[0]);
         assert_eq!(guess.len(), 7);
