@@ -4,6 +4,8 @@
 //! back to the fitted camera; the size comes from --image; bad inputs fail with messages that
 //! name the file and the line.
 
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] fns panic on purpose
+
 use std::path::Path;
 use std::process::{Command, Output};
 

@@ -92,6 +92,8 @@ fn pattern(k: usize, (w, h): (u32, u32), sixteen: bool) -> Vec<u16> {
 /// The order frames are read in: jumps both ways, repeats, both ends.
 const ORDER: [usize; 9] = [7, 0, 11, 3, 3, 10, 1, 2, 6];
 
+/// Spoils one field of a `.cine` header.
+type SpoilCine = fn(&mut CineSpec);
 #[test]
 fn lossless_videos_give_frame_k_exactly_in_any_order() {
     if !have_ffmpeg() {
@@ -306,7 +308,7 @@ fn unsupported_and_broken_cines_are_errors_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let frames = cine_frames(2, (4, 2), 4095);
     let base = CineSpec::grey16(4, 2);
-    let cases: [(&str, fn(&mut CineSpec), &str); 5] = [
+    let cases: [(&str, SpoilCine, &str); 5] = [
         ("jpeg.cine", |s| s.compression = 1, "JPEG"),
         ("bayer.cine", |s| s.compression = 2, "Bayer"),
         ("colour.cine", |s| s.bits = 48, "colour"),

@@ -36,6 +36,9 @@ use serde::Deserialize;
 use crate::error::LoadError;
 use crate::model::{FrameSource, XrayFrame};
 
+/// Turns one frame's raw bytes into grey values.
+type Decode = fn(&[u8]) -> Vec<f32>;
+
 /// The file name extensions (any case) read as videos.
 pub const VIDEO_EXTENSIONS: [&str; 4] = ["avi", "mp4", "mov", "mkv"];
 
@@ -286,7 +289,7 @@ impl VideoFrames {
                 ),
             ));
         }
-        let (max_value, data): (f32, fn(&[u8]) -> Vec<f32>) = match self.grey {
+        let (max_value, data): (f32, Decode) = match self.grey {
             Grey::Eight => (255.0, |b| b.iter().map(|&v| f32::from(v)).collect()),
             Grey::Sixteen => (65535.0, |b| {
                 b.chunks_exact(2)

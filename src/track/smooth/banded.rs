@@ -100,15 +100,16 @@ impl Cholesky {
         let (n, p) = (self.l.n, self.l.p);
         for i in 0..n {
             let mut s = b[i];
-            for k in i.saturating_sub(p)..i {
-                s -= self.l.at(i, k) * b[k];
+            let start = i.saturating_sub(p);
+            for (k, &bk) in b.iter().enumerate().take(i).skip(start) {
+                s -= self.l.at(i, k) * bk;
             }
             b[i] = s / self.l.at(i, i);
         }
         for i in (0..n).rev() {
             let mut s = b[i];
-            for k in i + 1..(i + p + 1).min(n) {
-                s -= self.l.at(k, i) * b[k];
+            for (k, &bk) in b.iter().enumerate().take((i + p + 1).min(n)).skip(i + 1) {
+                s -= self.l.at(k, i) * bk;
             }
             b[i] = s / self.l.at(i, i);
         }

@@ -97,7 +97,7 @@ mod tests {
             .map(|i| {
                 let noise = 0.01 + 0.08 * ((i % 7) as f64 / 6.0);
                 Difference {
-                    value: unit.sample(&mut rng) * (0.04 + noise as f64).sqrt(),
+                    value: unit.sample(&mut rng) * (0.04 + noise).sqrt(),
                     noise,
                 }
             })

@@ -201,6 +201,9 @@ pub fn smooth_bone(
     })
 }
 
+/// Per group (rotations, translations), a variance along each principal axis.
+type GroupVariances = [[f64; 3]; 2];
+
 /// The robust first guess of the process variance along each principal axis of rotations
 /// and translations ([`process_variance`]) from every run of `order + 1` consecutive known
 /// poses, and the floor of each ([`noise_floor`]).
@@ -208,7 +211,7 @@ fn first_variances(
     geometry: &BoneGeometry,
     pieces: &[Segment],
     order: usize,
-) -> Option<([[f64; 3]; 2], [[f64; 3]; 2])> {
+) -> Option<(GroupVariances, GroupVariances)> {
     let c = difference_coefficients(order);
     let mut samples: [[Vec<Difference>; 3]; 2] = Default::default();
     for segment in pieces {
