@@ -53,9 +53,16 @@ fn truth_rows(frames: &[usize], bones: &[&str]) -> PoseTable {
         .iter()
         .flat_map(|&f| bones.iter().map(move |&b| (f, b)))
         .map(|(f, b)| PoseRecord {
-            extra: ["0.5", "converged", "100", "10.0"]
-                .map(String::from)
-                .to_vec(),
+            // cost, status, evaluations, ms; no reason, no standard deviations.
+            extra: TRACK_COLUMNS
+                .iter()
+                .zip(
+                    ["0.5", "converged", "100", "10.0"]
+                        .into_iter()
+                        .chain(std::iter::repeat("")),
+                )
+                .map(|(_, v)| v.to_string())
+                .collect(),
             ..truth.pose(b, f).unwrap().clone()
         })
         .collect();

@@ -181,7 +181,11 @@ fn observation(
             value: fields[i].unwrap_or("").to_string(),
         };
         // A value given but wrong names its column before a value left out does.
-        let wrong = |v: &str| !v.trim().parse::<f64>().is_ok_and(|x| x > 0.0 && x.is_finite());
+        let wrong = |v: &str| {
+            !v.trim()
+                .parse::<f64>()
+                .is_ok_and(|x| x > 0.0 && x.is_finite())
+        };
         let sd = parsed.ok_or_else(|| {
             let i = (0..6)
                 .find(|&i| fields[i].is_some_and(wrong))
