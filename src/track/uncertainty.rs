@@ -11,8 +11,10 @@
 //! residual whose variance the cost at the pose `c0` estimates. Pixels are not independent
 //! (gradients, blur, interpolation), so `N` counts [`PIXELS_PER_SAMPLE`] pixels as one sample,
 //! a constant calibrated on the tuning variants. The information matrix is the sum over views
-//! of each Hessian times `N / (PIXELS_PER_SAMPLE c0)`; its inverse, plus an isotropic
-//! [`MODEL_FLOOR_MM`] of voxel motion for what the noise does not explain, is the covariance.
+//! of each Hessian times `N / (PIXELS_PER_SAMPLE c0)`; its inverse is the covariance of the
+//! error the image noise explains. To each standard deviation the model's own error (that no
+//! image signal removes) is added in quadrature: [`MODEL_FLOOR_DEG`] per rotation and
+//! [`MODEL_FLOOR_MM`] per translation.
 //! Directions the cost does not curve upwards in (not a minimum there) get the search box's
 //! width as their standard deviation.
 
@@ -46,13 +48,17 @@ pub const STENCIL_POSES: usize = 43;
 pub const STEP_MM: f64 = 0.5;
 
 /// Pixels of a view's region of interest that count as one independent sample of the
-/// residual (see the module documentation; calibrated in `docs/UNCERTAINTY.md`).
-pub const PIXELS_PER_SAMPLE: f64 = 1.0;
+/// residual (see the module documentation; chosen on tuning variants 1-4 in
+/// `docs/UNCERTAINTY.md`).
+pub const PIXELS_PER_SAMPLE: f64 = 8.0;
 
-/// The RMS voxel displacement (mm) of the error that the image noise does not explain (the
-/// model's mismatch with the images: calibration, the other bones, the CT), added in every
-/// direction (calibrated in `docs/UNCERTAINTY.md`).
-pub const MODEL_FLOOR_MM: f64 = 0.0;
+/// The standard deviation (deg) of each rotation's error that the image noise does not
+/// explain (the model's mismatch with the images: calibration, the other bones, the CT),
+/// added in quadrature (chosen with [`PIXELS_PER_SAMPLE`]).
+pub const MODEL_FLOOR_DEG: f64 = 0.2;
+
+/// The same for each translation (mm).
+pub const MODEL_FLOOR_MM: f64 = 0.25;
 
 /// The cost at the pose below which it is taken as this floor (a perfect match would
 /// otherwise claim infinite certainty).
@@ -148,9 +154,15 @@ pub fn estimate_uncertainty(
     // In step units (each step STEP_MM of voxel motion): the search box's half-width bounds
     // the deviation of a direction the cost does not hold.
     let max_steps = settings.bound.max(STEP_MM) / STEP_MM;
-    let floor = (MODEL_FLOOR_MM / STEP_MM).powi(2);
-    let covariance = inverse_within(&information, max_steps) + Matrix6::identity() * floor;
-    let sd = std::array::from_fn(|i| covariance[(i, i)].max(0.0).sqrt() * frame.steps[i]);
+    let covariance = inverse_within(&information, max_steps);
+    let sd = std::array::from_fn(|i| {
+        let floor = if i < 3 {
+            MODEL_FLOOR_DEG
+        } else {
+            MODEL_FLOOR_MM
+        };
+        (covariance[(i, i)].max(0.0) * frame.steps[i].powi(2) + floor * floor).sqrt()
+    });
     Ok(Some(Uncertainty { sd }))
 }
 
