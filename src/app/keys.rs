@@ -13,6 +13,7 @@ pub(super) const KEY_HELP: &[&str] = &[
     "Left / Right: previous / next frame",
     "Space: play / pause   N: next suspect",
     "K: set / clear keyframe   R: refine this frame",
+    "] / [: next / previous item of the Review list",
     "Ctrl+S: save the project",
 ];
 
@@ -41,6 +42,11 @@ impl Session {
             && let Some(f) = self.state.next_suspect()
         {
             self.state.set_frame(f);
+        }
+        for (key, forward) in [(Key::CloseBracket, true), (Key::OpenBracket, false)] {
+            if pressed(Modifiers::NONE, key) {
+                self.review.step(&mut self.state, self.sd_limits, forward);
+            }
         }
         if pressed(Modifiers::NONE, Key::K)
             && let Some(b) = self.state.selected

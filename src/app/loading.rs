@@ -24,7 +24,7 @@ use super::state::AppState;
 use super::worker::{TrackWorker, WorkerInputs};
 use super::xray_view::XrayView;
 use super::{
-    AppError, BiplaneApp, Session, comparison, files, frame_loader, landmarks_panel, plots,
+    AppError, BiplaneApp, Session, comparison, files, frame_loader, landmarks_panel, plots, review,
     timeline,
 };
 
@@ -251,12 +251,17 @@ impl Session {
             wake(ctx),
         );
         let width = study.views.first().map_or(1024, |v| v.camera.width);
+        let settings = RegistrationSettings::for_image_width(width);
+        let sd_limits = review::SdLimits {
+            deg: settings.suspect_sd_deg,
+            mm: settings.suspect_sd_mm,
+        };
         let worker = TrackWorker::spawn(
             WorkerInputs {
                 study: Arc::clone(&study),
                 models: Arc::clone(&loaded.models),
                 renderer: Arc::clone(&loaded.renderer),
-                settings: RegistrationSettings::for_image_width(width),
+                settings,
             },
             wake(ctx),
         );
@@ -292,6 +297,8 @@ impl Session {
             landmarks_panel: landmarks_panel::LandmarksPanel::new(loaded.landmark_file),
             pivots: BTreeMap::new(),
             frames,
+            review: review::ReviewPanel::default(),
+            sd_limits,
         }
     }
 }

@@ -20,7 +20,8 @@
 //! off the UI thread, start poses), `session` (the project mapping, unsaved changes),
 //! `menus` (menus, file dialogs, modals, errors), [`files`] (save, autosave, exports),
 //! `tracking_panel`, `views` (panels, views, gizmo drags), [`overlay`] (overlay requests and
-//! textures) and `keys`.
+//! textures) and `keys`. The side panel's Review section ([`review`]) lists the tracked
+//! bone-frames least certain first.
 
 pub mod bones_panel;
 pub mod comparison;
@@ -38,6 +39,7 @@ pub mod overlay;
 pub mod plots;
 pub mod pose_panel;
 pub mod project_file;
+pub mod review;
 pub mod series;
 mod series_job;
 mod session;
@@ -241,6 +243,10 @@ struct Session {
     pivots: BTreeMap<usize, DVec3>,
     /// Decodes the X-ray frames off the UI thread.
     frames: frame_loader::FrameLoader,
+    /// The Review section's list.
+    review: review::ReviewPanel,
+    /// The standard deviations above which the tracker calls a frame suspect (its settings').
+    sd_limits: review::SdLimits,
 }
 
 /// The biplane desktop app.

@@ -16,6 +16,13 @@
 //! between key frames (dashed) on the point path, with its largest deviation and the events
 //! each method finds. Comparison poses (RSA, truth; [`super::comparison`]) are drawn as a
 //! second, dashed curve per DOF.
+//!
+//! When the tracker estimated the selected bone's uncertainty, a fifth plot shows its six
+//! standard deviations over the frames ([`sd_curves`]): rotations about the bone's own
+//! principal axes (`sd_r1` about the long axis; solid) and translations along them (`sd_t*`;
+//! dashed), each as a share of its suspect limit (1 = the limit, drawn grey). They are the
+//! deviations of the bone's pose in those axes, not of the joint angles or the lab
+//! coordinates plotted beside them, so no band is drawn on those.
 
 use std::sync::Arc;
 
@@ -26,8 +33,10 @@ use crate::kinematics::multict_report::MultiCtReport;
 use crate::kinematics::report::{KinematicsReport, ORIGIN_POINT};
 use crate::kinematics::{Event, LandmarkSet};
 use crate::model::Study;
+use crate::track::uncertainty::dof_label;
 
 use super::BiplaneApp;
+use super::review::SdLimits;
 use super::series::{
     CurveOptions, DofSeries, Inputs, Kinematics, PointChoice, default_reference, pair_report,
 };
@@ -211,6 +220,47 @@ fn curves_of(
             }
         })
         .collect()
+}
+
+/// The six standard deviations of bone `bone` over the frames where it has an estimate of
+/// its own, each as a share of its limit in `limits` (rotations solid, translations dashed,
+/// coloured by axis), and the limit as a grey line; empty when no frame has an estimate.
+fn sd_curves(state: &AppState, bone: usize, limits: SdLimits) -> Vec<Curve> {
+    let Some(b) = state.bones.get(bone) else {
+        return Vec::new();
+    };
+    let estimates: Vec<(f64, [f64; 6])> = b
+        .poses
+        .iter()
+        .enumerate()
+        .filter_map(|(f, p)| Some((state.time_s(f), p.as_ref()?.uncertainty?.sd)))
+        .collect();
+    if estimates.is_empty() {
+        return Vec::new();
+    }
+    let mut curves: Vec<Curve> = (0..6)
+        .map(|dof| Curve {
+            name: dof_label(dof).to_string(),
+            colour: COMPONENT_COLOURS[dof % 3],
+            stroke: if dof < 3 {
+                Stroke::Solid
+            } else {
+                Stroke::Dashed
+            },
+            points: estimates
+                .iter()
+                .map(|(t, sd)| [*t, sd[dof] / limits.of(dof)])
+                .collect(),
+        })
+        .collect();
+    let t_end = state.time_s(state.frame_count.saturating_sub(1));
+    curves.push(Curve {
+        name: "suspect limit".into(),
+        colour: Color32::from_gray(150),
+        stroke: Stroke::Faint,
+        points: vec![[0.0, 1.0], [t_end, 1.0]],
+    });
+    curves
 }
 
 /// The events on one line, each as [`Event`] prints itself, or "none".
@@ -439,7 +489,9 @@ impl Plots {
 
     /// Shows the plots of the selected bone of `study`; returns a frame to jump to when a plot
     /// was clicked or "next event" pressed. `landmarks_note` says where the landmarks came
-    /// from; `comparison` adds dashed curves and `difference` the per-frame readout.
+    /// from; `comparison` adds dashed curves and `difference` the per-frame readout; the
+    /// standard deviations are plotted against `limits`.
+    #[allow(clippy::too_many_arguments)]
     pub fn show(
         &mut self,
         ui: &mut egui::Ui,
@@ -448,6 +500,7 @@ impl Plots {
         landmarks: Option<&LandmarkSet>,
         landmarks_note: &str,
         comparison: Option<&Comparison>,
+        limits: SdLimits,
     ) -> Option<usize> {
         let Some(bone) = state.selected.filter(|&b| b < state.bones.len()) else {
             ui.label("Select a bone to plot its motion.");
@@ -556,10 +609,11 @@ impl Plots {
         let t_max = state.time_s(state.frame_count.saturating_sub(1)).max(1e-3);
         let link = ui.scope_id().with("plots-x");
         let has_point = tracked.raw.point_mm.is_some();
+        let sd = sd_curves(state, bone, limits);
         // Exactly the room left: a plot smaller than its resizable panel would shrink the panel
         // frame after frame.
         let height = ui.available_height().max(60.0);
-        let plots = if has_point { 4.0 } else { 3.0 };
+        let plots = 3.0 + f32::from(u8::from(has_point)) + f32::from(u8::from(!sd.is_empty()));
         let width = ((ui.available_width() - (plots - 1.0) * ui.spacing().item_spacing.x) / plots)
             .max(80.0);
         let from_first = self.from_first;
@@ -674,6 +728,10 @@ impl Plots {
             clicked = clicked.or(frame.show(ui, "cost", "cost", &cost));
             if has_point {
                 clicked = clicked.or(frame.show(ui, "point", "point (mm)", &point));
+            }
+            if !sd.is_empty() {
+                let label = format!("SD / limit ({} deg, {} mm)", limits.deg, limits.mm);
+                clicked = clicked.or(frame.show(ui, "uncertainty", &label, &sd));
             }
         });
         jump.or(clicked.map(|pt| (pt.x.max(0.0) * state.frame_rate_hz).round() as usize))

@@ -1,15 +1,19 @@
 //! The timeline: a scrubber over all frames with the frame number and time, play/pause at the
-//! acquisition rate, step buttons, "next suspect" navigation, and markers per frame: tracked
-//! (green), keyframe (yellow diamond), suspect (orange), failed (red).
+//! acquisition rate, step buttons, "next suspect" navigation, and markers per frame, the worst
+//! of its bones': failed (red, tall), suspect (orange, tall), keyframe (yellow diamond), and
+//! tracked (short) coloured by how certain the tracker was: green while every standard
+//! deviation of every tracked bone is below half its suspect limit, shading to orange as the
+//! largest share of its limit nears 1 ([`certainty_colour`]), grey where no bone's
+//! uncertainty was estimated (older projects, estimates turned off).
 
 use egui::{Color32, Pos2, Rect, Sense, Stroke, pos2, vec2};
 
 use crate::track::FrameStatus;
 
+use super::review::{SdLimits, certainty_colour};
 use super::state::AppState;
 
-/// Marker colours.
-const TRACKED: Color32 = Color32::from_rgb(60, 170, 90);
+/// Marker colours (tracked frames: [`certainty_colour`]).
 const KEYFRAME: Color32 = Color32::from_rgb(250, 215, 60);
 const SUSPECT: Color32 = Color32::from_rgb(245, 150, 40);
 const FAILED: Color32 = Color32::from_rgb(230, 60, 60);
@@ -23,22 +27,54 @@ pub struct Timeline {
     carry_s: f64,
 }
 
-/// The worst status any bone has in `frame` (failed over suspect over keyframe over tracked).
-fn frame_marker(state: &AppState, frame: usize) -> Option<Color32> {
-    let mut best: Option<(u8, Color32)> = None;
-    for b in &state.bones {
-        let rank = match b.poses[frame].and_then(|p| p.status) {
-            Some(FrameStatus::Failed) => (4, FAILED),
-            Some(FrameStatus::Suspect) => (3, SUSPECT),
-            Some(FrameStatus::Keyframe) => (2, KEYFRAME),
-            Some(FrameStatus::Converged) => (1, TRACKED),
-            None => continue,
-        };
-        if best.is_none_or(|(r, _)| rank.0 > r) {
-            best = Some(rank);
+/// What a frame's marker shows, worst first.
+#[derive(Debug, Clone, Copy, PartialEq, PartialOrd)]
+enum Marker {
+    /// Tracked, with the largest share of its suspect limit of any bone's deviation (`None`:
+    /// no bone's was estimated).
+    Tracked(Option<f64>),
+    /// A keyframe.
+    Keyframe,
+    /// Suspect.
+    Suspect,
+    /// Failed.
+    Failed,
+}
+
+impl Marker {
+    fn colour(self) -> Color32 {
+        match self {
+            Self::Tracked(ratio) => certainty_colour(ratio),
+            Self::Keyframe => KEYFRAME,
+            Self::Suspect => SUSPECT,
+            Self::Failed => FAILED,
         }
     }
-    best.map(|(_, c)| c)
+}
+
+/// The worst status any bone has in `frame` (failed over suspect over keyframe over tracked);
+/// a tracked frame carries the least certain bone's share of its limit.
+fn frame_marker(state: &AppState, frame: usize, limits: SdLimits) -> Option<Marker> {
+    let mut worst: Option<Marker> = None;
+    for b in &state.bones {
+        let Some(p) = b.poses[frame] else {
+            continue;
+        };
+        let marker = match p.status {
+            Some(FrameStatus::Failed) => Marker::Failed,
+            Some(FrameStatus::Suspect) => Marker::Suspect,
+            Some(FrameStatus::Keyframe) => Marker::Keyframe,
+            Some(FrameStatus::Converged) => {
+                Marker::Tracked(p.uncertainty.and_then(|u| limits.ratio(&u)))
+            }
+            None => continue,
+        };
+        // `None < Some(_)`: an estimated bone's share wins over a bone without one.
+        if worst.is_none_or(|w| marker > w) {
+            worst = Some(marker);
+        }
+    }
+    worst
 }
 
 impl Timeline {
@@ -60,8 +96,15 @@ impl Timeline {
     }
 
     /// Shows the controls and the scrubber, with `events` (first and last frame of each
-    /// dislocation / subluxation episode) as red bands.
-    pub fn show(&mut self, ui: &mut egui::Ui, state: &mut AppState, events: &[(usize, usize)]) {
+    /// dislocation / subluxation episode) as red bands; tracked frames are shaded by their
+    /// deviations against `limits`.
+    pub fn show(
+        &mut self,
+        ui: &mut egui::Ui,
+        state: &mut AppState,
+        events: &[(usize, usize)],
+        limits: SdLimits,
+    ) {
         let n = state.frame_count;
         ui.horizontal(|ui| {
             if ui.button("|<").on_hover_text("first frame").clicked() {
@@ -107,14 +150,25 @@ impl Timeline {
                 state.set_frame(f);
             }
             ui.separator();
+            let swatch = |ui: &mut egui::Ui, c: Color32| {
+                let (r, _) = ui.allocate_exact_size(vec2(10.0, 10.0), Sense::hover());
+                ui.painter().rect_filled(r, 2.0, c);
+            };
+            for ratio in [0.5, 0.75, 1.0] {
+                swatch(ui, certainty_colour(Some(ratio)));
+            }
+            ui.label("tracked: SD below 1/2 .. at the limit")
+                .on_hover_text(format!(
+                    "the largest standard deviation of the frame's tracked bones as a share of \
+                 the suspect limit ({} deg, {} mm); grey: no estimate",
+                    limits.deg, limits.mm
+                ));
             for (c, what) in [
-                (TRACKED, "tracked"),
                 (KEYFRAME, "keyframe"),
                 (SUSPECT, "suspect"),
                 (FAILED, "failed"),
             ] {
-                let (r, _) = ui.allocate_exact_size(vec2(10.0, 10.0), Sense::hover());
-                ui.painter().rect_filled(r, 2.0, c);
+                swatch(ui, c);
                 ui.label(what);
             }
         });
@@ -146,11 +200,12 @@ impl Timeline {
             );
         }
         for f in 0..n {
-            let Some(c) = frame_marker(state, f) else {
+            let Some(marker) = frame_marker(state, f, limits) else {
                 continue;
             };
+            let c = marker.colour();
             let x = x_of(f);
-            if c == KEYFRAME {
+            if marker == Marker::Keyframe {
                 let centre = pos2(x, rect.center().y);
                 let d = 6.0;
                 let diamond = vec![
@@ -165,7 +220,7 @@ impl Timeline {
                     Stroke::new(1.0, Color32::BLACK),
                 ));
             } else {
-                let tall = c != TRACKED;
+                let tall = !matches!(marker, Marker::Tracked(_));
                 let top = if tall {
                     rect.top() + 2.0
                 } else {

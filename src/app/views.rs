@@ -49,7 +49,8 @@ impl Session {
         egui::Panel::bottom("timeline").show(ui, |ui| {
             ui.add_space(2.0);
             let events = self.plots.event_frames();
-            self.timeline.show(ui, &mut self.state, &events);
+            self.timeline
+                .show(ui, &mut self.state, &events, self.sd_limits);
             ui.add_space(2.0);
         });
         if settings.show_plots {
@@ -64,6 +65,7 @@ impl Session {
                         self.landmarks.as_ref(),
                         &self.landmarks_note,
                         self.state.comparison.as_ref(),
+                        self.sd_limits,
                     ) {
                         self.state.set_frame(f);
                     }
@@ -102,6 +104,11 @@ impl Session {
             .default_open(true)
             .show(ui, |ui| {
                 self.tracking_panel(ui, settings);
+            });
+        egui::CollapsingHeader::new("Review")
+            .default_open(true)
+            .show(ui, |ui| {
+                self.review.show(ui, &mut self.state, self.sd_limits);
             });
         egui::CollapsingHeader::new("X-ray filters")
             .default_open(false)
