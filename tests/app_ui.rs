@@ -3,7 +3,8 @@
 //! the worker and watch the timeline fill while measuring the UI frame time; cancel a run;
 //! refine a frame and undo it; export the poses as CSV and read them back; save a project and
 //! reopen it in a fresh app exactly where it was, with the unsaved-changes question, `.tra`
-//! and PNG exports; a missing study shows an error that names the file. Screenshots of the real app (wgpu, llvmpipe on
+//! and PNG exports; a missing study shows an error that names the file; the Review list goes
+//! to the least certain tracked frames by click and by key. Screenshots of the real app (wgpu, llvmpipe on
 //! CI) go to `screenshots/app-*.png`; without a wgpu adapter they are skipped with the reason.
 
 use std::path::PathBuf;
@@ -13,7 +14,7 @@ use biplane::app::{BiplaneApp, StudySource, TrackScope};
 use biplane::io::pose_csv::read_pose_csv;
 use biplane::model::Pose;
 use biplane::phantom::Trial;
-use biplane::track::FrameStatus;
+use biplane::track::{Doubt, FrameStatus};
 use egui::{Key, Modifiers, vec2};
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
@@ -470,4 +471,114 @@ fn the_point_path_is_plotted_relative_to_a_reference_bone_and_exports_as_csv() {
     let text = std::fs::read_to_string(&csv).unwrap();
     assert!(text.starts_with("frame,time_s,flexion_deg,"), "{text}");
     assert_eq!(text.lines().count(), 13, "header and twelve frames");
+}
+
+#[test]
+fn the_review_list_goes_to_the_least_certain_frames_first_by_click_and_keys() {
+    let (_demo, mut h) = open_demo();
+    h.get_all_by_label("radius")
+        .next()
+        .expect("the radius row")
+        .click();
+    h.step();
+    let s = app(&h).state().unwrap();
+    let (radius, ulna) = (
+        s.bone_index("radius").unwrap(),
+        s.bone_index("ulna").unwrap(),
+    );
+    assert!(
+        h.query_by_label("Review").is_none(),
+        "no Review panel before anything is tracked"
+    );
+    // Frames 0-2 of the radius tracked in the worker, each with its estimated uncertainty.
+    assert!(app_mut(&mut h).start_tracking(TrackScope::Selected, 0, 2));
+    wait_until(&mut h, Duration::from_secs(600), "the tracking", |a| {
+        !a.is_tracking()
+    });
+    let s = app(&h).state().unwrap();
+    let limits = biplane::track::RegistrationSettings::default();
+    let share = |f: usize| {
+        let u = s.bones[radius].poses[f]
+            .and_then(|p| p.uncertainty)
+            .unwrap_or_else(|| panic!("frame {f} has an uncertainty"));
+        (0..6)
+            .map(|i| {
+                u.sd[i]
+                    / if i < 3 {
+                        limits.suspect_sd_deg
+                    } else {
+                        limits.suspect_sd_mm
+                    }
+            })
+            .fold(0.0, f64::max)
+    };
+    let shares: Vec<f64> = (0..=2).map(share).collect();
+    println!("radius frames 0-2: largest SD / limit {shares:?}");
+    // And two frames of the ulna as the tracker would have judged them: failed in frame 4,
+    // suspect in frame 5 (its long-axis turn 1.7 deg uncertain).
+    let judged = |frame, status, doubt| biplane::track::FrameResult {
+        frame,
+        pose: s.pose_at(ulna, frame).unwrap(),
+        cost: 0.9,
+        evaluations: 1,
+        ms: 1.0,
+        status,
+        doubt: Some(doubt),
+        uncertainty: None,
+    };
+    let failed = judged(4, FrameStatus::Failed, Doubt::NoMatch { cost: 0.93 });
+    let suspect = judged(
+        5,
+        FrameStatus::Suspect,
+        Doubt::Uncertain { dof: 0, sd: 1.7 },
+    );
+    let state = app_mut(&mut h).state_mut().unwrap();
+    state.apply_result(ulna, &failed);
+    state.apply_result(ulna, &suspect);
+    h.step();
+    h.step();
+    assert!(h.query_by_label("Review").is_some(), "the Review panel");
+    h.get_by_label_contains("no match cost 0.9300");
+    h.get_by_label_contains("sd_r1 1.70 deg");
+    let radius_rows = h
+        .query_all_by(|n| {
+            n.label().is_some_and(|l| {
+                l.starts_with("radius ")
+                    && [" converged ", " suspect ", " failed "]
+                        .iter()
+                        .any(|w| l.contains(w))
+            })
+        })
+        .count();
+    assert_eq!(radius_rows, 3, "a row per tracked radius frame");
+
+    // A click on the suspect row goes to the ulna in frame 5.
+    h.get_by_label_contains("sd_r1 1.70 deg").click();
+    h.step();
+    let at = |h: &AppHarness| {
+        let s = app(h).state().unwrap();
+        (s.selected, s.current_frame)
+    };
+    assert_eq!(at(&h), (Some(ulna), 5));
+    // ] goes on to the least certain radius frame, [ back, [ again to the failed frame, and
+    // once more wraps around to the most certain radius frame.
+    let order = {
+        let mut f: Vec<usize> = (0..=2).collect();
+        f.sort_by(|a, b| shares[*b].total_cmp(&shares[*a]).then(a.cmp(b)));
+        f
+    };
+    h.key_press(Key::CloseBracket);
+    h.step();
+    assert_eq!(at(&h), (Some(radius), order[0]));
+    h.key_press(Key::OpenBracket);
+    h.step();
+    assert_eq!(at(&h), (Some(ulna), 5));
+    h.key_press(Key::OpenBracket);
+    h.step();
+    assert_eq!(at(&h), (Some(ulna), 4));
+    h.key_press(Key::OpenBracket);
+    h.step();
+    assert_eq!(at(&h), (Some(radius), order[2]));
+    wait_for_plots(&mut h);
+    screenshot(&mut h, "app-review.png");
 }

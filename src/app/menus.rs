@@ -182,6 +182,7 @@ impl BiplaneApp {
         ui.separator();
         ui.checkbox(&mut self.settings.stacked, "views stacked");
         ui.checkbox(&mut self.settings.show_plots, "plots");
+        ui.checkbox(&mut self.settings.show_review, "review list");
         ui.checkbox(&mut self.settings.follow, "follow the tracked frame");
     }
 

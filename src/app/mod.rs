@@ -20,8 +20,8 @@
 //! off the UI thread, start poses), `session` (the project mapping, unsaved changes),
 //! `menus` (menus, file dialogs, modals, errors), [`files`] (save, autosave, exports),
 //! `tracking_panel`, `views` (panels, views, gizmo drags), [`overlay`] (overlay requests and
-//! textures) and `keys`. The side panel's Review section ([`review`]) lists the tracked
-//! bone-frames least certain first.
+//! textures) and `keys`. The Review panel ([`review`]) lists the tracked bone-frames least
+//! certain first.
 
 pub mod bones_panel;
 pub mod comparison;
@@ -151,6 +151,8 @@ pub struct UiSettings {
     pub split: f32,
     /// Whether the plots panel is shown.
     pub show_plots: bool,
+    /// Whether the Review panel is shown (when there are tracked frames to list).
+    pub show_review: bool,
     /// Whether the views follow the frame being tracked.
     pub follow: bool,
     /// Which bones the track buttons cover.
@@ -166,6 +168,7 @@ impl Default for UiSettings {
             stacked: false,
             split: 0.5,
             show_plots: true,
+            show_review: true,
             follow: true,
             scope: TrackScope::AllUnlocked,
         }

@@ -5,8 +5,9 @@
 //! without an estimate (older projects, `settings.uncertainty = false`) last. Keyframes and
 //! hand-set poses are the user's own and are not listed.
 //!
-//! The list logic ([`review_items`], [`step`]) reads only [`AppState`]; [`ReviewPanel`] is the
-//! side panel's section (rows that jump to their bone and frame when clicked) and caches the
+//! The list logic ([`review_items`], [`step`]) reads only [`AppState`]; [`ReviewPanel`] draws
+//! the list in the window's Review panel (shown once there is something to list; View >
+//! review list hides it): rows that go to their bone and frame when clicked. It caches the
 //! list per pose revision. Keys `]` / `[` step to the next / previous item ([`super::keys`]).
 
 use std::cmp::Ordering;
@@ -17,9 +18,6 @@ use crate::track::uncertainty::{Uncertainty, dof_label, dof_unit};
 use crate::track::{Doubt, FrameStatus};
 
 use super::state::AppState;
-
-/// Rows shown at once before the list scrolls.
-const ROWS_SHOWN: usize = 8;
 
 /// The standard deviations above which the tracker calls a frame suspect.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -201,8 +199,8 @@ impl ReviewPanel {
         next.inspect(|i| go_to(state, i)).is_some()
     }
 
-    /// The section: a hint, then one row per item (bone, frame, status, reason), the row of
-    /// the selected bone's current frame highlighted; a click on a row goes there.
+    /// The panel's contents: a hint, then one row per item (bone, frame, status, reason), the
+    /// row of the selected bone's current frame highlighted; a click on a row goes there.
     pub fn show(&mut self, ui: &mut egui::Ui, state: &mut AppState, limits: SdLimits) {
         let items = self.items(state, limits).to_vec();
         if items.is_empty() {
@@ -220,25 +218,26 @@ impl ReviewPanel {
             limits.deg,
             limits.mm
         ));
-        let row_height = ui.text_style_height(&egui::TextStyle::Body) + 4.0;
+        let row_height =
+            ui.text_style_height(&egui::TextStyle::Monospace) + 2.0 * ui.spacing().button_padding.y;
         let mut chosen = None;
         egui::ScrollArea::vertical()
             .id_salt("review-list")
-            .max_height(row_height * ROWS_SHOWN as f32)
+            .auto_shrink([false, false])
             .show_rows(ui, row_height, items.len(), |ui, rows| {
                 for item in &items[rows] {
                     let name = state.bones.get(item.bone).map_or("?", |b| b.name.as_str());
-                    let text = egui::RichText::new(format!(
-                        "{name}  {}  {}  {}",
-                        item.frame,
-                        item.status.as_str(),
-                        item.reason()
-                    ))
-                    .monospace()
-                    .color(status_colour(item));
+                    let text = egui::RichText::new(row_text(name, item))
+                        .monospace()
+                        .color(status_colour(item));
                     let here =
                         state.selected == Some(item.bone) && state.current_frame == item.frame;
-                    if ui.selectable_label(here, text).clicked() {
+                    // One line per row (cut short in a narrow panel): the rows' height is fixed.
+                    if ui
+                        .add(egui::Button::selectable(here, text).truncate())
+                        .on_hover_text(item.reason())
+                        .clicked()
+                    {
                         chosen = Some(*item);
                     }
                 }
@@ -247,6 +246,16 @@ impl ReviewPanel {
             go_to(state, &item);
         }
     }
+}
+
+/// A row's text: bone, frame, status and reason in columns.
+fn row_text(bone: &str, item: &ReviewItem) -> String {
+    format!(
+        "{bone:<8} {:>4} {:<9} {}",
+        item.frame,
+        item.status.as_str(),
+        item.reason()
+    )
 }
 
 /// A row's text colour: red for failed, orange for suspect, and for converged frames the

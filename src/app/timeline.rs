@@ -260,4 +260,40 @@ mod tests {
         t.advance(&mut s, 0.3);
         assert_eq!(s.current_frame, 0, "wrapped after frame 3");
     }
+
+    #[test]
+    fn a_frame_shows_its_worst_bone_and_the_least_certain_tracked_one() {
+        use crate::model::Pose;
+        use crate::track::FrameResult;
+        use crate::track::uncertainty::Uncertainty;
+        let bones = [
+            ("a".into(), glam::DVec3::ZERO),
+            ("b".into(), glam::DVec3::ZERO),
+        ];
+        let mut s = AppState::new("t", 4, 10.0, &bones);
+        let result = |frame, status, sd: Option<f64>| FrameResult {
+            frame,
+            pose: Pose::IDENTITY,
+            cost: 0.5,
+            evaluations: 1,
+            ms: 1.0,
+            status,
+            doubt: None,
+            uncertainty: sd.map(|v| Uncertainty { sd: [v; 6] }),
+        };
+        let limits = SdLimits { deg: 2.0, mm: 2.0 };
+        s.apply_result(0, &result(0, FrameStatus::Converged, Some(0.4)));
+        s.apply_result(1, &result(0, FrameStatus::Converged, Some(1.6)));
+        s.apply_result(0, &result(1, FrameStatus::Converged, None));
+        s.apply_result(1, &result(1, FrameStatus::Converged, Some(0.4)));
+        s.apply_result(0, &result(2, FrameStatus::Converged, None));
+        s.apply_result(0, &result(3, FrameStatus::Converged, Some(0.4)));
+        s.apply_result(1, &result(3, FrameStatus::Suspect, Some(3.0)));
+        let marker = |f| frame_marker(&s, f, limits);
+        assert_eq!(marker(0), Some(Marker::Tracked(Some(0.8))));
+        assert_eq!(marker(1), Some(Marker::Tracked(Some(0.2))));
+        assert_eq!(marker(2), Some(Marker::Tracked(None)));
+        assert_eq!(marker(3), Some(Marker::Suspect));
+        assert_eq!(marker(2).map(Marker::colour), Some(certainty_colour(None)));
+    }
 }

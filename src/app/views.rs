@@ -1,5 +1,6 @@
-//! The window's panels around the X-ray views: timeline, plots, the side panel, the views
-//! themselves and the gizmo drags on them that become pose edits.
+//! The window's panels around the X-ray views: timeline, plots, the side panel, the Review
+//! panel (once frames are tracked), the views themselves and the gizmo drags on them that
+//! become pose edits.
 
 use egui::{Color32, Pos2};
 
@@ -77,6 +78,15 @@ impl Session {
             .show(ui, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| self.side_panel(ui, settings));
             });
+        if settings.show_review && !self.review.items(&self.state, self.sd_limits).is_empty() {
+            egui::Panel::right("review")
+                .resizable(true)
+                .default_size(270.0)
+                .show(ui, |ui| {
+                    ui.heading("Review");
+                    self.review.show(ui, &mut self.state, self.sd_limits);
+                });
+        }
         egui::CentralPanel::default().show(ui, |ui| self.views(ui, settings));
     }
 
@@ -104,11 +114,6 @@ impl Session {
             .default_open(true)
             .show(ui, |ui| {
                 self.tracking_panel(ui, settings);
-            });
-        egui::CollapsingHeader::new("Review")
-            .default_open(true)
-            .show(ui, |ui| {
-                self.review.show(ui, &mut self.state, self.sd_limits);
             });
         egui::CollapsingHeader::new("X-ray filters")
             .default_open(false)
