@@ -730,8 +730,7 @@ impl Plots {
                 clicked = clicked.or(frame.show(ui, "point", "point (mm)", &point));
             }
             if !sd.is_empty() {
-                let label = format!("SD / limit ({} deg, {} mm)", limits.deg, limits.mm);
-                clicked = clicked.or(frame.show(ui, "uncertainty", &label, &sd));
+                clicked = clicked.or(frame.show(ui, "uncertainty", "SD / limit", &sd));
             }
         });
         jump.or(clicked.map(|pt| (pt.x.max(0.0) * state.frame_rate_hz).round() as usize))

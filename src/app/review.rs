@@ -220,14 +220,31 @@ impl ReviewPanel {
         ));
         let row_height =
             ui.text_style_height(&egui::TextStyle::Monospace) + 2.0 * ui.spacing().button_padding.y;
+        let name = |i: &ReviewItem| state.bones.get(i.bone).map_or("?", |b| b.name.as_str());
+        let widths = Columns {
+            bone: items
+                .iter()
+                .map(|i| name(i).chars().count())
+                .max()
+                .unwrap_or(0),
+            frame: items
+                .iter()
+                .map(|i| i.frame.to_string().len())
+                .max()
+                .unwrap_or(0),
+            status: items
+                .iter()
+                .map(|i| i.status.as_str().len())
+                .max()
+                .unwrap_or(0),
+        };
         let mut chosen = None;
         egui::ScrollArea::vertical()
             .id_salt("review-list")
             .auto_shrink([false, false])
             .show_rows(ui, row_height, items.len(), |ui, rows| {
                 for item in &items[rows] {
-                    let name = state.bones.get(item.bone).map_or("?", |b| b.name.as_str());
-                    let text = egui::RichText::new(row_text(name, item))
+                    let text = egui::RichText::new(widths.row(name(item), item))
                         .monospace()
                         .color(status_colour(item));
                     let here =
@@ -248,14 +265,27 @@ impl ReviewPanel {
     }
 }
 
-/// A row's text: bone, frame, status and reason in columns.
-fn row_text(bone: &str, item: &ReviewItem) -> String {
-    format!(
-        "{bone:<8} {:>4} {:<9} {}",
-        item.frame,
-        item.status.as_str(),
-        item.reason()
-    )
+/// The widths (characters) of a row's columns: the widest bone name, frame number and
+/// status listed.
+struct Columns {
+    bone: usize,
+    frame: usize,
+    status: usize,
+}
+
+impl Columns {
+    /// A row's text: bone, frame, status and reason in columns.
+    fn row(&self, bone: &str, item: &ReviewItem) -> String {
+        format!(
+            "{bone:<bw$} {:>fw$} {:<sw$} {}",
+            item.frame,
+            item.status.as_str(),
+            item.reason(),
+            bw = self.bone,
+            fw = self.frame,
+            sw = self.status,
+        )
+    }
 }
 
 /// A row's text colour: red for failed, orange for suspect, and for converged frames the

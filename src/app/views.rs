@@ -81,7 +81,7 @@ impl Session {
         if settings.show_review && !self.review.items(&self.state, self.sd_limits).is_empty() {
             egui::Panel::right("review")
                 .resizable(true)
-                .default_size(270.0)
+                .default_size(360.0)
                 .show(ui, |ui| {
                     ui.heading("Review");
                     self.review.show(ui, &mut self.state, self.sd_limits);
