@@ -580,5 +580,8 @@ fn the_review_list_goes_to_the_least_certain_frames_first_by_click_and_keys() {
     h.step();
     assert_eq!(at(&h), (Some(radius), order[2]));
     wait_for_plots(&mut h);
+    wait_until(&mut h, Duration::from_secs(60), "the overlays", |a| {
+        a.overlay_level() == Some(0)
+    });
     screenshot(&mut h, "app-review.png");
 }

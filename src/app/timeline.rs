@@ -27,7 +27,8 @@ pub struct Timeline {
     carry_s: f64,
 }
 
-/// What a frame's marker shows, worst first.
+/// What a frame's marker shows, in order of increasing concern (the derived order ranks
+/// them: a larger share of the limit ranks above a smaller one, any share above none).
 #[derive(Debug, Clone, Copy, PartialEq, PartialOrd)]
 enum Marker {
     /// Tracked, with the largest share of its suspect limit of any bone's deviation (`None`:
