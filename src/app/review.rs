@@ -203,10 +203,6 @@ impl ReviewPanel {
     /// row of the selected bone's current frame highlighted; a click on a row goes there.
     pub fn show(&mut self, ui: &mut egui::Ui, state: &mut AppState, limits: SdLimits) {
         let items = self.items(state, limits).to_vec();
-        if items.is_empty() {
-            ui.weak("nothing to review: track some frames first");
-            return;
-        }
         let flagged = items
             .iter()
             .filter(|i| i.status != FrameStatus::Converged)
