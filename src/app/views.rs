@@ -1,5 +1,6 @@
-//! The window's panels around the X-ray views: timeline, plots, the side panel, the views
-//! themselves and the gizmo drags on them that become pose edits.
+//! The window's panels around the X-ray views: timeline, plots, the side panel, the Review
+//! panel (once frames are tracked), the views themselves and the gizmo drags on them that
+//! become pose edits.
 
 use egui::{Color32, Pos2};
 
@@ -49,7 +50,8 @@ impl Session {
         egui::Panel::bottom("timeline").show(ui, |ui| {
             ui.add_space(2.0);
             let events = self.plots.event_frames();
-            self.timeline.show(ui, &mut self.state, &events);
+            self.timeline
+                .show(ui, &mut self.state, &events, self.sd_limits);
             ui.add_space(2.0);
         });
         if settings.show_plots {
@@ -64,6 +66,7 @@ impl Session {
                         self.landmarks.as_ref(),
                         &self.landmarks_note,
                         self.state.comparison.as_ref(),
+                        self.sd_limits,
                     ) {
                         self.state.set_frame(f);
                     }
@@ -75,6 +78,15 @@ impl Session {
             .show(ui, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| self.side_panel(ui, settings));
             });
+        if settings.show_review && !self.review.items(&self.state, self.sd_limits).is_empty() {
+            egui::Panel::right("review")
+                .resizable(true)
+                .default_size(360.0)
+                .show(ui, |ui| {
+                    ui.heading("Review");
+                    self.review.show(ui, &mut self.state, self.sd_limits);
+                });
+        }
         egui::CentralPanel::default().show(ui, |ui| self.views(ui, settings));
     }
 
