@@ -315,16 +315,7 @@ mod tests {
     use glam::DVec3;
 
     fn result(frame: usize, status: FrameStatus, sd: Option<[f64; 6]>) -> FrameResult {
-        FrameResult {
-            frame,
-            pose: Pose::IDENTITY,
-            cost: 0.5,
-            evaluations: 1,
-            ms: 1.0,
-            status,
-            doubt: None,
-            uncertainty: sd.map(|sd| Uncertainty { sd }),
-        }
+        FrameResult::fixture(frame, status, sd)
     }
 
     fn state() -> AppState {

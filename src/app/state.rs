@@ -589,16 +589,7 @@ mod tests {
         let mut s = state();
         s.set_frame(1);
         assert!(s.set_keyframe(0, true));
-        let result = |frame, status| FrameResult {
-            frame,
-            pose: Pose::IDENTITY,
-            cost: 0.5,
-            evaluations: 1,
-            ms: 1.0,
-            status,
-            doubt: None,
-            uncertainty: None,
-        };
+        let result = |frame, status| FrameResult::fixture(frame, status, None);
         s.apply_result(0, &result(1, FrameStatus::Converged));
         s.apply_result(0, &result(3, FrameStatus::Suspect));
         s.apply_result(1, &result(0, FrameStatus::Failed));

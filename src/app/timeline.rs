@@ -264,23 +264,14 @@ mod tests {
 
     #[test]
     fn a_frame_shows_its_worst_bone_and_the_least_certain_tracked_one() {
-        use crate::model::Pose;
         use crate::track::FrameResult;
-        use crate::track::uncertainty::Uncertainty;
         let bones = [
             ("a".into(), glam::DVec3::ZERO),
             ("b".into(), glam::DVec3::ZERO),
         ];
         let mut s = AppState::new("t", 4, 10.0, &bones);
-        let result = |frame, status, sd: Option<f64>| FrameResult {
-            frame,
-            pose: Pose::IDENTITY,
-            cost: 0.5,
-            evaluations: 1,
-            ms: 1.0,
-            status,
-            doubt: None,
-            uncertainty: sd.map(|v| Uncertainty { sd: [v; 6] }),
+        let result = |frame, status, sd: Option<f64>| {
+            FrameResult::fixture(frame, status, sd.map(|v| [v; 6]))
         };
         let limits = SdLimits { deg: 2.0, mm: 2.0 };
         s.apply_result(0, &result(0, FrameStatus::Converged, Some(0.4)));

@@ -145,6 +145,24 @@ pub struct FrameResult {
     pub uncertainty: Option<Uncertainty>,
 }
 
+#[cfg(test)]
+impl FrameResult {
+    /// Unit tests' result: `frame` at the identity pose, cost 0.5, one evaluation, no
+    /// doubt, the given standard deviations.
+    pub(crate) fn fixture(frame: usize, status: FrameStatus, sd: Option<[f64; 6]>) -> Self {
+        Self {
+            frame,
+            pose: Pose::IDENTITY,
+            cost: 0.5,
+            evaluations: 1,
+            ms: 1.0,
+            status,
+            doubt: None,
+            uncertainty: sd.map(|sd| Uncertainty { sd }),
+        }
+    }
+}
+
 /// What a tracking run should do.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackJob {
