@@ -63,6 +63,9 @@ pub enum Doubt {
     },
     /// The final search about the long axis found no floor within its reach.
     AxisUnresolved,
+    /// The cost does not curve upwards in every direction at the pose (no minimum there on
+    /// the uncertainty's stencil), so the standard deviations are the search box's.
+    NoMinimum,
     /// Degree of freedom `dof` (an index into [`super::uncertainty::SD_COLUMNS`]) has a
     /// standard deviation `sd` above the tracker's limit.
     Uncertain {
@@ -86,6 +89,7 @@ impl std::fmt::Display for Doubt {
             Self::CostJump { cost, typical } => write!(f, "cost {cost:.4} recent {typical:.4}"),
             Self::MotionJump { deg, mm } => write!(f, "jump {deg:.2} deg {mm:.2} mm"),
             Self::AxisUnresolved => write!(f, "long axis unresolved"),
+            Self::NoMinimum => write!(f, "no cost minimum"),
             Self::Uncertain { dof, sd } => {
                 write!(f, "{} {sd:.2} {}", dof_label(dof), dof_unit(dof))
             }
@@ -110,6 +114,7 @@ impl Doubt {
                 mm: num(3)?,
             }),
             ["long", "axis", "unresolved"] => Some(Self::AxisUnresolved),
+            ["no", "cost", "minimum"] => Some(Self::NoMinimum),
             ["no", "match", "cost", _] => Some(Self::NoMatch { cost: num(3)? }),
             ["out", "of", "view"] => Some(Self::OutOfView),
             [label, _, unit] => {
@@ -238,4 +243,33 @@ pub enum TrackEvent {
         /// The error that stopped it, if any.
         error: Option<String>,
     },
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_doubt_reads_back_what_it_writes() {
+        let all = [
+            Doubt::CostJump {
+                cost: 0.93,
+                typical: 0.61,
+            },
+            Doubt::MotionJump { deg: 5.2, mm: 1.1 },
+            Doubt::AxisUnresolved,
+            Doubt::NoMinimum,
+            Doubt::Uncertain { dof: 0, sd: 1.7 },
+            Doubt::Uncertain { dof: 4, sd: 1.25 },
+            Doubt::NoMatch { cost: 1.5 },
+            Doubt::OutOfView,
+        ];
+        for d in all {
+            let text = d.to_string();
+            assert_eq!(Doubt::parse(&text), Some(d), "{text}");
+        }
+        assert_eq!(Doubt::NoMinimum.to_string(), "no cost minimum");
+        assert_eq!(Doubt::parse("sd_r1 1.70 mm"), None, "a rotation in mm");
+        assert_eq!(Doubt::parse("whatever"), None);
+    }
 }

@@ -209,7 +209,7 @@ pub fn run_register(
     };
     let reg = register(model, renderer, &views, start, &wide, None, &mut |_| {})?;
     let uncertainty = if settings.uncertainty {
-        estimate_uncertainty(model, renderer, &views, reg.pose, &wide)?
+        estimate_uncertainty(model, renderer, &views, reg.pose, &wide)?.map(|e| e.uncertainty)
     } else {
         None
     };

@@ -366,8 +366,9 @@ fn repolish(
 }
 
 /// Estimates the uncertainty of `bone`'s result in `frame` with every other bone at its
-/// result ([`estimate_uncertainty`]), and judges a converged result suspect when a degree
-/// of freedom's standard deviation exceeds the settings' limit.
+/// result ([`estimate_uncertainty`]), and judges a converged result suspect when the cost
+/// holds no minimum there or a degree of freedom's standard deviation exceeds the settings'
+/// limit.
 fn assess(
     ctx: &TrackContext<'_>,
     job: &TrackJob,
@@ -386,12 +387,19 @@ fn assess(
             Err(e) => return Err(e),
         };
         result.evaluations += usize::from(estimate.is_some()) * STENCIL_POSES;
-        result.uncertainty = estimate;
-        let exceeding =
-            estimate.and_then(|u| u.exceeding(settings.suspect_sd_deg, settings.suspect_sd_mm));
-        if let (FrameStatus::Converged, Some((dof, sd))) = (result.status, exceeding) {
+        result.uncertainty = estimate.map(|e| e.uncertainty);
+        let doubt = estimate.and_then(|e| {
+            if !e.minimum {
+                return Some(Doubt::NoMinimum);
+            }
+            let (dof, sd) = e
+                .uncertainty
+                .exceeding(settings.suspect_sd_deg, settings.suspect_sd_mm)?;
+            Some(Doubt::Uncertain { dof, sd })
+        });
+        if let (FrameStatus::Converged, Some(doubt)) = (result.status, doubt) {
             result.status = FrameStatus::Suspect;
-            result.doubt = Some(Doubt::Uncertain { dof, sd });
+            result.doubt = Some(doubt);
         }
         Ok(())
     })

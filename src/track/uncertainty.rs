@@ -115,6 +115,16 @@ pub fn dof_unit(i: usize) -> &'static str {
     if i < 3 { "deg" } else { "mm" }
 }
 
+/// What [`estimate_uncertainty`] found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// The standard deviations.
+    pub uncertainty: Uncertainty,
+    /// Whether the cost curves upwards in every direction at the pose (a minimum); when not,
+    /// the directions it does not hold got the search box's width.
+    pub minimum: bool,
+}
+
 /// The uncertainty of `model` at `pose` in `views` (as the registration scored them, other
 /// bones and exposure lags included), at `settings`' polish level; `None` when the bone has
 /// no principal axes.
@@ -124,7 +134,7 @@ pub fn estimate_uncertainty(
     views: &[ViewFrame<'_>],
     pose: Pose,
     settings: &RegistrationSettings,
-) -> Result<Option<Uncertainty>, TrackError> {
+) -> Result<Option<Estimate>, TrackError> {
     let Some(axes) = model.principal_axes() else {
         return Ok(None);
     };
@@ -154,7 +164,7 @@ pub fn estimate_uncertainty(
     // In step units (each step STEP_MM of voxel motion): the search box's half-width bounds
     // the deviation of a direction the cost does not hold.
     let max_steps = settings.bound.max(STEP_MM) / STEP_MM;
-    let covariance = inverse_within(&information, max_steps);
+    let (covariance, minimum) = inverse_within(&information, max_steps);
     let sd = std::array::from_fn(|i| {
         let floor = if i < 3 {
             MODEL_FLOOR_DEG
@@ -163,7 +173,10 @@ pub fn estimate_uncertainty(
         };
         (covariance[(i, i)].max(0.0) * frame.steps[i].powi(2) + floor * floor).sqrt()
     });
-    Ok(Some(Uncertainty { sd }))
+    Ok(Some(Estimate {
+        uncertainty: Uncertainty { sd },
+        minimum,
+    }))
 }
 
 /// The degrees of freedom at a pose: turns about the bone's principal axes through its
@@ -270,20 +283,22 @@ fn hessian(f: &[f64]) -> Matrix6<f64> {
 
 /// The inverse of the symmetric `information` with every eigenvalue raised to at least
 /// `1 / max_sd^2` (a direction held less, or curving downwards, gets deviation `max_sd`).
-fn inverse_within(information: &Matrix6<f64>, max_sd: f64) -> Matrix6<f64> {
+fn inverse_within(information: &Matrix6<f64>, max_sd: f64) -> (Matrix6<f64>, bool) {
     let floor = 1.0 / (max_sd * max_sd);
     let eigen = SymmetricEigen::new(*information);
     let mut covariance = Matrix6::zeros();
+    let mut held = true;
     for (k, &lambda) in eigen.eigenvalues.iter().enumerate() {
-        let lambda = if lambda.is_finite() {
-            lambda.max(floor)
+        let lambda = if lambda.is_finite() && lambda >= floor {
+            lambda
         } else {
+            held = false;
             floor
         };
         let v = eigen.eigenvectors.column(k);
         covariance += v * v.transpose() / lambda;
     }
-    covariance
+    (covariance, held)
 }
 
 #[cfg(test)]
@@ -316,9 +331,11 @@ mod tests {
     fn directions_the_cost_does_not_hold_get_the_bound() {
         let mut info = Matrix6::identity() * 4.0;
         info[(0, 0)] = -1.0;
-        let cov = inverse_within(&info, 10.0);
+        let (cov, held) = inverse_within(&info, 10.0);
         assert!((cov[(0, 0)] - 100.0).abs() < 1e-9);
         assert!((cov[(1, 1)] - 0.25).abs() < 1e-12);
+        assert!(!held, "a direction curving downwards is no minimum");
+        assert!(inverse_within(&(Matrix6::identity() * 4.0), 10.0).1);
     }
 
     #[test]
