@@ -560,28 +560,52 @@ fn the_review_list_goes_to_the_least_certain_frames_first_by_click_and_keys() {
         (s.selected, s.current_frame)
     };
     assert_eq!(at(&h), (Some(ulna), 5));
-    // ] goes on to the least certain radius frame, [ back, [ again to the failed frame, and
-    // once more wraps around to the most certain radius frame.
-    let order = {
-        let mut f: Vec<usize> = (0..=2).collect();
-        f.sort_by(|a, b| shares[*b].total_cmp(&shares[*a]).then(a.cmp(b)));
-        f
-    };
+    // The list's order as the Review panel's rule gives it (failed, suspect, converged; then
+    // the larger share of the limit, a frame without an estimate last; then frame, bone): `]`
+    // goes to the next item after the clicked one, `[` back, wrapping around the ends.
+    let mut expected: Vec<(usize, usize, u8, f64)> = (0..=2)
+        .map(|f| {
+            let status = app(&h).state().unwrap().bones[radius].poses[f]
+                .and_then(|p| p.status)
+                .unwrap();
+            (radius, f, rank(status), shares[f])
+        })
+        .chain([
+            (ulna, 4, 0, f64::NEG_INFINITY),
+            (ulna, 5, 1, f64::NEG_INFINITY),
+        ])
+        .collect();
+    expected.sort_by(|a, b| {
+        a.2.cmp(&b.2)
+            .then(b.3.total_cmp(&a.3))
+            .then((a.1, a.0).cmp(&(b.1, b.0)))
+    });
+    let n = expected.len();
+    let clicked = expected
+        .iter()
+        .position(|e| (e.0, e.1) == (ulna, 5))
+        .unwrap();
+    let item = |k: usize| (Some(expected[k % n].0), expected[k % n].1);
     h.key_press(Key::CloseBracket);
     h.step();
-    assert_eq!(at(&h), (Some(radius), order[0]));
-    h.key_press(Key::OpenBracket);
-    h.step();
-    assert_eq!(at(&h), (Some(ulna), 5));
-    h.key_press(Key::OpenBracket);
-    h.step();
-    assert_eq!(at(&h), (Some(ulna), 4));
-    h.key_press(Key::OpenBracket);
-    h.step();
-    assert_eq!(at(&h), (Some(radius), order[2]));
+    assert_eq!(at(&h), item(clicked + 1), "{expected:?}");
+    for back in 0..3 {
+        h.key_press(Key::OpenBracket);
+        h.step();
+        assert_eq!(at(&h), item(clicked + n - back), "{expected:?}");
+    }
     wait_for_plots(&mut h);
     wait_until(&mut h, Duration::from_secs(60), "the overlays", |a| {
         a.overlay_level() == Some(0)
     });
     screenshot(&mut h, "app-review.png");
+}
+
+/// The Review list's rank of a status: failed, then suspect, then the rest.
+fn rank(status: FrameStatus) -> u8 {
+    match status {
+        FrameStatus::Failed => 0,
+        FrameStatus::Suspect => 1,
+        _ => 2,
+    }
 }
