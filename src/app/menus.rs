@@ -109,6 +109,10 @@ impl BiplaneApp {
             self.new_study.open();
             ui.close();
         }
+        if ui.button("Calibrate a view from an object...").clicked() {
+            self.calibrate.open();
+            ui.close();
+        }
         let has_study = self.session.is_some();
         if ui
             .add_enabled(has_study, egui::Button::new("Save project"))

@@ -10,10 +10,12 @@
 //! frame.
 //!
 //! The File menu opens studies and project files (`biplane-project/1`, reopened where they
-//! were saved), assembles a new study from its parts ([`new_study`]), saves the project (and
-//! autosaves it while there are unsaved changes; a newer autosave is offered back at open),
-//! asks before unsaved work is dropped (closing the window, opening another study), and
-//! exports pose CSVs, Autoscoper `.tra` files and the views as PNG ([`files`]).
+//! were saved), assembles a new study from its parts ([`new_study`]), calibrates a view's
+//! camera from a calibration object ([`calibrate_window`], its state in
+//! [`calibration_clicks`]), saves the project (and autosaves it while there are unsaved
+//! changes; a newer autosave is offered back at open), asks before unsaved work is dropped
+//! (closing the window, opening another study), and exports pose CSVs, Autoscoper `.tra`
+//! files and the views as PNG ([`files`]).
 //!
 //! This file holds the app's types and one frame's order ([`BiplaneApp::show`]); the
 //! `impl` blocks of [`BiplaneApp`] and the open session are split by job: `loading` (a study
@@ -24,6 +26,8 @@
 //! certain first.
 
 pub mod bones_panel;
+pub mod calibrate_window;
+pub mod calibration_clicks;
 pub mod comparison;
 pub mod files;
 pub mod filters_panel;
@@ -274,6 +278,8 @@ pub struct BiplaneApp {
     new_study: new_study::NewStudyDialog,
     /// An autosave newer than the opened project, offered for recovery.
     recover: Option<PathBuf>,
+    /// The "Calibrate a view" window.
+    calibrate: calibrate_window::CalibrateWindow,
 }
 
 impl BiplaneApp {
@@ -293,6 +299,7 @@ impl BiplaneApp {
             frame_ms: VecDeque::new(),
             new_study: new_study::NewStudyDialog::new(ctx),
             recover: None,
+            calibrate: calibrate_window::CalibrateWindow::new(ctx),
         };
         match source {
             StudySource::Demo => app.start_loading(None),
@@ -310,6 +317,11 @@ impl BiplaneApp {
     /// The "New study" window (File > New study...).
     pub fn new_study_dialog(&mut self) -> &mut new_study::NewStudyDialog {
         &mut self.new_study
+    }
+
+    /// The "Calibrate a view" window (File > Calibrate a view from an object...).
+    pub fn calibrate_window(&mut self) -> &mut calibrate_window::CalibrateWindow {
+        &mut self.calibrate
     }
 
     /// Whether a study is being loaded.
@@ -446,6 +458,7 @@ impl BiplaneApp {
         if let Some(p) = self.new_study.show(ui.ctx()) {
             self.open_asking(&p);
         }
+        self.calibrate.show(ui.ctx());
         self.recover_modal(ui.ctx());
         self.confirm_modal(ui.ctx());
         self.autosave();
