@@ -585,3 +585,160 @@ fn the_review_list_goes_to_the_least_certain_frames_first_by_click_and_keys() {
     });
     screenshot(&mut h, "app-review.png");
 }
+
+/// The camera of the Calibrate window's test: 800 mm from the origin along an oblique axis,
+/// 512 px square.
+fn calibration_truth() -> biplane::model::Camera {
+    let forward = glam::DVec3::new(0.2, 1.0, -0.3).normalize();
+    biplane::model::Camera::aimed(-forward * 800.0, forward, glam::DVec3::Z, 1400.0, 512)
+        .expect("a camera")
+}
+
+/// Writes `obj.csv` (27 markers 60 mm apart) and `image.png` (their beads, dark discs 7 px
+/// across, through [`calibration_truth`]) into `dir`; returns the markers' true pixels.
+fn write_calibration_inputs(dir: &std::path::Path) -> Vec<glam::DVec2> {
+    let cam = calibration_truth();
+    let mut object = String::from("name,x_mm,y_mm,z_mm\n");
+    let mut pixels = Vec::new();
+    for m in 0..27 {
+        let x = glam::DVec3::new((m % 3) as f64, (m / 3 % 3) as f64, (m / 9) as f64) * 60.0 - 60.0;
+        object += &format!("m{m},{},{},{}\n", x.x, x.y, x.z);
+        pixels.push(cam.project(x).expect("in front of the source"));
+    }
+    std::fs::write(dir.join("obj.csv"), object).unwrap();
+    let n = 512usize;
+    let mut data = vec![0u16; n * n];
+    for v in 0..n {
+        for u in 0..n {
+            // 4 x 4 samples per pixel: the discs' edges are anti-aliased.
+            let mut covered = 0.0;
+            for s in 0..16 {
+                let p = glam::DVec2::new(
+                    u as f64 + (f64::from(s % 4) + 0.5) / 4.0,
+                    v as f64 + (f64::from(s / 4) + 0.5) / 4.0,
+                );
+                if pixels.iter().any(|c| c.distance(p) < 3.5) {
+                    covered += 1.0 / 16.0;
+                }
+            }
+            let grain = ((u * 7 + v * 13) % 17) as f64 * 20.0;
+            data[u + n * v] = (50_000.0 - 35_000.0 * covered + grain) as u16;
+        }
+    }
+    biplane::io::image_sequence::write_png16(&dir.join("image.png"), 512, 512, &data).unwrap();
+    pixels
+}
+
+/// Clicks the Calibrate window's image at image pixel `px`, as a user would.
+fn click_calibration_image(h: &mut AppHarness, px: glam::DVec2) {
+    let pos = app_mut(h)
+        .calibrate_window()
+        .image_to_screen(px)
+        .expect("the image is on screen");
+    h.hover_at(pos);
+    h.step();
+    h.drag_at(pos);
+    h.step();
+    h.drop_at(pos);
+    h.step();
+}
+
+#[test]
+fn the_calibrate_window_fits_a_camera_from_clicks_and_saves_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = write_calibration_inputs(dir.path());
+    let mut h = app_common::harness(StudySource::Empty);
+    h.get_by_label("File").click();
+    for _ in 0..5 {
+        h.step();
+        if h.query_by_label("Calibrate a view from an object...").is_some() {
+            break;
+        }
+    }
+    h.get_by_label("Calibrate a view from an object...").click();
+    h.step();
+    h.step();
+    let w = app_mut(&mut h).calibrate_window();
+    assert!(w.is_open());
+    w.set_object(&dir.path().join("obj.csv"));
+    w.set_image(&dir.path().join("image.png"));
+    h.step();
+    h.get_by_label("Load").click();
+    h.step();
+    wait_until(&mut h, Duration::from_secs(60), "the image to load", |a| {
+        !a.calibrate_window().is_loading()
+    });
+    h.step();
+    let w = app_mut(&mut h).calibrate_window();
+    assert_eq!(w.error(), None);
+    let c = w.clicks().expect("loaded");
+    assert_eq!(c.names().len(), 27);
+    let found = c.beads().len();
+    println!("{found} beads detected");
+
+    // The first nine markers lie in one plane: six of them cannot fix a camera, and the
+    // window says so rather than fitting.
+    for (i, px) in truth.iter().enumerate().take(12) {
+        // A click 1.5 px off: the bead under it, when detected, takes it back.
+        click_calibration_image(&mut h, *px + glam::DVec2::new(1.5, 0.0));
+        let c = app_mut(&mut h).calibrate_window().clicks().unwrap();
+        assert!(c.click_of(i).is_some(), "marker {i} clicked");
+        if i == 6 {
+            assert!(matches!(c.fit(), Some(Err(_))), "coplanar: {:?}", c.fit());
+        }
+    }
+    let c = app_mut(&mut h).calibrate_window().clicks().unwrap();
+    let fit = c
+        .fit()
+        .unwrap()
+        .as_ref()
+        .expect("twelve markers in two planes fit");
+    assert!(fit.rms_px < 0.5, "RMS {} px", fit.rms_px);
+    // A click near marker 20's projection (the next in order is 12) assigns marker 20.
+    let near = c.projections()[20].unwrap();
+    assert_eq!(c.next_marker(), Some(12));
+    click_calibration_image(&mut h, near + glam::DVec2::new(2.0, 2.0));
+    let c = app_mut(&mut h).calibrate_window().clicks().unwrap();
+    assert!(c.click_of(20).is_some());
+    assert_eq!(c.next_marker(), Some(12));
+    for i in 12..20 {
+        click_calibration_image(&mut h, truth[i]);
+    }
+    screenshot(&mut h, "app-calibrate.png");
+    let c = app_mut(&mut h).calibrate_window().clicks().unwrap();
+    assert_eq!(c.clicked(), 21);
+    let fit = c.fit().unwrap().as_ref().unwrap();
+    assert!(fit.rms_px < 0.5, "RMS {} px", fit.rms_px);
+    let cam = fit.camera;
+    let shift = cam.center().distance(calibration_truth().center());
+    assert!(shift < 5.0, "source {shift} mm off");
+
+    // Save as MayaCam 2.0 through the button; it loads back as the fitted camera.
+    let txt = dir.path().join("cam.txt");
+    app_mut(&mut h).calibrate_window().set_save_path(&txt);
+    h.step();
+    h.get_by_label("Save").click();
+    h.step();
+    assert_eq!(
+        app_mut(&mut h).calibrate_window().saved(),
+        Some(txt.as_path())
+    );
+    let back = biplane::io::calibration::load_calibration(&txt, None, None).unwrap();
+    assert!(back.center().distance(cam.center()) < 1e-3);
+    // Inline JSON, and a failure naming the file.
+    let json = dir.path().join("cam.json");
+    let w = app_mut(&mut h).calibrate_window();
+    w.set_save_path(&json);
+    w.save();
+    assert_eq!(w.error(), None);
+    let text = std::fs::read_to_string(&json).unwrap();
+    let entry: biplane::io::study_file::CameraEntry = serde_json::from_str(&text).unwrap();
+    assert_eq!(entry, biplane::io::study_file::CameraEntry::inline(&cam));
+    let bad = dir.path().join("no-such-folder").join("cam.txt");
+    w.set_save_path(&bad);
+    w.save();
+    let e = w.error().expect("an error").to_string();
+    assert!(e.contains(&bad.display().to_string()), "{e}");
+    h.step();
+    assert!(app(&h).errors().is_empty());
+}

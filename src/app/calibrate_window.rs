@@ -438,7 +438,7 @@ impl CalibrateWindow {
                     .show(ui, |ui| {
                         for (i, name) in c.names().iter().enumerate() {
                             if Some(i) == next {
-                                ui.colored_label(YELLOW, format!("▶ {name}"));
+                                ui.colored_label(YELLOW, format!("> {name}  (next)"));
                             } else {
                                 ui.label(name);
                             }
