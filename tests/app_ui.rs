@@ -4,8 +4,10 @@
 //! refine a frame and undo it; export the poses as CSV and read them back; save a project and
 //! reopen it in a fresh app exactly where it was, with the unsaved-changes question, `.tra`
 //! and PNG exports; a missing study shows an error that names the file; the Review list goes
-//! to the least certain tracked frames by click and by key. Screenshots of the real app (wgpu, llvmpipe on
-//! CI) go to `screenshots/app-*.png`; without a wgpu adapter they are skipped with the reason.
+//! to the least certain tracked frames by click and by key; the Calibrate window fits a camera
+//! from clicks on a synthetic object's image and saves it. Screenshots of the real app (wgpu,
+//! llvmpipe on CI) go to `screenshots/app-*.png`; without a wgpu adapter they are skipped
+//! with the reason.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -651,7 +653,9 @@ fn the_calibrate_window_fits_a_camera_from_clicks_and_saves_it() {
     h.get_by_label("File").click();
     for _ in 0..5 {
         h.step();
-        if h.query_by_label("Calibrate a view from an object...").is_some() {
+        if h.query_by_label("Calibrate a view from an object...")
+            .is_some()
+        {
             break;
         }
     }

@@ -26,7 +26,8 @@ const IMAGE_SIDE: f32 = 620.0;
 const RED: Color32 = Color32::from_rgb(255, 110, 110);
 const GREEN: Color32 = Color32::from_rgb(120, 230, 120);
 const YELLOW: Color32 = Color32::from_rgb(255, 235, 60);
-const CYAN: Color32 = Color32::from_rgb(90, 220, 255);
+const CYAN: Color32 = Color32::from_rgb(0, 200, 255);
+const MAGENTA: Color32 = Color32::from_rgb(255, 60, 220);
 
 /// Which path a file dialog is for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -277,49 +278,46 @@ impl CalibrateWindow {
     }
 
     fn contents(&mut self, ui: &mut egui::Ui) {
-        egui::Grid::new("calibrate-files")
-            .num_columns(3)
-            .show(ui, |ui| {
-                ui.label("Object file");
-                ui.add(
-                    egui::TextEdit::singleline(&mut self.object)
-                        .hint_text("name,x_mm,y_mm,z_mm")
-                        .desired_width(420.0),
-                );
-                if ui.button("choose...").clicked() {
-                    self.pick(Pick::Object);
-                }
-                ui.end_row();
-                ui.label("Calibration image");
-                ui.add(
-                    egui::TextEdit::singleline(&mut self.image)
-                        .hint_text("PNG or TIFF frame")
-                        .desired_width(420.0),
-                );
-                if ui.button("choose...").clicked() {
-                    self.pick(Pick::Image);
-                }
-                ui.end_row();
-                ui.label("Bead diameter (px)");
-                ui.add(
-                    egui::DragValue::new(&mut self.bead_diameter_px)
-                        .range(2.0..=100.0)
-                        .speed(0.1),
-                );
-                ui.horizontal(|ui| {
-                    let ready = !self.object.trim().is_empty()
-                        && !self.image.trim().is_empty()
-                        && self.loading.is_none();
-                    if ui.add_enabled(ready, egui::Button::new("Load")).clicked() {
-                        self.load();
-                    }
-                    if self.loading.is_some() {
-                        ui.spinner();
-                        ui.label("reading the files and finding the beads...");
-                    }
-                });
-                ui.end_row();
-            });
+        ui.horizontal(|ui| {
+            ui.label("Object file      ");
+            ui.add(
+                egui::TextEdit::singleline(&mut self.object)
+                    .hint_text("name,x_mm,y_mm,z_mm")
+                    .desired_width(520.0),
+            );
+            if ui.button("choose...").clicked() {
+                self.pick(Pick::Object);
+            }
+        });
+        ui.horizontal(|ui| {
+            ui.label("Calibration image");
+            ui.add(
+                egui::TextEdit::singleline(&mut self.image)
+                    .hint_text("PNG or TIFF frame")
+                    .desired_width(520.0),
+            );
+            if ui.button("choose...").clicked() {
+                self.pick(Pick::Image);
+            }
+        });
+        ui.horizontal(|ui| {
+            ui.label("Bead diameter (px)");
+            ui.add(
+                egui::DragValue::new(&mut self.bead_diameter_px)
+                    .range(2.0..=100.0)
+                    .speed(0.1),
+            );
+            let ready = !self.object.trim().is_empty()
+                && !self.image.trim().is_empty()
+                && self.loading.is_none();
+            if ui.add_enabled(ready, egui::Button::new("Load")).clicked() {
+                self.load();
+            }
+            if self.loading.is_some() {
+                ui.spinner();
+                ui.label("reading the files and finding the beads...");
+            }
+        });
         if let Some(e) = &self.error {
             ui.colored_label(RED, e);
         }
@@ -373,7 +371,7 @@ impl CalibrateWindow {
             if let Some(p) = p {
                 let s = to_screen(*p);
                 let d = 4.0;
-                let stroke = Stroke::new(1.5, YELLOW);
+                let stroke = Stroke::new(1.5, MAGENTA);
                 painter.line_segment([s - egui::vec2(d, d), s + egui::vec2(d, d)], stroke);
                 painter.line_segment([s - egui::vec2(d, -d), s + egui::vec2(d, -d)], stroke);
                 if c.click_of(i).is_none() {
@@ -381,8 +379,8 @@ impl CalibrateWindow {
                         s + egui::vec2(5.0, -5.0),
                         egui::Align2::LEFT_BOTTOM,
                         &c.names()[i],
-                        egui::FontId::proportional(10.0),
-                        YELLOW,
+                        egui::FontId::proportional(11.0),
+                        MAGENTA,
                     );
                 }
             }
@@ -406,7 +404,13 @@ impl CalibrateWindow {
              detected bead (cyan ring, {} found) takes its centre.",
             c.beads().len()
         ));
-        ui.label("From six clicks on, a click near a yellow cross assigns that marker.");
+        ui.label("From six clicks on, the fit's projection of every marker is a magenta cross; a click near \
+             one assigns that marker.",
+        );
+        match c.next_marker() {
+            Some(i) => ui.colored_label(YELLOW, format!("Next: {}", c.names()[i])),
+            None => ui.label("Every marker is clicked or skipped."),
+        };
         ui.horizontal(|ui| {
             if ui.button("Undo last click").clicked() {
                 c.undo();
