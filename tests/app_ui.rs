@@ -607,7 +607,7 @@ fn write_calibration_inputs(dir: &std::path::Path) -> Vec<glam::DVec2> {
         object += &format!("m{m},{},{},{}\n", x.x, x.y, x.z);
         pixels.push(cam.project(x).expect("in front of the source"));
     }
-    std::fs::write(dir.join("obj.csv"), object).unwrap();
+    std::fs::write(dir.join("obj.csv"), object).expect("write the object");
     let n = 512usize;
     let mut data = vec![0u16; n * n];
     for v in 0..n {
@@ -627,7 +627,8 @@ fn write_calibration_inputs(dir: &std::path::Path) -> Vec<glam::DVec2> {
             data[u + n * v] = (50_000.0 - 35_000.0 * covered + grain) as u16;
         }
     }
-    biplane::io::image_sequence::write_png16(&dir.join("image.png"), 512, 512, &data).unwrap();
+    biplane::io::image_sequence::write_png16(&dir.join("image.png"), 512, 512, &data)
+        .expect("write the image");
     pixels
 }
 
@@ -705,8 +706,8 @@ fn the_calibrate_window_fits_a_camera_from_clicks_and_saves_it() {
     let c = app_mut(&mut h).calibrate_window().clicks().unwrap();
     assert!(c.click_of(20).is_some());
     assert_eq!(c.next_marker(), Some(12));
-    for i in 12..20 {
-        click_calibration_image(&mut h, truth[i]);
+    for px in &truth[12..20] {
+        click_calibration_image(&mut h, *px);
     }
     screenshot(&mut h, "app-calibrate.png");
     let c = app_mut(&mut h).calibrate_window().clicks().unwrap();

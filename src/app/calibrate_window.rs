@@ -386,9 +386,9 @@ impl CalibrateWindow {
             }
         }
         let outliers = outlier_flags(c);
-        for i in 0..c.names().len() {
+        for (i, outlier) in outliers.iter().enumerate() {
             if let Some(px) = c.click_of(i) {
-                let colour = if outliers[i] { RED } else { GREEN };
+                let colour = if *outlier { RED } else { GREEN };
                 painter.circle_filled(to_screen(px), 3.0, colour);
             }
         }
