@@ -150,9 +150,9 @@ pub struct FrameResult {
     pub uncertainty: Option<Uncertainty>,
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "gui"))]
 impl FrameResult {
-    /// Unit tests' result: `frame` at the identity pose, cost 0.5, one evaluation, no
+    /// The app's unit tests' result: `frame` at the identity pose, cost 0.5, one evaluation, no
     /// doubt, the given standard deviations.
     pub(crate) fn fixture(frame: usize, status: FrameStatus, sd: Option<[f64; 6]>) -> Self {
         Self {
