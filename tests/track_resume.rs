@@ -83,7 +83,7 @@ fn cancel_keeps_finished_frames_and_resume_continues() {
         table.rows.iter().map(|r| r.frame).collect::<Vec<_>>(),
         [0, 1, 2]
     );
-    assert_eq!(table.extra_columns, ["cost", "status", "evaluations", "ms"]);
+    assert_eq!(table.extra_columns, biplane::track::run::TRACK_COLUMNS);
     let truth = read_pose_csv(&dir.path().join("truth.csv")).unwrap();
     let study = biplane::io::study_file::load_study(&summary.study_file).unwrap();
     let centroid = biplane::track::bone_models(
