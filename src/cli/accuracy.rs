@@ -21,7 +21,7 @@ use crate::validation::accuracy::{
 use crate::validation::uncertainty::UncertaintyCheck;
 
 /// `A..B` (inclusive, `A <= B`) as `(A, B)`, or a single `N` as `(N, N)`.
-pub(crate) fn parse_range(text: &str) -> Result<(usize, usize), String> {
+fn parse_range(text: &str) -> Result<(usize, usize), String> {
     let number = |s: &str| {
         s.trim()
             .parse::<usize>()
@@ -191,16 +191,18 @@ fn variant_line(done: usize, total: usize, rows: &[AccuracyRow]) -> String {
     )
 }
 
+/// An optional `--frames A..B` (see [`parse_range`]), the error naming the option.
+pub(crate) fn parse_frames(text: Option<&str>) -> anyhow::Result<Option<(usize, usize)>> {
+    text.map(parse_range)
+        .transpose()
+        .map_err(|e| anyhow::anyhow!("--frames: {e}"))
+}
+
 /// Runs `biplane bench accuracy`.
 pub fn run(args: BenchAccuracy) -> anyhow::Result<()> {
     let variants =
         parse_variants(&args.variants).map_err(|e| anyhow::anyhow!("--variants: {e}"))?;
-    let frames = args
-        .frames
-        .as_deref()
-        .map(parse_range)
-        .transpose()
-        .map_err(|e| anyhow::anyhow!("--frames: {e}"))?;
+    let frames = parse_frames(args.frames.as_deref())?;
     let size = DemoSize::from_name(&args.size)
         .with_context(|| format!("--size {:?}: expected small or full", args.size))?;
     let settings = args

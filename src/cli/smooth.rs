@@ -9,7 +9,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
-use super::accuracy::parse_range;
+use super::accuracy::parse_frames;
 use super::args::Smooth;
 use super::print_report;
 use super::track::parse_bones;
@@ -50,12 +50,7 @@ pub fn run(args: Smooth) -> anyhow::Result<()> {
             .transpose()
             .map_err(anyhow::Error::msg)?,
     };
-    let frames = args
-        .frames
-        .as_deref()
-        .map(parse_range)
-        .transpose()
-        .map_err(|e| anyhow::anyhow!("--frames: {e}"))?;
+    let frames = parse_frames(args.frames.as_deref())?;
     let truth = args.truth.as_deref().map(read_pose_csv).transpose()?;
     let bones = args.bones.as_deref().map(parse_bones);
     let run = smooth_file(
