@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
+use super::bench_args::BenchCommand;
 use crate::drr::Backend;
 
 /// biplane: 3D bone motion from biplane X-ray video.
@@ -77,109 +78,6 @@ pub enum Command {
     /// MayaCam calibrations, TIFF frames and volumes, and `.tra` files with --poses), or
     /// XMALab rigid-body transformation CSVs.
     Export(Export),
-}
-
-/// The benchmarks of `biplane bench`.
-#[derive(Subcommand)]
-pub enum BenchCommand {
-    /// DRR rendering speed on the demo radius, CPU and GPU, for several ROI and batch sizes.
-    Drr(BenchDrr),
-    /// Capture range of single-frame registration: success rate from seeded starts moved by
-    /// each size (deg and mm) away from the demo truth. It borrows from the truth what a
-    /// tracker would estimate: the bone's LAT delay (its motion over one frame from the next
-    /// frame's truth) and, with --others, the other bones' poses.
-    Capture(Capture),
-    /// The cost of one demo frame along each degree of freedom through the truth: the rise
-    /// one step away per view and the fitted minimum (how well each DOF is seen).
-    Scan(Scan),
-    /// Tracking accuracy over the demo's variants: each variant's demo (cached; generated
-    /// once) tracked from a start 2 deg / 2 mm off the truth at the first frame (as `track
-    /// --init perturb:2,2`) with the default tracking settings (or --settings), and judged
-    /// against its truth with the errors of `validate` (per frame the rotation angle of
-    /// R_a^T R_b in deg and the distance between the bone centroids in mm): per variant and
-    /// bone their MAEs over the frames, the frame of the largest of each, the frames the
-    /// tracker marked suspect and failed, and the tracking wall time per bone-frame (demo
-    /// generation excluded); then per trial and bone the median (the upper one of an even
-    /// count) and the worst of the MAEs over the variants.
-    Accuracy(BenchAccuracy),
-    /// Calibration from a synthetic object through the full demo's AP and LAT cameras: 64
-    /// markers filling a 150 mm cube, clicks perturbed by seeded Gaussian noise, held-out
-    /// markers' RMS (px), source error (mm) and residual RMS (px) over the draws.
-    Calibrate(BenchCalibrate),
-    /// The first-pose search (`biplane init`) on the demo: seeded random frames, every bone,
-    /// from nothing and from one click per view at the projected centroid moved by a seeded
-    /// offset; success within 0.5 deg / 0.5 mm of the truth, median error and seconds.
-    Init(BenchInit),
-}
-
-/// The arguments of `biplane bench init`.
-#[derive(Debug, clap::Args)]
-pub struct BenchInit {
-    /// phantom-rotation, plri-dislocation, or all.
-    #[arg(long, default_value = "all")]
-    pub trial: String,
-    /// Demo size: small or full.
-    #[arg(long, default_value = "full")]
-    pub size: String,
-    /// Random frames per trial.
-    #[arg(long, default_value_t = 20)]
-    pub frames: usize,
-    /// Bones, comma separated, or all.
-    #[arg(long, default_value = "all")]
-    pub bones: String,
-    /// automatic, assisted or both.
-    #[arg(long, default_value = "both")]
-    pub mode: String,
-    /// How far each click is off the bone's projected centroid (px).
-    #[arg(long, default_value_t = 15.0)]
-    pub click_px: f64,
-    /// Seed of the frames, the clicks and the search.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Search options (JSON object of `InitOptions` fields, e.g. `{"refine": 6}`).
-    #[arg(long)]
-    pub options: Option<String>,
-    /// Registration settings (JSON), as for `track`.
-    #[arg(long)]
-    pub settings: Option<String>,
-    /// Print JSON (every search, then the table's rows).
-    #[arg(long)]
-    pub json: bool,
-}
-
-/// What the single-frame demo benchmarks (`bench capture`, `bench scan`) share.
-#[derive(Debug, clap::Args)]
-pub struct DemoFrameArgs {
-    /// A demo study (it needs `truth.csv` beside it).
-    pub study: PathBuf,
-    /// Bone.
-    #[arg(long, default_value = "radius")]
-    pub bone: String,
-    /// Frame.
-    #[arg(long, default_value_t = 0)]
-    pub frame: usize,
-    /// Model the study's other bones in every view: `--others` (or `--others truth`) at
-    /// their true poses and true LAT delays (taken from the truth; tracking models them at
-    /// its own results for them, errors included); `--others registered` where each one's own
-    /// registration from its truth puts it (where a miscalibrated study's cameras see it).
-    /// Default: the bone alone in the DRRs.
-    #[arg(long, value_enum, num_args = 0..=1, default_missing_value = "truth")]
-    pub others: Option<OthersAt>,
-    /// How registration runs.
-    #[command(flatten)]
-    pub engine: EngineArgs,
-    /// Print JSON.
-    #[arg(long)]
-    pub json: bool,
-}
-
-/// Where `--others` puts the other bones.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum OthersAt {
-    /// At their true poses.
-    Truth,
-    /// Where their own registrations from the truth put them.
-    Registered,
 }
 
 /// How registration runs, shared by `register`, `track` and the demo benchmarks.
@@ -347,9 +245,10 @@ pub struct Register {
     pub frame: usize,
     /// Start pose: a pose CSV, `truth` (demo), `perturb:DEG,MM[@CSV]` (the CSV's pose,
     /// else the demo truth, moved), or Autoscoper `.tra` files (comma separated, one per
-    /// bone, named BONE.tra or TRIAL_BONE.tra).
-    #[arg(long, default_value = "truth")]
-    pub init: String,
+    /// bone, named BONE.tra or TRIAL_BONE.tra). Default: the demo truth when the study has
+    /// one, else the pose `biplane init` finds (said on stderr).
+    #[arg(long)]
+    pub init: Option<String>,
     /// Seed of the perturbation and the optimiser.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -400,9 +299,9 @@ pub struct InitPose {
 pub struct Track {
     /// The study file.
     pub study: PathBuf,
-    /// Bones, comma separated.
-    #[arg(long, default_value = "radius,ulna")]
-    pub bones: String,
+    /// Bones, comma separated, or `all` (default: every bone of the study).
+    #[arg(long)]
+    pub bones: Option<String>,
     /// First frame.
     #[arg(long, default_value_t = 0)]
     pub from: usize,
@@ -626,9 +525,10 @@ pub struct PairArgs {
     /// Pose CSV.
     #[arg(long)]
     pub poses: PathBuf,
-    /// moving:reference bones.
-    #[arg(long, default_value = "radius:humerus")]
-    pub pair: String,
+    /// moving:reference: bone names or roles (radius:humerus finds the study's bones with
+    /// those roles). Default: radius:humerus, else third_metacarpal:radius (a wrist).
+    #[arg(long)]
+    pub pair: Option<String>,
     /// Landmark of the moving bone to follow.
     #[arg(long)]
     pub point: Option<String>,
@@ -676,93 +576,6 @@ pub struct Multict {
     pub frames: Option<Vec<usize>>,
 }
 
-/// The arguments of `biplane bench drr`.
-#[derive(Debug, clap::Args)]
-pub struct BenchDrr {
-    /// Study to use (default: the cached small phantom-rotation demo, made if missing).
-    #[arg(long)]
-    pub study: Option<PathBuf>,
-    /// Bone to render.
-    #[arg(long, default_value = "radius")]
-    pub bone: String,
-    /// Print JSON.
-    #[arg(long)]
-    pub json: bool,
-}
-
-/// The arguments of `biplane bench capture`.
-#[derive(Debug, clap::Args)]
-pub struct Capture {
-    /// The demo frame.
-    #[command(flatten)]
-    pub demo: DemoFrameArgs,
-    /// Start perturbations, deg and mm alike, comma-separated.
-    #[arg(long, default_value = "2,4,6,8,10", value_delimiter = ',')]
-    pub sizes: Vec<f64>,
-    /// Trials per size (at least one), with seeds 1 to this.
-    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..))]
-    pub trials: u64,
-    /// The seeds to run instead of 1 to --trials, comma-separated (a missed trial again).
-    #[arg(long, value_delimiter = ',')]
-    pub seeds: Vec<u64>,
-}
-
-/// The arguments of `biplane bench scan`.
-#[derive(Debug, clap::Args)]
-pub struct Scan {
-    /// The demo frame.
-    #[command(flatten)]
-    pub demo: DemoFrameArgs,
-    /// Step along each cut (deg and mm).
-    #[arg(long, default_value_t = 0.5)]
-    pub step: f64,
-    /// Pyramid level (0 = full resolution). Default: the settings' finest level.
-    #[arg(long)]
-    pub level: Option<u32>,
-    /// Start the registration from the truth turned this much about the long axis (deg),
-    /// as a tracked frame starts from a prediction off by its error.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-    pub start_turn: f64,
-}
-
-/// The arguments of `biplane bench accuracy`.
-#[derive(Debug, clap::Args)]
-pub struct BenchAccuracy {
-    /// Variants: an inclusive range A..B, a comma-separated list, or both (e.g. 1..10,
-    /// 0,3,5 or 0,4..6); 0 is the standard demo (see docs/DEMO_VARIANTS.md).
-    #[arg(long, default_value = "1..10")]
-    pub variants: String,
-    /// Vary only one factor group of each variant, the others nominal (one step of a
-    /// one-factor-at-a-time sweep): anatomy, geometry, calibration, timing, noise or
-    /// pincushion.
-    #[arg(long)]
-    pub only: Option<String>,
-    /// phantom-rotation, plri-dislocation, or all (both, each on every variant).
-    #[arg(long, default_value = "all")]
-    pub trial: String,
-    /// Frames tracked, an inclusive range A..B (the start pose is perturbed at A; the demo
-    /// is filmed only up to B). Default: every frame of the trial at --size.
-    #[arg(long)]
-    pub frames: Option<String>,
-    /// small (256 px, the first 25 frames) or full (1024 px, the whole trial).
-    #[arg(long, default_value = "full")]
-    pub size: String,
-    /// Bones, comma-separated, tracked together as `track --bones` does.
-    #[arg(long, default_value = "radius,ulna")]
-    pub bones: String,
-    /// Seed of the start perturbations (bone k of --bones draws from seed + k); the demos
-    /// themselves are seed 1's.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// How registration runs (the same for every variant).
-    #[command(flatten)]
-    pub engine: EngineArgs,
-    /// Print JSON: the rows (each with its variant's true factors), the summary and the
-    /// options used.
-    #[arg(long)]
-    pub json: bool,
-}
-
 /// The arguments of `biplane calibrate`.
 #[derive(Debug, clap::Args)]
 pub struct Calibrate {
@@ -794,23 +607,6 @@ pub struct Calibrate {
     #[arg(long)]
     pub keep_outliers: bool,
     /// Print JSON.
-    #[arg(long)]
-    pub json: bool,
-}
-
-/// The arguments of `biplane bench calibrate`.
-#[derive(Debug, clap::Args)]
-pub struct BenchCalibrate {
-    /// Noise draws per view.
-    #[arg(long, default_value_t = 30)]
-    pub draws: usize,
-    /// Click noise: Gaussian standard deviation per axis (px).
-    #[arg(long, default_value_t = 0.5)]
-    pub noise_px: f64,
-    /// Seed of the noise.
-    #[arg(long, default_value_t = 22)]
-    pub seed: u64,
-    /// Print JSON (every draw too).
     #[arg(long)]
     pub json: bool,
 }

@@ -7,6 +7,7 @@ pub mod app;
 pub mod args;
 pub mod batch;
 pub mod bench;
+pub mod bench_args;
 pub mod calibrate;
 pub mod capture;
 pub mod compare;
