@@ -115,7 +115,14 @@ fn kinematics_reports_angles_point_pronation_and_events() {
     assert!(header.starts_with("frame,time_s,flexion_deg,varus_deg,rotation_deg,origin_x_mm"));
     assert!(header.ends_with("pronation_deg_smooth"), "{header}");
     assert_eq!(csv.lines().count(), FRAMES + 1);
-    assert!(format_kinematics(&report).contains("no events"));
+    let summary = format_kinematics(&report);
+    assert!(summary.contains("no events"), "{summary}");
+    // Plain words, not Rust's debug form of the frame definitions and the point's source.
+    assert!(summary.contains("anatomical frames: "), "{summary}");
+    assert!(
+        !summary.contains('{') && !summary.contains("Some("),
+        "{summary}"
+    );
     let dir = tempfile::tempdir().unwrap();
     write_kinematics_csv(&dir.path().join("k.csv"), &report).unwrap();
 

@@ -11,8 +11,8 @@ use super::args::{Kinematics, PairArgs};
 use super::print_report;
 use crate::error::LoadError;
 use crate::io::bone_roles::given_roles;
+use crate::io::open::open_study;
 use crate::io::pose_csv::{PoseTable, read_pose_csv};
-use crate::io::study_file::load_study;
 use crate::kinematics::landmarks::read_landmarks;
 use crate::kinematics::report::{
     KinematicsOptions, KinematicsReport, Pair, VALUE_COLUMNS, kinematics, study_landmarks,
@@ -40,7 +40,7 @@ pub fn run(args: Kinematics) -> anyhow::Result<()> {
         table
     };
     let options = KinematicsOptions {
-        pair: Pair::parse(&inputs.pair).map_err(anyhow::Error::msg)?,
+        pair: Pair::for_study(inputs.pair.as_deref(), &study, &set).map_err(anyhow::Error::msg)?,
         point: inputs.point,
         smooth_hz: args.smooth,
         poses_smoothed: args.smooth_poses,
@@ -64,7 +64,7 @@ pub fn run(args: Kinematics) -> anyhow::Result<()> {
 /// The study, pose table and landmarks (`--landmarks`, else the study's landmark file, else
 /// suggested from the CT labels) that `kinematics` and `multict` start from.
 pub(crate) fn pair_inputs(args: &PairArgs) -> anyhow::Result<(Study, PoseTable, LandmarkSet)> {
-    let study = load_study(&args.study)?;
+    let study = open_study(&args.study)?;
     let table = read_pose_csv(&args.poses)?;
     let mut set = match args.landmarks.as_deref().or(study.landmarks.as_deref()) {
         Some(p) => read_landmarks(p)?,
@@ -84,7 +84,7 @@ pub fn format_kinematics(report: &KinematicsReport) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "{} relative to {}: {} frames; frames {:?} / {:?}",
+        "{} relative to {}: {} frames; anatomical frames: {} / {}",
         report.pair.moving,
         report.pair.reference,
         report.frames,
@@ -101,7 +101,10 @@ pub fn format_kinematics(report: &KinematicsReport) -> String {
             });
         let _ = writeln!(out, "  {name:<13} {lo:8.2} .. {hi:8.2}");
     }
-    let _ = writeln!(out, "  point {} ({:?})", report.point, report.point_source);
+    let _ = match report.point_source {
+        Some(source) => writeln!(out, "  point {} ({source})", report.point),
+        None => writeln!(out, "  point {} (the moving frame's origin)", report.point),
+    };
     if report.poses_smoothed {
         let _ = writeln!(out, "  from the smoothed poses (biplane smooth)");
     }

@@ -36,6 +36,22 @@ pub enum FrameDefinition {
     },
 }
 
+impl std::fmt::Display for FrameDefinition {
+    /// `ISB`, `ISB with stand-ins for A, B`, `principal axes` or `principal axes (missing: A)`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Isb => write!(f, "ISB"),
+            Self::IsbWithStandIns { stand_ins } => {
+                write!(f, "ISB with stand-ins for {}", stand_ins.join(", "))
+            }
+            Self::PrincipalAxes { missing } if missing.is_empty() => write!(f, "principal axes"),
+            Self::PrincipalAxes { missing } => {
+                write!(f, "principal axes (missing: {})", missing.join(", "))
+            }
+        }
+    }
+}
+
 /// An anatomical frame A of one bone: `x_CT = axes * x_A + origin`, with the columns of
 /// `axes` the unit X (anterior), Y (proximal) and Z (to the subject's right) axes in the CT
 /// frame, origin in CT mm.

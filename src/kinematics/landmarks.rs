@@ -50,6 +50,16 @@ pub enum LandmarkSource {
     PrincipalAxes,
 }
 
+impl std::fmt::Display for LandmarkSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Picked => "picked",
+            Self::Suggested => "suggested",
+            Self::PrincipalAxes => "principal-axes stand-in",
+        })
+    }
+}
+
 /// Which arm. The anatomical frames are right-handed with +X anterior, +Y proximal and +Z
 /// to the subject's right (ISB): lateral for a right arm, medial for a left arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]

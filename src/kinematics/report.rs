@@ -22,7 +22,7 @@ use crate::error::LoadError;
 use crate::io::atomic::write_atomic;
 use crate::io::bone_roles::given_roles;
 use crate::io::pose_csv::PoseTable;
-use crate::model::Study;
+use crate::model::{BoneRole, Study};
 
 /// A moving bone and the reference bone it is measured in, written `moving:reference`.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -44,6 +44,50 @@ impl Default for Pair {
 }
 
 impl Pair {
+    /// The pair `text` names in `study` (`moving:reference`, each side a bone of the study or
+    /// a role that one of its bones has, given or guessed as `set` knows them: `radius:humerus`
+    /// finds `rad_dcm_cropped` on an Autoscoper trial), or without `text` the pair its roles
+    /// suggest: the radius in the humerus's frame, else the third metacarpal in the radius's
+    /// (the wrist). Errors list the study's bones.
+    pub fn for_study(text: Option<&str>, study: &Study, set: &LandmarkSet) -> Result<Self, String> {
+        let bones: Vec<&str> = study.bones.iter().map(|b| b.name.as_str()).collect();
+        let listed = || format!("the study's bones: {}", bones.join(", "));
+        let with_role =
+            |role: BoneRole| bones.iter().copied().find(|b| set.role_of(b) == Some(role));
+        let Some(text) = text else {
+            let suggested = [
+                (BoneRole::Radius, BoneRole::Humerus),
+                (BoneRole::ThirdMetacarpal, BoneRole::Radius),
+            ]
+            .into_iter()
+            .find_map(|(m, r)| Some((with_role(m)?, with_role(r)?)));
+            return match suggested {
+                Some((m, r)) => Self::parse(&format!("{m}:{r}")),
+                None => Err(format!(
+                    "no radius with a humerus or third metacarpal to pair: give --pair \
+                     MOVING:REFERENCE ({})",
+                    listed()
+                )),
+            };
+        };
+        let pair = Self::parse(text)?;
+        let bone = |side: &str| {
+            if bones.contains(&side) {
+                return Ok(side.to_string());
+            }
+            side.parse::<BoneRole>()
+                .ok()
+                .and_then(with_role)
+                .map(str::to_string)
+                .ok_or_else(|| format!("--pair {text:?}: no bone or role {side:?} ({})", listed()))
+        };
+        Self::parse(&format!(
+            "{}:{}",
+            bone(&pair.moving)?,
+            bone(&pair.reference)?
+        ))
+    }
+
     /// Parses `moving:reference` (two different, non-empty bone names).
     pub fn parse(text: &str) -> Result<Self, String> {
         match text.split_once(':') {

@@ -183,4 +183,32 @@ mod tests {
             Err(KinematicsError::EmptyBone { bone }) if bone == "third_metacarpal"
         ));
     }
+
+    #[test]
+    fn a_pair_is_found_by_role_and_defaults_to_the_wrist_without_a_humerus() {
+        use crate::kinematics::report::Pair;
+        let study = wrist_study();
+        let set = LandmarkSet::default();
+        let pair = |text| Pair::for_study(text, &study, &set).map(|p| (p.moving, p.reference));
+        let names = |m: &str, r: &str| Ok((m.to_string(), r.to_string()));
+        assert_eq!(pair(None), names("mc3_dcm_cropped", "rad_dcm_cropped"));
+        assert_eq!(
+            pair(Some("ulna:radius")),
+            names("uln_dcm_cropped", "rad_dcm_cropped")
+        );
+        assert_eq!(
+            pair(Some("uln_dcm_cropped:radius")),
+            names("uln_dcm_cropped", "rad_dcm_cropped")
+        );
+        let unknown = pair(Some("scaphoid:radius")).unwrap_err();
+        assert!(
+            unknown.contains("scaphoid") && unknown.contains("mc3_dcm_cropped"),
+            "{unknown}"
+        );
+        assert!(pair(Some("radius:radius")).is_err(), "the same bone twice");
+        let mut forearm = study;
+        forearm.bones.pop();
+        let no_default = Pair::for_study(None, &forearm, &set).unwrap_err();
+        assert!(no_default.contains("give --pair"), "{no_default}");
+    }
 }
