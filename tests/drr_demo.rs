@@ -97,7 +97,7 @@ fn demo_drr_matches_the_xray_at_the_truth_only() {
 fn tracking_removes_the_demo_beads_from_models_and_frames() {
     use biplane::drr::CpuRenderer;
     use biplane::track::RegistrationSettings;
-    use biplane::track::tracker::{TrackContext, load_frame};
+    use biplane::track::context::{TrackContext, load_frame};
 
     let (dir, summary) = small_demo(Trial::PhantomRotation);
     let study = load_study(&summary.study_file).unwrap();

@@ -33,6 +33,8 @@ fn tracked_rows_carry_deviations_that_cover_their_errors() {
     run(&[
         "track",
         study,
+        "--bones",
+        "radius,ulna",
         "--init",
         "perturb:2,2",
         "--to",

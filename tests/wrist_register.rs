@@ -22,10 +22,10 @@ use biplane::drr::{BoneModel, BoneModelOptions, CpuRenderer, DrrRenderer, Roi, d
 use biplane::io::open::open_study;
 use biplane::io::pose_csv::read_pose_csv;
 use biplane::model::{BoneData, Pose, Study, Volume};
+use biplane::track::context::load_frame;
 use biplane::track::drr_export::overlay_rgb;
 use biplane::track::preprocess::PreprocessOptions;
 use biplane::track::run::{Init, RegisterReport, perturb, run_register};
-use biplane::track::tracker::load_frame;
 use biplane::track::{
     RegistrationSettings, TrackContext, bone_models, register, simultaneous_views,
 };

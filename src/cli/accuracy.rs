@@ -8,7 +8,7 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::Context as _;
 
-use super::args::BenchAccuracy;
+use super::bench_args::BenchAccuracy;
 use super::print_report;
 use super::progress::ProgressBar;
 use super::settings::{preprocess_options, read_json};

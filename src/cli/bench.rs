@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use crate::drr::bench::BenchResult;
 use crate::track::drr_bench::bench_drr;
 
-use super::args::{BenchCommand, BenchDrr};
+use super::bench_args::{BenchCommand, BenchDrr};
 use super::{accuracy, calibrate, capture, init, print_json, scan};
 use crate::phantom::cache::cached_demo;
 use crate::phantom::{DemoOptions, DemoSize, Trial};
@@ -62,11 +62,19 @@ fn run_drr(args: BenchDrr) -> anyhow::Result<()> {
             &mut |msg, f| eprintln!("{:3.0}% {msg}", f * 100.0),
         )?,
     };
-    let (result, gpu) = bench_drr(&study, &args.bone, &Default::default())?;
+    let bench = bench_drr(
+        &study,
+        &args.bone,
+        args.backend,
+        &Default::default(),
+        &mut |done, total| eprint!("\rtiming DRRs: {done} of {total} configurations"),
+    )?;
+    eprintln!();
     if args.json {
-        print_json(&result)
+        print_json(&bench)
     } else {
-        print!("{}", format_bench(&result, &gpu));
+        println!("{}: {} ({})", study.display(), args.bone, bench.posed);
+        print!("{}", format_bench(&bench.result, &bench.gpu));
         Ok(())
     }
 }

@@ -7,7 +7,8 @@ use std::fmt::Write as _;
 
 use anyhow::bail;
 
-use super::args::{BenchCalibrate, Calibrate};
+use super::args::Calibrate;
+use super::bench_args::BenchCalibrate;
 use super::print_report;
 use crate::calibrate::proof::{ProofReport, ProofSettings, Spread, run_proof};
 use crate::calibrate::{

@@ -3,7 +3,7 @@
 
 use std::fmt::Write as _;
 
-use super::args::Capture;
+use super::bench_args::Capture;
 use super::print_report;
 use crate::validation::capture::{CaptureConfig, CaptureRow, run_capture};
 

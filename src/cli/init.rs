@@ -9,8 +9,10 @@ use std::path::Path;
 use glam::DVec2;
 
 use super::accuracy::parse_trials;
-use super::args::{BenchInit, InitPose};
+use super::args::InitPose;
+use super::bench_args::BenchInit;
 use super::print_json;
+use super::track::bone_selection;
 use crate::drr::DrrRenderer;
 use crate::io::study_file::truth_path;
 use crate::phantom::DemoSize;
@@ -30,11 +32,7 @@ pub fn run(args: InitPose) -> anyhow::Result<()> {
         .map(|c| parse_click(c))
         .collect::<Result<Vec<_>, _>>()
         .map_err(anyhow::Error::msg)?;
-    let bones: Vec<String> = if args.bone == "all" {
-        Vec::new()
-    } else {
-        args.bone.split(',').map(|s| s.trim().to_string()).collect()
-    };
+    let bones = bone_selection("--bone", Some(&args.bone))?;
     let options = InitOptions {
         candidates: args.candidates.max(1),
         seed: args.seed,
@@ -126,9 +124,10 @@ pub fn run_bench(args: BenchInit) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The start of `track` without `--init`: the demo truth when `truth.csv` lies beside the
-/// study, else the poses of `bones` at `frame` that the automatic search finds, written to
-/// `OUT.start.csv` beside `out` (said on stderr, with the search's progress).
+/// The start of `track` or `register` without `--init`: the demo truth when `truth.csv` lies
+/// beside the study, else the poses of `bones` at `frame` that the automatic search finds
+/// (said on stderr, with the search's progress), written to `OUT.start.csv` beside `out` when
+/// there is one.
 #[allow(clippy::too_many_arguments)]
 pub fn default_start(
     study: &Path,
@@ -137,17 +136,19 @@ pub fn default_start(
     settings: &RegistrationSettings,
     preprocess: PreprocessOptions,
     renderer: &dyn DrrRenderer,
-    out: &Path,
+    out: Option<&Path>,
 ) -> anyhow::Result<Init> {
     if truth_path(study).is_file() {
         return Ok(Init::Truth);
     }
-    let start = out.with_extension("start.csv");
+    let start = out.map(|o| o.with_extension("start.csv"));
     eprintln!(
         "no --init and no demo truth beside {}: finding the start poses at frame {frame} \
-         (biplane init), written to {}",
+         (biplane init){}",
         study.display(),
-        start.display()
+        start
+            .as_ref()
+            .map_or_else(String::new, |s| format!(", written to {}", s.display()))
     );
     let options = InitOptions::default();
     let job = InitJob {
@@ -162,7 +163,7 @@ pub fn default_start(
         study,
         &job,
         renderer,
-        Some(&start),
+        start.as_deref(),
         None,
         &mut stderr_progress(),
     )?;
@@ -175,7 +176,10 @@ pub fn default_start(
             b.margin.unwrap_or(0.0)
         );
     }
-    Ok(Init::Csv(start))
+    Ok(match start {
+        Some(path) => Init::Csv(path),
+        None => Init::Found(report.poses),
+    })
 }
 
 /// A progress line on stderr per bone and stage (redrawn in place).

@@ -16,9 +16,9 @@ use crate::kinematics::report::Pair;
 /// Runs `biplane multict`: writes the CSV and prints the summary.
 pub fn run(args: Multict) -> anyhow::Result<()> {
     let inputs = args.inputs;
-    let (_, table, set) = pair_inputs(&inputs)?;
+    let (study, table, set) = pair_inputs(&inputs)?;
     let options = MultiCtOptions {
-        pair: Pair::parse(&inputs.pair).map_err(anyhow::Error::msg)?,
+        pair: Pair::for_study(inputs.pair.as_deref(), &study, &set).map_err(anyhow::Error::msg)?,
         point: inputs.point,
         key_frames: args.frames,
         events: Default::default(),

@@ -2,13 +2,25 @@
 //! prints the pose, the cost and, for a demo study, the error against the truth.
 
 use super::args::Register;
+use super::init::default_start;
 use super::print_json;
 use crate::track::run::{Init, run_register};
 
 /// Runs `biplane register`.
 pub fn run(args: Register) -> anyhow::Result<()> {
     let (renderer, settings, preprocess) = args.engine.setup(&args.study)?;
-    let init = Init::parse(&args.init).map_err(anyhow::Error::msg)?;
+    let init = match &args.init {
+        Some(text) => Init::parse(text).map_err(anyhow::Error::msg)?,
+        None => default_start(
+            &args.study,
+            std::slice::from_ref(&args.bone),
+            args.frame,
+            &settings,
+            preprocess,
+            renderer.as_ref(),
+            None,
+        )?,
+    };
     let r = run_register(
         &args.study,
         &args.bone,

@@ -3,7 +3,7 @@
 
 use std::fmt::Write as _;
 
-use super::args::Scan as ScanArgs;
+use super::bench_args::Scan as ScanArgs;
 use super::print_report;
 use crate::validation::scan::{Scan, ScanConfig, run_scan};
 

@@ -6,7 +6,8 @@ use std::path::Path;
 
 use anyhow::Context as _;
 
-use super::args::{DemoFrameArgs, EngineArgs, OthersAt};
+use super::args::EngineArgs;
+use super::bench_args::{DemoFrameArgs, OthersAt};
 use crate::drr::{DrrRenderer, create_renderer};
 use crate::io::open::open_study;
 use crate::track::RegistrationSettings;

@@ -22,25 +22,42 @@ pub fn parse_bones(text: &str) -> Vec<String> {
         .collect()
 }
 
+/// Parses `--bones` of a command that defaults to every bone of the study: `None` or `all`
+/// gives the empty list that means all of them; a list naming no bone is an error.
+pub fn bone_selection(flag: &str, text: Option<&str>) -> anyhow::Result<Vec<String>> {
+    match text.map(str::trim) {
+        None | Some("all") => Ok(Vec::new()),
+        Some(list) => {
+            let bones = parse_bones(list);
+            anyhow::ensure!(
+                !bones.is_empty(),
+                "{flag} {list:?}: names no bone (give NAME[,NAME...] or all)"
+            );
+            Ok(bones)
+        }
+    }
+}
+
 /// Runs `biplane track`: tracks with a progress bar on stderr, prints the summary, and fails
 /// when every bone-frame failed.
 pub fn run(args: Track) -> anyhow::Result<()> {
     let (renderer, settings, preprocess) = args.engine.setup(&args.study)?;
+    let bones = bone_selection("--bones", args.bones.as_deref())?;
     let track_args = TrackArgs {
         study: args.study.clone(),
-        bones: parse_bones(&args.bones),
+        bones: bones.clone(),
         from: args.from,
         to: args.to,
         init: match &args.init {
             Some(text) => Init::parse(text).map_err(anyhow::Error::msg)?,
             None => default_start(
                 &args.study,
-                &parse_bones(&args.bones),
+                &bones,
                 args.from,
                 &settings,
                 preprocess,
                 renderer.as_ref(),
-                &args.out,
+                Some(&args.out),
             )?,
         },
         seed: args.seed,
@@ -70,7 +87,7 @@ pub fn run(args: Track) -> anyhow::Result<()> {
         renderer.description()
     );
     if let Some(path) = &args.smooth {
-        smooth_tracked(&track_args, path.as_deref())?;
+        smooth_tracked(&track_args, &summary.bones, path.as_deref())?;
     }
     if summary.done > 0 && summary.failed == summary.done {
         anyhow::bail!(
@@ -82,15 +99,19 @@ pub fn run(args: Track) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `track --smooth`: smooths the tracked bones of `--out` into `path` (default
+/// `track --smooth`: smooths the tracked `bones` of `--out` into `path` (default
 /// `P.smoothed.csv` beside it) and prints where and how.
-fn smooth_tracked(track_args: &TrackArgs, path: Option<&Path>) -> anyhow::Result<()> {
+fn smooth_tracked(
+    track_args: &TrackArgs,
+    bones: &[String],
+    path: Option<&Path>,
+) -> anyhow::Result<()> {
     let out = path.map_or_else(|| default_smoothed_path(&track_args.out), Path::to_path_buf);
     let report = smooth_file(
         &track_args.study,
         &track_args.out,
         &out,
-        Some(&track_args.bones),
+        Some(bones),
         &SmoothOptions::default(),
     )?
     .report;

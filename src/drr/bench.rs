@@ -112,14 +112,17 @@ pub fn biplane_cameras(target: DVec3) -> Result<[Camera; 2], DrrError> {
     Ok([make(DVec3::X)?, make(DVec3::new(0.3, 1.0, 0.0))?])
 }
 
-/// Runs the benchmark of `model` at `pose` seen by `cameras` on each of `renderers`.
+/// Runs the benchmark of `model` at `pose` seen by `cameras` on each of `renderers`;
+/// `progress` gets the rows done and the rows in all after each one.
 pub fn run(
     model: &BoneModel,
     pose: Pose,
     cameras: &[Camera],
     renderers: &[&dyn DrrRenderer],
     config: &BenchConfig,
+    progress: &mut dyn FnMut(usize, usize),
 ) -> Result<BenchResult, DrrError> {
+    let total = config.roi_sizes.len() * config.batches.len() * renderers.len();
     let mut rows = Vec::new();
     for &size in &config.roi_sizes {
         let zoomed: Vec<Camera> = cameras
@@ -149,6 +152,7 @@ pub fn run(
                     rays_per_s: rays as f64 / seconds,
                     samples_per_s: samples as f64 / seconds,
                 });
+                progress(rows.len(), total);
             }
         }
     }

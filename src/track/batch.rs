@@ -5,18 +5,21 @@
 //! only: the caller prints.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use super::batch_manifest::{BatchTrial, JsonSource, Manifest, preprocess_from_json};
-use super::run::{TRACK_COLUMNS, TrackArgs, known_results, run_track, settings_for_study};
+use super::run::{
+    TRACK_COLUMNS, TrackArgs, chosen_bones, known_results, run_track, settings_for_study,
+};
 use super::{FrameStatus, TrackError};
 use crate::drr::DrrRenderer;
 use crate::error::LoadError;
 use crate::io::open::open_study;
 use crate::io::pose_csv::read_existing;
+use crate::model::Study;
 
 /// Which trials run, how many at a time, and each job's threads.
 #[derive(Debug, Clone, PartialEq)]
@@ -255,9 +258,23 @@ fn track_trial(
             preprocess_from_json(&text).map_err(|e| TrackError::Setup(format!("{name}: {e}")))?
         }
     };
+    // The study is opened here only when its bones, frame count or image width is needed.
+    let mut study = None;
+    let bones = if trial.bones.is_empty() {
+        chosen_bones(opened(&mut study, &trial.study)?, &[])?
+    } else {
+        trial.bones.clone()
+    };
+    let to = match trial.to {
+        Some(to) => to,
+        None => opened(&mut study, &trial.study)?
+            .frame_count()
+            .saturating_sub(1),
+    };
+    report.expected = Some(bones.len() * (trial.from.abs_diff(to) + 1));
     let args = TrackArgs {
         study: trial.study.clone(),
-        bones: trial.bones.clone(),
+        bones,
         from: trial.from,
         to: trial.to,
         init: trial.init.clone(),
@@ -267,33 +284,19 @@ fn track_trial(
         force: false,
         preprocess,
     };
-    // The study is opened here only when its frame count or image width is needed.
-    let mut study = None;
-    let to = match trial.to {
-        Some(to) => to,
-        None => study
-            .insert(open_study(&trial.study)?)
-            .frame_count()
-            .saturating_sub(1),
-    };
-    report.expected = Some(trial.bones.len() * (trial.from.abs_diff(to) + 1));
     count_rows_on_disk(&args, to, report)?;
     if Some(report.bone_frames) == report.expected {
         return Ok(TrialState::Finished);
     }
-    let study = match study {
-        Some(s) => s,
-        None => open_study(&trial.study)?,
-    };
+    let study = opened(&mut study, &trial.study)?;
     let overrides = trial.settings.as_ref().map(json_text).transpose()?;
-    let settings = settings_for_study(&study, overrides.as_ref().map(|(text, _)| text.as_str()))
+    let settings = settings_for_study(study, overrides.as_ref().map(|(text, _)| text.as_str()))
         .map_err(|e| {
             let name = overrides
                 .as_ref()
                 .map_or("settings", |(_, name)| name.as_str());
             TrackError::Setup(format!("{name}: not valid registration settings: {e}"))
         })?;
-    drop(study);
     if let Some(folder) = trial.out.parent().filter(|f| !f.as_os_str().is_empty()) {
         std::fs::create_dir_all(folder).map_err(|source| LoadError::Write {
             path: folder.to_path_buf(),
@@ -317,6 +320,14 @@ fn track_trial(
     } else {
         TrialState::Tracked
     })
+}
+
+/// The study in `slot`, opened from `path` the first time.
+fn opened<'a>(slot: &'a mut Option<Study>, path: &Path) -> Result<&'a Study, TrackError> {
+    if slot.is_none() {
+        *slot = Some(open_study(path)?);
+    }
+    Ok(slot.as_ref().expect("just filled"))
 }
 
 /// Counts in `report` the rows of `args`'s bones over `args.from..=to` that its CSV holds

@@ -52,7 +52,7 @@ pub enum JsonSource {
 pub struct BatchTrial {
     /// The study file (`track STUDY`).
     pub study: PathBuf,
-    /// Bones (`--bones`; default radius and ulna).
+    /// Bones (`--bones`; empty, the default: every bone of the study).
     pub bones: Vec<String>,
     /// First frame (`--from`; default 0).
     pub from: usize,
@@ -140,11 +140,12 @@ fn parse_trial(base: &Path, value: Value) -> Result<BatchTrial, String> {
     let init = field::<String>(&fields, "init")?
         .map_or(Ok(Init::Truth), |text| Init::parse(&text))
         .map_err(|e| format!(".init: {e}"))?;
-    let bones: Vec<String> =
-        field(&fields, "bones")?.unwrap_or_else(|| vec!["radius".into(), "ulna".into()]);
-    if bones.is_empty() {
-        return Err(".bones: empty: give at least one bone".into());
-    }
+    let bones = match field::<Vec<String>>(&fields, "bones")? {
+        Some(b) if b.is_empty() => {
+            return Err(".bones: empty: give at least one bone, or leave it out for all".into());
+        }
+        b => b.unwrap_or_default(),
+    };
     Ok(BatchTrial {
         study: required("study")?,
         bones,
@@ -204,7 +205,7 @@ fn relative_init(base: &Path, init: Init) -> Init {
             mm,
             around: around.map(|p| base.join(p)),
         },
-        Init::Truth => Init::Truth,
+        init @ (Init::Truth | Init::Found(_)) => init,
         Init::Tra(files) => Init::Tra(files.into_iter().map(|p| base.join(p)).collect()),
     }
 }
@@ -242,7 +243,7 @@ mod tests {
         let a = &m.trials[0];
         assert_eq!(a.study, Path::new("/lab/a/study.json"));
         assert_eq!(a.out, Path::new("/lab/out/a.csv"));
-        assert_eq!(a.bones, ["radius", "ulna"]);
+        assert!(a.bones.is_empty(), "every bone of the study");
         assert_eq!((a.from, a.to, a.seed), (0, None, 1));
         assert_eq!(a.init, Init::Truth);
         assert_eq!((&a.settings, &a.preprocess), (&None, &None));

@@ -5,6 +5,7 @@
 pub mod axis_polish;
 pub mod batch;
 pub mod batch_manifest;
+pub mod context;
 pub mod drr_bench;
 pub mod drr_export;
 pub mod filters;
@@ -19,13 +20,14 @@ pub mod smooth;
 pub mod tracker;
 pub mod uncertainty;
 
+pub use context::{TrackContext, bone_models};
 pub use objective::{ExposureLag, Objective, ViewFrame, simultaneous_views};
 pub use protocol::{Doubt, FrameResult, FrameStatus, TrackEvent, TrackJob};
 pub use register::{
     FrameStart, LagSource, LevelShape, Registration, RegistrationSettings, RotationUnits, register,
     register_warm,
 };
-pub use tracker::{TrackContext, bone_models, track};
+pub use tracker::track;
 pub use uncertainty::{Uncertainty, estimate_uncertainty};
 
 use crate::drr::DrrError;

@@ -14,8 +14,8 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use rand_distr::{Distribution, UnitSphere};
 
+use super::context::load_frame;
 use super::preprocess::PreprocessOptions;
-use super::tracker::load_frame;
 use super::uncertainty::{SD_COLUMNS, Uncertainty, estimate_uncertainty};
 use super::{
     Doubt, FrameResult, FrameStatus, RegistrationSettings, TrackContext, TrackError, TrackEvent,
@@ -49,6 +49,8 @@ pub enum Init {
     /// The pose of the bone at the frame in Autoscoper `.tra` files, one per bone (named
     /// `BONE.tra` or `TRIAL_BONE.tra`), moved from Autoscoper's volume frame to the CT frame.
     Tra(Vec<PathBuf>),
+    /// The poses of a table already in memory (the ones the automatic search found).
+    Found(PoseTable),
 }
 
 impl Init {
@@ -62,6 +64,7 @@ impl Init {
             } => p.clone(),
             Self::Truth | Self::Perturb { around: None, .. } => truth_path(study_path),
             Self::Tra(files) => files.first().cloned().unwrap_or_default(),
+            Self::Found(_) => PathBuf::from("(the poses biplane init found)"),
         }
     }
 
@@ -70,6 +73,7 @@ impl Init {
     pub fn read_table(&self, path: &Path, study: &Study) -> Result<PoseTable, TrackError> {
         Ok(match self {
             Self::Tra(files) => tra_pose_table(study, files)?,
+            Self::Found(table) => table.clone(),
             _ => read_pose_csv(path)?,
         })
     }
@@ -89,7 +93,7 @@ impl Init {
         let base = pose_from(table, path, bone, frame)?;
         Ok(match self {
             Self::Perturb { deg, mm, .. } => perturb(&base, centroid_ct, *deg, *mm, seed),
-            Self::Csv(_) | Self::Truth | Self::Tra(_) => base,
+            Self::Csv(_) | Self::Truth | Self::Tra(_) | Self::Found(_) => base,
         })
     }
 
@@ -265,7 +269,7 @@ pub fn run_register(
 pub struct TrackArgs {
     /// Study file.
     pub study: PathBuf,
-    /// Bones.
+    /// Bones (empty: every bone of the study).
     pub bones: Vec<String>,
     /// First frame.
     pub from: usize,
@@ -289,6 +293,8 @@ pub struct TrackArgs {
 /// Summary of a tracking run.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct TrackSummary {
+    /// The bones tracked (`TrackArgs::bones`, or every bone of the study when it is empty).
+    pub bones: Vec<String>,
     /// Bone-frames done in this run.
     pub done: usize,
     /// Of which suspect.
@@ -358,13 +364,13 @@ pub fn run_track(
 ) -> Result<TrackSummary, TrackError> {
     let study = open_study(&args.study)?;
     let to = checked_range(&study, args.from, args.to)?;
-    check_bones(&args.bones)?;
+    let bones = chosen_bones(&study, &args.bones)?;
     if let Some(problem) = study_settings_problem(&study, settings) {
         return Err(TrackError::Setup(format!(
             "registration settings: {problem}"
         )));
     }
-    let models = bone_models(&study, &args.bones, &args.preprocess.bone_model_options())?;
+    let models = bone_models(&study, &bones, &args.preprocess.bone_model_options())?;
     let existing = if args.resume && args.out.is_file() {
         Some(read_existing(&args.out, &TRACK_COLUMNS).or_else(|e| {
             read_existing(&args.out, &TRACK_COLUMNS_BEFORE_UNCERTAINTY).map_err(|_| e)
@@ -374,12 +380,12 @@ pub fn run_track(
         None
     };
     let done = match &existing {
-        Some(e) => known_results(&e.table, &args.out, &args.bones, args.from, to)?,
+        Some(e) => known_results(&e.table, &args.out, &bones, args.from, to)?,
         None => BTreeMap::new(),
     };
-    let start_poses = start_poses(args, &study, &models, &done)?;
+    let start_poses = start_poses(args, &bones, &study, &models, &done)?;
     let job = TrackJob {
-        bones: args.bones.clone(),
+        bones: bones.clone(),
         from: args.from,
         to,
         start_poses,
@@ -412,6 +418,7 @@ pub fn run_track(
             to
         ));
         return Ok(TrackSummary {
+            bones,
             done: 0,
             suspect: 0,
             failed: 0,
@@ -435,6 +442,7 @@ pub fn run_track(
     let ctx = TrackContext::new(&study, &models, renderer, settings, args.preprocess);
     let started = Instant::now();
     let mut summary = TrackSummary {
+        bones: bones.clone(),
         done: 0,
         suspect: 0,
         failed: 0,
@@ -493,17 +501,25 @@ fn checked_range(study: &Study, from: usize, to: Option<usize>) -> Result<usize,
     Ok(to)
 }
 
-/// An error when `bones` is empty or names a bone twice.
-fn check_bones(bones: &[String]) -> Result<(), TrackError> {
-    if bones.is_empty() {
-        return Err(TrackError::Setup("no bones given to track".into()));
+/// The bones a run works on: `asked`, or every bone of the study when it is empty; errors on
+/// an unknown name (listing the study's bones) and on a bone given twice.
+pub fn chosen_bones(study: &Study, asked: &[String]) -> Result<Vec<String>, TrackError> {
+    if asked.is_empty() {
+        return Ok(study.bones.iter().map(|b| b.name.clone()).collect());
     }
-    for (k, b) in bones.iter().enumerate() {
-        if bones[..k].contains(b) {
-            return Err(TrackError::Setup(format!("bone {b:?} is given twice")));
+    for (k, name) in asked.iter().enumerate() {
+        if study.bone(name).is_none() {
+            let known: Vec<&str> = study.bones.iter().map(|b| b.name.as_str()).collect();
+            return Err(TrackError::Setup(format!(
+                "the study has no bone {name:?} (it has {})",
+                known.join(", ")
+            )));
+        }
+        if asked[..k].contains(name) {
+            return Err(TrackError::Setup(format!("bone {name:?} is given twice")));
         }
     }
-    Ok(())
+    Ok(asked.to_vec())
 }
 
 /// What is wrong with `settings` for the study's smallest view, if anything.
@@ -587,10 +603,11 @@ pub(crate) fn known_results(
     Ok(done)
 }
 
-/// The start pose at `args.from` of every bone whose result there is not known and good
+/// The start pose at `args.from` of each of `bones` whose result there is not known and good
 /// (from `args.init`); the others start from their known results.
 fn start_poses(
     args: &TrackArgs,
+    bones: &[String],
     study: &Study,
     models: &BTreeMap<String, BoneModel>,
     done: &BTreeMap<String, BTreeMap<usize, FrameResult>>,
@@ -600,13 +617,13 @@ fn start_poses(
             .and_then(|d| d.get(&args.from))
             .is_none_or(|r| r.status == FrameStatus::Failed)
     };
-    if !args.bones.iter().any(|b| needs_init(b)) {
+    if !bones.iter().any(|b| needs_init(b)) {
         return Ok(BTreeMap::new());
     }
     let init_path = args.init.table_path(&args.study);
     let init_table = args.init.read_table(&init_path, study)?;
     let mut poses = BTreeMap::new();
-    for (k, bone) in args.bones.iter().enumerate() {
+    for (k, bone) in bones.iter().enumerate() {
         if !needs_init(bone) {
             continue;
         }

@@ -14,11 +14,12 @@ use crate::io::pose_csv::read_pose_csv;
 use crate::io::study_file::truth_path;
 use crate::phantom::cache::cached_demo;
 use crate::phantom::{DemoOptions, DemoSize, Trial};
+use crate::track::context::load_frame;
 use crate::track::init::run::frame_loading;
 use crate::track::init::{Clicks, InitOptions, find_pose};
 use crate::track::preprocess::PreprocessOptions;
 use crate::track::run::settings_for_study;
-use crate::track::tracker::{load_frame, median};
+use crate::track::tracker::median;
 use crate::track::{TrackContext, TrackError, bone_models, simultaneous_views};
 
 /// The demo seed the benchmark films.
@@ -43,7 +44,8 @@ pub struct InitBenchConfig {
     pub automatic: bool,
     /// Run it from clicks.
     pub assisted: bool,
-    /// How far the clicks are off the projected centroid (px).
+    /// How far the clicks are off the projected centroid (px of a 1024 px wide image,
+    /// scaled with the view's width).
     pub click_px: f64,
     /// Seed of the frames, the clicks and the search.
     pub seed: u64,
@@ -168,7 +170,8 @@ pub fn run_init_bench(
                         .iter()
                         .map(|v| {
                             let angle: f64 = turn.sample(&mut rng);
-                            let off = glam::DVec2::new(angle.cos(), angle.sin()) * config.click_px;
+                            let px = config.click_px * f64::from(v.camera.width) / 1024.0;
+                            let off = glam::DVec2::new(angle.cos(), angle.sin()) * px;
                             v.camera
                                 .project(centre)
                                 .map(|uv| uv + off)

@@ -19,10 +19,10 @@ use crate::drr::{BoneModel, DrrRenderer};
 use crate::io::pose_csv::{PoseTable, read_pose_csv};
 use crate::io::study_file::{load_study, truth_path};
 use crate::model::{Pose, Study};
+use crate::track::context::load_frame;
 use crate::track::motion::{exposure_lags, motion_between};
 use crate::track::preprocess::{PreprocessOptions, Preprocessed};
 use crate::track::run::pose_from;
-use crate::track::tracker::load_frame;
 use crate::track::{
     ExposureLag, RegistrationSettings, TrackContext, TrackError, ViewFrame, bone_models, register,
 };

@@ -12,7 +12,15 @@ fn small_bench(renderers: &[&dyn DrrRenderer]) -> bench::BenchResult {
         batches: vec![2],
         min_time_s: 0.0,
     };
-    bench::run(&model, Pose::IDENTITY, &cameras, renderers, &config).unwrap()
+    bench::run(
+        &model,
+        Pose::IDENTITY,
+        &cameras,
+        renderers,
+        &config,
+        &mut |_, _| {},
+    )
+    .unwrap()
 }
 
 #[test]
@@ -102,6 +110,7 @@ fn print_bench(renderers: &[&dyn DrrRenderer]) {
         &cameras,
         renderers,
         &bench::BenchConfig::default(),
+        &mut |_, _| {},
     )
     .unwrap();
     // A CMA-ES generation: 64 poses x 2 views at 256².
@@ -110,7 +119,15 @@ fn print_bench(renderers: &[&dyn DrrRenderer]) {
         batches: vec![128],
         min_time_s: 1.0,
     };
-    let extra = bench::run(&model, Pose::IDENTITY, &cameras, renderers, &generation).unwrap();
+    let extra = bench::run(
+        &model,
+        Pose::IDENTITY,
+        &cameras,
+        renderers,
+        &generation,
+        &mut |_, _| {},
+    )
+    .unwrap();
     result.rows.extend(extra.rows);
     for r in &result.rows {
         println!(

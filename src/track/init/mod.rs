@@ -35,9 +35,11 @@ use serde::{Deserialize, Serialize};
 use self::orientations::{directions_for_cone, orientations, sphere_directions, within_cone};
 use self::region::{Lattice, SeenBy, isocentre, lattice, pixel_mm_at, shared_radius_mm};
 use self::template_match::SearchImage;
+use super::objective::Objective;
 use super::{RegistrationSettings, TrackError, ViewFrame, register};
 use crate::drr::{BoneModel, DrrBatch, DrrRenderer, DrrRequest, MAX_LEVEL, default_roi};
 use crate::model::Pose;
+use crate::optim::PoseParameters;
 use crate::rsa::triangulate;
 
 /// How the search is run (angles deg, lengths mm).
@@ -298,7 +300,6 @@ pub fn find_pose(
             candidates.push(f);
         }
     }
-    let margin = (candidates.len() > 1).then(|| candidates[1].cost - candidates[0].cost);
     // The best gets the first-frame registration `register` runs (without its restarts: it
     // starts in the right basin), which settles what the tracking settings leave a few
     // degrees off.
@@ -323,11 +324,18 @@ pub fn find_pose(
     if reg.cancelled || cancelled() {
         return Ok(None);
     }
-    if constraint.holds(&reg.pose, c) {
+    // Its cost is at its own polish level (full resolution), the candidates' at the study's:
+    // both poses are scored at the study's polish level on one region of interest, and the
+    // new pose is taken only when it is no worse there, its cost moved by the difference (so
+    // that the candidates' costs and the margin stay comparable).
+    let [before, after] =
+        costs_at_polish_level(model, renderer, views, settings, [best.pose, reg.pose])?;
+    if constraint.holds(&reg.pose, c) && after <= before {
         best.pose = reg.pose;
-        best.cost = reg.cost;
-        best.seconds += t0.elapsed().as_secs_f64();
+        best.cost += after - before;
     }
+    best.seconds += t0.elapsed().as_secs_f64();
+    let margin = (candidates.len() > 1).then(|| candidates[1].cost - candidates[0].cost);
     progress("done", 1.0);
     Ok(Some(Found {
         margin,
@@ -604,6 +612,30 @@ fn distinct(
         }
     }
     kept
+}
+
+/// The costs of `poses` at the study's polish level ([`RegistrationSettings::polish_level`]),
+/// scored on the region of interest of the first.
+fn costs_at_polish_level(
+    model: &BoneModel,
+    renderer: &dyn DrrRenderer,
+    views: &[ViewFrame<'_>],
+    settings: &RegistrationSettings,
+    poses: [Pose; 2],
+) -> Result<[f64; 2], TrackError> {
+    let mut objective = Objective::new(
+        model,
+        renderer,
+        views,
+        PoseParameters::new(poses[0], model.centroid_ct()),
+        settings.polish_level(),
+        settings.similarity,
+        settings.roi_margin_px,
+    )?;
+    let n = objective.view_count();
+    let s = objective.similarities(&poses)?;
+    let cost = |k: usize| s[k * n..(k + 1) * n].iter().map(|v| 1.0 - v).sum::<f64>();
+    Ok([cost(0), cost(1)])
 }
 
 /// Whether `a` and `b` are more than `deg` apart in rotation or `mm` at the centroid `c`.

@@ -33,8 +33,13 @@ pub struct Lattice {
 /// The lab point nearest the central rays (through the principal points) of the first two
 /// views, `None` with fewer than two views or parallel rays.
 pub fn isocentre(views: &[SeenBy<'_>]) -> Option<DVec3> {
-    let [a, b] = [views.first()?, views.get(1)?];
-    let ray = |v: &SeenBy<'_>| v.camera.ray(v.camera.principal_point());
+    central_rays_meet(views.first()?.camera, views.get(1)?.camera)
+}
+
+/// The lab point nearest the central rays (through the principal points) of two cameras,
+/// `None` when the rays are parallel.
+pub fn central_rays_meet(a: &Camera, b: &Camera) -> Option<DVec3> {
+    let ray = |c: &Camera| c.ray(c.principal_point());
     ray(a).closest_approach(&ray(b)).map(|(x, _)| x)
 }
 

@@ -1,22 +1,26 @@
 //! `biplane init` on a study file: the poses of the asked bones in one frame found by
 //! [`super::find_pose`], the largest bone first and each one found modelled in the DRRs of the
 //! next (so a found humerus is not read as mismatch by the radius), written as a pose CSV that
-//! `track --init` takes, with each bone's candidates, margin and timings for the report.
+//! `track --init` takes, with each bone's candidates, margin and timings for the report. The
+//! per-bone loop ([`FrameSearch::bones`]) is shared with the app's worker, which searches the
+//! frame with the app's models and the other bones at their current poses.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
 use glam::DVec2;
 use serde::Serialize;
 
-use super::{Clicks, InitOptions, find_pose, search_level};
+use super::{Clicks, Found, InitOptions, find_pose, search_level};
 use crate::drr::{BoneModel, DrrRenderer};
 use crate::io::open::open_study;
 use crate::io::pose_csv::{PoseRecord, PoseTable, read_pose_csv, write_pose_csv};
 use crate::io::study_file::truth_path;
-use crate::model::{Pose, Study};
-use crate::track::preprocess::PreprocessOptions;
-use crate::track::tracker::load_frame;
+use crate::model::{Camera, Pose, Study};
+use crate::track::context::load_frame;
+use crate::track::preprocess::{PreprocessOptions, Preprocessed};
+use crate::track::run::chosen_bones;
 use crate::track::{
     ExposureLag, RegistrationSettings, TrackContext, TrackError, ViewFrame, bone_models,
 };
@@ -64,24 +68,9 @@ pub struct InitReport {
     pub bones: Vec<BoneReport>,
     /// Whether a cancel request ended it (the bones searched so far are reported).
     pub cancelled: bool,
-}
-
-/// The bones to search: `asked`, or every bone of the study when it is empty; errors on an
-/// unknown name (listing the study's bones).
-pub fn bones_to_search(study: &Study, asked: &[String]) -> Result<Vec<String>, TrackError> {
-    if asked.is_empty() {
-        return Ok(study.bones.iter().map(|b| b.name.clone()).collect());
-    }
-    for name in asked {
-        if study.bone(name).is_none() {
-            let known: Vec<&str> = study.bones.iter().map(|b| b.name.as_str()).collect();
-            return Err(TrackError::Setup(format!(
-                "the study has no bone {name:?} (it has {})",
-                known.join(", ")
-            )));
-        }
-    }
-    Ok(asked.to_vec())
+    /// The best pose of each bone, with its cost: what `out` gets (empty when cancelled).
+    #[serde(skip)]
+    pub poses: PoseTable,
 }
 
 /// `clicks` (view name, full-resolution px) as [`Clicks`] in the study's view order; errors on
@@ -139,7 +128,7 @@ pub fn run_init(
             study.frame_count().saturating_sub(1)
         )));
     }
-    let mut bones = bones_to_search(&study, job.bones)?;
+    let mut bones = chosen_bones(&study, job.bones)?;
     if !job.clicks.is_empty() && bones.len() != 1 {
         return Err(TrackError::Setup(
             "--click places one bone: give exactly one --bone with clicks".into(),
@@ -147,44 +136,29 @@ pub fn run_init(
     }
     let clicks = clicks_by_view(&study, job.clicks)?;
     let models = bone_models(&study, &bones, &job.preprocess.bone_model_options())?;
-    bones.sort_by(|a, b| size_mm3(&models[b]).total_cmp(&size_mm3(&models[a])));
-    let load_settings = frame_loading(&study, job.settings);
-    let ctx = TrackContext::new(&study, &models, renderer, &load_settings, job.preprocess);
-    let images = load_frame(&ctx, job.frame)?;
+    largest_first(&mut bones, &models);
+    let images = load_search_frame(
+        &study,
+        &models,
+        renderer,
+        job.settings,
+        job.preprocess,
+        job.frame,
+    )?;
     let truth = read_pose_csv(&truth_path(study_path)).ok();
-    let mut found: Vec<(&BoneModel, Pose)> = Vec::new();
+    let search = FrameSearch {
+        cameras: study.views.iter().map(|v| &v.camera).collect(),
+        images: &images,
+        renderer,
+        settings: job.settings,
+        options: job.options,
+        clicks: &clicks,
+        cancel,
+    };
+    let order: Vec<(&str, &BoneModel)> = bones.iter().map(|b| (b.as_str(), &models[b])).collect();
     let mut reports = Vec::new();
     let mut rows = Vec::new();
-    for bone in &bones {
-        let model = &models[bone];
-        let views: Vec<ViewFrame<'_>> = study
-            .views
-            .iter()
-            .zip(&images)
-            .map(|(v, image)| ViewFrame {
-                camera: &v.camera,
-                image,
-                lag: ExposureLag::Fixed(Pose::IDENTITY),
-                others: &found,
-            })
-            .collect();
-        let result = find_pose(
-            model,
-            renderer,
-            &views,
-            job.settings,
-            job.options,
-            &clicks,
-            cancel,
-            &mut |stage, f| progress(bone, stage, f),
-        )?;
-        let Some(result) = result else {
-            return Ok(InitReport {
-                frame: job.frame,
-                bones: reports,
-                cancelled: true,
-            });
-        };
+    let finished = search.bones(&order, &[], progress, &mut |bone, model, result| {
         let truth_pose = truth
             .as_ref()
             .and_then(|t| t.pose(bone, job.frame))
@@ -198,9 +172,8 @@ pub fn run_init(
                 ]
             })
         };
-        let best = result.candidates[0].pose;
         reports.push(BoneReport {
-            bone: bone.clone(),
+            bone: bone.to_string(),
             mode: mode_name(&clicks).into(),
             candidates: result
                 .candidates
@@ -221,24 +194,124 @@ pub fn run_init(
         rows.push(PoseRecord {
             frame: job.frame,
             time_s: study.frame_time_s(0, job.frame),
-            bone: bone.clone(),
-            pose: best,
+            bone: bone.to_string(),
+            pose: result.candidates[0].pose,
             extra: vec![format!("{:.6}", result.candidates[0].cost)],
         });
-        found.push((model, best));
+    })?;
+    if !finished {
+        return Ok(InitReport {
+            frame: job.frame,
+            bones: reports,
+            cancelled: true,
+            poses: PoseTable::default(),
+        });
     }
+    let poses = PoseTable {
+        extra_columns: vec!["cost".into()],
+        rows,
+    };
     if let Some(out) = out {
-        let table = PoseTable {
-            extra_columns: vec!["cost".into()],
-            rows,
-        };
-        write_pose_csv(out, &table)?;
+        write_pose_csv(out, &poses)?;
     }
     Ok(InitReport {
         frame: job.frame,
         bones: reports,
         cancelled: false,
+        poses,
     })
+}
+
+/// One frame to find bones in: its views (cameras in study order, with their pre-processed
+/// images) and how to search.
+pub struct FrameSearch<'a> {
+    /// The views' cameras, in the study's view order.
+    pub cameras: Vec<&'a Camera>,
+    /// The frame's pre-processed images, one per camera (with the pyramid levels of
+    /// [`frame_loading`]).
+    pub images: &'a [Preprocessed],
+    /// The DRR backend.
+    pub renderer: &'a dyn DrrRenderer,
+    /// The study's registration settings.
+    pub settings: &'a RegistrationSettings,
+    /// Search options.
+    pub options: &'a InitOptions,
+    /// Clicks on the bone (one bone only).
+    pub clicks: &'a Clicks,
+    /// Raised to stop the search.
+    pub cancel: Option<&'a AtomicBool>,
+}
+
+impl FrameSearch<'_> {
+    /// Finds `bones` in order (see [`largest_first`]), each one found modelled at its best pose
+    /// in the DRRs of the next, beside the bones of `fixed` at their known poses. `progress`
+    /// gets the bone, the stage and its fraction done; `found` each bone's result as it comes.
+    /// Returns whether every bone was searched (`false`: cancelled).
+    pub fn bones(
+        &self,
+        bones: &[(&str, &BoneModel)],
+        fixed: &[(&BoneModel, Pose)],
+        progress: &mut dyn FnMut(&str, &str, f32),
+        found: &mut dyn FnMut(&str, &BoneModel, &Found),
+    ) -> Result<bool, TrackError> {
+        let mut others: Vec<(&BoneModel, Pose)> = fixed.to_vec();
+        for &(bone, model) in bones {
+            let views: Vec<ViewFrame<'_>> = self
+                .cameras
+                .iter()
+                .zip(self.images)
+                .map(|(camera, image)| ViewFrame {
+                    camera,
+                    image,
+                    lag: ExposureLag::Fixed(Pose::IDENTITY),
+                    others: &others,
+                })
+                .collect();
+            let result = find_pose(
+                model,
+                self.renderer,
+                &views,
+                self.settings,
+                self.options,
+                self.clicks,
+                self.cancel,
+                &mut |stage, f| progress(bone, stage, f),
+            )?;
+            let Some(result) = result else {
+                return Ok(false);
+            };
+            found(bone, model, &result);
+            others.push((model, result.candidates[0].pose));
+        }
+        Ok(true)
+    }
+}
+
+/// Sorts `bones` largest first (by the volume of each model's box), the order
+/// [`FrameSearch::bones`] searches them in: a found large bone is then modelled in the DRRs of
+/// the smaller ones.
+pub fn largest_first(bones: &mut [String], models: &BTreeMap<String, BoneModel>) {
+    bones.sort_by(|a, b| {
+        let size = |n: &String| models.get(n).map_or(0.0, size_mm3);
+        size(b).total_cmp(&size(a))
+    });
+}
+
+/// The pre-processed views of `frame` with the pyramid levels the search and the
+/// registration `settings` need ([`frame_loading`]), as [`load_frame`] makes them.
+pub fn load_search_frame(
+    study: &Study,
+    models: &BTreeMap<String, BoneModel>,
+    renderer: &dyn DrrRenderer,
+    settings: &RegistrationSettings,
+    preprocess: PreprocessOptions,
+    frame: usize,
+) -> Result<Vec<Preprocessed>, TrackError> {
+    let loading = frame_loading(study, settings);
+    load_frame(
+        &TrackContext::new(study, models, renderer, &loading, preprocess),
+        frame,
+    )
 }
 
 /// `settings` with the one pyramid level that loading a frame for the search needs: the

@@ -1,7 +1,10 @@
 //! The motion model's variance from the data: how far a bone's true trajectory departs from
 //! constant velocity (or acceleration) per frame, along one of its axes, estimated from the
 //! measured differences minus the part the measurement noise explains, robustly, so that a
-//! fast event or a few bad frames do not inflate it.
+//! fast event or a few bad frames do not inflate it; per principal axis of a bone's
+//! rotations and translations, the first guess the smoother starts from ([`first_variances`]).
+
+use super::trajectory::{BoneGeometry, Observation, Segment, difference_coefficients, differences};
 
 /// The median of a chi-square variable with one degree of freedom.
 const CHI2_1_MEDIAN: f64 = 0.454_936_423_119_572_8;
@@ -79,6 +82,60 @@ fn median(mut values: Vec<f64>) -> f64 {
     } else {
         0.5 * (values[n / 2 - 1] + values[n / 2])
     }
+}
+
+/// Per group (rotations, translations), a variance along each principal axis.
+pub type GroupVariances = [[f64; 3]; 2];
+
+/// The robust first guess of the process variance along each principal axis of rotations
+/// and translations ([`process_variance`]) from every run of `order + 1` consecutive known
+/// poses, and the floor of each ([`noise_floor`]).
+pub fn first_variances(
+    geometry: &BoneGeometry,
+    pieces: &[Segment],
+    order: usize,
+) -> Option<(GroupVariances, GroupVariances)> {
+    let c = difference_coefficients(order);
+    let mut samples: [[Vec<Difference>; 3]; 2] = Default::default();
+    for segment in pieces {
+        for window in segment.observations.windows(order + 1) {
+            let Some(poses) = window
+                .iter()
+                .map(Observation::pose)
+                .collect::<Option<Vec<_>>>()
+            else {
+                continue;
+            };
+            let d = differences(geometry, &poses, order)[0];
+            let axes = geometry.lab_axes(&poses[order / 2]);
+            for g in 0..2 {
+                let along = axes.transpose() * d[g];
+                for (i, list) in samples[g].iter_mut().enumerate() {
+                    let noise = window
+                        .iter()
+                        .zip(&c)
+                        .map(|(o, cj)| match o {
+                            Observation::Measured { sd, .. } => cj * cj * sd[3 * g + i].powi(2),
+                            _ => 0.0,
+                        })
+                        .sum();
+                    list.push(Difference {
+                        value: along[i],
+                        noise,
+                    });
+                }
+            }
+        }
+    }
+    let mut q = [[0.0; 3]; 2];
+    let mut floor = [[0.0; 3]; 2];
+    for g in 0..2 {
+        for i in 0..3 {
+            q[g][i] = process_variance(&samples[g][i])?;
+            floor[g][i] = noise_floor(&samples[g][i]);
+        }
+    }
+    Some((q, floor))
 }
 
 #[cfg(test)]

@@ -12,7 +12,7 @@ use glam::{DMat3, DVec3};
 use serde::Serialize;
 
 use super::banded::{BandedMatrix, NotPositiveDefinite};
-use super::process::{Difference, noise_floor, process_variance};
+use super::process::first_variances;
 use super::trajectory::{
     BoneGeometry, Observation, Segment, difference_coefficients, differences, initial_poses,
     segments,
@@ -199,60 +199,6 @@ pub fn smooth_bone(
         frames: out,
         summary,
     })
-}
-
-/// Per group (rotations, translations), a variance along each principal axis.
-type GroupVariances = [[f64; 3]; 2];
-
-/// The robust first guess of the process variance along each principal axis of rotations
-/// and translations ([`process_variance`]) from every run of `order + 1` consecutive known
-/// poses, and the floor of each ([`noise_floor`]).
-fn first_variances(
-    geometry: &BoneGeometry,
-    pieces: &[Segment],
-    order: usize,
-) -> Option<(GroupVariances, GroupVariances)> {
-    let c = difference_coefficients(order);
-    let mut samples: [[Vec<Difference>; 3]; 2] = Default::default();
-    for segment in pieces {
-        for window in segment.observations.windows(order + 1) {
-            let Some(poses) = window
-                .iter()
-                .map(Observation::pose)
-                .collect::<Option<Vec<_>>>()
-            else {
-                continue;
-            };
-            let d = differences(geometry, &poses, order)[0];
-            let axes = geometry.lab_axes(&poses[order / 2]);
-            for g in 0..2 {
-                let along = axes.transpose() * d[g];
-                for (i, list) in samples[g].iter_mut().enumerate() {
-                    let noise = window
-                        .iter()
-                        .zip(&c)
-                        .map(|(o, cj)| match o {
-                            Observation::Measured { sd, .. } => cj * cj * sd[3 * g + i].powi(2),
-                            _ => 0.0,
-                        })
-                        .sum();
-                    list.push(Difference {
-                        value: along[i],
-                        noise,
-                    });
-                }
-            }
-        }
-    }
-    let mut q = [[0.0; 3]; 2];
-    let mut floor = [[0.0; 3]; 2];
-    for g in 0..2 {
-        for i in 0..3 {
-            q[g][i] = process_variance(&samples[g][i])?;
-            floor[g][i] = noise_floor(&samples[g][i]);
-        }
-    }
-    Some((q, floor))
 }
 
 /// The process variances that maximise the restricted likelihood of the measured poses at
