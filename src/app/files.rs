@@ -1,7 +1,7 @@
 //! What the app writes: the project file (through [`super::project_file`]) built from and
 //! restored into the [`AppState`], saved and autosaved (where autosaves go, and whether one is
 //! waiting to be recovered), the import of Autoscoper `.tra` poses, and the exports: pose
-//! CSV, Autoscoper `.tra`, the plotted
+//! CSV (raw, and the smoothed trajectory's), Autoscoper `.tra`, the plotted
 //! kinematics CSV and the PNG of the views as shown (the X-ray under its window with the
 //! coloured overlays composited over it).
 //!
@@ -248,6 +248,20 @@ impl BiplaneApp {
         }
     }
 
+    /// Writes the smoothed trajectory shown ([`super::smoothed`]: every bone's own entries,
+    /// the tracked bones' smoothed with their posterior standard deviations) to `path` as a
+    /// pose CSV; errors (the toggle off, the copy not made) are also shown in the window.
+    pub fn export_smoothed_pose_csv(&mut self, path: &Path) -> bool {
+        let Some(table) = self.smoothed_trajectory().map(|s| s.table.clone()) else {
+            let reason = "turn on the smoothed trajectory (Tracking panel) and let it finish";
+            return self.fail("No smoothed trajectory to export", path, reason.into());
+        };
+        match write_pose_csv(path, &table) {
+            Ok(()) => true,
+            Err(e) => self.fail("Could not export the smoothed poses", path, e.to_string()),
+        }
+    }
+
     /// Saves the project to `path` (atomically) and makes it the session's project file;
     /// errors are shown in the window. Returns whether it was written.
     pub fn save_project(&mut self, path: &Path) -> bool {
@@ -329,16 +343,20 @@ impl BiplaneApp {
         }
     }
 
-    /// Writes the kinematics of the poses as they are now (the plotted pair and settings,
-    /// [`super::plots::Plots::current_report`]) to `path` in the `biplane kinematics` CSV
-    /// layout; errors are shown in the window.
+    /// Writes the kinematics of the poses as they are now (their smoothed trajectory when it
+    /// is shown; the plotted pair and settings, [`super::plots::Plots::current_report`]) to
+    /// `path` in the `biplane kinematics` CSV layout; errors are shown in the window.
     pub fn export_kinematics_csv(&mut self, path: &Path) -> bool {
         let Some(s) = &self.session else {
             return false;
         };
+        let table = s
+            .smoothed
+            .current(s.state.revision)
+            .map_or_else(|| s.state.pose_table(), |sm| sm.table.clone());
         let report = match s
             .plots
-            .current_report(&s.study, &s.state, s.landmarks.as_ref())
+            .current_report(&s.study, &s.state, &table, s.landmarks.as_ref())
         {
             Ok(Some(report)) => report,
             Ok(None) => {

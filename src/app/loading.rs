@@ -317,6 +317,8 @@ impl Session {
             frames,
             review: review::ReviewPanel::default(),
             sd_limits,
+            find: super::find_pose::FindPosePanel::new(),
+            smoothed: super::smoothed::SmoothedTrajectory::default(),
         }
     }
 }

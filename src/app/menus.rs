@@ -24,6 +24,9 @@ impl BiplaneApp {
                     Dialog::ExportCsv => {
                         self.export_pose_csv(&path);
                     }
+                    Dialog::ExportSmoothedCsv => {
+                        self.export_smoothed_pose_csv(&path);
+                    }
                     Dialog::SaveProject => {
                         if self.save_project(&path)
                             && let Some(p) = self.after_save.take()
@@ -86,6 +89,7 @@ impl BiplaneApp {
                         .add_filter("study or project", &["json", "cfg"])
                         .pick_file(),
                     Dialog::ExportCsv => save(d, "pose CSV", "csv", "poses.csv"),
+                    Dialog::ExportSmoothedCsv => save(d, "pose CSV", "csv", "poses.smoothed.csv"),
                     Dialog::SaveProject => save(d, "project", "json", "project.biplane.json"),
                     Dialog::ExportTra(bone) => {
                         save(d, "Autoscoper .tra", "tra", &format!("{bone}.tra"))
@@ -157,6 +161,20 @@ impl BiplaneApp {
             .clicked()
         {
             self.ask_file(Dialog::ExportCsv);
+            ui.close();
+        }
+        if ui
+            .add_enabled(
+                self.smoothed_trajectory().is_some(),
+                egui::Button::new("Export smoothed pose CSV..."),
+            )
+            .on_hover_text(
+                "the smoothed trajectory (Tracking: trajectory smoothed) with its posterior \
+                 standard deviations; Export pose CSV writes the raw poses",
+            )
+            .clicked()
+        {
+            self.ask_file(Dialog::ExportSmoothedCsv);
             ui.close();
         }
         let selected = self.session.as_ref().and_then(|s| {

@@ -23,7 +23,9 @@
 //! `menus` (menus, file dialogs, modals, errors), [`files`] (save, autosave, exports),
 //! `tracking_panel`, `views` (panels, views, gizmo drags), [`overlay`] (overlay requests and
 //! textures) and `keys`. The Review panel ([`review`]) lists the tracked bone-frames least
-//! certain first.
+//! certain first; the Find pose section ([`find_pose`]) searches a bone's first pose; the
+//! trajectory toggle ([`smoothed`]) shows the tracked bones smoothed by their standard
+//! deviations.
 
 pub mod bones_panel;
 pub mod calibrate_window;
@@ -31,6 +33,7 @@ pub mod calibration_clicks;
 pub mod comparison;
 pub mod files;
 pub mod filters_panel;
+pub mod find_pose;
 pub mod frame_loader;
 pub mod gizmo;
 mod keys;
@@ -39,6 +42,7 @@ mod loader;
 mod loading;
 mod menus;
 pub mod new_study;
+mod newest_job;
 pub mod overlay;
 pub mod plots;
 pub mod pose_panel;
@@ -47,6 +51,7 @@ pub mod review;
 pub mod series;
 mod series_job;
 mod session;
+pub mod smoothed;
 pub mod state;
 pub mod timeline;
 mod tracking_panel;
@@ -88,6 +93,8 @@ enum Dialog {
     Open,
     /// Where to write the pose CSV.
     ExportCsv,
+    /// Where to write the smoothed trajectory's pose CSV.
+    ExportSmoothedCsv,
     /// Where to save the project.
     SaveProject,
     /// Where to write the `.tra` of this bone.
@@ -192,9 +199,20 @@ pub struct FrameStats {
     pub max_ms: f64,
 }
 
-/// A tracking or refinement run in progress.
+/// What a worker run does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RunKind {
+    /// Tracking over frames.
+    Track,
+    /// Refining one frame.
+    Refine,
+    /// Finding first poses ([`find_pose`]).
+    FindPose,
+}
+
+/// A tracking, refinement or pose search run in progress.
 struct Run {
-    refine: bool,
+    kind: RunKind,
     total: usize,
     done: usize,
     started: Instant,
@@ -256,6 +274,10 @@ struct Session {
     review: review::ReviewPanel,
     /// The standard deviations above which the tracker calls a frame suspect (its settings').
     sd_limits: review::SdLimits,
+    /// The Find pose section (clicks, search progress, candidates).
+    find: find_pose::FindPosePanel,
+    /// The smoothed trajectory toggle and its copy of the poses.
+    smoothed: smoothed::SmoothedTrajectory,
 }
 
 /// The biplane desktop app.

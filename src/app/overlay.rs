@@ -165,8 +165,9 @@ impl Drop for OverlayRenderer {
 }
 
 impl Session {
-    /// Sends an overlay request when frame, poses, visibility or drag state changed: a coarse
-    /// level while dragging (interactive), full resolution otherwise.
+    /// Sends an overlay request when frame, poses (a previewed Find pose candidate's and the
+    /// smoothed trajectory's included), visibility or drag state changed: a coarse level while
+    /// dragging (interactive), full resolution otherwise.
     pub(super) fn request_overlays(&mut self) {
         let width = self.study.views.first().map_or(256, |v| v.camera.width);
         let level = if self.drag.is_some() {
@@ -175,12 +176,22 @@ impl Session {
             0
         };
         let frame = self.state.current_frame;
+        // A Find pose candidate under the pointer is drawn in place of its bone's pose.
+        let preview = self.find.preview(frame);
+        let smoothed = self.smoothed.current(self.state.revision);
         let mut items = Vec::new();
         for (i, b) in self.state.bones.iter().enumerate() {
             if !b.visible {
                 continue;
             }
-            let Some(pose) = b.shown(frame).map(|p| p.pose) else {
+            let shown = match preview {
+                Some((bone, pose)) if bone == i => Some(pose),
+                // The smoothed trajectory, when shown, in place of the raw poses.
+                _ => smoothed
+                    .map_or_else(|| b.shown(frame), |s| s.shown(i, frame))
+                    .map(|p| p.pose),
+            };
+            let Some(pose) = shown else {
                 continue;
             };
             for view in 0..self.study.views.len() {

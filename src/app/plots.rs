@@ -29,6 +29,7 @@ use std::sync::Arc;
 use egui::Color32;
 use egui_plot::{Legend, Line, LineStyle, Plot, PlotPoint, PlotPoints, Points, VLine};
 
+use crate::io::pose_csv::PoseTable;
 use crate::kinematics::multict_report::MultiCtReport;
 use crate::kinematics::report::{KinematicsReport, ORIGIN_POINT};
 use crate::kinematics::{Event, LandmarkSet};
@@ -41,7 +42,8 @@ use super::series::{
     CurveOptions, DofSeries, Inputs, Kinematics, PointChoice, default_reference, pair_report,
 };
 use super::series_job::{self, Computed, Request, SeriesJob};
-use super::state::{AppState, Comparison, difference_text};
+use super::smoothed::Smoothed;
+use super::state::{AppState, Comparison, FramePose, difference_text};
 
 /// Colours of the three components (X/Y/Z, or flexion/varus/rotation).
 const COMPONENT_COLOURS: [Color32; 3] = [
@@ -222,15 +224,12 @@ fn curves_of(
         .collect()
 }
 
-/// The six standard deviations of bone `bone` over the frames where it has an estimate of
-/// its own, each as a share of its limit in `limits` (rotations solid, translations dashed,
-/// coloured by axis), and the limit as a grey line; empty when no frame has an estimate.
-fn sd_curves(state: &AppState, bone: usize, limits: SdLimits) -> Vec<Curve> {
-    let Some(b) = state.bones.get(bone) else {
-        return Vec::new();
-    };
-    let estimates: Vec<(f64, [f64; 6])> = b
-        .poses
+/// The six standard deviations in `entries` (one bone's, one per frame of `state`) over the
+/// frames with an estimate of their own, each as a share of its limit in `limits` (rotations
+/// solid, translations dashed, coloured by axis), and the limit as a grey line; empty when no
+/// frame has an estimate.
+fn sd_curves(state: &AppState, entries: &[Option<FramePose>], limits: SdLimits) -> Vec<Curve> {
+    let estimates: Vec<(f64, [f64; 6])> = entries
         .iter()
         .enumerate()
         .filter_map(|(f, p)| Some((state.time_s(f), p.as_ref()?.uncertainty?.sd)))
@@ -295,14 +294,16 @@ impl Plots {
         self.tracked()?.report.as_ref()
     }
 
-    /// The kinematics report of the poses as they are now (the selected bone relative to the
-    /// plotted reference), computed here and not taken from the plots, which may be a revision
-    /// behind while the job works: what the File menu exports. `Ok(None)`: no bone selected or
-    /// no reference bone.
+    /// The kinematics report of the poses `table` (the poses as they are now, or their
+    /// smoothed trajectory when it is shown) of the selected bone relative to the plotted
+    /// reference, computed here and not taken from the plots, which may be a revision behind
+    /// while the job works: what the File menu exports. `Ok(None)`: no bone selected or no
+    /// reference bone.
     pub fn current_report(
         &self,
         study: &Study,
         state: &AppState,
+        table: &PoseTable,
         landmarks: Option<&LandmarkSet>,
     ) -> Result<Option<KinematicsReport>, String> {
         let Some(bone) = state.selected.filter(|&b| b < state.bones.len()) else {
@@ -319,7 +320,7 @@ impl Plots {
             reference: Some(reference),
             options: &self.curves,
         };
-        pair_report(&inputs, &state.pose_table()).map(Some)
+        pair_report(&inputs, table).map(Some)
     }
 
     /// The kinematics of the comparison poses plotted, if any.
@@ -364,12 +365,13 @@ impl Plots {
         study: &Arc<Study>,
         inputs: &Inputs,
         comparison: Option<&Comparison>,
+        smoothed: Option<&Smoothed>,
     ) {
         if let Some(done) = self.job.as_ref().and_then(SeriesJob::latest) {
             self.computed = Some(done);
         }
         let multict = self.multict.then_some(&self.key_frames);
-        let key = series_job::key(inputs, multict, comparison);
+        let key = series_job::key(inputs, multict, comparison, smoothed.is_some());
         let shown = self.computed.as_ref().map(|(k, _)| *k);
         if shown == Some(key) || self.pending == Some(key) {
             return;
@@ -383,11 +385,12 @@ impl Plots {
             curves: inputs.options.clone(),
             multict: multict.cloned(),
             comparison: comparison.map(|c| c.table.clone()),
+            smoothed: smoothed.map(|s| s.table.clone()),
         };
         if self.job.is_none() {
             let ctx = ctx.clone();
             // Without a thread (the system refused one) the series are computed here.
-            self.job = SeriesJob::spawn(move || ctx.request_repaint()).ok();
+            self.job = series_job::spawn(move || ctx.request_repaint()).ok();
         }
         match &self.job {
             Some(job) => {
@@ -490,7 +493,9 @@ impl Plots {
     /// Shows the plots of the selected bone of `study`; returns a frame to jump to when a plot
     /// was clicked or "next event" pressed. `landmarks_note` says where the landmarks came
     /// from; `comparison` adds dashed curves and `difference` the per-frame readout; the
-    /// standard deviations are plotted against `limits`.
+    /// standard deviations are plotted against `limits`. With `smoothed` (the smoothed
+    /// trajectory shown) its curves are drawn with the raw ones faint behind them, and its
+    /// posterior standard deviations in place of the tracked ones.
     #[allow(clippy::too_many_arguments)]
     pub fn show(
         &mut self,
@@ -501,6 +506,7 @@ impl Plots {
         landmarks_note: &str,
         comparison: Option<&Comparison>,
         limits: SdLimits,
+        smoothed: Option<&Smoothed>,
     ) -> Option<usize> {
         let Some(bone) = state.selected.filter(|&b| b < state.bones.len()) else {
             ui.label("Select a bone to plot its motion.");
@@ -517,7 +523,7 @@ impl Plots {
             reference,
             options: &curves,
         };
-        self.update(ui.ctx(), study, &inputs, comparison);
+        self.update(ui.ctx(), study, &inputs, comparison, smoothed);
         let mut jump = None;
         let next = self.next_event(state.current_frame);
         let updating = self.is_updating();
@@ -536,6 +542,12 @@ impl Plots {
         let mut keys = self.key_frames.clone();
         ui.horizontal_wrapped(|ui| {
             ui.label(format!("{}; landmarks {landmarks_note}", tracked.raw.title));
+            if computed.raw_trajectory.is_some() {
+                ui.colored_label(
+                    Color32::from_rgb(150, 230, 255),
+                    "trajectory: smoothed (SD-weighted), raw faint",
+                );
+            }
             if updating {
                 ui.weak("updating...");
             }
@@ -609,7 +621,11 @@ impl Plots {
         let t_max = state.time_s(state.frame_count.saturating_sub(1)).max(1e-3);
         let link = ui.scope_id().with("plots-x");
         let has_point = tracked.raw.point_mm.is_some();
-        let sd = sd_curves(state, bone, limits);
+        let sd = sd_curves(
+            state,
+            smoothed.map_or(&state.bones[bone].poses[..], |s| s.entries(bone)),
+            limits,
+        );
         // Exactly the room left: a plot smaller than its resizable panel would shrink the panel
         // frame after frame.
         let height = ui.available_height().max(60.0);
@@ -626,25 +642,26 @@ impl Plots {
             };
             curves_of(&s.times_s, &values, names, Stroke::Solid, from_first)
         };
-        // Raw (faint when smoothed), smoothed, comparison (dashed) curves of one quantity.
+        // The curve shown: the low-pass copy (when a cutoff is set) of the trajectory shown
+        // (the smoothed one when its toggle is on). Behind it, faint, the raw curve: the raw
+        // trajectory's unfiltered one when the smoothed trajectory is shown, else the
+        // unfiltered one of a low-passed curve.
+        let solid = tracked.smoothed.as_ref().unwrap_or(&tracked.raw);
+        let faint = match (&computed.raw_trajectory, &tracked.smoothed) {
+            (Some(raw), _) => Some(&raw.raw),
+            (None, Some(_)) => Some(&tracked.raw),
+            (None, None) => None,
+        };
+        // Faint raw, shown, comparison (dashed) curves of one quantity.
         let layered =
             |pick: &dyn Fn(&DofSeries) -> Option<[Vec<f64>; 3]>, names: [&str; 3]| -> Vec<Curve> {
                 let mut out = Vec::new();
-                match &tracked.smoothed {
-                    Some(sm) => {
-                        if let Some(v) = pick(&tracked.raw) {
-                            out.extend(curves_of(
-                                &tracked.raw.times_s,
-                                &v,
-                                names,
-                                Stroke::Faint,
-                                from_first,
-                            ));
-                        }
-                        out.extend(main(sm, pick, names));
-                    }
-                    None => out.extend(main(&tracked.raw, pick, names)),
+                if let Some(f) = faint
+                    && let Some(v) = pick(f)
+                {
+                    out.extend(curves_of(&f.times_s, &v, names, Stroke::Faint, from_first));
                 }
+                out.extend(main(solid, pick, names));
                 if let Some(Ok(c)) = &computed.comparison {
                     let s = c.smoothed.as_ref().unwrap_or(&c.raw);
                     if let Some(v) = pick(s) {
@@ -654,7 +671,7 @@ impl Plots {
                 out
             };
         let mut angles = layered(&|s| Some(s.angles_deg.clone()), tracked.raw.angle_names);
-        let shown = tracked.smoothed.as_ref().unwrap_or(&tracked.raw);
+        let shown = solid;
         if !shown.pronation_deg.is_empty() {
             let base = if from_first {
                 shown.pronation_deg[0][1]

@@ -1,12 +1,11 @@
-//! The plots' series computed off the UI thread: a request is a snapshot of the poses and the
-//! plot settings, keyed by a hash of what the series depend on; one background thread computes
-//! only the newest request waiting (older ones are dropped unseen) and sends the result back,
-//! so a gizmo drag never waits for the kinematics of every frame. No widget here: the thread
-//! wakes the UI through the callback it is given.
+//! The plots' series computed off the UI thread: a request is a snapshot of the poses (and,
+//! with the smoothed trajectory on, its smoothed table) and the plot settings, keyed by a hash
+//! of what the series depend on; one [`NewestJob`] thread computes only the newest request
+//! waiting and sends the result back, so a gizmo drag never waits for the kinematics of every
+//! frame.
 
 use std::hash::{DefaultHasher, Hash, Hasher};
 use std::sync::Arc;
-use std::sync::mpsc::{self, Receiver, Sender};
 
 use crate::io::pose_csv::PoseTable;
 use crate::kinematics::LandmarkSet;
@@ -14,6 +13,7 @@ use crate::kinematics::multict_report::MultiCtReport;
 use crate::model::Study;
 use crate::track::FrameStatus;
 
+use super::newest_job::NewestJob;
 use super::series::{
     CurveOptions, Inputs, Kinematics, kinematics_of, pair_multict, parse_key_frames,
 };
@@ -21,8 +21,12 @@ use super::state::{AppState, Comparison};
 
 /// Everything the plots draw, recomputed when poses or settings change.
 pub struct Computed {
-    /// The study's own poses, and why the pair has no point path (when it has none).
+    /// The study's own poses (the smoothed trajectory when it is shown), and why the pair
+    /// has no point path (when it has none).
     pub tracked: Result<(Kinematics, Option<String>), String>,
+    /// The raw poses' kinematics when `tracked` is of the smoothed trajectory (drawn faint
+    /// behind it); `None` otherwise or when they cannot be computed.
+    pub raw_trajectory: Option<Kinematics>,
     /// The comparison poses, when loaded.
     pub comparison: Option<Result<Kinematics, String>>,
     /// The multiple-CT method on the point path, when its toggle is on.
@@ -32,13 +36,19 @@ pub struct Computed {
 }
 
 /// The key of the series of `inputs` with the multiple-CT key frames `multict` (`None`: the
-/// toggle is off) and the comparison poses: a hash of the pose revision, the bones, the
-/// settings, the comparison file and the landmarks (so edits in the landmarks panel recompute
-/// the plots).
-pub fn key(inputs: &Inputs, multict: Option<&String>, comparison: Option<&Comparison>) -> u64 {
+/// toggle is off), the comparison poses and whether the smoothed trajectory is plotted: a
+/// hash of the pose revision, the bones, the settings, the comparison file and the landmarks
+/// (so edits in the landmarks panel recompute the plots).
+pub fn key(
+    inputs: &Inputs,
+    multict: Option<&String>,
+    comparison: Option<&Comparison>,
+    smoothed: bool,
+) -> u64 {
     let mut h = DefaultHasher::new();
     (
         inputs.state.revision,
+        smoothed,
         inputs.bone,
         inputs.reference,
         format!("{:?}", inputs.options),
@@ -70,6 +80,8 @@ pub struct Request {
     pub multict: Option<String>,
     /// The comparison poses, when loaded.
     pub comparison: Option<PoseTable>,
+    /// The smoothed trajectory's table, when it is shown in place of the raw poses.
+    pub smoothed: Option<PoseTable>,
 }
 
 impl Request {
@@ -84,11 +96,12 @@ impl Request {
             options: &self.curves,
         };
         let inputs = &inputs;
-        let table = inputs.state.pose_table();
+        let raw = inputs.state.pose_table();
+        let table = self.smoothed.as_ref().unwrap_or(&raw);
         let multict = self
             .multict
             .as_ref()
-            .map(|keys| parse_key_frames(keys).and_then(|k| pair_multict(inputs, &table, k)));
+            .map(|keys| parse_key_frames(keys).and_then(|k| pair_multict(inputs, table, k)));
         let comparison = self
             .comparison
             .as_ref()
@@ -104,7 +117,12 @@ impl Request {
             })
             .collect();
         Computed {
-            tracked: kinematics_of(inputs, &table),
+            tracked: kinematics_of(inputs, table),
+            raw_trajectory: self
+                .smoothed
+                .as_ref()
+                .and_then(|_| kinematics_of(inputs, &raw).ok())
+                .map(|(k, _)| k),
             comparison,
             multict,
             cost,
@@ -112,45 +130,10 @@ impl Request {
     }
 }
 
-/// The background thread that computes requests, newest first, and its channels. The thread
-/// ends when this is dropped.
-pub struct SeriesJob {
-    requests: Sender<(u64, Request)>,
-    results: Receiver<(u64, Computed)>,
-}
+/// The thread that computes the plots' series, newest request first.
+pub type SeriesJob = NewestJob<Request, Computed>;
 
-impl SeriesJob {
-    /// Starts the thread; `wake` is called after each result is sent (a repaint request).
-    /// Fails when the system refuses a thread.
-    pub fn spawn(wake: impl Fn() + Send + 'static) -> std::io::Result<Self> {
-        let (requests, inbox) = mpsc::channel::<(u64, Request)>();
-        let (outbox, results) = mpsc::channel();
-        std::thread::Builder::new()
-            .name("plots".into())
-            .spawn(move || {
-                while let Ok(mut next) = inbox.recv() {
-                    // Only the newest request waiting counts: the ones it replaces are stale.
-                    while let Ok(newer) = inbox.try_recv() {
-                        next = newer;
-                    }
-                    let (key, request) = next;
-                    if outbox.send((key, request.compute())).is_err() {
-                        return;
-                    }
-                    wake();
-                }
-            })?;
-        Ok(Self { requests, results })
-    }
-
-    /// Asks for the series of `request`, known by `key`.
-    pub fn request(&self, key: u64, request: Request) {
-        // The thread only stops when this job is dropped.
-        let _ = self.requests.send((key, request));
-    }
-
-    /// The newest result finished since the last call, if any.
-    pub fn latest(&self) -> Option<(u64, Computed)> {
-        self.results.try_iter().last()
-    }
+/// Starts the plots' [`SeriesJob`]; `wake` is called after each result (a repaint request).
+pub fn spawn(wake: impl Fn() + Send + 'static) -> std::io::Result<SeriesJob> {
+    NewestJob::spawn("plots", |r: Request| r.compute(), wake)
 }

@@ -179,6 +179,16 @@ pub fn difference_text(
     })
 }
 
+/// The entry of a bone with entries `poses` (one per frame) shown in `frame`: its own, else
+/// the nearest earlier, else the nearest later.
+pub fn shown_entry(poses: &[Option<FramePose>], frame: usize) -> Option<&FramePose> {
+    let frame = frame.min(poses.len().saturating_sub(1));
+    poses
+        .get(..=frame)
+        .and_then(|p| p.iter().rev().flatten().next())
+        .or_else(|| poses.get(frame..)?.iter().flatten().next())
+}
+
 /// One bone of the study with its display settings and poses.
 #[derive(Debug, Clone)]
 pub struct BoneState {
@@ -199,13 +209,9 @@ pub struct BoneState {
 }
 
 impl BoneState {
-    /// The entry shown in `frame`: its own, else the nearest earlier, else the nearest later.
+    /// The entry shown in `frame` (see [`shown_entry`]).
     pub fn shown(&self, frame: usize) -> Option<&FramePose> {
-        let frame = frame.min(self.poses.len().saturating_sub(1));
-        self.poses
-            .get(..=frame)
-            .and_then(|p| p.iter().rev().flatten().next())
-            .or_else(|| self.poses.get(frame..)?.iter().flatten().next())
+        shown_entry(&self.poses, frame)
     }
 
     /// The frames that carry `status`.

@@ -1,5 +1,7 @@
-//! Tracking and refinement runs: starting them on the worker, taking its events into the
-//! state, and the Tracking panel (scope, track buttons, range, progress, cancel).
+//! Worker runs: starting tracking and refinement runs on the worker, taking its events into
+//! the state (a pose search's to the Find pose section, [`super::find_pose`]), and the
+//! Tracking panel (scope, track buttons, range, the raw / smoothed trajectory toggle of
+//! [`super::smoothed`], progress, cancel).
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -8,8 +10,8 @@ use crate::model::Pose;
 use crate::track::{TrackEvent, TrackJob};
 
 use super::state::FramePose;
-use super::worker::WorkerCommand;
-use super::{AppError, BiplaneApp, Run, Session, TrackScope, UiSettings};
+use super::worker::{WorkerCommand, WorkerEvent};
+use super::{AppError, BiplaneApp, Run, RunKind, Session, TrackScope, UiSettings};
 
 /// Time the UI spends per frame taking worker events (the rest waits for the next frame).
 const EVENT_BUDGET: Duration = Duration::from_millis(4);
@@ -29,18 +31,18 @@ impl BiplaneApp {
         self.session.as_mut().is_some_and(Session::refine)
     }
 
-    /// Whether a tracking or refinement run is in progress.
+    /// Whether a tracking, refinement or pose search run is in progress.
     pub fn is_tracking(&self) -> bool {
         self.session.as_ref().is_some_and(|s| s.worker.is_busy())
     }
 }
 
 impl Session {
-    fn start_run(&mut self, command: WorkerCommand, refine: bool) -> bool {
+    pub(super) fn start_run(&mut self, command: WorkerCommand, kind: RunKind) -> bool {
         let started = self.worker.start(command, self.preprocess);
         if started {
             self.run = Some(Run {
-                refine,
+                kind,
                 total: 0,
                 done: 0,
                 started: Instant::now(),
@@ -79,7 +81,7 @@ impl Session {
             keyframes: self.state.keyframes(),
             done: BTreeMap::new(),
         };
-        self.start_run(WorkerCommand::Track(job), false)
+        self.start_run(WorkerCommand::Track(job), RunKind::Track)
     }
 
     /// Refines the selected bone in the current frame (see [`BiplaneApp::refine_current`]).
@@ -92,13 +94,32 @@ impl Session {
             return false;
         };
         let bone = self.state.bones[bone].name.clone();
-        self.start_run(WorkerCommand::Refine { bone, frame, start }, true)
+        self.start_run(
+            WorkerCommand::Refine { bone, frame, start },
+            RunKind::Refine,
+        )
     }
 
     pub(super) fn take_events(&mut self, errors: &mut Vec<AppError>, follow: bool) {
         for event in self.worker.take_events(EVENT_BUDGET) {
             let Some(run) = &mut self.run else {
                 continue;
+            };
+            let event = match event {
+                WorkerEvent::Track(e) => e,
+                WorkerEvent::Searching {
+                    bone,
+                    stage,
+                    fraction,
+                } => {
+                    self.find.searching(bone, stage, fraction);
+                    continue;
+                }
+                WorkerEvent::Found { bone, frame, found } => {
+                    run.done += 1;
+                    self.find.found(&self.state, &bone, frame, found);
+                    continue;
+                }
             };
             match event {
                 TrackEvent::Started { total } => run.total = total,
@@ -115,7 +136,7 @@ impl Session {
                 TrackEvent::FrameDone { bone, result } => {
                     run.done += 1;
                     if let Some(i) = self.state.bone_index(&bone) {
-                        if run.refine {
+                        if run.kind == RunKind::Refine {
                             // An accepted refinement is a pose edit like any other: undoable.
                             let entry = FramePose::of_result(&result);
                             self.state.edit(i, result.frame, Some(entry), false);
@@ -128,7 +149,16 @@ impl Session {
                     }
                 }
                 TrackEvent::Finished { cancelled, error } => {
-                    let what = if run.refine { "refinement" } else { "tracking" };
+                    if run.kind == RunKind::FindPose {
+                        self.find.finished(run.started, cancelled, error);
+                        self.run = None;
+                        continue;
+                    }
+                    let what = if run.kind == RunKind::Refine {
+                        "refinement"
+                    } else {
+                        "tracking"
+                    };
                     self.last_run = format!(
                         "{what} {}: {} of {} bone-frames in {:.1} s",
                         if cancelled { "cancelled" } else { "finished" },
@@ -193,7 +223,8 @@ impl Session {
         if let Some((from, to)) = job {
             self.track(settings.scope, from, to);
         }
-        if let Some(run) = &self.run {
+        self.smoothed.ui(ui, self.state.revision);
+        if let Some(run) = self.run.as_ref().filter(|r| r.kind != RunKind::FindPose) {
             let elapsed = run.started.elapsed().as_secs_f64();
             let per = if run.done > 0 {
                 elapsed / run.done as f64

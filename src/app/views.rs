@@ -1,6 +1,7 @@
 //! The window's panels around the X-ray views: timeline, plots, the side panel, the Review
-//! panel (once frames are tracked), the views themselves and the gizmo drags on them that
-//! become pose edits.
+//! panel (once frames are tracked), the views themselves (labelled when they show the smoothed
+//! trajectory), the clicks on them (a landmark pick,
+//! the Find pose clicks) and the gizmo drags on them that become pose edits.
 
 use egui::{Color32, Pos2};
 
@@ -47,6 +48,7 @@ impl BiplaneApp {
 
 impl Session {
     pub(super) fn panels(&mut self, ui: &mut egui::Ui, settings: &mut UiSettings) {
+        self.find_pose_keys(ui);
         egui::Panel::bottom("timeline").show(ui, |ui| {
             ui.add_space(2.0);
             let events = self.plots.event_frames();
@@ -54,6 +56,7 @@ impl Session {
                 .show(ui, &mut self.state, &events, self.sd_limits);
             ui.add_space(2.0);
         });
+        self.smoothed.update(ui.ctx(), &self.study, &self.state);
         if settings.show_plots {
             egui::Panel::bottom("plots")
                 .resizable(true)
@@ -67,6 +70,7 @@ impl Session {
                         &self.landmarks_note,
                         self.state.comparison.as_ref(),
                         self.sd_limits,
+                        self.smoothed.current(self.state.revision),
                     ) {
                         self.state.set_frame(f);
                     }
@@ -109,6 +113,9 @@ impl Session {
                 }
                 self.pivot_row(ui);
             });
+        egui::CollapsingHeader::new("First pose search")
+            .default_open(true)
+            .show(ui, |ui| self.find_pose_ui(ui));
         egui::CollapsingHeader::new("Landmarks")
             .default_open(false)
             .show(ui, |ui| self.landmarks_ui(ui));
@@ -198,15 +205,25 @@ impl Session {
                 .collect();
             outputs[v] = s.views[v].show(ui, &frame, shown_index, &quads, gizmo.as_ref(), hot);
             s.view_layout[v] = s.views[v].layout();
-            if shown_index != frame_index
-                && let Some((rect, _, _)) = s.view_layout[v]
-            {
+            let Some((rect, _, _)) = s.view_layout[v] else {
+                return;
+            };
+            let mut notes = Vec::new();
+            if shown_index != frame_index {
+                let text = format!("decoding frame {frame_index}... (showing {shown_index})");
+                notes.push((text, Color32::from_rgb(255, 220, 120)));
+            }
+            if s.smoothed.current(s.state.revision).is_some() {
+                let text = "trajectory: smoothed (SD-weighted)".to_string();
+                notes.push((text, Color32::from_rgb(150, 230, 255)));
+            }
+            for (k, (text, colour)) in notes.into_iter().enumerate() {
                 ui.painter().text(
-                    rect.left_top() + egui::vec2(8.0, 8.0),
+                    rect.left_top() + egui::vec2(8.0, 8.0 + 20.0 * k as f32),
                     egui::Align2::LEFT_TOP,
-                    format!("decoding frame {frame_index}... (showing {shown_index})"),
+                    text,
                     egui::FontId::proportional(14.0),
-                    Color32::from_rgb(255, 220, 120),
+                    colour,
                 );
             }
         };
@@ -225,11 +242,13 @@ impl Session {
             self.gizmo_drag(v, &out);
             self.draw_comparison(ui, v);
             self.draw_landmarks(ui, v);
-            if clicked
-                && self.landmarks_panel.is_picking()
-                && let Some(px) = out.pointer_px
-            {
-                self.landmark_click(v, px);
+            self.draw_find_pose(ui, v);
+            if clicked && let Some(px) = out.pointer_px {
+                if self.landmarks_panel.is_picking() {
+                    self.landmark_click(v, px);
+                } else {
+                    self.find_click(v, px);
+                }
             }
         }
     }

@@ -1,9 +1,10 @@
 //! The tracking worker: one long-lived thread that runs tracking jobs
-//! ([`crate::track::track`]) and single-frame refinements ([`crate::track::register`]) for the
-//! app, so the window never waits on a registration. Commands go in over one channel, typed
-//! [`TrackEvent`]s come back over a bounded one (generation updates are dropped when the UI
+//! ([`crate::track::track`]), single-frame refinements ([`crate::track::register`]) and
+//! first-pose searches ([`crate::track::init::run::FrameSearch`]) for the app, so the window
+//! never waits on a registration. Commands go in over one channel, typed [`WorkerEvent`]s come
+//! back over a bounded one (generation and search progress updates are dropped when the UI
 //! falls behind; results and the end of a run never are). Cancel raises a shared flag that the
-//! optimiser reads every generation.
+//! optimiser and the search read every generation.
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -14,8 +15,11 @@ use std::time::{Duration, Instant};
 
 use crate::drr::{BoneModel, DrrRenderer};
 use crate::model::{Pose, Study};
+use crate::track::context::load_frame;
+use crate::track::init::run::{FrameSearch, largest_first, load_search_frame};
+use crate::track::init::{Clicks, Found, InitOptions};
 use crate::track::preprocess::PreprocessOptions;
-use crate::track::tracker::{FAIL_COST_PER_VIEW, load_frame};
+use crate::track::tracker::FAIL_COST_PER_VIEW;
 use crate::track::{
     FrameResult, FrameStatus, RegistrationSettings, TrackContext, TrackError, TrackEvent, TrackJob,
     register, simultaneous_views, track,
@@ -38,6 +42,72 @@ pub enum WorkerCommand {
         /// Start pose.
         start: Pose,
     },
+    /// Find bones' poses in one frame without a start pose.
+    FindPose(FindPoseJob),
+}
+
+/// A first-pose search of one or more bones in one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FindPoseJob {
+    /// The bones, searched largest first ([`largest_first`]); each one found is modelled at
+    /// its best pose in the DRRs of the next.
+    pub bones: Vec<String>,
+    /// The frame.
+    pub frame: usize,
+    /// Other bones at their poses in the frame, modelled in every DRR.
+    pub fixed: Vec<(String, Pose)>,
+    /// Clicks on the bone (one bone only).
+    pub clicks: Clicks,
+    /// Search options.
+    pub options: InitOptions,
+}
+
+/// What the worker reports.
+#[derive(Debug, Clone, PartialEq)]
+pub enum WorkerEvent {
+    /// Tracking and refinement events, and the end of every run.
+    Track(TrackEvent),
+    /// A pose search advanced.
+    Searching {
+        /// The bone searched.
+        bone: String,
+        /// The search's stage ("searching", "refining", "registering").
+        stage: String,
+        /// Fraction of this bone's search done.
+        fraction: f32,
+    },
+    /// A pose search found a bone's candidates.
+    Found {
+        /// The bone.
+        bone: String,
+        /// The frame.
+        frame: usize,
+        /// Its distinct candidates, best first.
+        found: Found,
+    },
+}
+
+impl WorkerEvent {
+    /// Whether this ends the run.
+    fn is_finished(&self) -> bool {
+        matches!(self, Self::Track(TrackEvent::Finished { .. }))
+    }
+
+    /// A progress update that a later one supersedes (dropped when the UI is behind).
+    fn is_progress(&self) -> bool {
+        matches!(
+            self,
+            Self::Track(TrackEvent::Generation { .. }) | Self::Searching { .. }
+        )
+    }
+
+    /// The end of a run stopped by `error`.
+    fn failed(error: String) -> Self {
+        Self::Track(TrackEvent::Finished {
+            cancelled: false,
+            error: Some(error),
+        })
+    }
 }
 
 /// What the worker reads: shared with the overlay renderer and the UI.
@@ -56,7 +126,7 @@ pub struct WorkerInputs {
 /// The handle of the worker thread.
 pub struct TrackWorker {
     commands: Option<Sender<(WorkerCommand, PreprocessOptions)>>,
-    events: Receiver<TrackEvent>,
+    events: Receiver<WorkerEvent>,
     cancel: Arc<AtomicBool>,
     busy: bool,
     thread: Option<JoinHandle<()>>,
@@ -67,23 +137,20 @@ impl TrackWorker {
     /// repaint of the window).
     pub fn spawn(inputs: WorkerInputs, wake: impl Fn() + Send + 'static) -> Self {
         let (cmd_tx, cmd_rx) = mpsc::channel::<(WorkerCommand, PreprocessOptions)>();
-        let (ev_tx, ev_rx) = mpsc::sync_channel::<TrackEvent>(EVENT_CAPACITY);
+        let (ev_tx, ev_rx) = mpsc::sync_channel::<WorkerEvent>(EVENT_CAPACITY);
         let cancel = Arc::new(AtomicBool::new(false));
         let flag = Arc::clone(&cancel);
         let thread = std::thread::Builder::new()
             .name("biplane-tracker".into())
             .spawn(move || {
-                let send = |e: TrackEvent| {
+                let send = |e: WorkerEvent| {
                     deliver(&ev_tx, e);
                     wake();
                 };
                 for (command, preprocess) in cmd_rx {
-                    let outcome = run(&inputs, &command, preprocess, &flag, &mut |e| send(e));
+                    let outcome = run(&inputs, &command, preprocess, &flag, &send);
                     if let Err(e) = outcome {
-                        send(TrackEvent::Finished {
-                            cancelled: false,
-                            error: Some(e.to_string()),
-                        });
+                        send(WorkerEvent::failed(e.to_string()));
                     }
                 }
             })
@@ -123,13 +190,13 @@ impl TrackWorker {
     }
 
     /// The events that have arrived, taken for at most `budget` so the UI frame stays short.
-    pub fn take_events(&mut self, budget: Duration) -> Vec<TrackEvent> {
+    pub fn take_events(&mut self, budget: Duration) -> Vec<WorkerEvent> {
         let started = Instant::now();
         let mut out = Vec::new();
         while started.elapsed() < budget {
             match self.events.try_recv() {
                 Ok(e) => {
-                    if matches!(e, TrackEvent::Finished { .. }) {
+                    if e.is_finished() {
                         self.busy = false;
                     }
                     out.push(e);
@@ -138,10 +205,7 @@ impl TrackWorker {
                 Err(TryRecvError::Disconnected) => {
                     if self.busy {
                         self.busy = false;
-                        out.push(TrackEvent::Finished {
-                            cancelled: false,
-                            error: Some("the tracking thread stopped".into()),
-                        });
+                        out.push(WorkerEvent::failed("the tracking thread stopped".into()));
                     }
                     break;
                 }
@@ -162,12 +226,12 @@ impl Drop for TrackWorker {
     }
 }
 
-/// Sends `e`, dropping a generation update when the UI is behind (the next one supersedes it)
+/// Sends `e`, dropping a progress update when the UI is behind (the next one supersedes it)
 /// and waiting for room otherwise.
-fn deliver(tx: &SyncSender<TrackEvent>, e: TrackEvent) {
+fn deliver(tx: &SyncSender<WorkerEvent>, e: WorkerEvent) {
     match tx.try_send(e) {
         Ok(()) | Err(TrySendError::Disconnected(_)) => {}
-        Err(TrySendError::Full(TrackEvent::Generation { .. })) => {}
+        Err(TrySendError::Full(e)) if e.is_progress() => {}
         Err(TrySendError::Full(e)) => {
             let _ = tx.send(e);
         }
@@ -180,17 +244,20 @@ fn run(
     command: &WorkerCommand,
     preprocess: PreprocessOptions,
     cancel: &AtomicBool,
-    on_event: &mut dyn FnMut(TrackEvent),
+    send: &dyn Fn(WorkerEvent),
 ) -> Result<(), TrackError> {
-    let ctx = TrackContext::new(
-        &inputs.study,
-        &inputs.models,
-        inputs.renderer.as_ref(),
-        &inputs.settings,
-        preprocess,
-    );
+    let on_event = &mut |e: TrackEvent| send(WorkerEvent::Track(e));
+    let context = || {
+        TrackContext::new(
+            &inputs.study,
+            &inputs.models,
+            inputs.renderer.as_ref(),
+            &inputs.settings,
+            preprocess,
+        )
+    };
     match command {
-        WorkerCommand::Track(job) => track(&ctx, job, cancel, on_event).map(|_| ()),
+        WorkerCommand::Track(job) => track(&context(), job, cancel, on_event).map(|_| ()),
         WorkerCommand::Refine { bone, frame, start } => {
             let model = inputs
                 .models
@@ -198,6 +265,7 @@ fn run(
                 .ok_or_else(|| TrackError::Setup(format!("no model for bone {bone:?}")))?;
             on_event(TrackEvent::Started { total: 1 });
             let started = Instant::now();
+            let ctx = context();
             let images = load_frame(&ctx, *frame)?;
             let views = simultaneous_views(inputs.study.views.iter().map(|v| &v.camera), &images);
             let reg = register(
@@ -242,5 +310,77 @@ fn run(
             });
             Ok(())
         }
+        WorkerCommand::FindPose(job) => find_poses(inputs, job, preprocess, cancel, send),
     }
+}
+
+/// Runs the pose search `job` on the study's frame, with the app's bone models, sending each
+/// bone's candidates as it is found.
+fn find_poses(
+    inputs: &WorkerInputs,
+    job: &FindPoseJob,
+    preprocess: PreprocessOptions,
+    cancel: &AtomicBool,
+    send: &dyn Fn(WorkerEvent),
+) -> Result<(), TrackError> {
+    let model = |bone: &str| {
+        inputs
+            .models
+            .get(bone)
+            .ok_or_else(|| TrackError::Setup(format!("no model for bone {bone:?}")))
+    };
+    let mut bones = job.bones.clone();
+    largest_first(&mut bones, &inputs.models);
+    let order = bones
+        .iter()
+        .map(|b| Ok((b.as_str(), model(b)?)))
+        .collect::<Result<Vec<_>, TrackError>>()?;
+    let fixed = job
+        .fixed
+        .iter()
+        .map(|(b, pose)| Ok((model(b)?, *pose)))
+        .collect::<Result<Vec<_>, TrackError>>()?;
+    send(WorkerEvent::Track(TrackEvent::Started {
+        total: job.bones.len(),
+    }));
+    let images = load_search_frame(
+        &inputs.study,
+        &inputs.models,
+        inputs.renderer.as_ref(),
+        &inputs.settings,
+        preprocess,
+        job.frame,
+    )?;
+    let search = FrameSearch {
+        cameras: inputs.study.views.iter().map(|v| &v.camera).collect(),
+        images: &images,
+        renderer: inputs.renderer.as_ref(),
+        settings: &inputs.settings,
+        options: &job.options,
+        clicks: &job.clicks,
+        cancel: Some(cancel),
+    };
+    let finished = search.bones(
+        &order,
+        &fixed,
+        &mut |bone, stage, fraction| {
+            send(WorkerEvent::Searching {
+                bone: bone.to_string(),
+                stage: stage.to_string(),
+                fraction,
+            })
+        },
+        &mut |bone, _, found| {
+            send(WorkerEvent::Found {
+                bone: bone.to_string(),
+                frame: job.frame,
+                found: found.clone(),
+            })
+        },
+    )?;
+    send(WorkerEvent::Track(TrackEvent::Finished {
+        cancelled: !finished,
+        error: None,
+    }));
+    Ok(())
 }
