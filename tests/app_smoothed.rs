@@ -5,7 +5,9 @@
 //! `smooth_table` gives for the app's pose table, the raw table stays as it was, the smoothed
 //! pose CSV exports, switching back to raw shows the raw poses exactly, a hand-set frame makes
 //! the smoother refuse with its reason shown (no panic, the raw shown), and making it a
-//! keyframe recomputes the trajectory with that frame held. Writes
+//! keyframe recomputes the trajectory with that frame held; the comparison readout measures
+//! the smoothed pose, pose edits wait for the raw trajectory, and the toggle is saved in the
+//! project. Writes
 //! `screenshots/app-smoothed.png` (smoothed, the raw curves faint behind) when wgpu can
 //! render.
 
@@ -173,6 +175,9 @@ fn the_smoothed_trajectory_is_shown_exported_and_switched_off_to_the_raw_exactly
     // Off: the raw poses exactly.
     h.get_by_role_and_label(Role::RadioButton, "raw").click();
     h.step();
+    // The pose panel's smoothed-only row goes in the frame after the switch: let the layout
+    // settle before the next click.
+    h.step();
     assert!(app(&h).smoothed_trajectory().is_none());
     for (f, p) in raw_poses.iter().enumerate() {
         assert_eq!(app(&h).shown_pose(radius, f), Some(*p), "frame {f}");
@@ -220,4 +225,59 @@ fn the_smoothed_trajectory_is_shown_exported_and_switched_off_to_the_raw_exactly
         moved_by_key.insert(f, apart(&got, raw_pose, c));
     }
     println!("with frame 4 a keyframe, smoothed vs raw (deg, mm): {moved_by_key:?}");
+
+    // The comparison readout measures the pose shown: the smoothed one, and says so.
+    let truth_csv = demo.study.with_file_name("truth.csv");
+    assert!(app_mut(&mut h).load_comparison(&truth_csv));
+    app_mut(&mut h).state_mut().unwrap().set_frame(2);
+    wait_for_plots(&mut h);
+    let (deg, mm) = app(&h).comparison_difference().expect("a readout");
+    let smoothed_2 = app(&h).shown_pose(radius, 2).unwrap();
+    let truth_2 = truth.pose("radius", 2).unwrap().pose;
+    let want_2 = apart(&smoothed_2, &truth_2, c);
+    assert!(
+        (deg - want_2.0).abs() < 1e-9 && (mm - want_2.1).abs() < 1e-9,
+        "readout {deg} deg / {mm} mm, the smoothed pose is {want_2:?} from the truth"
+    );
+    let raw_2 = apart(&raw_poses[2], &truth_2, c);
+    assert!((deg - raw_2.0).abs() > 1e-3, "not the raw pose's {raw_2:?}");
+    h.get_by_label_contains("radius (smoothed) vs comparison");
+
+    // The smoothed trajectory is a view: the gizmo and the nudge keys leave the poses alone
+    // and the pose panel offers the raw trajectory to edit.
+    let before = app(&h).state().unwrap().pose_table();
+    h.key_press(egui::Key::Q);
+    h.step();
+    assert_eq!(
+        app(&h).state().unwrap().pose_table(),
+        before,
+        "no nudge while smoothed"
+    );
+
+    // The toggle is stored in the project and comes back on reopening.
+    let project = dir.path().join("smoothed.biplane.json");
+    assert!(app_mut(&mut h).save_project(&project));
+    let mut reopened = open_app(StudySource::Path(project.clone()));
+    wait_for_smoothing(&mut reopened);
+    assert!(
+        app(&reopened).smoothed_trajectory().is_some(),
+        "shown smoothed again after reopening"
+    );
+
+    h.get_by_label("show raw to edit").click();
+    h.step();
+    assert!(app(&h).smoothed_trajectory().is_none(), "raw shown");
+    h.key_press(egui::Key::Q);
+    h.step();
+    assert_ne!(
+        app(&h).state().unwrap().pose_table(),
+        before,
+        "the nudge moves the raw pose"
+    );
+    assert!(app_mut(&mut h).save_project(&project));
+    let reopened = open_app(StudySource::Path(project));
+    assert!(
+        app(&reopened).smoothed_trajectory().is_none(),
+        "and raw after saving with it off"
+    );
 }

@@ -134,17 +134,26 @@ fn the_new_study_window_assembles_the_demo_parts_into_a_study_that_opens() {
     drop_on(&mut h, StudyPart::Images(1).label(), &demo_dir.join("lat"));
     drop_on(&mut h, StudyPart::Calibration(0).label(), &calibrations[0]);
     drop_on(&mut h, StudyPart::Calibration(1).label(), &calibrations[1]);
+    // The labels named by a name table (a `value,name` CSV, as a lab keeps one beside an
+    // ITK-SNAP or NIfTI label map), one of them renamed by the typed names.
+    let table = scratch.path().join("names.csv");
+    std::fs::write(&table, "value,name\n1,humerus\n2,radius\n3,ulna_bone\n").unwrap();
+    drop_on(&mut h, StudyPart::LabelNames.label(), &table);
     let out = scratch.path().join("assembled").join("study.json");
     std::fs::create_dir_all(out.parent().unwrap()).unwrap();
     {
         let d = app_mut(&mut h).new_study_dialog();
-        d.set_bone_names("humerus=1, radius=2, ulna=3");
+        d.set_bone_names("ulna=3");
         d.set_output(&out);
     }
     wait_until(&mut h, Duration::from_secs(60), "every part checked", |a| {
         a.new_study_dialog().all_checked()
     });
-    for ok in ["ok: 25 frames of 256 x 256 px", "ok: bones humerus = 1"] {
+    for ok in [
+        "ok: 25 frames of 256 x 256 px",
+        "ok: 3 names: 1 humerus, 2 radius, 3 ulna_bone",
+        "ok: bones humerus = 1, radius = 2, ulna = 3",
+    ] {
         assert!(
             h.query_all_by_label_contains(ok).next().is_some(),
             "{ok} not shown"

@@ -3,7 +3,8 @@
 //! truth when there is one, else runs the automatic search of `biplane init` for the bone and
 //! says so on stderr instead of failing on the missing file; `track --bones` names only the
 //! study's bones (an unknown one is refused with the list, an empty list is refused); and the
-//! DRR benchmark poses the bone by the truth, else at the isocentre.
+//! DRR benchmark poses the bone by the truth, else at the isocentre; a batch trial without
+//! `init` searches its start as `track` does, once.
 
 #![allow(clippy::unwrap_used)] // a test: failures panic on purpose
 
@@ -118,4 +119,26 @@ fn without_a_truth_register_searches_bench_drr_places_the_bone_and_track_checks_
     assert_eq!(pose.len(), 16);
     assert!(pose.iter().all(|v| v.is_finite()));
     assert!(report["cost"].as_f64().unwrap().is_finite());
+
+    // A batch trial without `init` searches its start too, writes it beside its CSV and
+    // tracks from it; run again, the finished trial is skipped without a new search.
+    let manifest = dir.path().join("batch.json");
+    std::fs::write(
+        &manifest,
+        r#"{"trials": [{"study": "study.json", "bones": ["ulna"], "to": 0, "out": "b/ulna.csv"}]}"#,
+    )
+    .unwrap();
+    let batch = || {
+        let o = biplane(&["batch", manifest.to_str().unwrap(), "--backend", "cpu"]);
+        let stderr = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(o.status.success(), "{stderr}");
+        stderr
+    };
+    let first = batch();
+    assert!(first.contains("no --init and no demo truth"), "{first}");
+    let start = biplane::io::pose_csv::read_pose_csv(&dir.path().join("b/ulna.start.csv")).unwrap();
+    let tracked = biplane::io::pose_csv::read_pose_csv(&dir.path().join("b/ulna.csv")).unwrap();
+    assert!(start.pose("ulna", 0).is_some() && tracked.pose("ulna", 0).is_some());
+    let again = batch();
+    assert!(!again.contains("no --init"), "no second search: {again}");
 }

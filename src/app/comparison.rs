@@ -68,13 +68,15 @@ impl BiplaneApp {
         }
     }
 
-    /// The difference (degrees, mm) between the selected bone's pose and its comparison pose
-    /// in the current frame (see [`difference_at`]).
+    /// The difference (degrees, mm) between the selected bone's pose shown (smoothed while
+    /// the smoothed trajectory is shown) and its comparison pose in the current frame (see
+    /// [`difference_at`]).
     pub fn comparison_difference(&self) -> Option<(f64, f64)> {
         let s = self.session.as_ref()?;
         let state = &s.state;
         difference_at(
             state,
+            s.smoothed.current(state.revision),
             state.comparison.as_ref()?,
             state.selected?,
             state.current_frame,

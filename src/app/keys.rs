@@ -48,6 +48,10 @@ impl Session {
                 self.review.step(&mut self.state, self.sd_limits, forward);
             }
         }
+        // The pose edits below wait while the views show the smoothed trajectory.
+        if self.smoothed.on {
+            return;
+        }
         if pressed(Modifiers::NONE, Key::K)
             && let Some(b) = self.state.selected
         {

@@ -1,5 +1,6 @@
 //! The "New study" window (File > New study...): the user picks the parts of a study (a CT or
-//! bone volumes, an optional label volume with bone names, the AP and LAT image folders (or
+//! bone volumes, an optional label volume with bone names (typed, or from a name table:
+//! ITK-SNAP label descriptions or a `value,name` CSV; a Slicer `.seg.nrrd` names its own), the AP and LAT image folders (or
 //! videos, `.cine` files, multi-frame DICOMs) and calibrations, the frame rate, which the rate a
 //! video or `.cine` records fills in when its check comes back) with file pickers or by
 //! dropping files onto the fields. Each part is checked on a thread of its own as soon as it is
@@ -13,6 +14,7 @@ use std::sync::mpsc::{self, Receiver, TryRecvError};
 
 use egui::{Color32, Rect};
 
+use crate::io::label_names::load_label_names;
 use crate::io::study_assembly::{
     DEFAULT_FRAME_RATE_HZ, StudyParts, ViewParts, check_calibration, check_images, check_labels,
     check_volume, create_study, parse_bone_labels,
@@ -26,6 +28,8 @@ pub enum StudyPart {
     Ct,
     /// The label volume.
     Labels,
+    /// The name table of a label volume (ITK-SNAP label descriptions, or a `value,name` CSV).
+    LabelNames,
     /// One more bone volume (appended).
     BoneVolume,
     /// Images of view 0 (AP) or 1 (LAT).
@@ -40,6 +44,7 @@ impl StudyPart {
         match self {
             Self::Ct => "CT",
             Self::Labels => "Label volume",
+            Self::LabelNames => "Label name table",
             Self::BoneVolume => "Bone volumes",
             Self::Images(0) => "AP images",
             Self::Images(_) => "LAT images",
@@ -58,7 +63,7 @@ impl StudyPart {
                 ("folder...", true),
                 ("video, .cine or DICOM file...", false),
             ],
-            Self::Calibration(_) => &[("file...", false)],
+            Self::Calibration(_) | Self::LabelNames => &[("file...", false)],
         }
     }
 }
@@ -129,6 +134,7 @@ pub struct NewStudyDialog {
     bone_names: String,
     ct: Field,
     labels: Field,
+    label_names: Field,
     bone_volumes: Vec<Field>,
     images: [Field; 2],
     calibrations: [Field; 2],
@@ -151,6 +157,7 @@ impl NewStudyDialog {
             bone_names: String::new(),
             ct: Field::empty(),
             labels: Field::empty(),
+            label_names: Field::empty(),
             bone_volumes: Vec::new(),
             images: [Field::empty(), Field::empty()],
             calibrations: [Field::empty(), Field::empty()],
@@ -200,7 +207,7 @@ impl NewStudyDialog {
 
     /// Whether every picked part has been checked and fits.
     pub fn all_checked(&self) -> bool {
-        let mut fields = [&self.ct, &self.labels]
+        let mut fields = [&self.ct, &self.labels, &self.label_names]
             .into_iter()
             .chain(&self.bone_volumes)
             .chain(&self.images)
@@ -222,14 +229,15 @@ impl NewStudyDialog {
         match part {
             StudyPart::Ct => Some(&mut self.ct),
             StudyPart::Labels => Some(&mut self.labels),
+            StudyPart::LabelNames => Some(&mut self.label_names),
             StudyPart::Images(v) => self.images.get_mut(v),
             StudyPart::Calibration(v) => self.calibrations.get_mut(v),
             StudyPart::BoneVolume => self.bone_volumes.last_mut(),
         }
     }
 
-    /// Checks `part` again, and the parts checked against it (labels against the CT, a
-    /// calibration against its images).
+    /// Checks `part` again, and the parts checked against it (labels against the CT and their
+    /// name table, a calibration against its images).
     fn recheck(&mut self, part: StudyPart) {
         let spacing = Some(self.spacing_mm);
         let ct = self.ct.path.clone();
@@ -258,17 +266,34 @@ impl NewStudyDialog {
                     return;
                 };
                 let names = parse_bone_labels(&self.bone_names);
+                let table = self.label_names.path.clone();
                 Box::new(move || {
                     let names = names.map_err(|e| format!("bone names: {e}"))?;
                     let ct = ct.ok_or("pick the CT these labels belong to")?;
                     let ct = load_volume(&ct, spacing.map(glam::DVec3::from_array))
                         .map_err(|e| e.to_string())?;
-                    let bones =
-                        check_labels(&path, &ct, &names, None).map_err(|e| e.to_string())?;
+                    let bones = check_labels(&path, &ct, &names, table.as_deref())
+                        .map_err(|e| e.to_string())?;
                     let list: Vec<String> =
                         bones.iter().map(|(n, l)| format!("{n} = {l}")).collect();
                     Ok(Checked {
                         text: format!("bones {}", list.join(", ")),
+                        size: None,
+                        rate: None,
+                    })
+                })
+            }
+            StudyPart::LabelNames => {
+                let Some(path) = self.label_names.path.clone() else {
+                    return;
+                };
+                // The labels' bones are named by the table: check them again with it.
+                self.recheck(StudyPart::Labels);
+                Box::new(move || {
+                    let names = load_label_names(&path).map_err(|e| e.to_string())?;
+                    let list: Vec<String> = names.iter().map(|(l, n)| format!("{l} {n}")).collect();
+                    Ok(Checked {
+                        text: format!("{} names: {}", names.len(), list.join(", ")),
                         size: None,
                         rate: None,
                     })
@@ -351,7 +376,7 @@ impl NewStudyDialog {
             ct: self.ct.path.clone(),
             spacing_mm: Some(self.spacing_mm),
             labels: self.labels.path.clone(),
-            label_names: None,
+            label_names: self.label_names.path.clone(),
             bone_labels: parse_bone_labels(&self.bone_names)
                 .map_err(|e| format!("bone names: {e}"))?,
             bone_volumes: self
@@ -424,7 +449,7 @@ impl NewStudyDialog {
     }
 
     fn poll(&mut self) -> Option<PathBuf> {
-        for f in [&mut self.ct, &mut self.labels]
+        for f in [&mut self.ct, &mut self.labels, &mut self.label_names]
             .into_iter()
             .chain(&mut self.bone_volumes)
             .chain(&mut self.calibrations)
@@ -538,14 +563,14 @@ impl NewStudyDialog {
                         ui.end_row();
                     });
                 ui.separator();
-                for part in [StudyPart::Ct, StudyPart::Labels] {
+                for part in [StudyPart::Ct, StudyPart::Labels, StudyPart::LabelNames] {
                     rows.push((part, self.part_row(ui, part)));
                 }
                 ui.horizontal(|ui| {
                     ui.label("Bone names of the labels");
                     let r = ui.add(
                         egui::TextEdit::singleline(&mut self.bone_names)
-                            .hint_text("radius=1, ulna=2 (blank: label N)"),
+                            .hint_text("radius=1, ulna=2 (blank: the table's or label N)"),
                     );
                     if r.lost_focus() {
                         self.recheck(StudyPart::Labels);
@@ -638,6 +663,7 @@ impl NewStudyDialog {
                 StudyPart::BoneVolume => self.bone_volumes.iter().collect(),
                 StudyPart::Ct => vec![&self.ct],
                 StudyPart::Labels => vec![&self.labels],
+                StudyPart::LabelNames => vec![&self.label_names],
                 StudyPart::Images(v) => vec![&self.images[v]],
                 StudyPart::Calibration(v) => vec![&self.calibrations[v]],
             };

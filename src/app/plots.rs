@@ -607,7 +607,7 @@ impl Plots {
                     Some(Err(e)) => ui.weak(format!("{name}: {e}")),
                     None => ui.label(""),
                 };
-                if let Some(text) = difference_text(state, c, bone, state.current_frame) {
+                if let Some(text) = difference_text(state, smoothed, c, bone, state.current_frame) {
                     ui.label(text);
                 }
             }

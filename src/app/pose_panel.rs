@@ -1,7 +1,8 @@
 //! The pose panel of the selected bone: its six DOF as numbers (rotation vector in degrees
 //! about the bone centroid and the centroid's displacement in mm from its CT position, lab
 //! axes; see [`super::state::pose_to_dof`]) to read or type, the nudge step sizes of the
-//! keyboard, set/clear keyframe, refine, undo and redo.
+//! keyboard, set/clear keyframe, refine, undo and redo; read-only while the views show the
+//! smoothed trajectory.
 
 use crate::track::FrameStatus;
 
@@ -34,14 +35,19 @@ pub const NUDGE_KEYS: [(egui::Key, egui::Key); 3] = [
 pub enum PoseAction {
     /// Run the registration from the current pose in this frame.
     Refine,
+    /// Switch the views back to the raw trajectory (to edit it).
+    ShowRaw,
 }
 
-/// Shows the panel; `busy` disables refine while the worker runs.
+/// Shows the panel; `busy` disables refine while the worker runs; with `smoothed_shown` (the
+/// views show the smoothed trajectory) the raw pose is shown but not edited, and a button
+/// switches back to the raw trajectory (the returned [`PoseAction::ShowRaw`]).
 pub fn show(
     ui: &mut egui::Ui,
     state: &mut AppState,
     steps: &mut NudgeSteps,
     busy: bool,
+    smoothed_shown: bool,
 ) -> Option<PoseAction> {
     let Some(bone) = state.selected else {
         ui.label("No bone selected.");
@@ -52,7 +58,21 @@ pub fn show(
         return None;
     };
     let centroid = state.bones[bone].centroid_ct;
-    let locked = state.bones[bone].locked;
+    // A smoothed trajectory is a view of the raw poses: edits go to the raw poses, shown.
+    let locked = state.bones[bone].locked || smoothed_shown;
+    let mut action = None;
+    if smoothed_shown {
+        ui.horizontal_wrapped(|ui| {
+            ui.label("raw pose; the views show the smoothed trajectory");
+            if ui
+                .button("show raw to edit")
+                .on_hover_text("edits move the raw poses, which the views then show")
+                .clicked()
+            {
+                action = Some(PoseAction::ShowRaw);
+            }
+        });
+    }
     let mut dof = pose_to_dof(&pose, centroid);
     let mut changed = None;
     egui::Grid::new("dof").num_columns(4).show(ui, |ui| {
@@ -112,7 +132,6 @@ pub fn show(
     })
     .response
     .on_hover_text("Q/A, W/S, E/D: move +-X, Y, Z; with Shift: rotate");
-    let mut action = None;
     ui.horizontal(|ui| {
         let own = state.bones[bone]
             .poses

@@ -2,8 +2,8 @@
 //! a session where it was (Autoscoper keeps these in separate files, #289, #210): the study
 //! file (a path relative to the project file), the tracking results per bone and frame
 //! (pose, cost, evaluations, time, status), the keyframes, the pre-processing settings, the
-//! display settings of each view and bone, the current frame, the selected bone and the
-//! landmarks. Poses are stored as 16 row-major matrix entries (as in the pose CSV), never as
+//! display settings of each view and bone, the current frame, the selected bone, the
+//! landmarks and whether the smoothed trajectory is shown. Poses are stored as 16 row-major matrix entries (as in the pose CSV), never as
 //! Euler angles, and every f64 is written in its shortest round-trip form and parsed exactly
 //! (`serde_json`'s `float_roundtrip`), so a save and reload returns the same doubles. Unknown
 //! keys, another format version and non-finite numbers are refused with an error naming the
@@ -103,6 +103,9 @@ pub struct Project {
     /// A pose CSV shown beside the study's poses (RSA output, truth), if one was loaded.
     /// Stored relative to the project file's folder.
     pub comparison_poses: Option<PathBuf>,
+    /// Whether the views and plots show the smoothed trajectory (the Tracking panel's toggle;
+    /// the raw poses are what is stored either way).
+    pub show_smoothed: bool,
 }
 
 impl Project {
@@ -120,6 +123,7 @@ impl Project {
             selected_bone: None,
             landmarks: None,
             comparison_poses: None,
+            show_smoothed: false,
         }
     }
 
@@ -216,6 +220,8 @@ struct ProjectFile {
     landmarks: Option<LandmarkSet>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     comparison_poses: Option<PathBuf>,
+    #[serde(default)]
+    show_smoothed: bool,
 }
 
 /// A stored pose, or an error naming the file, bone and frame.
@@ -350,6 +356,7 @@ pub fn parse_project(path: &Path, text: &str) -> Result<Project, LoadError> {
         comparison_poses: file
             .comparison_poses
             .map(|p| normalised(&folder_of(path).join(p))),
+        show_smoothed: file.show_smoothed,
     })
 }
 
@@ -424,6 +431,7 @@ pub fn write_project(path: &Path, project: &Project) -> Result<(), LoadError> {
             .comparison_poses
             .as_ref()
             .map(|p| relative_to(p, &folder_of(path))),
+        show_smoothed: project.show_smoothed,
     };
     let text = serde_json::to_string_pretty(&file)
         .map_err(|e| LoadError::format(path, format!("cannot serialise the project: {e}")))?;
@@ -511,6 +519,7 @@ mod tests {
             stacked: true,
             split: 0.3,
         };
+        p.show_smoothed = true;
         p
     }
 
@@ -571,6 +580,7 @@ mod tests {
         assert_eq!(p.preprocess, PreprocessOptions::default());
         // Projects written before the layout was stored open side by side, halves.
         assert_eq!(p.layout, ViewLayout::default());
+        assert!(!p.show_smoothed, "older projects show the raw trajectory");
         // An absolute study path is kept as it is, and one on the same root comes back.
         assert_eq!(
             relative_to(Path::new("/x/y/s.json"), Path::new("/x/z")),

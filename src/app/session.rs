@@ -52,7 +52,7 @@ impl BiplaneApp {
 impl Session {
     /// A hash of what a save would store apart from the frame shown and the view windows
     /// (which follow every frame in auto mode): pose revisions, bone displays, selection, the
-    /// overlay look and the X-ray filters.
+    /// overlay look, the X-ray filters and the trajectory shown.
     pub(super) fn dirty_key(&self, settings: &UiSettings) -> u64 {
         let mut h = DefaultHasher::new();
         (
@@ -62,6 +62,7 @@ impl Session {
             settings.opacity.to_bits(),
             &self.project_path,
             self.state.comparison.as_ref().map(|c| &c.path),
+            self.smoothed.on,
         )
             .hash(&mut h);
         for b in &self.state.bones {
@@ -121,6 +122,7 @@ impl Session {
             stacked: settings.stacked,
             split: f64::from(settings.split),
         };
+        p.show_smoothed = self.smoothed.on;
         p
     }
 
@@ -156,6 +158,7 @@ impl Session {
         }
         self.sync_roles();
         self.preprocess = project.preprocess;
+        self.smoothed.on = project.show_smoothed;
         self.project_path = Some(path);
     }
 }

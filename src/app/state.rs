@@ -22,6 +22,7 @@ use crate::optim::PoseParameters;
 use crate::track::uncertainty::{SD_COLUMNS, Uncertainty};
 use crate::track::{Doubt, FrameResult, FrameStatus};
 
+use super::smoothed::Smoothed;
 use super::undo::{Edit, UndoStack};
 
 /// Bone colours in order of appearance: distinct on a grey radiograph and for the common forms
@@ -151,32 +152,45 @@ pub fn pose_difference(a: &Pose, b: &Pose, centroid_ct: DVec3) -> (f64, f64) {
 }
 
 /// The difference (degrees, mm; see [`pose_difference`]) between the pose shown of bone
-/// `bone` in `frame` and its comparison pose, when both exist.
+/// `bone` in `frame` (its smoothed one when `smoothed` is the trajectory shown) and its
+/// comparison pose, when both exist.
 pub fn difference_at(
     state: &AppState,
+    smoothed: Option<&Smoothed>,
     comparison: &Comparison,
     bone: usize,
     frame: usize,
 ) -> Option<(f64, f64)> {
     let b = state.bones.get(bone)?;
-    let shown = state.pose_at(bone, frame)?;
+    let shown = match smoothed {
+        Some(s) => s.shown(bone, frame)?.pose,
+        None => state.pose_at(bone, frame)?,
+    };
     let other = comparison.pose(&b.name, frame)?;
     Some(pose_difference(&shown, &other, b.centroid_ct))
 }
 
-/// The readout of [`difference_at`]: "radius vs comparison: 0.12 deg, 0.34 mm", or a note
-/// that the frame has no comparison pose.
+/// The readout of [`difference_at`]: "radius vs comparison: 0.12 deg, 0.34 mm" ("radius
+/// (smoothed) vs ..." with `smoothed`), or a note that the frame has no comparison pose.
 pub fn difference_text(
     state: &AppState,
+    smoothed: Option<&Smoothed>,
     comparison: &Comparison,
     bone: usize,
     frame: usize,
 ) -> Option<String> {
     let name = &state.bones.get(bone)?.name;
-    Some(match difference_at(state, comparison, bone, frame) {
-        Some((deg, mm)) => format!("{name} vs comparison: {deg:.2} deg, {mm:.2} mm"),
-        None => format!("{name}: no comparison pose in frame {frame}"),
-    })
+    let which = if smoothed.is_some() {
+        " (smoothed)"
+    } else {
+        ""
+    };
+    Some(
+        match difference_at(state, smoothed, comparison, bone, frame) {
+            Some((deg, mm)) => format!("{name}{which} vs comparison: {deg:.2} deg, {mm:.2} mm"),
+            None => format!("{name}: no comparison pose in frame {frame}"),
+        },
+    )
 }
 
 /// The entry of a bone with entries `poses` (one per frame) shown in `frame`: its own, else

@@ -106,10 +106,13 @@ impl Session {
             .default_open(true)
             .show(ui, |ui| {
                 let busy = self.worker.is_busy();
-                if pose_panel::show(ui, &mut self.state, &mut settings.steps, busy)
-                    == Some(PoseAction::Refine)
-                {
-                    self.refine();
+                let smoothed = self.smoothed.on;
+                match pose_panel::show(ui, &mut self.state, &mut settings.steps, busy, smoothed) {
+                    Some(PoseAction::Refine) => {
+                        self.refine();
+                    }
+                    Some(PoseAction::ShowRaw) => self.smoothed.on = false,
+                    None => {}
                 }
                 self.pivot_row(ui);
             });
@@ -265,7 +268,8 @@ impl Session {
         }
         let bone = self.state.selected?;
         let b = &self.state.bones[bone];
-        if b.locked {
+        // No gizmo on a locked bone, nor on the smoothed trajectory (a view of the raw poses).
+        if b.locked || self.smoothed.on {
             return None;
         }
         let pose = self.state.pose_at(bone, self.state.current_frame)?;

@@ -14,11 +14,10 @@ use super::bench_args::BenchInit;
 use super::print_json;
 use super::track::bone_selection;
 use crate::drr::DrrRenderer;
-use crate::io::study_file::truth_path;
 use crate::phantom::DemoSize;
 use crate::track::RegistrationSettings;
 use crate::track::init::InitOptions;
-use crate::track::init::run::{InitJob, InitReport, run_init};
+use crate::track::init::run::{self as track_init, InitJob, InitReport, run_init};
 use crate::track::preprocess::PreprocessOptions;
 use crate::track::run::Init;
 use crate::validation::init_bench::{InitBenchConfig, run_init_bench};
@@ -124,11 +123,8 @@ pub fn run_bench(args: BenchInit) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The start of `track` or `register` without `--init`: the demo truth when `truth.csv` lies
-/// beside the study, else the poses of `bones` at `frame` that the automatic search finds
-/// (said on stderr, with the search's progress), written to `OUT.start.csv` beside `out` when
-/// there is one.
-#[allow(clippy::too_many_arguments)]
+/// The start of `track` or `register` without `--init` ([`track_init::default_start`]), its
+/// notes and the search's progress on stderr.
 pub fn default_start(
     study: &Path,
     bones: &[String],
@@ -138,18 +134,6 @@ pub fn default_start(
     renderer: &dyn DrrRenderer,
     out: Option<&Path>,
 ) -> anyhow::Result<Init> {
-    if truth_path(study).is_file() {
-        return Ok(Init::Truth);
-    }
-    let start = out.map(|o| o.with_extension("start.csv"));
-    eprintln!(
-        "no --init and no demo truth beside {}: finding the start poses at frame {frame} \
-         (biplane init){}",
-        study.display(),
-        start
-            .as_ref()
-            .map_or_else(String::new, |s| format!(", written to {}", s.display()))
-    );
     let options = InitOptions::default();
     let job = InitJob {
         bones,
@@ -159,27 +143,27 @@ pub fn default_start(
         settings,
         preprocess,
     };
-    let report = run_init(
+    let mut progress = stderr_progress();
+    // The progress line is redrawn in place: a note after it starts on a line of its own.
+    let searched = std::cell::Cell::new(false);
+    let init = track_init::default_start(
         study,
         &job,
         renderer,
-        start.as_deref(),
+        out,
         None,
-        &mut stderr_progress(),
+        &mut |note| {
+            if searched.replace(false) {
+                eprintln!();
+            }
+            eprintln!("{note}");
+        },
+        &mut |bone, stage, f| {
+            searched.set(true);
+            progress(bone, stage, f)
+        },
     )?;
-    eprintln!();
-    for b in report.bones.iter().filter(|b| b.ambiguous) {
-        eprintln!(
-            "warning: {}'s start pose is ambiguous (margin {:.4}): check it, or run biplane \
-             init with clicks",
-            b.bone,
-            b.margin.unwrap_or(0.0)
-        );
-    }
-    Ok(match start {
-        Some(path) => Init::Csv(path),
-        None => Init::Found(report.poses),
-    })
+    init.ok_or_else(|| anyhow::anyhow!("the start pose search was cancelled"))
 }
 
 /// A progress line on stderr per bone and stage (redrawn in place).

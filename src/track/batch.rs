@@ -1,7 +1,8 @@
 //! `biplane batch`: the trials of a [`Manifest`] run `jobs` at a time, each job in a rayon
 //! thread pool of its own share of the cores, each trial a resumed [`run_track`]: a trial
 //! whose pose CSV holds every bone-frame of its range already is skipped, a half-done one
-//! continues. One trial's error is that trial's result and never stops the others. Library
+//! continues; a trial without `init` on a study without demo truth first finds its start
+//! poses ([`default_start`]). One trial's error is that trial's result and never stops the others. Library
 //! only: the caller prints.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -11,8 +12,10 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use super::batch_manifest::{BatchTrial, JsonSource, Manifest, preprocess_from_json};
+use super::init::InitOptions;
+use super::init::run::{InitJob, default_start};
 use super::run::{
-    TRACK_COLUMNS, TrackArgs, chosen_bones, known_results, run_track, settings_for_study,
+    Init, TRACK_COLUMNS, TrackArgs, chosen_bones, known_results, run_track, settings_for_study,
 };
 use super::{FrameStatus, TrackError};
 use crate::drr::DrrRenderer;
@@ -272,19 +275,21 @@ fn track_trial(
             .saturating_sub(1),
     };
     report.expected = Some(bones.len() * (trial.from.abs_diff(to) + 1));
-    let args = TrackArgs {
+    let mut args = TrackArgs {
         study: trial.study.clone(),
         bones,
         from: trial.from,
         to: trial.to,
-        init: trial.init.clone(),
+        // Without an `init` the truth stands in until the search below replaces it; it is
+        // read only by a bone whose start frame is not in the CSV, and then the search ran.
+        init: trial.init.clone().unwrap_or(Init::Truth),
         seed: trial.seed,
         out: trial.out.clone(),
         resume: true,
         force: false,
         preprocess,
     };
-    count_rows_on_disk(&args, to, report)?;
+    let start_known = count_rows_on_disk(&args, to, report)?;
     if Some(report.bone_frames) == report.expected {
         return Ok(TrialState::Finished);
     }
@@ -302,6 +307,30 @@ fn track_trial(
             path: folder.to_path_buf(),
             source,
         })?;
+    }
+    if trial.init.is_none() && !start_known {
+        let options = InitOptions::default();
+        let job = InitJob {
+            bones: &args.bones,
+            frame: trial.from,
+            clicks: &[],
+            options: &options,
+            settings: &settings,
+            preprocess,
+        };
+        let found = default_start(
+            &trial.study,
+            &job,
+            renderer,
+            Some(&trial.out),
+            Some(cancel),
+            &mut |note| report.notes.push(note.to_string()),
+            &mut |_, _, _| {},
+        )?;
+        match found {
+            Some(init) => args.init = init,
+            None => return Ok(TrialState::Cancelled),
+        }
     }
     let summary = run_track(
         &args,
@@ -332,14 +361,15 @@ fn opened<'a>(slot: &'a mut Option<Study>, path: &Path) -> Result<&'a Study, Tra
 
 /// Counts in `report` the rows of `args`'s bones over `args.from..=to` that its CSV holds
 /// (read as a resume reads it: a last line cut short is not counted), with their suspect and
-/// failed ones; none when the CSV does not exist or is empty.
+/// failed ones; none when the CSV does not exist or is empty. Whether every bone has a result
+/// at `args.from` that did not fail (so its start pose is not read).
 fn count_rows_on_disk(
     args: &TrackArgs,
     to: usize,
     report: &mut TrialReport,
-) -> Result<(), TrackError> {
+) -> Result<bool, TrackError> {
     if !std::fs::metadata(&args.out).is_ok_and(|m| m.is_file() && m.len() > 0) {
-        return Ok(());
+        return Ok(false);
     }
     let existing = read_existing(&args.out, &TRACK_COLUMNS)?;
     let known = known_results(&existing.table, &args.out, &args.bones, args.from, to)?;
@@ -348,7 +378,12 @@ fn count_rows_on_disk(
         report.suspect += usize::from(result.status == FrameStatus::Suspect);
         report.failed += usize::from(result.status == FrameStatus::Failed);
     }
-    Ok(())
+    Ok(args.bones.iter().all(|bone| {
+        known
+            .get(bone)
+            .and_then(|frames| frames.get(&args.from))
+            .is_some_and(|r| r.status != FrameStatus::Failed)
+    }))
 }
 
 /// The JSON text of `source` and the name its errors go by (the file, or "the inline

@@ -58,8 +58,9 @@ pub struct BatchTrial {
     pub from: usize,
     /// Last frame, inclusive (`--to`; default the study's last).
     pub to: Option<usize>,
-    /// Start poses (`--init`; default `truth`).
-    pub init: Init,
+    /// Start poses (`--init`); `None`, the default, as `track` without `--init`: the demo
+    /// truth when it lies beside the study, else the automatic search.
+    pub init: Option<Init>,
     /// Seed of a perturbed start (`--seed`; default 1).
     pub seed: u64,
     /// Registration settings over the study's defaults (`--settings`).
@@ -138,7 +139,8 @@ fn parse_trial(base: &Path, value: Value) -> Result<BatchTrial, String> {
             .ok_or(format!(".{key}: missing (a path relative to the manifest)"))
     };
     let init = field::<String>(&fields, "init")?
-        .map_or(Ok(Init::Truth), |text| Init::parse(&text))
+        .map(|text| Init::parse(&text))
+        .transpose()
         .map_err(|e| format!(".init: {e}"))?;
     let bones = match field::<Vec<String>>(&fields, "bones")? {
         Some(b) if b.is_empty() => {
@@ -151,7 +153,7 @@ fn parse_trial(base: &Path, value: Value) -> Result<BatchTrial, String> {
         bones,
         from: field(&fields, "from")?.unwrap_or(0),
         to: field(&fields, "to")?,
-        init: relative_init(base, init),
+        init: init.map(|i| relative_init(base, i)),
         seed: field(&fields, "seed")?.unwrap_or(1),
         settings: json_source(base, &fields, "settings", |text| {
             RegistrationSettings::from_json_over(text, &RegistrationSettings::default())
@@ -245,7 +247,7 @@ mod tests {
         assert_eq!(a.out, Path::new("/lab/out/a.csv"));
         assert!(a.bones.is_empty(), "every bone of the study");
         assert_eq!((a.from, a.to, a.seed), (0, None, 1));
-        assert_eq!(a.init, Init::Truth);
+        assert_eq!(a.init, None, "as track without --init");
         assert_eq!((&a.settings, &a.preprocess), (&None, &None));
         let b = &m.trials[1];
         assert_eq!(b.study, Path::new("/data/b.json"));
@@ -253,11 +255,11 @@ mod tests {
         assert_eq!((b.from, b.to, b.seed), (3, Some(9), 5));
         assert_eq!(
             b.init,
-            Init::Perturb {
+            Some(Init::Perturb {
                 deg: 2.0,
                 mm: 1.0,
                 around: Some(PathBuf::from("/lab/start.csv"))
-            }
+            })
         );
         assert_eq!(
             b.settings,

@@ -3,7 +3,8 @@
 //! next (so a found humerus is not read as mismatch by the radius), written as a pose CSV that
 //! `track --init` takes, with each bone's candidates, margin and timings for the report. The
 //! per-bone loop ([`FrameSearch::bones`]) is shared with the app's worker, which searches the
-//! frame with the app's models and the other bones at their current poses.
+//! frame with the app's models and the other bones at their current poses. [`default_start`]
+//! is what `track`, `register` and `batch` start from without an `--init`.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -20,7 +21,7 @@ use crate::io::study_file::truth_path;
 use crate::model::{Camera, Pose, Study};
 use crate::track::context::load_frame;
 use crate::track::preprocess::{PreprocessOptions, Preprocessed};
-use crate::track::run::chosen_bones;
+use crate::track::run::{Init, chosen_bones};
 use crate::track::{
     ExposureLag, RegistrationSettings, TrackContext, TrackError, ViewFrame, bone_models,
 };
@@ -220,6 +221,57 @@ pub fn run_init(
         cancelled: false,
         poses,
     })
+}
+
+/// The start of `track`, `register` and `batch` without an `--init`: the demo truth when
+/// `truth.csv` lies beside the study at `study_path`, else the poses `job` finds (said in
+/// `notes`, with each ambiguous bone), written to `OUT.start.csv` beside `track_out` when there
+/// is one (so a later run can take them as `--init`). `None` when `cancel` ended the search.
+pub fn default_start(
+    study_path: &Path,
+    job: &InitJob<'_>,
+    renderer: &dyn DrrRenderer,
+    track_out: Option<&Path>,
+    cancel: Option<&AtomicBool>,
+    notes: &mut dyn FnMut(&str),
+    progress: &mut dyn FnMut(&str, &str, f32),
+) -> Result<Option<Init>, TrackError> {
+    if truth_path(study_path).is_file() {
+        return Ok(Some(Init::Truth));
+    }
+    let start = track_out.map(|o| o.with_extension("start.csv"));
+    notes(&format!(
+        "no --init and no demo truth beside {}: finding the start poses at frame {} \
+         (biplane init){}",
+        study_path.display(),
+        job.frame,
+        start
+            .as_ref()
+            .map_or_else(String::new, |s| format!(", written to {}", s.display()))
+    ));
+    let report = run_init(
+        study_path,
+        job,
+        renderer,
+        start.as_deref(),
+        cancel,
+        progress,
+    )?;
+    if report.cancelled {
+        return Ok(None);
+    }
+    for b in report.bones.iter().filter(|b| b.ambiguous) {
+        notes(&format!(
+            "warning: {}'s start pose is ambiguous (margin {:.4}): check it, or run biplane \
+             init with clicks",
+            b.bone,
+            b.margin.unwrap_or(0.0)
+        ));
+    }
+    Ok(Some(match start {
+        Some(path) => Init::Csv(path),
+        None => Init::Found(report.poses),
+    }))
 }
 
 /// One frame to find bones in: its views (cameras in study order, with their pre-processed
