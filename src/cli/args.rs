@@ -286,6 +286,14 @@ pub struct InitPose {
     /// The pose CSV to write (the best pose of each bone at the frame).
     #[arg(long)]
     pub out: PathBuf,
+    /// Search options (JSON object of `InitOptions` fields, e.g. `{"search_px": 110}`);
+    /// `--candidates` and `--seed` set those two.
+    #[arg(long)]
+    pub options: Option<String>,
+    /// Known poses (a pose CSV) to judge the candidates and each stage of the search against,
+    /// for the report only (default: `truth.csv` beside a demo study).
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
     /// How registration runs.
     #[command(flatten)]
     pub engine: EngineArgs,

@@ -35,7 +35,7 @@ pub fn run(args: InitPose) -> anyhow::Result<()> {
     let options = InitOptions {
         candidates: args.candidates.max(1),
         seed: args.seed,
-        ..InitOptions::default()
+        ..parse_options(args.options.as_deref())?
     };
     let job = InitJob {
         bones: &bones,
@@ -50,6 +50,7 @@ pub fn run(args: InitPose) -> anyhow::Result<()> {
         &job,
         renderer.as_ref(),
         Some(&args.out),
+        args.truth.as_deref(),
         None,
         &mut stderr_progress(),
     )?;
@@ -73,11 +74,7 @@ pub fn run_bench(args: BenchInit) -> anyhow::Result<()> {
         "both" => (true, true),
         other => anyhow::bail!("--mode {other:?}: expected automatic, assisted or both"),
     };
-    let options = match &args.options {
-        Some(json) => serde_json::from_str::<InitOptions>(json)
-            .map_err(|e| anyhow::anyhow!("--options: {e}"))?,
-        None => InitOptions::default(),
-    };
+    let options = parse_options(args.options.as_deref())?;
     let bones = if args.bones == "all" {
         Vec::new()
     } else {
@@ -166,6 +163,14 @@ pub fn default_start(
     init.ok_or_else(|| anyhow::anyhow!("the start pose search was cancelled"))
 }
 
+/// `--options`: a JSON object of [`InitOptions`] fields over the defaults.
+fn parse_options(json: Option<&str>) -> anyhow::Result<InitOptions> {
+    json.map_or_else(
+        || Ok(InitOptions::default()),
+        |j| serde_json::from_str(j).map_err(|e| anyhow::anyhow!("--options: {e}")),
+    )
+}
+
 /// A progress line on stderr per bone and stage (redrawn in place).
 fn stderr_progress() -> impl FnMut(&str, &str, f32) {
     let mut last = String::new();
@@ -222,6 +227,12 @@ fn print_report(report: &InitReport) {
                 i + 1,
                 k.cost,
                 k.seconds
+            );
+        }
+        for t in &b.truth_stages {
+            println!(
+                "  {}: nearest the truth #{} of {}, {:.1} deg / {:.1} mm",
+                t.stage, t.nearest_rank, t.kept, t.nearest[0], t.nearest[1]
             );
         }
     }

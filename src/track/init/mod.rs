@@ -66,6 +66,9 @@ pub struct InitOptions {
     pub click_radius_mm: f64,
     /// Half-angle of the cone of long-axis directions around a clicked axis.
     pub axis_cone_deg: f64,
+    /// The exhaustive search's level is the coarsest that leaves at least this many px across
+    /// ([`search_level`]; 48 or more: a larger value searches finer).
+    pub search_px: u32,
 }
 
 impl Default for InitOptions {
@@ -81,6 +84,7 @@ impl Default for InitOptions {
             seed: 1,
             click_radius_mm: 15.0,
             axis_cone_deg: 20.0,
+            search_px: MIN_SEARCH_PX,
         }
     }
 }
@@ -128,6 +132,58 @@ pub struct Found {
     pub stage_seconds: [f64; 2],
     /// Orientations times positions scored in stage 1.
     pub poses_scored: usize,
+    /// What each stage kept, best first: `exhaustive` (each orientation's best placement),
+    /// `screened` and `refined` (the two rounds of short searches), `registered` (the
+    /// finalists' registrations), to tell where a search lost a known pose
+    /// ([`stage_errors`]).
+    pub stages: Vec<(&'static str, Vec<Pose>)>,
+}
+
+/// How near a stage's kept poses came to a known pose.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StageError {
+    /// The stage ([`Found::stages`]).
+    pub stage: String,
+    /// Poses it kept.
+    pub kept: usize,
+    /// Rank (1 = best) of the kept pose nearest the known one in rotation.
+    pub nearest_rank: usize,
+    /// That pose's rotation (deg) and centroid distance (mm) from the known one.
+    pub nearest: [f64; 2],
+}
+
+/// For each stage of `found`, the kept pose nearest `truth` in rotation (centroid `c`, CT).
+pub fn stage_errors(found: &Found, truth: &Pose, c: DVec3) -> Vec<StageError> {
+    found
+        .stages
+        .iter()
+        .filter_map(|(stage, poses)| {
+            let error = |p: &Pose| {
+                [
+                    truth.rotation_angle_to_deg(p),
+                    (truth.apply(c) - p.apply(c)).length(),
+                ]
+            };
+            let (rank, nearest) = poses
+                .iter()
+                .map(error)
+                .enumerate()
+                .min_by(|a, b| a.1[0].total_cmp(&b.1[0]))?;
+            Some(StageError {
+                stage: (*stage).to_string(),
+                kept: poses.len(),
+                nearest_rank: rank + 1,
+                nearest,
+            })
+        })
+        .collect()
+}
+
+/// The poses of `scored` (higher score better), best first.
+fn best_first(scored: &[(f64, Pose)]) -> Vec<Pose> {
+    let mut sorted = scored.to_vec();
+    sorted.sort_by(|a, b| b.0.total_cmp(&a.0));
+    sorted.into_iter().map(|(_, p)| p).collect()
 }
 
 impl Found {
@@ -146,10 +202,17 @@ pub const DISTINCT_MM: f64 = 2.0;
 /// (`assets/wrist/README.md`), so a smaller margin does not tell the two poses apart.
 pub const AMBIGUOUS_MARGIN: f64 = 0.04;
 
+/// The fewest px across the exhaustive search's level leaves (64 px of a 1024 px view): the
+/// deepest pyramid level a frame is loaded with for the search.
+pub const MIN_SEARCH_PX: u32 = 48;
+
 /// The pyramid level of the exhaustive search for views `width` x `height` px: the coarsest
-/// that leaves at least 48 px across (64 px of a 1024 px view).
-pub fn search_level(width: u32, height: u32) -> u32 {
-    ((width.min(height) / 48).max(1).ilog2()).min(MAX_LEVEL)
+/// that leaves at least `search_px` px across (never fewer than [`MIN_SEARCH_PX`]).
+pub fn search_level(width: u32, height: u32, search_px: u32) -> u32 {
+    ((width.min(height) / search_px.max(MIN_SEARCH_PX))
+        .max(1)
+        .ilog2())
+    .min(MAX_LEVEL)
 }
 
 /// Finds `model`'s pose in the frame of `views` (their images need [`search_level`] + 1
@@ -176,7 +239,7 @@ pub fn find_pose(
     }
     let width = views.iter().map(|v| v.camera.width).min().unwrap_or(0);
     let height = views.iter().map(|v| v.camera.height).min().unwrap_or(0);
-    let level = search_level(width, height);
+    let level = search_level(width, height, options.search_px);
     let seen: Vec<SeenBy<'_>> = views
         .iter()
         .map(|v| SeenBy {
@@ -218,6 +281,7 @@ pub fn find_pose(
     };
     let stage1 = started.elapsed().as_secs_f64();
     let c = model.centroid_ct();
+    let mut stages = vec![("exhaustive", best_first(&coarse))];
     // Stage 2: a short search of many results at the search level, then of the best of those
     // one level finer.
     let rounds = [
@@ -225,7 +289,9 @@ pub fn find_pose(
         (options.refine, level.saturating_sub(1), 8.0, 6.0),
     ];
     let mut scored = coarse;
-    for (round, &(count, at, deg, mm)) in rounds.iter().enumerate() {
+    for (round, (&(count, at, deg, mm), stage)) in
+        rounds.iter().zip(["screened", "refined"]).enumerate()
+    {
         let starts = distinct(scored, count, deg, mm, c);
         let short = short_search(settings, at, options.seed, round == 0);
         scored = Vec::with_capacity(starts.len());
@@ -247,6 +313,7 @@ pub fn find_pose(
                 constraint.radius_mm + CLICK_SLACK_MM
             )));
         }
+        stages.push((stage, best_first(&scored)));
     }
     let stage2 = started.elapsed().as_secs_f64() - stage1;
     // Each finalist with its twin turned end to end (half a turn about the bone's second
@@ -291,6 +358,7 @@ pub fn find_pose(
         )));
     }
     finals.sort_by(|a, b| a.cost.total_cmp(&b.cost));
+    stages.push(("registered", finals.iter().map(|f| f.pose).collect()));
     let mut candidates: Vec<Candidate> = Vec::new();
     for f in finals {
         let same = candidates
@@ -343,6 +411,7 @@ pub fn find_pose(
         seconds: started.elapsed().as_secs_f64(),
         stage_seconds: [stage1, stage2],
         poses_scored: rotations.len() * grid.points.len(),
+        stages,
     }))
 }
 

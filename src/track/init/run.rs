@@ -13,7 +13,9 @@ use std::sync::atomic::AtomicBool;
 use glam::DVec2;
 use serde::Serialize;
 
-use super::{Clicks, Found, InitOptions, find_pose, search_level};
+use super::{
+    Clicks, Found, InitOptions, MIN_SEARCH_PX, StageError, find_pose, search_level, stage_errors,
+};
 use crate::drr::{BoneModel, DrrRenderer};
 use crate::io::open::open_study;
 use crate::io::pose_csv::{PoseRecord, PoseTable, read_pose_csv, write_pose_csv};
@@ -58,6 +60,9 @@ pub struct BoneReport {
     pub stage_seconds: [f64; 2],
     /// Orientations times positions scored by the exhaustive search.
     pub poses_scored: usize,
+    /// With a known pose (the truth): how near each stage came to it (empty without one).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub truth_stages: Vec<StageError>,
 }
 
 /// What `biplane init` found.
@@ -112,12 +117,15 @@ pub struct InitJob<'a> {
 }
 
 /// Runs `job` on the study at `study_path` and writes the best pose of each bone to `out`
-/// (atomically, after every bone is found; nothing is written when cancelled).
+/// (atomically, after every bone is found; nothing is written when cancelled). The
+/// candidates and the stages are judged against the poses of `truth` (default: the demo's
+/// `truth.csv` beside the study, when there is one), for the report only.
 pub fn run_init(
     study_path: &Path,
     job: &InitJob<'_>,
     renderer: &dyn DrrRenderer,
     out: Option<&Path>,
+    truth: Option<&Path>,
     cancel: Option<&AtomicBool>,
     progress: &mut dyn FnMut(&str, &str, f32),
 ) -> Result<InitReport, TrackError> {
@@ -146,7 +154,10 @@ pub fn run_init(
         job.preprocess,
         job.frame,
     )?;
-    let truth = read_pose_csv(&truth_path(study_path)).ok();
+    let truth = match truth {
+        Some(path) => Some(read_pose_csv(path)?),
+        None => read_pose_csv(&truth_path(study_path)).ok(),
+    };
     let search = FrameSearch {
         cameras: study.views.iter().map(|v| &v.camera).collect(),
         images: &images,
@@ -191,6 +202,7 @@ pub fn run_init(
             seconds: result.seconds,
             stage_seconds: result.stage_seconds,
             poses_scored: result.poses_scored,
+            truth_stages: truth_pose.map_or_else(Vec::new, |t| stage_errors(result, &t, c)),
         });
         rows.push(PoseRecord {
             frame: job.frame,
@@ -254,6 +266,7 @@ pub fn default_start(
         job,
         renderer,
         start.as_deref(),
+        None,
         cancel,
         progress,
     )?;
@@ -385,7 +398,7 @@ pub fn frame_loading(study: &Study, settings: &RegistrationSettings) -> Registra
         .levels
         .iter()
         .copied()
-        .chain([search_level(width, height)])
+        .chain([search_level(width, height, MIN_SEARCH_PX)])
         .max()
         .unwrap_or(0);
     RegistrationSettings {

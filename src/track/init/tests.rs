@@ -152,8 +152,11 @@ fn a_raised_cancel_ends_the_search_without_a_result() {
 
 #[test]
 fn the_search_level_leaves_about_64_px() {
-    assert_eq!(search_level(1024, 1024), 4);
-    assert_eq!(search_level(1760, 1760), 5);
-    assert_eq!(search_level(256, 256), 2);
-    assert_eq!(search_level(40, 40), 0);
+    assert_eq!(search_level(1024, 1024, 48), 4);
+    assert_eq!(search_level(1760, 1760, 48), 5);
+    assert_eq!(search_level(256, 256, 48), 2);
+    assert_eq!(search_level(40, 40, 48), 0);
+    // Finer on request, never coarser than the frames are loaded for.
+    assert_eq!(search_level(1760, 1760, 110), 4);
+    assert_eq!(search_level(1760, 1760, 8), 5);
 }
