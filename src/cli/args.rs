@@ -455,6 +455,20 @@ pub struct Rsa {
     /// Last frame (inclusive; default the last).
     #[arg(long)]
     pub to: Option<usize>,
+    /// XMALab 2D points (File > Export 2D Points: one file, or repeat the option for one file
+    /// per marker) to use instead of detecting the beads; row N is frame N of the study.
+    #[arg(long = "points-2d")]
+    pub points_2d: Vec<PathBuf>,
+    /// With --points-2d: MARKER=BONE, which bone a marker is on (repeat, or comma separated);
+    /// markers not named may go to any bone without named markers.
+    #[arg(long = "marker-bone", value_delimiter = ',')]
+    pub marker_bone: Vec<String>,
+    /// With --points-2d: the points count from 1 (XMALab's "count from 1" export option).
+    #[arg(long = "points-one-based")]
+    pub points_one_based: bool,
+    /// With --points-2d: y counts up from the bottom (XMALab's "y up" export option).
+    #[arg(long = "points-y-up")]
+    pub points_y_up: bool,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,

@@ -34,5 +34,6 @@ pub mod tra;
 pub mod video;
 pub mod volume;
 pub mod xmalab;
+pub mod xmalab_points;
 
 pub use crate::error::LoadError;

@@ -5,15 +5,18 @@
 //! Pipeline (see `docs/RSA.md`): beads in the CT ([`ct_beads`]) give each bone's layout in
 //! its CT frame; beads in every X-ray frame ([`detect`]) are matched across the views and to
 //! the layout ([`correspond`]), aligned in time, triangulated, and Horn's method ([`horn`])
-//! gives the CT -> lab pose with its fiducial registration error ([`pose`]). [`study`] runs
-//! it on a loaded [`crate::model::Study`], [`run`] on a study file; [`inpaint`] removes beads
-//! from frames and CT.
+//! gives the CT -> lab pose with its fiducial registration error ([`pose`]). Instead of the
+//! detected beads, markers tracked and labelled elsewhere (XMALab's 2D points) can be the
+//! input ([`points`]): both give the same bead tracks to the same fit. [`study`] runs it on a
+//! loaded [`crate::model::Study`], [`run`] on a study file; [`inpaint`] removes beads from
+//! frames and CT.
 
 pub mod correspond;
 pub mod ct_beads;
 pub mod detect;
 pub mod horn;
 pub mod inpaint;
+pub mod points;
 pub mod pose;
 pub mod run;
 pub mod study;
@@ -23,7 +26,10 @@ pub use ct_beads::{CtBead, CtBeadSettings, find_ct_beads};
 pub use detect::{BeadDetection, DetectSettings, bead_diameter_px, detect_beads};
 pub use horn::{FitError, RigidFit, horn_fit};
 pub use inpaint::{inpaint_ct, inpaint_frame, inpaint_radius_px};
-pub use pose::{BoneLayout, FrameObservation, RsaPose, RsaSettings, RsaStatus, solve_rsa};
+pub use pose::{
+    BeadTracks, BoneLayout, FrameObservation, RsaPose, RsaSettings, RsaStatus, fit_tracks,
+    identify_tracks, solve_rsa,
+};
 
 use crate::error::LoadError;
 

@@ -110,38 +110,112 @@ pub struct RsaPose {
     pub beads_lab: Vec<Option<DVec3>>,
     /// Verdict.
     pub status: RsaStatus,
+    /// Why the status is not [`RsaStatus::Ok`] (beads found and lost, or the FRE).
+    pub reason: Option<String>,
 }
 
 /// Per bone, per bead, per frame, per view: the index of the detection that is that bead.
 type Identities = Vec<Vec<Vec<[Option<usize>; 2]>>>;
 
-/// RSA of every bone of `layouts` in every frame of `frames`, seen by `cams` (view 0 and 1).
-/// Results are ordered by frame, then bone as in `layouts`.
+/// Every layout bead's pixel in both views, frame by frame, and the views' exposure times:
+/// what the fit needs, however the beads were found (detected and identified here, or tracked
+/// and labelled elsewhere, [`super::points`]).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BeadTracks {
+    /// Exposure time (s, study clock) of view 0 and view 1, per frame.
+    pub time_s: Vec<[f64; 2]>,
+    /// Per bone (in the order of the layouts), per bead, per frame: its pixel (pixel centres
+    /// at integers, u right, v down) in view 0 and view 1, `None` where it was not seen.
+    pub pixels: Vec<Vec<Vec<[Option<DVec2>; 2]>>>,
+}
+
+/// RSA of every bone of `layouts` in every frame of `frames`, seen by `cams` (view 0 and 1):
+/// the beads identified ([`identify_tracks`]), then fitted ([`fit_tracks`]). Results are
+/// ordered by frame, then bone as in `layouts`.
 pub fn solve_rsa(
     cams: [&Camera; 2],
     frames: &[FrameObservation],
     layouts: &[BoneLayout],
     settings: &RsaSettings,
 ) -> Vec<RsaPose> {
+    let tracks = identify_tracks(cams, frames, layouts, settings);
+    fit_tracks(cams, &tracks, layouts, settings)
+}
+
+/// Which detection of `frames` is which layout bead (module notes), as pixel tracks.
+pub fn identify_tracks(
+    cams: [&Camera; 2],
+    frames: &[FrameObservation],
+    layouts: &[BoneLayout],
+    settings: &RsaSettings,
+) -> BeadTracks {
     let ids = identify(cams, frames, layouts, settings);
+    let pixels = ids
+        .iter()
+        .map(|bone| {
+            bone.iter()
+                .map(|bead| {
+                    bead.iter()
+                        .zip(frames)
+                        .map(|(pair, frame)| {
+                            [0, 1].map(|v| {
+                                let d = pair[v]?;
+                                frame.detections[v].get(d).map(|d| d.centre)
+                            })
+                        })
+                        .collect()
+                })
+                .collect()
+        })
+        .collect();
+    BeadTracks {
+        time_s: frames.iter().map(|f| f.time_s).collect(),
+        pixels,
+    }
+}
+
+/// Per frame of `tracks` and bone of `layouts`: each bead's pixels brought to view 0's
+/// exposure time, triangulated with `cams`, and Horn's fit CT -> lab over the beads whose rays
+/// meet within the limit, with its FRE, status and (when not [`RsaStatus::Ok`]) the reason.
+/// Results are ordered by frame, then bone as in `layouts`.
+pub fn fit_tracks(
+    cams: [&Camera; 2],
+    tracks: &BeadTracks,
+    layouts: &[BoneLayout],
+    settings: &RsaSettings,
+) -> Vec<RsaPose> {
     let mut out = Vec::new();
-    for (f, frame) in frames.iter().enumerate() {
+    for (f, time_s) in tracks.time_s.iter().enumerate() {
         for (b, layout) in layouts.iter().enumerate() {
+            let bone_tracks = tracks.pixels.get(b).map_or(&[][..], Vec::as_slice);
             let mut beads_lab = vec![None; layout.beads_ct.len()];
             let mut worst_ray = f64::NAN;
+            // Beads seen in one view only, in neither, and whose rays missed each other.
+            let mut lost = [0usize; 3];
             for (bead, slot) in beads_lab.iter_mut().enumerate() {
-                let px =
-                    [0, 1].map(|v| aligned_pixel(frames, &ids[b][bead], f, v, frame.time_s[0]));
-                let [Some(a), Some(c)] = px else { continue };
-                if let Some((x, d)) = triangulate(cams, a, c)
-                    && d <= settings.max_ray_distance_mm
-                {
-                    *slot = Some(x);
-                    worst_ray = if worst_ray.is_nan() {
-                        d
-                    } else {
-                        worst_ray.max(d)
-                    };
+                let track = bone_tracks.get(bead).map_or(&[][..], Vec::as_slice);
+                let px = [0, 1].map(|v| aligned_pixel(&tracks.time_s, track, f, v, time_s[0]));
+                let (a, c) = match px {
+                    [Some(a), Some(c)] => (a, c),
+                    [None, None] => {
+                        lost[1] += 1;
+                        continue;
+                    }
+                    _ => {
+                        lost[0] += 1;
+                        continue;
+                    }
+                };
+                match triangulate(cams, a, c) {
+                    Some((x, d)) if d <= settings.max_ray_distance_mm => {
+                        *slot = Some(x);
+                        worst_ray = if worst_ray.is_nan() {
+                            d
+                        } else {
+                            worst_ray.max(d)
+                        };
+                    }
+                    _ => lost[2] += 1,
                 }
             }
             let (from, to): (Vec<DVec3>, Vec<DVec3>) = layout
@@ -150,16 +224,32 @@ pub fn solve_rsa(
                 .zip(&beads_lab)
                 .filter_map(|(c, l)| l.map(|l| (*c, l)))
                 .unzip();
-            let fit = horn_fit(&from, &to).ok();
-            let status = match &fit {
-                None => RsaStatus::Failed,
-                Some(f) if f.fre_mm > settings.fre_limit_mm => RsaStatus::HighFre,
-                Some(_) if from.len() < layout.beads_ct.len() => RsaStatus::MissingBeads,
-                Some(_) => RsaStatus::Ok,
+            let fit = horn_fit(&from, &to);
+            let found = format!(
+                "{} of {} beads triangulated{}",
+                from.len(),
+                layout.beads_ct.len(),
+                lost_text(lost, settings.max_ray_distance_mm)
+            );
+            let (status, reason) = match &fit {
+                Err(_) if from.len() < 3 => (RsaStatus::Failed, Some(format!("{found}, 3 needed"))),
+                Err(e) => (RsaStatus::Failed, Some(format!("{found}: {e}"))),
+                Ok(fit) if fit.fre_mm > settings.fre_limit_mm => (
+                    RsaStatus::HighFre,
+                    Some(format!(
+                        "FRE {:.3} mm above {} mm",
+                        fit.fre_mm, settings.fre_limit_mm
+                    )),
+                ),
+                Ok(_) if from.len() < layout.beads_ct.len() => {
+                    (RsaStatus::MissingBeads, Some(found))
+                }
+                Ok(_) => (RsaStatus::Ok, None),
             };
+            let fit = fit.ok();
             out.push(RsaPose {
                 frame: f,
-                time_s: frame.time_s[0],
+                time_s: time_s[0],
                 bone: layout.bone.clone(),
                 pose: fit.as_ref().map(|f| f.pose),
                 fre_mm: fit.as_ref().map_or(f64::NAN, |f| f.fre_mm),
@@ -168,10 +258,30 @@ pub fn solve_rsa(
                 max_ray_distance_mm: worst_ray,
                 beads_lab,
                 status,
+                reason,
             });
         }
     }
     out
+}
+
+/// `" (1 seen in one view only, 2 in neither, ...)"` for the counts of [`fit_tracks`], or
+/// nothing when none was lost.
+fn lost_text(lost: [usize; 3], max_ray_mm: f64) -> String {
+    let parts: Vec<String> = [
+        (lost[0], "seen in one view only".to_string()),
+        (lost[1], "seen in neither view".to_string()),
+        (lost[2], format!("rays more than {max_ray_mm} mm apart")),
+    ]
+    .into_iter()
+    .filter(|(n, _)| *n > 0)
+    .map(|(n, what)| format!("{n} {what}"))
+    .collect();
+    if parts.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", parts.join(", "))
+    }
 }
 
 /// Which detection is which bead, frame by frame. With a pose from the previous frame(s), the
@@ -274,21 +384,22 @@ fn track(
     Some((pairs, fit.pose))
 }
 
-/// The pixel of one bead in view `v` at time `t` (s): its detection in frame `f` when that
-/// view was exposed at `t`, else the quadratic (or, with two, linear) interpolation in time
-/// through the nearest frames (at most two frames away) in which the bead was seen.
+/// The pixel of one bead in view `v` at time `t` (s): its pixel in frame `f` when that view
+/// was exposed at `t`, else the quadratic (or, with two, linear) interpolation in time through
+/// the nearest frames (at most two frames away) in which the bead was seen. `times` holds each
+/// frame's exposure times, `track` the bead's pixels per frame.
 fn aligned_pixel(
-    frames: &[FrameObservation],
-    track: &[[Option<usize>; 2]],
+    times: &[[f64; 2]],
+    track: &[[Option<DVec2>; 2]],
     f: usize,
     v: usize,
     t: f64,
 ) -> Option<DVec2> {
     let sample = |g: usize| -> Option<(f64, DVec2)> {
-        let d = track.get(g)?[v]?;
-        Some((frames[g].time_s[v], frames[g].detections[v].get(d)?.centre))
+        let p = track.get(g)?[v]?;
+        Some((times.get(g)?[v], p))
     };
-    if (frames[f].time_s[v] - t).abs() < 1e-9 {
+    if (times.get(f)?[v] - t).abs() < 1e-9 {
         return sample(f).map(|(_, p)| p);
     }
     let mut near: Vec<(f64, DVec2)> = (f.saturating_sub(2)..=f + 2).filter_map(sample).collect();

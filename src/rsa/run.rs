@@ -1,9 +1,13 @@
 //! Radiostereometric analysis of a study file, what `biplane rsa` runs. Bone layouts come
-//! from the beads in the CT (or a bead CSV); beads are detected in every frame of both views,
-//! matched, triangulated and fitted per bone and frame (see [`crate::rsa`]). Writes a pose CSV with the extra columns `fre_mm`, `beads`, `status`
-//! and `max_ray_mm`; frames where a bone has fewer than three beads get no row.
+//! from the beads in the CT (or a bead CSV); the beads' pixels come from one of two sources
+//! ([`RsaInput`]): detected in every frame of both views and identified, or read from
+//! XMALab's 2D marker tracks. Either way they are then triangulated and fitted per bone and
+//! frame by the same step ([`fit_tracks`], see [`crate::rsa`]). Writes a pose CSV with the
+//! extra columns `fre_mm`, `beads`, `status` and `max_ray_mm`; frames where a bone has fewer
+//! than three beads get no row (the report lists them with the reason).
 
 use std::collections::BTreeMap;
+use std::ops::Range;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -11,11 +15,17 @@ use serde::Serialize;
 
 use crate::io::open::{Opened, open_path};
 use crate::io::pose_csv::{PoseRecord, PoseTable, write_pose_csv};
+use crate::io::xmalab_points::{XmaPixels, read_xmalab_points_files};
+use crate::model::Study;
 
+use super::points::tracks_from_markers;
+use super::pose::{BeadTracks, BoneLayout};
 use super::study::{
     bead_diameters_px, layouts_from_ct, observe_frames, read_layout_csv, study_cameras,
 };
-use super::{CtBeadSettings, RsaError, RsaPose, RsaSettings, RsaStatus, solve_rsa};
+use super::{
+    CtBeadSettings, RsaError, RsaPose, RsaSettings, RsaStatus, fit_tracks, identify_tracks,
+};
 
 /// The extra columns of the RSA pose CSV, after the matrix.
 pub const RSA_COLUMNS: [&str; 4] = ["fre_mm", "beads", "status", "max_ray_mm"];
@@ -39,6 +49,36 @@ pub struct RsaArgs {
     pub to: Option<usize>,
 }
 
+/// Where the beads' pixels come from.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub enum RsaInput {
+    /// Detected in every frame of both views and identified by biplane.
+    #[default]
+    DetectBeads,
+    /// Tracked and labelled markers from XMALab's 2D points export.
+    Points2d(Points2dInput),
+}
+
+/// XMALab 2D points as RSA input (`biplane rsa --points-2d`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Points2dInput {
+    /// The files: one with every marker, or one per marker; row `f` is study frame `f`.
+    pub files: Vec<PathBuf>,
+    /// Marker -> bone; markers not named may go to any bone without named markers.
+    pub marker_bone: BTreeMap<String, String>,
+    /// How XMALab wrote the pixels (1-based, y up).
+    pub pixels: XmaPixels,
+}
+
+/// A frame without a pose, and why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FailedFrame {
+    /// Frame (0-based, study numbering).
+    pub frame: usize,
+    /// Why no pose came.
+    pub reason: String,
+}
+
 /// Per-bone summary of a run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BoneSummary {
@@ -54,6 +94,10 @@ pub struct BoneSummary {
     pub mean_fre_mm: f64,
     /// Largest ray distance of any bead used (mm).
     pub max_ray_mm: f64,
+    /// The frames without a pose, with the reason.
+    pub failures: Vec<FailedFrame>,
+    /// With 2D points as input: per layout bead, the marker that is it (empty otherwise).
+    pub markers: Vec<Option<String>>,
 }
 
 /// What `biplane rsa` did.
@@ -67,14 +111,26 @@ pub struct RsaReport {
     pub bead_px: [f64; 2],
     /// Per bone.
     pub bones: BTreeMap<String, BoneSummary>,
+    /// With 2D points as input: the markers given to no bead.
+    pub unused_markers: Vec<String>,
     /// Wall time (s).
     pub seconds: f64,
 }
 
-/// Runs RSA as `args` says, writes the pose CSV and returns the report and every per-frame
-/// result. `progress` gets a line of text now and then.
+/// Runs RSA as `args` says on beads detected in the frames ([`run_rsa_from`] with
+/// [`RsaInput::DetectBeads`]).
 pub fn run_rsa(
     args: &RsaArgs,
+    progress: &mut dyn FnMut(&str),
+) -> Result<(RsaReport, Vec<RsaPose>), RsaError> {
+    run_rsa_from(args, &RsaInput::DetectBeads, progress)
+}
+
+/// Runs RSA as `args` says with the beads' pixels from `input`, writes the pose CSV and
+/// returns the report and every per-frame result. `progress` gets a line of text now and then.
+pub fn run_rsa_from(
+    args: &RsaArgs,
+    input: &RsaInput,
     progress: &mut dyn FnMut(&str),
 ) -> Result<(RsaReport, Vec<RsaPose>), RsaError> {
     let start = Instant::now();
@@ -115,14 +171,12 @@ pub fn run_rsa(
         )));
     }
     let bead_px = bead_diameters_px(cams, args.bead_mm)?;
-    progress(&format!(
-        "bead {:.2} / {:.2} px across in the two views",
-        bead_px[0], bead_px[1]
-    ));
-    let frames = observe_frames(&study, args.from..last + 1, bead_px, &mut |done, total| {
-        progress(&format!("detected beads in frame {done} of {total}"))
-    })?;
-    let mut results = solve_rsa(cams, &frames, &layouts, &RsaSettings::default());
+    let settings = RsaSettings::default();
+    let frames = args.from..last + 1;
+    let (tracks, markers) = bead_tracks(
+        &study, frames, &layouts, input, bead_px, &settings, progress,
+    )?;
+    let mut results = fit_tracks(cams, &tracks, &layouts, &settings);
     for r in &mut results {
         r.frame += args.from;
     }
@@ -149,21 +203,96 @@ pub fn run_rsa(
     write_pose_csv(&args.out, &table)?;
     let bones = layouts
         .iter()
-        .map(|l| {
-            (
-                l.bone.clone(),
-                summarise(&results, &l.bone, l.beads_ct.len()),
-            )
+        .enumerate()
+        .map(|(b, l)| {
+            let mut summary = summarise(&results, &l.bone, l.beads_ct.len());
+            summary.markers = markers.beads.get(b).cloned().unwrap_or_default();
+            (l.bone.clone(), summary)
         })
         .collect();
     let report = RsaReport {
         out: args.out.clone(),
-        frames: frames.len(),
+        frames: tracks.time_s.len(),
         bead_px,
         bones,
+        unused_markers: markers.unused,
         seconds: start.elapsed().as_secs_f64(),
     };
     Ok((report, results))
+}
+
+/// Which marker each bead took (per bone, per bead) and the markers left over.
+#[derive(Default)]
+struct MarkerUse {
+    beads: Vec<Vec<Option<String>>>,
+    unused: Vec<String>,
+}
+
+/// The beads' pixel tracks over `frames` from `input`: the shared step of [`run_rsa_from`]
+/// before the fit.
+fn bead_tracks(
+    study: &Study,
+    frames: Range<usize>,
+    layouts: &[BoneLayout],
+    input: &RsaInput,
+    bead_px: [f64; 2],
+    settings: &RsaSettings,
+    progress: &mut dyn FnMut(&str),
+) -> Result<(BeadTracks, MarkerUse), RsaError> {
+    let cams = study_cameras(study)?;
+    match input {
+        RsaInput::DetectBeads => {
+            progress(&format!(
+                "bead {:.2} / {:.2} px across in the two views",
+                bead_px[0], bead_px[1]
+            ));
+            let observed = observe_frames(study, frames, bead_px, &mut |done, total| {
+                progress(&format!("detected beads in frame {done} of {total}"))
+            })?;
+            let tracks = identify_tracks(cams, &observed, layouts, settings);
+            Ok((tracks, MarkerUse::default()))
+        }
+        RsaInput::Points2d(points) => {
+            let heights = [cams[0].height, cams[1].height];
+            let table = read_xmalab_points_files(&points.files, &heights, points.pixels)?;
+            let count = study.frame_count();
+            if table.frames() > count {
+                let file = points.files.first().cloned().unwrap_or_default();
+                return Err(RsaError::Load(crate::error::LoadError::format(
+                    file,
+                    format!(
+                        "{} frames of 2D points, the study has {count}",
+                        table.frames()
+                    ),
+                )));
+            }
+            progress(&format!(
+                "{} markers over {} frames from the 2D points",
+                table.markers.len(),
+                table.frames()
+            ));
+            let time_s = frames
+                .clone()
+                .map(|f| [study.frame_time_s(0, f), study.frame_time_s(1, f)])
+                .collect();
+            let (tracks, beads) = tracks_from_markers(
+                cams,
+                &table,
+                frames,
+                time_s,
+                layouts,
+                &points.marker_bone,
+                settings,
+            )?;
+            let unused = table
+                .markers
+                .iter()
+                .filter(|m| !beads.iter().flatten().any(|b| b.as_ref() == Some(*m)))
+                .cloned()
+                .collect();
+            Ok((tracks, MarkerUse { beads, unused }))
+        }
+    }
 }
 
 /// The summary of `bone` over `results`.
@@ -187,5 +316,14 @@ fn summarise(results: &[RsaPose], bone: &str, layout_beads: usize) -> BoneSummar
             .map(|r| r.max_ray_distance_mm)
             .filter(|d| d.is_finite())
             .fold(0.0, f64::max),
+        failures: mine
+            .iter()
+            .filter(|r| r.pose.is_none())
+            .map(|r| FailedFrame {
+                frame: r.frame,
+                reason: r.reason.clone().unwrap_or_default(),
+            })
+            .collect(),
+        markers: Vec::new(),
     }
 }
