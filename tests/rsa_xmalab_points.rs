@@ -100,8 +100,8 @@ fn points_text(
     for (f, frame) in t.pixels.iter().enumerate() {
         let mut row = Vec::new();
         for &b in which {
-            for v in 0..2 {
-                let p = frame[b][v].filter(|_| hidden != Some((f, b, v)));
+            for (v, p) in frame[b].iter().enumerate() {
+                let p = p.filter(|_| hidden != Some((f, b, v)));
                 let height = study.views[v].camera.height;
                 row.push(cells(p, height, one_based, y_up));
             }

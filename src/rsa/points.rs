@@ -22,6 +22,9 @@ use super::pose::{BeadTracks, BoneLayout, RsaSettings};
 use crate::io::xmalab_points::MarkerTracks;
 use crate::model::Camera;
 
+/// Per bone, per bead: the name of the marker that is that bead, if any.
+pub type BeadMarkers = Vec<Vec<Option<String>>>;
+
 /// The bead tracks of `layouts` over the study frames `frames` from the marker table
 /// `table` (row `f` = study frame `f`; frames past its end have no points), with the views'
 /// exposure times `time_s` (one per frame of `frames`). `marker_bone` assigns markers to
@@ -35,7 +38,7 @@ pub fn tracks_from_markers(
     layouts: &[BoneLayout],
     marker_bone: &BTreeMap<String, String>,
     settings: &RsaSettings,
-) -> Result<(BeadTracks, Vec<Vec<Option<String>>>), RsaError> {
+) -> Result<(BeadTracks, BeadMarkers), RsaError> {
     if table.cameras != 2 {
         return Err(RsaError::Setup(format!(
             "RSA needs the markers in 2 views; the points have {}",

@@ -18,7 +18,7 @@ use crate::io::pose_csv::{PoseRecord, PoseTable, write_pose_csv};
 use crate::io::xmalab_points::{XmaPixels, read_xmalab_points_files};
 use crate::model::Study;
 
-use super::points::tracks_from_markers;
+use super::points::{BeadMarkers, tracks_from_markers};
 use super::pose::{BeadTracks, BoneLayout};
 use super::study::{
     bead_diameters_px, layouts_from_ct, observe_frames, read_layout_csv, study_cameras,
@@ -224,7 +224,7 @@ pub fn run_rsa_from(
 /// Which marker each bead took (per bone, per bead) and the markers left over.
 #[derive(Default)]
 struct MarkerUse {
-    beads: Vec<Vec<Option<String>>>,
+    beads: BeadMarkers,
     unused: Vec<String>,
 }
 
