@@ -114,6 +114,34 @@ pub fn run(args: Rsa) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cli::args::{Cli, Command};
+    use clap::Parser;
+
+    #[test]
+    fn the_points_options_parse() {
+        let cli = Cli::try_parse_from([
+            "biplane",
+            "rsa",
+            "study.json",
+            "--points-2d",
+            "a.csv",
+            "--points-2d",
+            "b.csv",
+            "--marker-bone",
+            "r1=radius,u1=ulna",
+            "--marker-bone",
+            "r2=radius",
+            "--points-one-based",
+        ])
+        .unwrap();
+        let Some(Command::Rsa(args)) = cli.command else {
+            panic!("not rsa");
+        };
+        assert_eq!(args.points_2d.len(), 2);
+        assert_eq!(args.marker_bone, ["r1=radius", "u1=ulna", "r2=radius"]);
+        assert!(args.points_one_based && !args.points_y_up);
+        assert_eq!(parse_marker_bones(&args.marker_bone).unwrap().len(), 3);
+    }
 
     #[test]
     fn marker_bones_parse_and_bad_pairs_are_refused() {
