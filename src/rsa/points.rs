@@ -162,26 +162,8 @@ mod tests {
     use crate::model::Pose;
     use crate::rsa::RsaStatus;
     use crate::rsa::pose::fit_tracks;
+    use crate::rsa::pose::tests::cams;
     use glam::{DMat3, DVec2};
-
-    fn cams() -> [Camera; 2] {
-        let k = DMat3::from_cols(
-            DVec3::new(3000.0, 0.0, 0.0),
-            DVec3::new(0.0, 3000.0, 0.0),
-            DVec3::new(512.0, 512.0, 1.0),
-        );
-        [
-            Camera::new(k, DMat3::IDENTITY, DVec3::new(0.0, 0.0, 900.0), 1024, 1024).unwrap(),
-            Camera::new(
-                k,
-                DMat3::from_rotation_y(std::f64::consts::FRAC_PI_2),
-                DVec3::new(0.0, 0.0, 900.0),
-                1024,
-                1024,
-            )
-            .unwrap(),
-        ]
-    }
 
     fn layouts() -> Vec<BoneLayout> {
         vec![

@@ -423,11 +423,13 @@ fn aligned_pixel(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use glam::DMat3;
 
-    fn cams() -> [Camera; 2] {
+    /// Two 1024 px cameras at right angles, 900 mm from the origin (shared with
+    /// [`crate::rsa::points`]'s tests).
+    pub(crate) fn cams() -> [Camera; 2] {
         let k = DMat3::from_cols(
             DVec3::new(3000.0, 0.0, 0.0),
             DVec3::new(0.0, 3000.0, 0.0),
