@@ -16,7 +16,7 @@ use crate::phantom::cache::cached_demo;
 use crate::phantom::{DemoOptions, DemoSize, Trial};
 use crate::track::context::load_frame;
 use crate::track::init::run::frame_loading;
-use crate::track::init::{Clicks, InitOptions, find_pose};
+use crate::track::init::{Clicks, InitOptions, StageError, find_pose, stage_errors};
 use crate::track::preprocess::PreprocessOptions;
 use crate::track::run::settings_for_study;
 use crate::track::tracker::median;
@@ -76,6 +76,8 @@ pub struct InitTrial {
     pub margin: Option<f64>,
     /// Whether it was reported ambiguous.
     pub ambiguous: bool,
+    /// How near each stage of the search came to the truth ([`stage_errors`]).
+    pub stages: Vec<StageError>,
 }
 
 /// Per trial, bone and mode.
@@ -203,13 +205,25 @@ pub fn run_init_bench(
                         (t.apply(c) - best.apply(c)).length(),
                     ];
                     let success = error[0] <= SUCCESS_DEG && error[1] <= SUCCESS_MM;
+                    let stages = stage_errors(&found, &t, c);
+                    let trace: Vec<String> = stages
+                        .iter()
+                        .map(|s| {
+                            format!(
+                                "{} #{} {:.1}/{:.1}",
+                                s.stage, s.nearest_rank, s.nearest[0], s.nearest[1]
+                            )
+                        })
+                        .collect();
                     progress(&format!(
-                        "{} frame {frame} {bone} {mode}: {:.2} deg {:.2} mm, {:.1} s{}",
+                        "{} frame {frame} {bone} {mode}: {:.2} deg {:.2} mm, {:.1} s{} \
+                         (nearest the truth: {})",
                         trial.name(),
                         error[0],
                         error[1],
                         found.seconds,
-                        if found.ambiguous() { ", ambiguous" } else { "" }
+                        if found.ambiguous() { ", ambiguous" } else { "" },
+                        trace.join(", ")
                     ));
                     trials.push(InitTrial {
                         trial: trial.name().into(),
@@ -221,6 +235,7 @@ pub fn run_init_bench(
                         seconds: found.seconds,
                         margin: found.margin,
                         ambiguous: found.ambiguous(),
+                        stages,
                     });
                 }
             }

@@ -78,7 +78,7 @@ impl Default for InitOptions {
             cone_directions: 24,
             rolls: 8,
             screen: 40,
-            refine: 8,
+            refine: 40,
             candidates: 3,
             final_restarts: 0,
             seed: 1,
