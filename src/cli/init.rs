@@ -32,16 +32,15 @@ pub fn run(args: InitPose) -> anyhow::Result<()> {
         .collect::<Result<Vec<_>, _>>()
         .map_err(anyhow::Error::msg)?;
     let bones = bone_selection("--bone", Some(&args.bone))?;
-    let options = InitOptions {
-        candidates: args.candidates.max(1),
-        seed: args.seed,
-        ..parse_options(args.options.as_deref())?
-    };
     let job = InitJob {
         bones: &bones,
         frame: args.frame,
         clicks: &clicks,
-        options: &options,
+        options: InitOptions {
+            candidates: args.candidates.max(1),
+            seed: args.seed,
+            ..parse_options(args.options.as_deref())?
+        },
         settings: &settings,
         preprocess,
     };
@@ -131,15 +130,7 @@ pub fn default_start(
     renderer: &dyn DrrRenderer,
     out: Option<&Path>,
 ) -> anyhow::Result<Init> {
-    let options = InitOptions::default();
-    let job = InitJob {
-        bones,
-        frame,
-        clicks: &[],
-        options: &options,
-        settings,
-        preprocess,
-    };
+    let job = InitJob::automatic(bones, frame, settings, preprocess);
     let mut progress = stderr_progress();
     // The progress line is redrawn in place: a note after it starts on a line of its own.
     let searched = std::cell::Cell::new(false);
@@ -164,7 +155,7 @@ pub fn default_start(
 }
 
 /// `--options`: a JSON object of [`InitOptions`] fields over the defaults.
-fn parse_options(json: Option<&str>) -> anyhow::Result<InitOptions> {
+pub fn parse_options(json: Option<&str>) -> anyhow::Result<InitOptions> {
     json.map_or_else(
         || Ok(InitOptions::default()),
         |j| serde_json::from_str(j).map_err(|e| anyhow::anyhow!("--options: {e}")),

@@ -162,20 +162,13 @@ mod tests {
     use crate::model::Pose;
     use crate::rsa::RsaStatus;
     use crate::rsa::pose::fit_tracks;
-    use crate::rsa::pose::tests::cams;
+    use crate::rsa::pose::tests::{cams, layout};
     use glam::{DMat3, DVec2};
 
+    /// Pose's four-bead radius and a three-bead ulna.
     fn layouts() -> Vec<BoneLayout> {
         vec![
-            BoneLayout {
-                bone: "radius".into(),
-                beads_ct: vec![
-                    DVec3::new(10.0, 0.0, 0.0),
-                    DVec3::new(-30.0, 8.0, 2.0),
-                    DVec3::new(0.0, 25.0, -6.0),
-                    DVec3::new(12.0, -9.0, 20.0),
-                ],
-            },
+            layout(),
             BoneLayout {
                 bone: "ulna".into(),
                 beads_ct: vec![

@@ -448,7 +448,7 @@ pub(crate) mod tests {
         ]
     }
 
-    fn layout() -> BoneLayout {
+    pub(crate) fn layout() -> BoneLayout {
         BoneLayout {
             bone: "radius".into(),
             beads_ct: vec![

@@ -12,10 +12,10 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use super::batch_manifest::{BatchTrial, JsonSource, Manifest, preprocess_from_json};
-use super::init::InitOptions;
 use super::init::run::{InitJob, default_start};
 use super::run::{
-    Init, TRACK_COLUMNS, TrackArgs, chosen_bones, known_results, run_track, settings_for_study,
+    Init, TRACK_COLUMNS, TrackArgs, chosen_bones, known_results, needs_start, run_track,
+    settings_for_study,
 };
 use super::{FrameStatus, TrackError};
 use crate::drr::DrrRenderer;
@@ -309,15 +309,7 @@ fn track_trial(
         })?;
     }
     if trial.init.is_none() && !start_known {
-        let options = InitOptions::default();
-        let job = InitJob {
-            bones: &args.bones,
-            frame: trial.from,
-            clicks: &[],
-            options: &options,
-            settings: &settings,
-            preprocess,
-        };
+        let job = InitJob::automatic(&args.bones, trial.from, &settings, preprocess);
         let found = default_start(
             &trial.study,
             &job,
@@ -378,12 +370,10 @@ fn count_rows_on_disk(
         report.suspect += usize::from(result.status == FrameStatus::Suspect);
         report.failed += usize::from(result.status == FrameStatus::Failed);
     }
-    Ok(args.bones.iter().all(|bone| {
-        known
-            .get(bone)
-            .and_then(|frames| frames.get(&args.from))
-            .is_some_and(|r| r.status != FrameStatus::Failed)
-    }))
+    Ok(!args
+        .bones
+        .iter()
+        .any(|bone| needs_start(&known, bone, args.from)))
 }
 
 /// The JSON text of `source` and the name its errors go by (the file, or "the inline

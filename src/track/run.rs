@@ -603,6 +603,18 @@ pub(crate) fn known_results(
     Ok(done)
 }
 
+/// Whether `bone` needs a start pose at frame `from`: `done` (the results already on disk)
+/// has none for it there, or a failed one.
+pub(crate) fn needs_start(
+    done: &BTreeMap<String, BTreeMap<usize, FrameResult>>,
+    bone: &str,
+    from: usize,
+) -> bool {
+    done.get(bone)
+        .and_then(|d| d.get(&from))
+        .is_none_or(|r| r.status == FrameStatus::Failed)
+}
+
 /// The start pose at `args.from` of each of `bones` whose result there is not known and good
 /// (from `args.init`); the others start from their known results.
 fn start_poses(
@@ -612,11 +624,7 @@ fn start_poses(
     models: &BTreeMap<String, BoneModel>,
     done: &BTreeMap<String, BTreeMap<usize, FrameResult>>,
 ) -> Result<BTreeMap<String, Pose>, TrackError> {
-    let needs_init = |bone: &str| {
-        done.get(bone)
-            .and_then(|d| d.get(&args.from))
-            .is_none_or(|r| r.status == FrameStatus::Failed)
-    };
+    let needs_init = |bone: &str| needs_start(done, bone, args.from);
     if !bones.iter().any(|b| needs_init(b)) {
         return Ok(BTreeMap::new());
     }

@@ -109,11 +109,31 @@ pub struct InitJob<'a> {
     /// Clicks by view name (one bone only).
     pub clicks: &'a [(String, DVec2)],
     /// Search options.
-    pub options: &'a InitOptions,
+    pub options: InitOptions,
     /// The study's registration settings.
     pub settings: &'a RegistrationSettings,
     /// X-ray pre-processing.
     pub preprocess: PreprocessOptions,
+}
+
+impl<'a> InitJob<'a> {
+    /// The search of `bones` at `frame` from nothing (no clicks) with the default options: what
+    /// `track`, `register` and `batch` run without an `--init`.
+    pub fn automatic(
+        bones: &'a [String],
+        frame: usize,
+        settings: &'a RegistrationSettings,
+        preprocess: PreprocessOptions,
+    ) -> Self {
+        Self {
+            bones,
+            frame,
+            clicks: &[],
+            options: InitOptions::default(),
+            settings,
+            preprocess,
+        }
+    }
 }
 
 /// Runs `job` on the study at `study_path` and writes the best pose of each bone to `out`
@@ -163,7 +183,7 @@ pub fn run_init(
         images: &images,
         renderer,
         settings: job.settings,
-        options: job.options,
+        options: &job.options,
         clicks: &clicks,
         cancel,
     };
