@@ -248,10 +248,13 @@ fn the_cost_scan_finds_the_long_axis_turn_the_weakest_and_the_translations_unbia
 fn the_capture_bench_counts_the_trials_it_missed_and_names_their_seeds() {
     use biplane::cli::capture::format_capture;
     use biplane::track::RegistrationSettings;
-    use biplane::validation::capture::{CAPTURE_TOLERANCE, CaptureConfig, run_capture};
+    use biplane::validation::capture::{
+        CAPTURE_TOLERANCE, CaptureConfig, CaptureStart, run_capture,
+    };
     use biplane::validation::truth_frame::{DemoFrame, OtherBones};
     let (_dir, summary) = small_demo(Trial::PhantomRotation);
     let config = CaptureConfig {
+        start: CaptureStart::Perturb,
         demo: DemoFrame {
             bone: "ulna".into(),
             frame: 3,
@@ -270,7 +273,7 @@ fn the_capture_bench_counts_the_trials_it_missed_and_names_their_seeds() {
         &mut |done, total| calls.push((done, total)),
     )
     .unwrap();
-    println!("{}", format_capture(&rows));
+    println!("{}", format_capture(&rows, &config.start));
     assert_eq!(calls, [(1, 3), (2, 3), (3, 3)]);
     let row = &rows[0];
     assert_eq!(row.trials, 3);
@@ -285,6 +288,59 @@ fn the_capture_bench_counts_the_trials_it_missed_and_names_their_seeds() {
         );
     }
     assert!(row.median_deg < CAPTURE_TOLERANCE && row.median_mm < CAPTURE_TOLERANCE);
+}
+
+#[test]
+fn the_capture_bench_runs_the_first_pose_search_from_clicks_at_each_offset() {
+    use biplane::cli::capture::format_capture;
+    use biplane::track::RegistrationSettings;
+    use biplane::track::init::InitOptions;
+    use biplane::validation::capture::{
+        CAPTURE_TOLERANCE, CaptureConfig, CaptureStart, run_capture,
+    };
+    use biplane::validation::truth_frame::{DemoFrame, OtherBones};
+    let (_dir, summary) = small_demo(Trial::PhantomRotation);
+    let config = CaptureConfig {
+        start: CaptureStart::Assisted(InitOptions::default()),
+        demo: DemoFrame {
+            bone: "radius".into(),
+            frame: 2,
+            others: OtherBones::Left,
+            preprocess: PreprocessOptions::default(),
+        },
+        sizes: vec![0.0, 60.0],
+        seeds: vec![1],
+    };
+    let rows = run_capture(
+        &summary.study_file,
+        &config,
+        &RegistrationSettings::for_image_width(256),
+        &CpuRenderer::new(),
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let table = format_capture(&rows, &config.start);
+    println!("{table}");
+    assert_eq!(rows.len(), 2);
+    assert!(table.contains("60.0 px off"), "{table}");
+    for row in &rows {
+        assert_eq!(row.trials, 1);
+        // The searches do not count objective evaluations: none is claimed.
+        assert_eq!(row.evaluations, None);
+        assert!(row.seconds > 0.0, "{row:?}");
+    }
+    // 60 px of a 1024 px view is 15 px here: either found, or missed with its errors or the
+    // search's reason for refusing the clicks.
+    for m in &rows[1].missed {
+        assert!(
+            m.refused.is_some() || (m.deg.is_finite() && m.mm.is_finite()),
+            "{m:?}"
+        );
+    }
+    // A click at the bone's projected centroid finds it (the search then registers it).
+    let at = &rows[0];
+    assert_eq!(at.captured, 1, "{at:?}");
+    assert!(at.median_deg < CAPTURE_TOLERANCE && at.median_mm < CAPTURE_TOLERANCE);
 }
 
 #[test]

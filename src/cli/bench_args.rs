@@ -14,9 +14,11 @@ pub enum BenchCommand {
     /// DRR rendering speed on the demo radius, CPU and GPU, for several ROI and batch sizes.
     Drr(BenchDrr),
     /// Capture range of single-frame registration: success rate from seeded starts moved by
-    /// each size (deg and mm) away from the demo truth. It borrows from the truth what a
-    /// tracker would estimate: the bone's LAT delay (its motion over one frame from the next
-    /// frame's truth) and, with --others, the other bones' poses.
+    /// each size (deg and mm) away from the demo truth; with --init auto or assisted, of the
+    /// first-pose search instead (from nothing, or from one click per view at the projected
+    /// centroid moved by each size in px). It borrows from the truth what a tracker would
+    /// estimate: the bone's LAT delay (its motion over one frame from the next frame's truth)
+    /// and, with --others, the other bones' poses.
     Capture(Capture),
     /// The cost of one demo frame along each degree of freedom through the truth: the rise
     /// one step away per view and the fitted minimum (how well each DOF is seen).
@@ -37,7 +39,9 @@ pub enum BenchCommand {
     Calibrate(BenchCalibrate),
     /// The first-pose search (`biplane init`) on the demo: seeded random frames, every bone,
     /// from nothing and from one click per view at the projected centroid moved by a seeded
-    /// offset; success within 0.5 deg / 0.5 mm of the truth, median error and seconds.
+    /// offset, each bone searched alone, then the frame registered from the found poses as
+    /// `track --init` starts (the bones together); success within 0.5 deg / 0.5 mm of the
+    /// truth after that registration, median errors (and the search's own) and seconds.
     Init(BenchInit),
 }
 
@@ -137,15 +141,38 @@ pub struct Capture {
     /// The demo frame.
     #[command(flatten)]
     pub demo: DemoFrameArgs,
-    /// Start perturbations, deg and mm alike, comma-separated.
-    #[arg(long, default_value = "2,4,6,8,10", value_delimiter = ',')]
+    /// How each trial starts: perturb (the truth moved by each size, then the first-frame
+    /// registration), auto (the first-pose search from nothing, as `biplane init` without
+    /// clicks) or assisted (the search from one click per view at the bone's projected true
+    /// centroid moved by each size in px of a 1024 px wide view, in a seeded direction).
+    #[arg(long, value_enum, default_value_t = CaptureInit::Perturb)]
+    pub init: CaptureInit,
+    /// Sizes, comma-separated: start perturbations in deg and mm alike (default
+    /// 2,4,6,8,10), or click offsets in px for --init assisted (default 0,15,30,60); not
+    /// used with --init auto.
+    #[arg(long, value_delimiter = ',')]
     pub sizes: Vec<f64>,
+    /// Search options for --init auto or assisted (JSON object of `InitOptions` fields, as
+    /// `biplane init --options`).
+    #[arg(long)]
+    pub options: Option<String>,
     /// Trials per size (at least one), with seeds 1 to this.
     #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..))]
     pub trials: u64,
     /// The seeds to run instead of 1 to --trials, comma-separated (a missed trial again).
     #[arg(long, value_delimiter = ',')]
     pub seeds: Vec<u64>,
+}
+
+/// How `bench capture` starts each trial.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum CaptureInit {
+    /// From the truth moved by each size, registered.
+    Perturb,
+    /// The first-pose search from nothing.
+    Auto,
+    /// The first-pose search from a click per view.
+    Assisted,
 }
 
 /// The arguments of `biplane bench scan`.

@@ -99,12 +99,25 @@ pub fn run_bench(args: BenchInit) -> anyhow::Result<()> {
         return print_json(&bench);
     }
     println!(
-        "{:<18} {:<8} {:<10} {:>3} {:>8} {:>9} {:>9} {:>9} {:>15}",
-        "trial", "bone", "mode", "n", "success", "med deg", "med mm", "med s", "failed flagged"
+        "after the search, the registration as `track --init` starts it (the bones of a frame \
+         together); the search's own median error in brackets"
+    );
+    println!(
+        "{:<18} {:<8} {:<10} {:>3} {:>8} {:>9} {:>9} {:>17} {:>9} {:>15}",
+        "trial",
+        "bone",
+        "mode",
+        "n",
+        "success",
+        "med deg",
+        "med mm",
+        "(search deg/mm)",
+        "med s",
+        "failed flagged"
     );
     for r in &bench.rows {
         println!(
-            "{:<18} {:<8} {:<10} {:>3} {:>7.0}% {:>9.3} {:>9.3} {:>9.1} {:>15}",
+            "{:<18} {:<8} {:<10} {:>3} {:>7.0}% {:>9.3} {:>9.3} {:>17} {:>9.1} {:>15}",
             r.trial,
             r.bone,
             r.mode,
@@ -112,6 +125,10 @@ pub fn run_bench(args: BenchInit) -> anyhow::Result<()> {
             100.0 * r.success,
             r.median_error[0],
             r.median_error[1],
+            format!(
+                "({:.2}/{:.2})",
+                r.median_search_error[0], r.median_search_error[1]
+            ),
             r.median_seconds,
             format!("{} of {}", r.failed_flagged[0], r.failed_flagged[1])
         );

@@ -1,9 +1,16 @@
-//! `biplane bench init`: the first-pose search ([`crate::track::init`]) judged on the demo's
-//! truth. For each trial, seeded random frames; for each frame and bone, the search from
-//! nothing (`automatic`) and, `assisted`, from one click per view at the bone's projected
-//! centroid moved by a seeded random offset; each bone searched alone (no other bone modelled).
-//! A search succeeds when its best pose ends within 0.5 deg / 0.5 mm of the truth.
+//! `biplane bench init`: the first-pose search ([`crate::track::init`]) followed by the normal
+//! registration, judged on the demo's truth. For each trial, seeded random frames; for each
+//! frame and bone, the search from nothing (`automatic`) and, `assisted`, from one click per
+//! view at the bone's projected centroid moved by a seeded random offset, each bone searched
+//! alone (no other bone modelled); then, per mode, the tracker's first frame from the found
+//! poses (every bone registered with the others modelled at theirs, as `track --init` starts).
+//! A bone-frame succeeds when that registration ends within 0.5 deg / 0.5 mm of the truth; the
+//! search's own error is reported beside it.
 
+use std::collections::BTreeMap;
+use std::sync::atomic::AtomicBool;
+
+use glam::{DVec2, DVec3};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use rand_distr::{Distribution, Uniform};
@@ -12,6 +19,7 @@ use serde::Serialize;
 use crate::io::open::open_study;
 use crate::io::pose_csv::read_pose_csv;
 use crate::io::study_file::truth_path;
+use crate::model::{Camera, Pose};
 use crate::phantom::cache::cached_demo;
 use crate::phantom::{DemoOptions, DemoSize, Trial};
 use crate::track::context::load_frame;
@@ -20,7 +28,7 @@ use crate::track::init::{Clicks, InitOptions, StageError, find_pose, stage_error
 use crate::track::preprocess::PreprocessOptions;
 use crate::track::run::settings_for_study;
 use crate::track::tracker::median;
-use crate::track::{TrackContext, TrackError, bone_models, simultaneous_views};
+use crate::track::{TrackContext, TrackError, TrackJob, bone_models, simultaneous_views, track};
 
 /// The demo seed the benchmark films.
 const DEMO_SEED: u64 = 1;
@@ -66,12 +74,17 @@ pub struct InitTrial {
     pub bone: String,
     /// `automatic` or `assisted`.
     pub mode: String,
-    /// Error of the best pose (deg, mm).
+    /// Error of the search's best pose (deg, mm).
+    pub search_error: [f64; 2],
+    /// Error after the normal registration from it (deg, mm): the tracker's first frame,
+    /// every searched bone of the frame from its best pose, the others modelled.
     pub error: [f64; 2],
-    /// Whether it is within the success bounds.
+    /// Whether [`Self::error`] is within the success bounds.
     pub success: bool,
     /// Seconds of the search.
     pub seconds: f64,
+    /// Seconds of the bone's registration after it.
+    pub register_seconds: f64,
     /// Margin between the two best distinct candidates.
     pub margin: Option<f64>,
     /// Whether it was reported ambiguous.
@@ -93,9 +106,11 @@ pub struct InitRow {
     pub n: usize,
     /// Share within the success bounds.
     pub success: f64,
-    /// Median errors (deg, mm).
+    /// Median errors after the registration (deg, mm).
     pub median_error: [f64; 2],
-    /// Median seconds.
+    /// Median errors of the search's best poses (deg, mm).
+    pub median_search_error: [f64; 2],
+    /// Median seconds of the search and the bone's registration after it.
     pub median_seconds: f64,
     /// Failed searches reported ambiguous, of the failed.
     pub failed_flagged: [usize; 2],
@@ -144,46 +159,56 @@ pub fn run_init_bench(
             &load,
             PreprocessOptions::default(),
         );
+        let true_pose = |bone: &str, frame: usize| {
+            truth.pose(bone, frame).map(|r| r.pose).ok_or_else(|| {
+                TrackError::Setup(format!("the demo truth has no {bone} at frame {frame}"))
+            })
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let frame_of = Uniform::new(0, study.frame_count().max(1))
             .map_err(|e| TrackError::Setup(format!("the demo's frames: {e}")))?;
-        let turn = Uniform::new(0.0, std::f64::consts::TAU)
-            .map_err(|e| TrackError::Setup(format!("click directions: {e}")))?;
         let frames: Vec<usize> = (0..config.frames)
             .map(|_| frame_of.sample(&mut rng))
             .collect();
+        // The normal registration after the search: the tracker's first frame, every bone
+        // from its found pose with the others modelled at theirs.
+        let tracking = TrackContext::new(
+            &study,
+            &models,
+            &renderer,
+            &settings,
+            PreprocessOptions::default(),
+        );
         for frame in frames {
             let images = load_frame(&ctx, frame)?;
             let views = simultaneous_views(study.views.iter().map(|v| &v.camera), &images);
+            let mut modes: Vec<&str> = Vec::new();
+            if config.automatic {
+                modes.push("automatic");
+            }
+            if config.assisted {
+                modes.push("assisted");
+            }
+            let mut searched: Vec<(&str, BTreeMap<String, Pose>, Vec<InitTrial>)> = modes
+                .iter()
+                .map(|m| (*m, BTreeMap::new(), Vec::new()))
+                .collect();
             for bone in &bones {
                 let model = &models[bone];
-                let t = truth.pose(bone, frame).map(|r| r.pose).ok_or_else(|| {
-                    TrackError::Setup(format!("the demo truth has no {bone} at frame {frame}"))
-                })?;
+                let t = true_pose(bone, frame)?;
                 let c = model.centroid_ct();
                 let centre = t.apply(c);
-                let mut modes = Vec::new();
-                if config.automatic {
-                    modes.push(("automatic", Clicks::default()));
-                }
-                if config.assisted {
-                    let per_view = study
-                        .views
-                        .iter()
-                        .map(|v| {
-                            let angle: f64 = turn.sample(&mut rng);
-                            let px = config.click_px * f64::from(v.camera.width) / 1024.0;
-                            let off = glam::DVec2::new(angle.cos(), angle.sin()) * px;
-                            v.camera
-                                .project(centre)
-                                .map(|uv| uv + off)
-                                .into_iter()
-                                .collect()
-                        })
-                        .collect();
-                    modes.push(("assisted", Clicks { per_view }));
-                }
-                for (mode, clicks) in modes {
+                for (mode, starts, found_trials) in &mut searched {
+                    let clicks = if *mode == "assisted" {
+                        clicks_near(
+                            study.views.iter().map(|v| &v.camera),
+                            centre,
+                            config.click_px,
+                            &mut rng,
+                        )?
+                    } else {
+                        Clicks::default()
+                    };
                     let options = InitOptions {
                         seed: config.seed,
                         ..config.options.clone()
@@ -199,14 +224,52 @@ pub fn run_init_bench(
                         &mut |_, _| {},
                     )?
                     .ok_or_else(|| TrackError::Setup("the search was cancelled".into()))?;
-                    let best = &found.candidates[0].pose;
-                    let error = [
-                        t.rotation_angle_to_deg(best),
-                        (t.apply(c) - best.apply(c)).length(),
-                    ];
-                    let success = error[0] <= SUCCESS_DEG && error[1] <= SUCCESS_MM;
-                    let stages = stage_errors(&found, &t, c);
-                    let trace: Vec<String> = stages
+                    let best = found
+                        .candidates
+                        .first()
+                        .map(|k| k.pose)
+                        .ok_or_else(|| TrackError::Setup("the search found nothing".into()))?;
+                    starts.insert(bone.clone(), best);
+                    found_trials.push(InitTrial {
+                        trial: trial.name().into(),
+                        frame,
+                        bone: bone.clone(),
+                        mode: (*mode).into(),
+                        search_error: pose_error(&t, &best, c),
+                        error: [f64::NAN; 2],
+                        success: false,
+                        seconds: found.seconds,
+                        register_seconds: 0.0,
+                        margin: found.margin,
+                        ambiguous: found.ambiguous(),
+                        stages: stage_errors(&found, &t, c),
+                    });
+                }
+            }
+            for (mode, starts, mut found_trials) in searched {
+                let job = TrackJob {
+                    bones: bones.clone(),
+                    from: frame,
+                    to: frame,
+                    start_poses: starts,
+                    keyframes: BTreeMap::new(),
+                    done: BTreeMap::new(),
+                };
+                let results = track(&tracking, &job, &AtomicBool::new(false), &mut |_| {})?;
+                for t in &mut found_trials {
+                    let r = results
+                        .iter()
+                        .find(|(b, _)| *b == t.bone)
+                        .map(|(_, r)| r)
+                        .ok_or_else(|| {
+                            TrackError::Setup(format!("the registration left out {}", t.bone))
+                        })?;
+                    let truth_pose = true_pose(&t.bone, frame)?;
+                    t.error = pose_error(&truth_pose, &r.pose, models[&t.bone].centroid_ct());
+                    t.success = t.error[0] <= SUCCESS_DEG && t.error[1] <= SUCCESS_MM;
+                    t.register_seconds = r.ms / 1000.0;
+                    let trace: Vec<String> = t
+                        .stages
                         .iter()
                         .map(|s| {
                             format!(
@@ -216,33 +279,61 @@ pub fn run_init_bench(
                         })
                         .collect();
                     progress(&format!(
-                        "{} frame {frame} {bone} {mode}: {:.2} deg {:.2} mm, {:.1} s{} \
-                         (nearest the truth: {})",
-                        trial.name(),
-                        error[0],
-                        error[1],
-                        found.seconds,
-                        if found.ambiguous() { ", ambiguous" } else { "" },
+                        "{} frame {frame} {} {mode}: search {:.2} deg {:.2} mm, {:.1} s{}; \
+                         registered {:.2} deg {:.2} mm, {:.1} s (nearest the truth: {})",
+                        t.trial,
+                        t.bone,
+                        t.search_error[0],
+                        t.search_error[1],
+                        t.seconds,
+                        if t.ambiguous { ", ambiguous" } else { "" },
+                        t.error[0],
+                        t.error[1],
+                        t.register_seconds,
                         trace.join(", ")
                     ));
-                    trials.push(InitTrial {
-                        trial: trial.name().into(),
-                        frame,
-                        bone: bone.clone(),
-                        mode: mode.into(),
-                        error,
-                        success,
-                        seconds: found.seconds,
-                        margin: found.margin,
-                        ambiguous: found.ambiguous(),
-                        stages,
-                    });
                 }
+                trials.extend(found_trials);
             }
         }
     }
     let rows = summarise(&trials);
     Ok(InitBench { trials, rows })
+}
+
+/// One click per camera at `centre`'s projection moved `click_px` (px of a 1024 px wide image,
+/// scaled with the camera's width) in a direction drawn from `rng` (a camera that cannot
+/// project it gets none): the benchmarks' stand-in for a user's click on the bone.
+pub fn clicks_near<'a>(
+    cameras: impl Iterator<Item = &'a Camera>,
+    centre: DVec3,
+    click_px: f64,
+    rng: &mut ChaCha8Rng,
+) -> Result<Clicks, TrackError> {
+    let turn = Uniform::new(0.0, std::f64::consts::TAU)
+        .map_err(|e| TrackError::Setup(format!("click directions: {e}")))?;
+    let per_view = cameras
+        .map(|camera| {
+            let angle: f64 = turn.sample(rng);
+            let px = click_px * f64::from(camera.width) / 1024.0;
+            let off = DVec2::new(angle.cos(), angle.sin()) * px;
+            camera
+                .project(centre)
+                .map(|uv| uv + off)
+                .into_iter()
+                .collect()
+        })
+        .collect();
+    Ok(Clicks { per_view })
+}
+
+/// The rotation angle (deg) between `truth` and `pose`, and the distance (mm) between where
+/// they put the point `c` (CT mm).
+fn pose_error(truth: &Pose, pose: &Pose, c: DVec3) -> [f64; 2] {
+    [
+        truth.rotation_angle_to_deg(pose),
+        (truth.apply(c) - pose.apply(c)).length(),
+    ]
 }
 
 /// Per trial, bone and mode (in order of first appearance).
@@ -266,7 +357,11 @@ fn summarise(trials: &[InitTrial]) -> Vec<InitRow> {
                 n: of.len(),
                 success: of.iter().filter(|t| t.success).count() as f64 / of.len() as f64,
                 median_error: [column(&|t| t.error[0]), column(&|t| t.error[1])],
-                median_seconds: column(&|t| t.seconds),
+                median_search_error: [
+                    column(&|t| t.search_error[0]),
+                    column(&|t| t.search_error[1]),
+                ],
+                median_seconds: column(&|t| t.seconds + t.register_seconds),
                 failed_flagged: [failed.iter().filter(|t| t.ambiguous).count(), failed.len()],
                 trial,
                 bone,

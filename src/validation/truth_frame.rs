@@ -20,6 +20,7 @@ use crate::io::pose_csv::{PoseTable, read_pose_csv};
 use crate::io::study_file::{load_study, truth_path};
 use crate::model::{Pose, Study};
 use crate::track::context::load_frame;
+use crate::track::init::run::frame_loading;
 use crate::track::motion::{exposure_lags, motion_between};
 use crate::track::preprocess::{PreprocessOptions, Preprocessed};
 use crate::track::run::pose_from;
@@ -91,6 +92,28 @@ impl TruthFrame {
         settings: &RegistrationSettings,
         renderer: &dyn DrrRenderer,
     ) -> Result<Self, TrackError> {
+        Self::load_levels(study_path, demo, settings, renderer, false)
+    }
+
+    /// As [`TruthFrame::load`], with the frame's pyramid also as deep as the first-pose
+    /// search needs ([`frame_loading`]).
+    pub fn load_for_search(
+        study_path: &Path,
+        demo: &DemoFrame,
+        settings: &RegistrationSettings,
+        renderer: &dyn DrrRenderer,
+    ) -> Result<Self, TrackError> {
+        Self::load_levels(study_path, demo, settings, renderer, true)
+    }
+
+    /// [`TruthFrame::load`], the pyramid deep enough for the search when `for_search`.
+    fn load_levels(
+        study_path: &Path,
+        demo: &DemoFrame,
+        settings: &RegistrationSettings,
+        renderer: &dyn DrrRenderer,
+        for_search: bool,
+    ) -> Result<Self, TrackError> {
         let (bone, frame, preprocess) = (demo.bone.as_str(), demo.frame, demo.preprocess);
         let study = load_study(study_path)?;
         let truth_file = truth_path(study_path);
@@ -108,7 +131,12 @@ impl TruthFrame {
         let models = bone_models(&study, &names, &preprocess.bone_model_options())?;
         let (truth, velocity) = truth_and_velocity(&table, &truth_file, bone, frame)?;
         let images = {
-            let ctx = TrackContext::new(&study, &models, renderer, settings, preprocess);
+            let loading = if for_search {
+                frame_loading(&study, settings)
+            } else {
+                settings.clone()
+            };
+            let ctx = TrackContext::new(&study, &models, renderer, &loading, preprocess);
             load_frame(&ctx, frame)?
         };
         let mut other_poses = vec![Vec::new(); study.views.len()];
