@@ -35,5 +35,6 @@ pub mod video;
 pub mod volume;
 pub mod xmalab;
 pub mod xmalab_points;
+pub mod xmalab_points3d;
 
 pub use crate::error::LoadError;

@@ -98,12 +98,12 @@ impl MarkerTracks {
 }
 
 /// The cells of a line, trimmed (XMALab's older exports put spaces around commas).
-fn cells(line: &str) -> Vec<&str> {
+pub(crate) fn cells(line: &str) -> Vec<&str> {
     line.split(',').map(str::trim).collect()
 }
 
 /// A cell as a coordinate: `Some(value)`, `None` for XMALab's `NaN`, or an error text.
-fn coordinate(cell: &str) -> Result<Option<f64>, String> {
+pub(crate) fn coordinate(cell: &str) -> Result<Option<f64>, String> {
     if cell.contains("NaN") || cell.eq_ignore_ascii_case("nan") {
         return Ok(None);
     }
@@ -114,7 +114,7 @@ fn coordinate(cell: &str) -> Result<Option<f64>, String> {
 }
 
 /// Whether `cell` reads as a value row's cell (a number or `NaN`).
-fn is_value(cell: &str) -> bool {
+pub(crate) fn is_value(cell: &str) -> bool {
     coordinate(cell).is_ok()
 }
 
@@ -197,18 +197,102 @@ fn header_markers(header: &[&str], cameras: usize) -> Result<Vec<String>, String
     Ok(names)
 }
 
-/// The marker name of a file written one marker per file (`Marker002_tip_points2d.csv` ->
-/// `tip`; `Marker002__points2d.csv` -> `marker002`, as XMALab names undescribed markers).
-fn marker_from_file_name(path: &Path) -> Option<String> {
+/// The text of `path` (a `what` file), refused past [`MAX_FILE_BYTES`].
+pub(crate) fn read_capped(path: &Path, what: &str) -> Result<String, LoadError> {
+    let size = std::fs::metadata(path)
+        .map_err(|e| LoadError::read(path, e))?
+        .len();
+    if size > MAX_FILE_BYTES {
+        return Err(LoadError::format(
+            path,
+            format!("{size} bytes, more than the {MAX_FILE_BYTES} a {what} file may have"),
+        ));
+    }
+    std::fs::read_to_string(path).map_err(|e| LoadError::read(path, e))
+}
+
+/// The cut-off of XMALab's filter suffix `_{frequency}Hz` (what its 3D export appends to
+/// marker names and file names of filtered points), `None` when `s` is not one.
+pub(crate) fn filter_suffix(s: &str) -> Option<f64> {
+    let hz: f64 = s.strip_prefix('_')?.strip_suffix("Hz")?.parse().ok()?;
+    (hz.is_finite() && hz > 0.0).then_some(hz)
+}
+
+/// A table of markers read from one file: what [`join_marker_files`] needs to put the
+/// tables of several files (XMALab's one file per marker) side by side.
+pub(crate) trait MarkerTable: Sized {
+    /// The markers' names, in the file's order.
+    fn names(&self) -> &[String];
+    /// The frames the rows are: first (0-based) and count.
+    fn frame_span(&self) -> (usize, usize);
+    /// Appends `other`'s markers (same frames, new names) to every row.
+    fn append(&mut self, other: Self);
+}
+
+/// Reads every file of `paths` with `read` and joins their markers, in order: all must cover
+/// the same frames and have distinct marker names. `what` names the kind of file.
+pub(crate) fn join_marker_files<T: MarkerTable>(
+    paths: &[PathBuf],
+    what: &str,
+    mut read: impl FnMut(&Path) -> Result<T, LoadError>,
+) -> Result<T, LoadError> {
+    let mut all: Option<T> = None;
+    for path in paths {
+        let next = read(path)?;
+        let Some(table) = all.as_mut() else {
+            all = Some(next);
+            continue;
+        };
+        let (span, first) = (next.frame_span(), table.frame_span());
+        if span != first {
+            let show = |(from, n): (usize, usize)| {
+                if from == 0 {
+                    format!("{n} frames")
+                } else {
+                    format!("{n} frames from frame {}", from + 1)
+                }
+            };
+            return Err(LoadError::format(
+                path,
+                format!(
+                    "{}, but {} has {}",
+                    show(span),
+                    paths[0].display(),
+                    show(first)
+                ),
+            ));
+        }
+        if let Some(twice) = next.names().iter().find(|m| table.names().contains(m)) {
+            return Err(LoadError::format(
+                path,
+                format!("marker {twice:?} is also in an earlier file"),
+            ));
+        }
+        table.append(next);
+    }
+    all.ok_or_else(|| LoadError::format(PathBuf::new(), format!("no {what} file given")))
+}
+
+/// The marker name of a file written one marker per file, the file stem ending in `kind`
+/// (`Marker002_tip_points2d.csv` -> `tip` for `_points2d`; `Marker002__points2d.csv` ->
+/// `marker002`, as XMALab names undescribed markers). The 3D export may add a filter
+/// suffix after `kind` (`_points3d_10Hz`); it is dropped.
+pub(crate) fn marker_from_file_name(path: &Path, kind: &str) -> Option<String> {
     let stem = path.file_stem()?.to_string_lossy().into_owned();
     let rest = stem.strip_prefix("Marker")?;
     let number = rest
         .get(..3)
         .filter(|n| n.bytes().all(|b| b.is_ascii_digit()))?;
-    let name = rest
-        .get(3..)?
-        .strip_prefix('_')?
-        .strip_suffix("_points2d")?;
+    let rest = rest.get(3..)?.strip_prefix('_')?;
+    let name = match rest.rfind(kind) {
+        Some(at)
+            if rest[at + kind.len()..].is_empty()
+                || filter_suffix(&rest[at + kind.len()..]).is_some() =>
+        {
+            &rest[..at]
+        }
+        _ => return None,
+    };
     Some(if name.is_empty() {
         format!("marker{number}")
     } else {
@@ -228,16 +312,7 @@ pub fn read_xmalab_points(
     if cameras == 0 {
         return Err(LoadError::format(path, "no cameras to read the points for"));
     }
-    let size = std::fs::metadata(path)
-        .map_err(|e| LoadError::read(path, e))?
-        .len();
-    if size > MAX_FILE_BYTES {
-        return Err(LoadError::format(
-            path,
-            format!("{size} bytes, more than the {MAX_FILE_BYTES} a 2D points file may have"),
-        ));
-    }
-    let text = std::fs::read_to_string(path).map_err(|e| LoadError::read(path, e))?;
+    let text = read_capped(path, "2D points")?;
     let bad = |n: usize, what: String| LoadError::format(path, format!("line {}: {what}", n + 1));
     let mut lines = text
         .lines()
@@ -304,7 +379,7 @@ pub fn read_xmalab_points(
             ));
         }
         let markers = (row.len() - skip) / (2 * cameras);
-        names.get_or_insert_with(|| match marker_from_file_name(path) {
+        names.get_or_insert_with(|| match marker_from_file_name(path, "_points2d") {
             Some(name) if markers == 1 => vec![name],
             _ => (1..=markers).map(|m| format!("marker{m:03}")).collect(),
         });
@@ -343,6 +418,23 @@ pub fn read_xmalab_points(
     })
 }
 
+impl MarkerTable for MarkerTracks {
+    fn names(&self) -> &[String] {
+        &self.markers
+    }
+
+    fn frame_span(&self) -> (usize, usize) {
+        (0, self.frames())
+    }
+
+    fn append(&mut self, other: Self) {
+        self.markers.extend(other.markers);
+        for (row, more) in self.points.iter_mut().zip(other.points) {
+            row.extend(more);
+        }
+    }
+}
+
 /// Reads several XMALab 2D points files (e.g. one per marker) as one table: the markers of
 /// every file, in order; all must have the same frame count and distinct marker names.
 pub fn read_xmalab_points_files(
@@ -350,36 +442,9 @@ pub fn read_xmalab_points_files(
     heights: &[u32],
     pixels: XmaPixels,
 ) -> Result<MarkerTracks, LoadError> {
-    let mut all: Option<MarkerTracks> = None;
-    for path in paths {
-        let next = read_xmalab_points(path, heights, pixels)?;
-        let Some(table) = all.as_mut() else {
-            all = Some(next);
-            continue;
-        };
-        if next.frames() != table.frames() {
-            return Err(LoadError::format(
-                path,
-                format!(
-                    "{} frames, but {} has {}",
-                    next.frames(),
-                    paths[0].display(),
-                    table.frames()
-                ),
-            ));
-        }
-        if let Some(twice) = next.markers.iter().find(|m| table.markers.contains(m)) {
-            return Err(LoadError::format(
-                path,
-                format!("marker {twice:?} is also in an earlier file"),
-            ));
-        }
-        table.markers.extend(next.markers);
-        for (row, more) in table.points.iter_mut().zip(next.points) {
-            row.extend(more);
-        }
-    }
-    all.ok_or_else(|| LoadError::format(PathBuf::new(), "no 2D points file given"))
+    join_marker_files(paths, "2D points", |path| {
+        read_xmalab_points(path, heights, pixels)
+    })
 }
 
 #[cfg(test)]
