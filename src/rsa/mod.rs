@@ -6,8 +6,9 @@
 //! its CT frame; beads in every X-ray frame ([`detect`]) are matched across the views and to
 //! the layout ([`correspond`]), aligned in time, triangulated, and Horn's method ([`horn`])
 //! gives the CT -> lab pose with its fiducial registration error ([`pose`]). Instead of the
-//! detected beads, markers tracked and labelled elsewhere (XMALab's 2D points) can be the
-//! input ([`points`]): both give the same bead tracks to the same fit. [`study`] runs it on a
+//! detected beads, markers tracked and labelled elsewhere can be the input ([`points`]):
+//! XMALab's 2D points give the same bead tracks to the same fit; XMALab's 3D points give the
+//! beads' lab positions to the same per-bone Horn fit, without triangulation. [`study`] runs it on a
 //! loaded [`crate::model::Study`], [`run`] on a study file; [`inpaint`] removes beads from
 //! frames and CT.
 

@@ -1,15 +1,19 @@
-//! RSA input from 2D marker tracks made elsewhere (XMALab's 2D points export,
-//! [`crate::io::xmalab_points`]): the markers are already paired between the views and
-//! labelled over time, so only which marker is which layout bead remains to be found.
+//! RSA input from marker tracks made elsewhere: XMALab's 2D points export
+//! ([`crate::io::xmalab_points`]) or its 3D points export ([`crate::io::xmalab_points3d`]).
+//! The markers are already paired between the views and labelled over time, so only which
+//! marker is which layout bead remains to be found.
 //!
-//! Each marker seen in both views of a frame is triangulated (kept when its rays pass within
-//! the stereo tolerance); in every frame each bone's layout is matched by rigidity
-//! ([`match_layout`]) to the triangulated markers that may belong to it (those assigned to the
-//! bone, or, for a bone without assigned markers, every unassigned one). Every match is a vote
-//! for a (bead, marker) pair; the pairs with the most votes are kept, each bead and marker
-//! used once, and that one assignment holds for the whole sequence. The beads' pixel tracks
-//! are then the markers' ([`BeadTracks`]), fitted as detected beads are
-//! ([`super::pose::fit_tracks`]).
+//! Each marker has a lab position per frame: from 2D points, triangulated where it is seen
+//! in both views (kept when its rays pass within the stereo tolerance); from 3D points, the
+//! position XMALab wrote. In every frame each bone's layout is matched by rigidity
+//! ([`match_layout`]) to the markers with a position that may belong to it (those assigned to
+//! the bone, or, for a bone without assigned markers, every unassigned one). Every match is a
+//! vote for a (bead, marker) pair; the pairs with the most votes are kept, each bead and
+//! marker used once, and that one assignment holds for the whole sequence
+//! ([`assign_beads`]). From 2D points, the beads' pixel tracks are then the markers'
+//! ([`BeadTracks`]), fitted as detected beads are ([`super::pose::fit_tracks`]); from 3D
+//! points, the beads' lab positions are the markers' ([`LabTracks`]), fitted by Horn's method
+//! directly ([`fit_lab_tracks`], the same per-bone fit without the triangulation).
 
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -18,39 +22,36 @@ use glam::DVec3;
 
 use super::RsaError;
 use super::correspond::{match_layout, triangulate};
-use super::pose::{BeadTracks, BoneLayout, RsaSettings};
+use super::pose::{BeadTracks, BoneLayout, RsaPose, RsaSettings, fit_bone};
 use crate::io::xmalab_points::MarkerTracks;
+use crate::io::xmalab_points3d::MarkerPoints3d;
 use crate::model::Camera;
 
 /// Per bone, per bead: the name of the marker that is that bead, if any.
 pub type BeadMarkers = Vec<Vec<Option<String>>>;
 
-/// The bead tracks of `layouts` over the study frames `frames` from the marker table
-/// `table` (row `f` = study frame `f`; frames past its end have no points), with the views'
-/// exposure times `time_s` (one per frame of `frames`). `marker_bone` assigns markers to
-/// bones (module notes); every marker and bone it names must exist. Also returns, per bone
-/// and bead, the marker given to it.
-pub fn tracks_from_markers(
-    cams: [&Camera; 2],
-    table: &MarkerTracks,
+/// Per bone, per bead: the index of the marker that is that bead, if any.
+type BeadIndices = Vec<Vec<Option<usize>>>;
+
+/// Which marker of `names` is each bead of each layout (module notes), over the study frames
+/// `frames`; `lab(f)` gives every marker's lab position in frame `f` (`None` where it has
+/// none). `marker_bone` assigns markers to bones; every marker and bone it names must exist
+/// (`what` names the input for the error).
+pub fn assign_beads(
+    names: &[String],
     frames: Range<usize>,
-    time_s: Vec<[f64; 2]>,
+    mut lab: impl FnMut(usize) -> Vec<Option<DVec3>>,
     layouts: &[BoneLayout],
     marker_bone: &BTreeMap<String, String>,
+    what: &str,
     settings: &RsaSettings,
-) -> Result<(BeadTracks, BeadMarkers), RsaError> {
-    if table.cameras != 2 {
-        return Err(RsaError::Setup(format!(
-            "RSA needs the markers in 2 views; the points have {}",
-            table.cameras
-        )));
-    }
-    let mut assigned: Vec<Option<usize>> = vec![None; table.markers.len()];
+) -> Result<BeadIndices, RsaError> {
+    let mut assigned: Vec<Option<usize>> = vec![None; names.len()];
     for (marker, bone) in marker_bone {
-        let m = table.marker(marker).ok_or_else(|| {
+        let m = names.iter().position(|n| n == marker).ok_or_else(|| {
             RsaError::Setup(format!(
-                "marker {marker:?} is not in the 2D points (they have {})",
-                table.markers.join(", ")
+                "marker {marker:?} is not in the {what} (they have {})",
+                names.join(", ")
             ))
         })?;
         let b = layouts
@@ -66,11 +67,11 @@ pub fn tracks_from_markers(
     // The markers each bone may take.
     let candidates: Vec<Vec<usize>> = (0..layouts.len())
         .map(|b| {
-            let own: Vec<usize> = (0..table.markers.len())
+            let own: Vec<usize> = (0..names.len())
                 .filter(|m| assigned[*m] == Some(b))
                 .collect();
             if own.is_empty() {
-                (0..table.markers.len())
+                (0..names.len())
                     .filter(|m| assigned[*m].is_none())
                     .collect()
             } else {
@@ -81,20 +82,14 @@ pub fn tracks_from_markers(
     // votes[b][bead][marker]: frames in which the match put that marker on that bead.
     let mut votes: Vec<Vec<Vec<usize>>> = layouts
         .iter()
-        .map(|l| vec![vec![0; table.markers.len()]; l.beads_ct.len()])
+        .map(|l| vec![vec![0; names.len()]; l.beads_ct.len()])
         .collect();
-    for f in frames.clone() {
-        let lab: Vec<Option<DVec3>> = (0..table.markers.len())
-            .map(|m| {
-                let (a, b) = (table.point(f, m, 0)?, table.point(f, m, 1)?);
-                let (x, d) = triangulate(cams, a, b)?;
-                (d <= settings.stereo_tolerance_mm).then_some(x)
-            })
-            .collect();
+    for f in frames {
+        let lab = lab(f);
         for (b, layout) in layouts.iter().enumerate() {
             let (markers, points): (Vec<usize>, Vec<DVec3>) = candidates[b]
                 .iter()
-                .filter_map(|&m| lab[m].map(|x| (m, x)))
+                .filter_map(|&m| lab.get(m).copied().flatten().map(|x| (m, x)))
                 .unzip();
             let Some(found) = match_layout(&layout.beads_ct, &points, settings.layout_tolerance_mm)
             else {
@@ -119,17 +114,66 @@ pub fn tracks_from_markers(
         }
     }
     pairs.sort_by(|x, y| y.0.cmp(&x.0).then((x.1, x.2, x.3).cmp(&(y.1, y.2, y.3))));
-    let mut bead_marker: Vec<Vec<Option<usize>>> = layouts
+    let mut bead_marker: BeadIndices = layouts
         .iter()
         .map(|l| vec![None; l.beads_ct.len()])
         .collect();
-    let mut used = vec![false; table.markers.len()];
+    let mut used = vec![false; names.len()];
     for (_, b, bead, m) in pairs {
         if bead_marker[b][bead].is_none() && !used[m] {
             bead_marker[b][bead] = Some(m);
             used[m] = true;
         }
     }
+    Ok(bead_marker)
+}
+
+/// The names of the markers of `bead_marker`.
+fn bead_names(bead_marker: &BeadIndices, names: &[String]) -> BeadMarkers {
+    bead_marker
+        .iter()
+        .map(|beads| beads.iter().map(|m| m.map(|m| names[m].clone())).collect())
+        .collect()
+}
+
+/// The bead tracks of `layouts` over the study frames `frames` from the 2D marker table
+/// `table` (row `f` = study frame `f`; frames past its end have no points), with the views'
+/// exposure times `time_s` (one per frame of `frames`). `marker_bone` assigns markers to
+/// bones (module notes); every marker and bone it names must exist. Also returns, per bone
+/// and bead, the marker given to it.
+pub fn tracks_from_markers(
+    cams: [&Camera; 2],
+    table: &MarkerTracks,
+    frames: Range<usize>,
+    time_s: Vec<[f64; 2]>,
+    layouts: &[BoneLayout],
+    marker_bone: &BTreeMap<String, String>,
+    settings: &RsaSettings,
+) -> Result<(BeadTracks, BeadMarkers), RsaError> {
+    if table.cameras != 2 {
+        return Err(RsaError::Setup(format!(
+            "RSA needs the markers in 2 views; the points have {}",
+            table.cameras
+        )));
+    }
+    let lab = |f: usize| -> Vec<Option<DVec3>> {
+        (0..table.markers.len())
+            .map(|m| {
+                let (a, b) = (table.point(f, m, 0)?, table.point(f, m, 1)?);
+                let (x, d) = triangulate(cams, a, b)?;
+                (d <= settings.stereo_tolerance_mm).then_some(x)
+            })
+            .collect()
+    };
+    let bead_marker = assign_beads(
+        &table.markers,
+        frames.clone(),
+        lab,
+        layouts,
+        marker_bone,
+        "2D points",
+        settings,
+    )?;
     let pixels = bead_marker
         .iter()
         .map(|beads| {
@@ -144,16 +188,130 @@ pub fn tracks_from_markers(
                 .collect()
         })
         .collect();
-    let names = bead_marker
+    let names = bead_names(&bead_marker, &table.markers);
+    Ok((BeadTracks { time_s, pixels }, names))
+}
+
+/// Every layout bead's lab position frame by frame, and the times the poses hold for: what
+/// [`fit_lab_tracks`] needs (from XMALab's 3D points).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LabTracks {
+    /// Time (s, study clock) of each frame: view 0's exposure time.
+    pub time_s: Vec<f64>,
+    /// Per bone (in the order of the layouts), per bead, per frame: its lab position (mm),
+    /// `None` where it has none.
+    pub lab: Vec<Vec<Vec<Option<DVec3>>>>,
+    /// Per bone, per bead: whether a marker is that bead.
+    pub has_marker: Vec<Vec<bool>>,
+}
+
+/// The beads' lab tracks of `layouts` over the study frames `frames` from the 3D marker
+/// table `table` (frames without a row have no points), with each frame's time `time_s` (one
+/// per frame of `frames`). `marker_bone` assigns markers to bones as for 2D points
+/// ([`tracks_from_markers`]). Also returns, per bone and bead, the marker given to it.
+pub fn lab_tracks_from_markers(
+    table: &MarkerPoints3d,
+    frames: Range<usize>,
+    time_s: Vec<f64>,
+    layouts: &[BoneLayout],
+    marker_bone: &BTreeMap<String, String>,
+    settings: &RsaSettings,
+) -> Result<(LabTracks, BeadMarkers), RsaError> {
+    let lab = |f: usize| -> Vec<Option<DVec3>> {
+        (0..table.markers.len())
+            .map(|m| table.point(f, m))
+            .collect()
+    };
+    let bead_marker = assign_beads(
+        &table.markers,
+        frames.clone(),
+        lab,
+        layouts,
+        marker_bone,
+        "3D points",
+        settings,
+    )?;
+    let lab = bead_marker
         .iter()
         .map(|beads| {
             beads
                 .iter()
-                .map(|m| m.map(|m| table.markers[m].clone()))
+                .map(|m| {
+                    frames
+                        .clone()
+                        .map(|f| m.and_then(|m| table.point(f, m)))
+                        .collect()
+                })
                 .collect()
         })
         .collect();
-    Ok((BeadTracks { time_s, pixels }, names))
+    let has_marker = bead_marker
+        .iter()
+        .map(|beads| beads.iter().map(Option::is_some).collect())
+        .collect();
+    let names = bead_names(&bead_marker, &table.markers);
+    Ok((
+        LabTracks {
+            time_s,
+            lab,
+            has_marker,
+        },
+        names,
+    ))
+}
+
+/// Per frame of `tracks` and bone of `layouts`: Horn's fit CT -> lab over the beads with a
+/// lab position, with its FRE, status and reason, as [`super::pose::fit_tracks`] fits
+/// triangulated beads (no rays here: `max_ray_distance_mm` is NaN). Results are ordered by
+/// frame, then bone as in `layouts`.
+pub fn fit_lab_tracks(
+    tracks: &LabTracks,
+    layouts: &[BoneLayout],
+    settings: &RsaSettings,
+) -> Vec<RsaPose> {
+    let mut out = Vec::new();
+    for (f, &time_s) in tracks.time_s.iter().enumerate() {
+        for (b, layout) in layouts.iter().enumerate() {
+            let beads_lab: Vec<Option<DVec3>> = (0..layout.beads_ct.len())
+                .map(|bead| *tracks.lab.get(b)?.get(bead)?.get(f)?)
+                .collect();
+            let marked = |bead: usize| {
+                tracks
+                    .has_marker
+                    .get(b)
+                    .and_then(|m| m.get(bead))
+                    .copied()
+                    .unwrap_or(false)
+            };
+            let missing = (0..beads_lab.len()).filter(|&i| beads_lab[i].is_none());
+            let nan = missing.clone().filter(|&i| marked(i)).count();
+            let unmarked = missing.filter(|&i| !marked(i)).count();
+            let lost: Vec<String> = [(nan, "NaN or without a row"), (unmarked, "with no marker")]
+                .into_iter()
+                .filter(|(n, _)| *n > 0)
+                .map(|(n, what)| format!("{n} {what}"))
+                .collect();
+            let found = format!(
+                "{} of {} beads in the 3D points{}",
+                beads_lab.iter().flatten().count(),
+                layout.beads_ct.len(),
+                if lost.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({})", lost.join(", "))
+                }
+            );
+            out.push(fit_bone(
+                (f, time_s),
+                layout,
+                beads_lab,
+                f64::NAN,
+                &found,
+                settings,
+            ));
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -252,6 +410,95 @@ mod tests {
                 assert_eq!(r.status, RsaStatus::Ok, "{r:?}");
             }
         }
+    }
+
+    /// The markers of [`table`] as 3D points (their true lab positions), starting at frame
+    /// 1, radius bead 1 `NaN` in frame 2.
+    fn table3d() -> MarkerPoints3d {
+        let (_, order) = table();
+        let points = (1..5)
+            .map(|f| {
+                order
+                    .iter()
+                    .map(|&(b, bead)| {
+                        let hidden = f == 2 && (b, bead) == (0, 1);
+                        (!hidden).then(|| pose(f).apply(layouts()[b].beads_ct[bead]))
+                    })
+                    .collect()
+            })
+            .collect();
+        MarkerPoints3d {
+            markers: (0..order.len()).map(|m| format!("m{m}")).collect(),
+            first_frame: 1,
+            filter_hz: None,
+            points,
+        }
+    }
+
+    #[test]
+    fn markers_3d_are_matched_to_beads_and_fitted() {
+        let (_, order) = table();
+        let table = table3d();
+        let settings = RsaSettings::default();
+        let times = (0..5).map(|f| f as f64 * 0.1).collect();
+        // One ulna marker assigned, the rest free: the radius takes the unassigned ones.
+        let marker_bone: BTreeMap<String, String> = [("m0".to_string(), "ulna".to_string())].into();
+        let (tracks, names) =
+            lab_tracks_from_markers(&table, 0..5, times, &layouts(), &marker_bone, &settings)
+                .unwrap();
+        for (m, &(b, bead)) in order.iter().enumerate() {
+            if b == 0 {
+                assert_eq!(names[b][bead].as_deref(), Some(format!("m{m}").as_str()));
+            }
+        }
+        // The ulna has only m0: one bead, never posed; the radius every frame with a row.
+        assert_eq!(names[1].iter().flatten().count(), 0, "{names:?}");
+        let out = fit_lab_tracks(&tracks, &layouts(), &settings);
+        assert_eq!(out.len(), 10);
+        for r in &out {
+            let reason = r.reason.as_deref().unwrap_or("");
+            if r.bone == "ulna" || r.frame == 0 {
+                assert_eq!(r.status, RsaStatus::Failed, "{r:?}");
+                assert!(reason.contains("3 needed"), "{reason}");
+                continue;
+            }
+            assert!(r.pose.unwrap().rotation_angle_to_deg(&pose(r.frame)) < 1e-6);
+            assert!(r.max_ray_distance_mm.is_nan());
+            if r.frame == 2 {
+                assert_eq!((r.beads, r.status), (3, RsaStatus::MissingBeads));
+                assert!(
+                    reason.contains("3 of 4 beads in the 3D points (1 NaN or without a row)"),
+                    "{reason}"
+                );
+            } else {
+                assert_eq!(r.status, RsaStatus::Ok, "{r:?}");
+            }
+        }
+        // Without assignments both bones are found; a marker not in the points is refused.
+        let times: Vec<f64> = (0..5).map(|f| f as f64 * 0.1).collect();
+        let (tracks, names) = lab_tracks_from_markers(
+            &table,
+            0..5,
+            times.clone(),
+            &layouts(),
+            &BTreeMap::new(),
+            &settings,
+        )
+        .unwrap();
+        for (m, &(b, bead)) in order.iter().enumerate() {
+            assert_eq!(names[b][bead].as_deref(), Some(format!("m{m}").as_str()));
+        }
+        let ulna = fit_lab_tracks(&tracks, &layouts(), &settings);
+        assert!(
+            ulna.iter()
+                .filter(|r| r.frame > 0)
+                .all(|r| r.pose.is_some())
+        );
+        let unknown: BTreeMap<String, String> = [("tip".to_string(), "radius".to_string())].into();
+        let err = lab_tracks_from_markers(&table, 0..5, times, &layouts(), &unknown, &settings)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("\"tip\" is not in the 3D points"), "{err}");
     }
 
     #[test]

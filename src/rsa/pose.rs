@@ -218,51 +218,74 @@ pub fn fit_tracks(
                     _ => lost[2] += 1,
                 }
             }
-            let (from, to): (Vec<DVec3>, Vec<DVec3>) = layout
-                .beads_ct
-                .iter()
-                .zip(&beads_lab)
-                .filter_map(|(c, l)| l.map(|l| (*c, l)))
-                .unzip();
-            let fit = horn_fit(&from, &to);
+            let found = beads_lab.iter().flatten().count();
             let found = format!(
-                "{} of {} beads triangulated{}",
-                from.len(),
+                "{found} of {} beads triangulated{}",
                 layout.beads_ct.len(),
                 lost_text(lost, settings.max_ray_distance_mm)
             );
-            let (status, reason) = match &fit {
-                Err(_) if from.len() < 3 => (RsaStatus::Failed, Some(format!("{found}, 3 needed"))),
-                Err(e) => (RsaStatus::Failed, Some(format!("{found}: {e}"))),
-                Ok(fit) if fit.fre_mm > settings.fre_limit_mm => (
-                    RsaStatus::HighFre,
-                    Some(format!(
-                        "FRE {:.3} mm above {} mm",
-                        fit.fre_mm, settings.fre_limit_mm
-                    )),
-                ),
-                Ok(_) if from.len() < layout.beads_ct.len() => {
-                    (RsaStatus::MissingBeads, Some(found))
-                }
-                Ok(_) => (RsaStatus::Ok, None),
-            };
-            let fit = fit.ok();
-            out.push(RsaPose {
-                frame: f,
-                time_s: time_s[0],
-                bone: layout.bone.clone(),
-                pose: fit.as_ref().map(|f| f.pose),
-                fre_mm: fit.as_ref().map_or(f64::NAN, |f| f.fre_mm),
-                beads: from.len(),
-                expected: layout.beads_ct.len(),
-                max_ray_distance_mm: worst_ray,
+            out.push(fit_bone(
+                (f, time_s[0]),
+                layout,
                 beads_lab,
-                status,
-                reason,
-            });
+                worst_ray,
+                &found,
+                settings,
+            ));
         }
     }
     out
+}
+
+/// Horn's fit CT -> lab of `layout` over the beads with a lab position in `beads_lab`, in
+/// frame `frame.0` at time `frame.1` (s), with its FRE and status; `found` says how many
+/// beads were found (and why others were not) for the reason, `max_ray_mm` is the largest ray
+/// distance of the beads (NaN without rays). Shared by [`fit_tracks`] and the fit of 3D
+/// marker points ([`super::points::fit_lab_tracks`]).
+pub(crate) fn fit_bone(
+    frame: (usize, f64),
+    layout: &BoneLayout,
+    beads_lab: Vec<Option<DVec3>>,
+    max_ray_mm: f64,
+    found: &str,
+    settings: &RsaSettings,
+) -> RsaPose {
+    let (from, to): (Vec<DVec3>, Vec<DVec3>) = layout
+        .beads_ct
+        .iter()
+        .zip(&beads_lab)
+        .filter_map(|(c, l)| l.map(|l| (*c, l)))
+        .unzip();
+    let fit = horn_fit(&from, &to);
+    let (status, reason) = match &fit {
+        Err(_) if from.len() < 3 => (RsaStatus::Failed, Some(format!("{found}, 3 needed"))),
+        Err(e) => (RsaStatus::Failed, Some(format!("{found}: {e}"))),
+        Ok(fit) if fit.fre_mm > settings.fre_limit_mm => (
+            RsaStatus::HighFre,
+            Some(format!(
+                "FRE {:.3} mm above {} mm",
+                fit.fre_mm, settings.fre_limit_mm
+            )),
+        ),
+        Ok(_) if from.len() < layout.beads_ct.len() => {
+            (RsaStatus::MissingBeads, Some(found.to_string()))
+        }
+        Ok(_) => (RsaStatus::Ok, None),
+    };
+    let fit = fit.ok();
+    RsaPose {
+        frame: frame.0,
+        time_s: frame.1,
+        bone: layout.bone.clone(),
+        pose: fit.as_ref().map(|f| f.pose),
+        fre_mm: fit.as_ref().map_or(f64::NAN, |f| f.fre_mm),
+        beads: from.len(),
+        expected: layout.beads_ct.len(),
+        max_ray_distance_mm: max_ray_mm,
+        beads_lab,
+        status,
+        reason,
+    }
 }
 
 /// `" (1 seen in one view only, 2 in neither, ...)"` for the counts of [`fit_tracks`], or

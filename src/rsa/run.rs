@@ -1,8 +1,9 @@
 //! Radiostereometric analysis of a study file, what `biplane rsa` runs. Bone layouts come
-//! from the beads in the CT (or a bead CSV); the beads' pixels come from one of two sources
-//! ([`RsaInput`]): detected in every frame of both views and identified, or read from
-//! XMALab's 2D marker tracks. Either way they are then triangulated and fitted per bone and
-//! frame by the same step ([`fit_tracks`], see [`crate::rsa`]). Writes a pose CSV with the
+//! from the beads in the CT (or a bead CSV); the beads come from one of three sources
+//! ([`RsaInput`]): detected in every frame of both views and identified, read from XMALab's
+//! 2D marker tracks, or read from XMALab's 3D marker points. Pixels are then triangulated and
+//! fitted per bone and frame by the same step ([`fit_tracks`], see [`crate::rsa`]); 3D points
+//! go to the same per-bone fit without the triangulation ([`fit_lab_tracks`]). Writes a pose CSV with the
 //! extra columns `fre_mm`, `beads`, `status` and `max_ray_mm`; frames where a bone has fewer
 //! than three beads get no row (the report lists them with the reason).
 
@@ -13,13 +14,15 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use crate::error::LoadError;
 use crate::io::open::{Opened, open_path};
 use crate::io::pose_csv::{PoseRecord, PoseTable, write_pose_csv};
 use crate::io::xmalab_points::{XmaPixels, read_xmalab_points_files};
+use crate::io::xmalab_points3d::read_xmalab_points3d_files;
 use crate::model::Study;
 
-use super::points::{BeadMarkers, tracks_from_markers};
-use super::pose::{BeadTracks, BoneLayout};
+use super::points::{BeadMarkers, fit_lab_tracks, lab_tracks_from_markers, tracks_from_markers};
+use super::pose::BoneLayout;
 use super::study::{
     bead_diameters_px, layouts_from_ct, observe_frames, read_layout_csv, study_cameras,
 };
@@ -57,6 +60,19 @@ pub enum RsaInput {
     DetectBeads,
     /// Tracked and labelled markers from XMALab's 2D points export.
     Points2d(Points2dInput),
+    /// Tracked and labelled markers' lab positions from XMALab's 3D points export.
+    Points3d(Points3dInput),
+}
+
+/// XMALab 3D points as RSA input (`biplane rsa --points-3d`): in the world frame of XMALab's
+/// calibration, which must be the study's cameras' (`docs/XMALAB.md`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Points3dInput {
+    /// The files: one with every marker, or one per marker; row `f` is study frame `f`, or
+    /// with XMALab's frame column, frame `N` is study frame `N - 1`.
+    pub files: Vec<PathBuf>,
+    /// Marker -> bone; markers not named may go to any bone without named markers.
+    pub marker_bone: BTreeMap<String, String>,
 }
 
 /// XMALab 2D points as RSA input (`biplane rsa --points-2d`).
@@ -96,7 +112,7 @@ pub struct BoneSummary {
     pub max_ray_mm: f64,
     /// The frames without a pose, with the reason.
     pub failures: Vec<FailedFrame>,
-    /// With 2D points as input: per layout bead, the marker that is it (empty otherwise).
+    /// With 2D or 3D points as input: per layout bead, the marker that is it (empty otherwise).
     pub markers: Vec<Option<String>>,
 }
 
@@ -111,8 +127,11 @@ pub struct RsaReport {
     pub bead_px: [f64; 2],
     /// Per bone.
     pub bones: BTreeMap<String, BoneSummary>,
-    /// With 2D points as input: the markers given to no bead.
+    /// With 2D or 3D points as input: the markers given to no bead.
     pub unused_markers: Vec<String>,
+    /// Whether the beads were triangulated from two rays (false from 3D points, whose
+    /// `max_ray_mm` is NaN).
+    pub rays: bool,
     /// Wall time (s).
     pub seconds: f64,
 }
@@ -173,10 +192,10 @@ pub fn run_rsa_from(
     let bead_px = bead_diameters_px(cams, args.bead_mm)?;
     let settings = RsaSettings::default();
     let frames = args.from..last + 1;
-    let (tracks, markers) = bead_tracks(
+    let frame_count = frames.len();
+    let (mut results, markers) = solve_input(
         &study, frames, &layouts, input, bead_px, &settings, progress,
     )?;
-    let mut results = fit_tracks(cams, &tracks, &layouts, &settings);
     for r in &mut results {
         r.frame += args.from;
     }
@@ -212,10 +231,11 @@ pub fn run_rsa_from(
         .collect();
     let report = RsaReport {
         out: args.out.clone(),
-        frames: tracks.time_s.len(),
+        frames: frame_count,
         bead_px,
         bones,
         unused_markers: markers.unused,
+        rays: !matches!(input, RsaInput::Points3d(_)),
         seconds: start.elapsed().as_secs_f64(),
     };
     Ok((report, results))
@@ -228,9 +248,9 @@ struct MarkerUse {
     unused: Vec<String>,
 }
 
-/// The beads' pixel tracks over `frames` from `input`: the shared step of [`run_rsa_from`]
-/// before the fit.
-fn bead_tracks(
+/// The RSA results over `frames` (numbered from 0 at `frames.start`) from `input`: the beads
+/// found, then fitted; the step of [`run_rsa_from`] between the layouts and the CSV.
+fn solve_input(
     study: &Study,
     frames: Range<usize>,
     layouts: &[BoneLayout],
@@ -238,8 +258,21 @@ fn bead_tracks(
     bead_px: [f64; 2],
     settings: &RsaSettings,
     progress: &mut dyn FnMut(&str),
-) -> Result<(BeadTracks, MarkerUse), RsaError> {
+) -> Result<(Vec<RsaPose>, MarkerUse), RsaError> {
     let cams = study_cameras(study)?;
+    let count = study.frame_count();
+    // Rows past the study's frames mean the points are not this study's.
+    let check_rows = |files: &[PathBuf], end: usize, what: &str| -> Result<(), RsaError> {
+        if end > count {
+            let file = files.first().cloned().unwrap_or_default();
+            return Err(LoadError::format(
+                file,
+                format!("{what} up to frame {end} (counting from 1), more than the study's {count} frames"),
+            )
+            .into());
+        }
+        Ok(())
+    };
     match input {
         RsaInput::DetectBeads => {
             progress(&format!(
@@ -250,22 +283,15 @@ fn bead_tracks(
                 progress(&format!("detected beads in frame {done} of {total}"))
             })?;
             let tracks = identify_tracks(cams, &observed, layouts, settings);
-            Ok((tracks, MarkerUse::default()))
+            Ok((
+                fit_tracks(cams, &tracks, layouts, settings),
+                MarkerUse::default(),
+            ))
         }
         RsaInput::Points2d(points) => {
             let heights = [cams[0].height, cams[1].height];
             let table = read_xmalab_points_files(&points.files, &heights, points.pixels)?;
-            let count = study.frame_count();
-            if table.frames() > count {
-                let file = points.files.first().cloned().unwrap_or_default();
-                return Err(RsaError::Load(crate::error::LoadError::format(
-                    file,
-                    format!(
-                        "{} frames of 2D points, the study has {count}",
-                        table.frames()
-                    ),
-                )));
-            }
+            check_rows(&points.files, table.frames(), "2D points")?;
             progress(&format!(
                 "{} markers over {} frames from the 2D points",
                 table.markers.len(),
@@ -284,15 +310,49 @@ fn bead_tracks(
                 &points.marker_bone,
                 settings,
             )?;
-            let unused = table
-                .markers
-                .iter()
-                .filter(|m| !beads.iter().flatten().any(|b| b.as_ref() == Some(*m)))
-                .cloned()
-                .collect();
-            Ok((tracks, MarkerUse { beads, unused }))
+            let unused = unused_markers(&table.markers, &beads);
+            Ok((
+                fit_tracks(cams, &tracks, layouts, settings),
+                MarkerUse { beads, unused },
+            ))
+        }
+        RsaInput::Points3d(points) => {
+            let table = read_xmalab_points3d_files(&points.files)?;
+            check_rows(&points.files, table.end_frame(), "3D points")?;
+            progress(&format!(
+                "{} markers over frames {}..={} from the 3D points{}",
+                table.markers.len(),
+                table.first_frame,
+                table.end_frame() - 1,
+                table.filter_hz.map_or(String::new(), |hz| format!(
+                    " (filtered by XMALab at {hz} Hz)"
+                ))
+            ));
+            let time_s = frames.clone().map(|f| study.frame_time_s(0, f)).collect();
+            let (tracks, beads) = lab_tracks_from_markers(
+                &table,
+                frames,
+                time_s,
+                layouts,
+                &points.marker_bone,
+                settings,
+            )?;
+            let unused = unused_markers(&table.markers, &beads);
+            Ok((
+                fit_lab_tracks(&tracks, layouts, settings),
+                MarkerUse { beads, unused },
+            ))
         }
     }
+}
+
+/// The markers of `names` that are no bead of `beads`.
+fn unused_markers(names: &[String], beads: &BeadMarkers) -> Vec<String> {
+    names
+        .iter()
+        .filter(|m| !beads.iter().flatten().any(|b| b.as_ref() == Some(*m)))
+        .cloned()
+        .collect()
 }
 
 /// The summary of `bone` over `results`.
