@@ -3,7 +3,9 @@
 //! the study's cameras, are written as XMALab's `Trial::save2dPoints` writes them (12
 //! significant digits, `NaN` where a bead is outside the image), in its default layout (one
 //! file, header, 0-based, y down) and in its per-marker layout with the 1-based and y-up
-//! options; the RSA poses must match `truth.csv`. Prints the errors with `--nocapture`.
+//! options; the RSA poses must match `truth.csv`. The same beads' true lab positions are also
+//! written as XMALab's `Trial::save3dPoints` writes them (`biplane rsa --points-3d`), with
+//! the markers renamed and shuffled. Prints the errors with `--nocapture`.
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] fns panic on purpose
 
 use std::collections::BTreeMap;
@@ -14,7 +16,7 @@ use biplane::io::xmalab_points::XmaPixels;
 use biplane::model::Study;
 use biplane::phantom::{DemoOptions, DemoSize, Trial, write_demo};
 use biplane::rsa::RsaStatus;
-use biplane::rsa::run::{Points2dInput, RsaArgs, RsaInput, RsaReport, run_rsa_from};
+use biplane::rsa::run::{Points2dInput, Points3dInput, RsaArgs, RsaInput, RsaReport, run_rsa_from};
 use biplane::validation::ct_axes::validate;
 use glam::{DVec2, DVec3};
 
@@ -29,10 +31,13 @@ fn csv_rows(path: &Path) -> Vec<Vec<String>> {
 }
 
 /// The demo's beads: `(name, bone)` in `beads_ct.csv` order, and per frame, per bead, per
-/// view the true pixel (`None` outside the image, where XMALab could not track it).
+/// view the true pixel (`None` outside the image, where XMALab could not track it), and the
+/// true lab position at the AP exposure time where it is in both images (where XMALab could
+/// reconstruct it).
 struct Truth {
     beads: Vec<(String, String)>,
     pixels: Vec<Vec<[Option<DVec2>; 2]>>,
+    lab: Vec<Vec<Option<DVec3>>>,
 }
 
 fn truth(dir: &Path, study: &Study) -> Truth {
@@ -41,6 +46,7 @@ fn truth(dir: &Path, study: &Study) -> Truth {
         .map(|r| (r[0].clone(), r[1].clone()))
         .collect();
     let mut pixels = vec![vec![[None; 2]; beads.len()]; FRAMES];
+    let mut ap = vec![vec![DVec3::ZERO; beads.len()]; FRAMES];
     for r in csv_rows(&dir.join("beads_truth.csv")) {
         let frame: usize = r[0].parse().unwrap();
         if frame >= FRAMES {
@@ -55,8 +61,21 @@ fn truth(dir: &Path, study: &Study) -> Truth {
         );
         let cam = &study.views[v].camera;
         pixels[frame][b][v] = cam.project(x).filter(|p| cam.contains(*p));
+        if v == 0 {
+            ap[frame][b] = x;
+        }
     }
-    Truth { beads, pixels }
+    let lab = ap
+        .iter()
+        .zip(&pixels)
+        .map(|(xs, px)| {
+            xs.iter()
+                .zip(px)
+                .map(|(x, p)| p.iter().all(Option::is_some).then_some(*x))
+                .collect()
+        })
+        .collect();
+    Truth { beads, pixels, lab }
 }
 
 /// A value as XMALab's stream writes it at precision 12 (`%.12g`).
@@ -124,16 +143,33 @@ fn args(dir: &Path, out: &str) -> RsaArgs {
     }
 }
 
+/// Error bounds against the truth: worst and mean rotation (deg), worst and mean
+/// translation (mm).
+struct Bounds {
+    worst_deg: f64,
+    mean_deg: f64,
+    worst_mm: f64,
+    mean_mm: f64,
+}
+
+/// From exact 2D pixels: 0.05 deg / 0.03 mm in every frame, 0.01 deg / 0.005 mm on average
+/// (what is left is the time alignment of the LAT view, 40 ms later, and the radius's three
+/// beads in the field, nearly in a line).
+const PIXEL_BOUNDS: Bounds = Bounds {
+    worst_deg: 0.05,
+    mean_deg: 0.01,
+    worst_mm: 0.03,
+    mean_mm: 0.005,
+};
+
 /// Mean and worst errors per bone against the truth, printed; asserts every bone within
-/// 0.05 deg / 0.03 mm in every frame it has a pose and within 0.01 deg / 0.005 mm on average
-/// (exact pixels: what is left is the time alignment of the LAT view, 40 ms later, and the
-/// radius's three beads in the field, nearly in a line).
-fn check_against_truth(dir: &Path, out: &Path, report: &RsaReport) {
+/// `bounds` in every frame it has a pose and on average.
+fn check_against_truth(dir: &Path, out: &Path, report: &RsaReport, bounds: &Bounds) {
     print!("{}", biplane::cli::rsa::format_rsa(report));
     let v = validate(out, &dir.join("truth.csv"), Some(&dir.join("study.json"))).unwrap();
     for (bone, a) in &v.bones {
         println!(
-            "{bone}: {} frames, rotation mean {:.5} max {:.5} deg, translation mean {:.5} max {:.5} mm",
+            "{bone}: {} frames, rotation mean {:.3e} max {:.3e} deg, translation mean {:.3e} max {:.3e} mm",
             a.frames,
             a.rotation_mae_deg,
             a.worst_rotation.0,
@@ -142,22 +178,22 @@ fn check_against_truth(dir: &Path, out: &Path, report: &RsaReport) {
         );
         assert_eq!(a.frames, report.bones[bone].posed, "{bone}");
         assert!(
-            a.worst_rotation.0 < 0.05,
+            a.worst_rotation.0 < bounds.worst_deg,
             "{bone}: {} deg",
             a.worst_rotation.0
         );
         assert!(
-            a.worst_translation.0 < 0.03,
+            a.worst_translation.0 < bounds.worst_mm,
             "{bone}: {} mm",
             a.worst_translation.0
         );
         assert!(
-            a.rotation_mae_deg < 0.01,
+            a.rotation_mae_deg < bounds.mean_deg,
             "{bone}: {} deg",
             a.rotation_mae_deg
         );
         assert!(
-            a.translation_mae_mm < 0.005,
+            a.translation_mae_mm < bounds.mean_mm,
             "{bone}: {} mm",
             a.translation_mae_mm
         );
@@ -194,7 +230,7 @@ fn rsa_from_xmalab_points_matches_the_truth() {
     let a = args(dir, "rsa_points.csv");
     let (report, results) = run_rsa_from(&a, &input, &mut |_| {}).unwrap();
     assert_eq!(report.frames, FRAMES);
-    check_against_truth(dir, &a.out, &report);
+    check_against_truth(dir, &a.out, &report, &PIXEL_BOUNDS);
     // Every bone posed in every frame, each bead taken by its own marker.
     assert!(results.iter().all(|r| r.pose.is_some()), "{results:?}");
     for (bone, s) in &report.bones {
@@ -252,7 +288,7 @@ fn rsa_from_per_marker_xmalab_files_with_a_marker_missing_in_one_camera() {
     });
     let a = args(dir, "rsa_per_marker.csv");
     let (report, results) = run_rsa_from(&a, &input, &mut |_| {}).unwrap();
-    check_against_truth(dir, &a.out, &report);
+    check_against_truth(dir, &a.out, &report, &PIXEL_BOUNDS);
     let frame3 = results
         .iter()
         .find(|r| r.frame == 3 && r.bone == "radius")
@@ -300,4 +336,180 @@ fn rsa_from_per_marker_xmalab_files_with_a_marker_missing_in_one_camera() {
         err.contains("cam1_only.csv") && err.contains("1 camera(s)"),
         "{err}"
     );
+}
+
+/// XMALab's `x,y,z` cells of a lab point as `save3dPoints` writes them, `NaN,NaN,NaN` for none.
+fn cells3d(x: Option<DVec3>) -> String {
+    x.map_or_else(
+        || "NaN,NaN,NaN".into(),
+        |x| format!("{},{},{}", g12(x.x), g12(x.y), g12(x.z)),
+    )
+}
+
+/// A `save3dPoints` file of the markers `which` (bead index, marker name), optionally with
+/// its `Frame` column and only the frames `frames`, `hidden` (frame, bead) written as `NaN`.
+fn points3d_text(
+    t: &Truth,
+    which: &[(usize, String)],
+    frame_column: bool,
+    frames: std::ops::Range<usize>,
+    hidden: Option<(usize, usize)>,
+) -> String {
+    let mut header: Vec<String> = which
+        .iter()
+        .map(|(_, name)| format!("{name}_X,{name}_Y,{name}_Z"))
+        .collect();
+    if frame_column {
+        header.insert(0, "Frame".into());
+    }
+    let mut out = header.join(",") + "\n";
+    for f in frames {
+        let mut row: Vec<String> = which
+            .iter()
+            .map(|&(b, _)| cells3d(t.lab[f][b].filter(|_| hidden != Some((f, b)))))
+            .collect();
+        if frame_column {
+            row.insert(0, (f + 1).to_string());
+        }
+        out.push_str(&row.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+/// Exact lab points at 12 significant digits: the rounding is below 1e-9 mm on coordinates
+/// under 1000 mm, and Horn's fit over beads tens of mm apart keeps the pose within about
+/// 1e-9 mm / 1e-9 rad (measured: 5e-11 mm). The rotation bound is set by the check's own
+/// round-off: the angle comes from an arccos near 1, which resolves about 1e-6 deg
+/// (measured: 1.2e-6 deg worst).
+const LAB_BOUNDS: Bounds = Bounds {
+    worst_deg: 1e-5,
+    mean_deg: 1e-5,
+    worst_mm: 1e-8,
+    mean_mm: 1e-8,
+};
+
+#[test]
+fn rsa_from_xmalab_3d_points_matches_the_truth() {
+    let (dir, _study, t) = demo();
+    let dir = dir.path();
+    // Markers renamed and listed in a shuffled order: every third bead first, then the rest
+    // backwards; XMALab's default layout (one file, header, no frame column).
+    let n = t.beads.len();
+    let mut order: Vec<usize> = (0..n).step_by(3).collect();
+    order.extend((0..n).rev().filter(|b| b % 3 != 0));
+    let which: Vec<(usize, String)> = order
+        .iter()
+        .enumerate()
+        .map(|(k, &b)| (b, format!("pt{k:02}")))
+        .collect();
+    let file = dir.join("points3d.csv");
+    std::fs::write(&file, points3d_text(&t, &which, false, 0..FRAMES, None)).unwrap();
+    let input = RsaInput::Points3d(Points3dInput {
+        files: vec![file],
+        ..Points3dInput::default()
+    });
+    let a = args(dir, "rsa_points3d.csv");
+    let (report, results) = run_rsa_from(&a, &input, &mut |_| {}).unwrap();
+    assert_eq!(report.frames, FRAMES);
+    check_against_truth(dir, &a.out, &report, &LAB_BOUNDS);
+    assert!(results.iter().all(|r| r.pose.is_some()), "{results:?}");
+    assert!(!report.rays && results.iter().all(|r| r.max_ray_distance_mm.is_nan()));
+    let text = biplane::cli::rsa::format_rsa(&report);
+    assert!(!text.contains("rays within"), "{text}");
+    // Each bead taken by the marker renamed from it.
+    for (bone, s) in &report.bones {
+        let beads: Vec<usize> = (0..n).filter(|&b| t.beads[b].1 == *bone).collect();
+        assert_eq!(s.markers.len(), beads.len());
+        let mut found = 0;
+        for (m, b) in s.markers.iter().zip(&beads) {
+            if let Some(m) = m {
+                let want = &which.iter().find(|(w, _)| w == b).unwrap().1;
+                assert_eq!(m, want, "{bone}");
+                found += 1;
+            }
+        }
+        assert!(found >= 3, "{bone}: {:?}", s.markers);
+    }
+
+    // One file per marker with XMALab's Frame column over frames 3..=7 (XMALab's numbers),
+    // the markers assigned to their bones, a radius marker NaN in study frame 4.
+    let radius: Vec<usize> = (0..n).filter(|&b| t.beads[b].1 == "radius").collect();
+    let in_field = |f: usize| -> Vec<usize> {
+        radius
+            .iter()
+            .copied()
+            .filter(|&b| t.lab[f][b].is_some())
+            .collect()
+    };
+    let hide = in_field(4)[0];
+    let files: Vec<PathBuf> = which
+        .iter()
+        .enumerate()
+        .map(|(k, (b, name))| {
+            let path = dir.join(format!("Marker{:03}_{name}_points3d.csv", k + 1));
+            let marker = [(*b, name.clone())];
+            let text = points3d_text(&t, &marker, true, 2..7, Some((4, hide)));
+            std::fs::write(&path, text).unwrap();
+            path
+        })
+        .collect();
+    let marker_bone: BTreeMap<String, String> = which
+        .iter()
+        .map(|(b, name)| (name.clone(), t.beads[*b].1.clone()))
+        .collect();
+    let input = RsaInput::Points3d(Points3dInput { files, marker_bone });
+    let a = RsaArgs {
+        from: 2,
+        to: Some(6),
+        ..args(dir, "rsa_points3d_frames.csv")
+    };
+    let (report, results) = run_rsa_from(&a, &input, &mut |_| {}).unwrap();
+    assert_eq!(report.frames, 5);
+    check_against_truth(dir, &a.out, &report, &LAB_BOUNDS);
+    let frame4 = results
+        .iter()
+        .find(|r| r.frame == 4 && r.bone == "radius")
+        .unwrap();
+    println!("radius frame 4: {:?} {:?}", frame4.status, frame4.reason);
+    let left = in_field(4).len() - 1;
+    assert_eq!(frame4.beads, left);
+    let reason = frame4.reason.as_deref().unwrap();
+    assert!(reason.contains("1 NaN or without a row"), "{reason}");
+    if left < 3 {
+        assert_eq!(frame4.status, RsaStatus::Failed);
+    } else {
+        assert_eq!(frame4.status, RsaStatus::MissingBeads);
+    }
+    assert!(results.iter().all(|r| (2..7).contains(&r.frame)));
+
+    // Frames past the study's, and a 2D points file, are refused naming the file.
+    let long = dir.join("long3d.csv");
+    std::fs::write(
+        &long,
+        points3d_text(&t, &which[..1], true, 0..FRAMES, None) + &format!("{},1,2,3\n", FRAMES + 1),
+    )
+    .unwrap();
+    let two_d = dir.join("points2d_as_3d.csv");
+    // Three markers in two cameras: 12 columns, a multiple of 3, but not X, Y, Z.
+    let header: Vec<String> = ["a", "b", "c"]
+        .iter()
+        .flat_map(|m| (1..=2).map(move |c| format!("{m}_cam{c}_X,{m}_cam{c}_Y")))
+        .collect();
+    let row = ["1"; 12].join(",");
+    std::fs::write(&two_d, format!("{}\n{row}\n", header.join(","))).unwrap();
+    for (file, wanted) in [
+        (long, "more than the study's 8 frames"),
+        (two_d, "\"a_cam2_X\" (marker 1) is not a_cam1_Z"),
+    ] {
+        let input = RsaInput::Points3d(Points3dInput {
+            files: vec![file.clone()],
+            ..Points3dInput::default()
+        });
+        let err = run_rsa_from(&args(dir, "refused.csv"), &input, &mut |_| {})
+            .unwrap_err()
+            .to_string();
+        let name = file.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(err.contains(&name) && err.contains(wanted), "{err}");
+    }
 }

@@ -465,10 +465,15 @@ pub struct Rsa {
     pub to: Option<usize>,
     /// XMALab 2D points (File > Export 2D Points: one file, or repeat the option for one file
     /// per marker) to use instead of detecting the beads; row N is frame N of the study.
-    #[arg(long = "points-2d")]
+    #[arg(long = "points-2d", conflicts_with = "points_3d")]
     pub points_2d: Vec<PathBuf>,
-    /// With --points-2d: MARKER=BONE, which bone a marker is on (repeat, or comma separated);
-    /// markers not named may go to any bone without named markers.
+    /// XMALab 3D points (File > Export 3D Points: one file, or repeat the option for one file
+    /// per marker), in the world frame of the study's calibration, to fit instead of
+    /// detecting the beads; row N is frame N, or with XMALab's Frame column frame N - 1.
+    #[arg(long = "points-3d")]
+    pub points_3d: Vec<PathBuf>,
+    /// With --points-2d or --points-3d: MARKER=BONE, which bone a marker is on (repeat, or
+    /// comma separated); markers not named may go to any bone without named markers.
     #[arg(long = "marker-bone", value_delimiter = ',')]
     pub marker_bone: Vec<String>,
     /// With --points-2d: the points count from 1 (XMALab's "count from 1" export option).

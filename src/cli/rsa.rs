@@ -1,6 +1,7 @@
 //! `biplane rsa STUDY --bones radius,ulna --out rsa.csv`: radiostereometric analysis of a
-//! study ([`crate::rsa::run::run_rsa_from`]) on beads detected in the frames, or on XMALab 2D
-//! marker tracks with `--points-2d`, its report printed as text or JSON.
+//! study ([`crate::rsa::run::run_rsa_from`]) on beads detected in the frames, on XMALab 2D
+//! marker tracks with `--points-2d`, or on XMALab 3D marker points with `--points-3d`, its
+//! report printed as text or JSON.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -11,13 +12,13 @@ use super::args::Rsa;
 use super::print_report;
 use super::track::parse_bones;
 use crate::io::xmalab_points::XmaPixels;
-use crate::rsa::run::{Points2dInput, RsaArgs, RsaInput, RsaReport, run_rsa_from};
+use crate::rsa::run::{Points2dInput, Points3dInput, RsaArgs, RsaInput, RsaReport, run_rsa_from};
 
 /// Failed frames listed per bone in the text report; the JSON report has them all.
 const FAILURES_SHOWN: usize = 3;
 
-/// The report as text: one line per bone, then its first failed frames and, from 2D points,
-/// which marker is which bead.
+/// The report as text: one line per bone, then its first failed frames and, from 2D or 3D
+/// points, which marker is which bead.
 pub fn format_rsa(report: &RsaReport) -> String {
     let mut out = format!(
         "{}: {} frames, bead {:.2} / {:.2} px, {:.1} s\n",
@@ -28,10 +29,15 @@ pub fn format_rsa(report: &RsaReport) -> String {
         report.seconds
     );
     for (bone, s) in &report.bones {
+        let rays = if report.rays {
+            format!(", rays within {:.3} mm", s.max_ray_mm)
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             out,
-            "  {bone}: {} beads, {} frames posed ({} flagged, {} failed), mean FRE {:.3} mm, rays within {:.3} mm",
-            s.layout_beads, s.posed, s.flagged, s.failed, s.mean_fre_mm, s.max_ray_mm
+            "  {bone}: {} beads, {} frames posed ({} flagged, {} failed), mean FRE {:.3} mm{rays}",
+            s.layout_beads, s.posed, s.flagged, s.failed, s.mean_fre_mm
         );
         if !s.markers.is_empty() {
             let names: Vec<&str> = s
@@ -83,9 +89,23 @@ pub fn parse_marker_bones(pairs: &[String]) -> anyhow::Result<BTreeMap<String, S
 /// Runs `biplane rsa`: writes the pose CSV and prints the report, notes going to stderr.
 pub fn run(args: Rsa) -> anyhow::Result<()> {
     let marker_bone = parse_marker_bones(&args.marker_bone)?;
-    let input = if args.points_2d.is_empty() {
+    let input = if !args.points_3d.is_empty() {
+        if !args.points_2d.is_empty() {
+            bail!("--points-3d and --points-2d are two inputs; give one");
+        }
+        if args.points_one_based || args.points_y_up {
+            bail!("--points-one-based and --points-y-up are for --points-2d (3D points are in mm)");
+        }
+        RsaInput::Points3d(Points3dInput {
+            files: args.points_3d,
+            marker_bone,
+        })
+    } else if args.points_2d.is_empty() {
         if !marker_bone.is_empty() || args.points_one_based || args.points_y_up {
-            bail!("--marker-bone, --points-one-based and --points-y-up need --points-2d");
+            bail!(
+                "--marker-bone, --points-one-based and --points-y-up need --points-2d (or \
+                 --marker-bone --points-3d)"
+            );
         }
         RsaInput::DetectBeads
     } else {
@@ -141,6 +161,51 @@ mod tests {
         assert_eq!(args.marker_bone, ["r1=radius", "u1=ulna", "r2=radius"]);
         assert!(args.points_one_based && !args.points_y_up);
         assert_eq!(parse_marker_bones(&args.marker_bone).unwrap().len(), 3);
+    }
+
+    #[test]
+    fn the_3d_points_options_parse_and_exclude_the_2d_ones() {
+        let cli = Cli::try_parse_from([
+            "biplane",
+            "rsa",
+            "study.json",
+            "--points-3d",
+            "a.csv",
+            "--points-3d",
+            "b.csv",
+            "--marker-bone",
+            "r1=radius",
+        ])
+        .unwrap();
+        let Some(Command::Rsa(args)) = cli.command else {
+            panic!("not rsa");
+        };
+        assert_eq!(args.points_3d.len(), 2);
+        assert!(args.points_2d.is_empty());
+        let both = Cli::try_parse_from([
+            "biplane",
+            "rsa",
+            "study.json",
+            "--points-3d",
+            "a.csv",
+            "--points-2d",
+            "b.csv",
+        ]);
+        assert!(both.is_err());
+        let cli = Cli::try_parse_from([
+            "biplane",
+            "rsa",
+            "study.json",
+            "--points-3d",
+            "a.csv",
+            "--points-y-up",
+        ])
+        .unwrap();
+        let Some(Command::Rsa(args)) = cli.command else {
+            panic!("not rsa");
+        };
+        let err = run(args).unwrap_err().to_string();
+        assert!(err.contains("--points-2d"), "{err}");
     }
 
     #[test]
