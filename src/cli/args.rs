@@ -469,7 +469,8 @@ pub struct Rsa {
     pub points_2d: Vec<PathBuf>,
     /// XMALab 3D points (File > Export 3D Points: one file, or repeat the option for one file
     /// per marker), in the world frame of the study's calibration, to fit instead of
-    /// detecting the beads; row N is frame N, or with XMALab's Frame column frame N - 1.
+    /// detecting the beads; row N is frame N of the study (with XMALab's Frame column, its
+    /// frame N is the study's frame N - 1).
     #[arg(long = "points-3d")]
     pub points_3d: Vec<PathBuf>,
     /// With --points-2d or --points-3d: MARKER=BONE, which bone a marker is on (repeat, or

@@ -10,7 +10,9 @@
 //! column `Frame` with XMALab's 1-based frame number, and then only the frames of a chosen
 //! range (otherwise every frame, first first, and no frame column); all markers in one file
 //! or one file per marker named `Marker{NNN}_{description}_points3d.csv`; low-pass filtered
-//! points, which add `_{cutoff}Hz` to every marker name and file name.
+//! points, which add `_{cutoff}Hz` to every marker name and file name. Older versions wrote
+//! ` , ` between cells and 6 significant digits (the stream's default), without the frame
+//! column or filter.
 //!
 //! The points are in the world frame of XMALab's camera calibration, in its units (mm for a
 //! calibration cube measured in mm). Nothing in the file says which calibration that was.
@@ -307,6 +309,17 @@ mod tests {
         assert_eq!(t.point(1, 1), Some(DVec3::new(0.001, 2.0, 3.0)));
         assert_eq!(t.point(2, 1), None);
         assert_eq!(t.marker("marker002"), Some(1));
+        // Older XMALab (`save3dPoints(outputfolder, onefile, headerRow)`): ` , ` between
+        // cells and the stream's default 6 significant digits.
+        let old = write(
+            dir.path(),
+            "old.csv",
+            "tip_X , tip_Y , tip_Z\n123.457 , -0.001 , 45\nNaN , NaN , NaN\n",
+        );
+        let t = read_xmalab_points3d(&old).unwrap();
+        assert_eq!(t.markers, ["tip"]);
+        assert_eq!(t.point(0, 0), Some(DVec3::new(123.457, -0.001, 45.0)));
+        assert_eq!((t.frames(), t.point(1, 0)), (2, None));
     }
 
     #[test]
