@@ -91,6 +91,9 @@ pub struct InitTrial {
     pub ambiguous: bool,
     /// How near each stage of the search came to the truth ([`stage_errors`]).
     pub stages: Vec<StageError>,
+    /// Why the search refused to start, when it did (the errors are then NaN).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub refused: Option<String>,
 }
 
 /// Per trial, bone and mode.
@@ -213,7 +216,7 @@ pub fn run_init_bench(
                         seed: config.seed,
                         ..config.options.clone()
                     };
-                    let found = find_pose(
+                    let found = match find_pose(
                         model,
                         &renderer,
                         &views,
@@ -222,8 +225,36 @@ pub fn run_init_bench(
                         &clicks,
                         None,
                         &mut |_, _| {},
-                    )?
-                    .ok_or_else(|| TrackError::Setup("the search was cancelled".into()))?;
+                    ) {
+                        Ok(found) => found
+                            .ok_or_else(|| TrackError::Setup("the search was cancelled".into()))?,
+                        // The search refused to start (e.g. the bone's clicked centre is seen
+                        // by one view only): a failure of this bone-frame, with its reason;
+                        // the frame's registration goes on without the bone.
+                        Err(TrackError::Setup(why)) => {
+                            progress(&format!(
+                                "{} frame {frame} {bone} {mode}: refused: {why}",
+                                trial.name()
+                            ));
+                            found_trials.push(InitTrial {
+                                trial: trial.name().into(),
+                                frame,
+                                bone: bone.clone(),
+                                mode: (*mode).into(),
+                                search_error: [f64::NAN; 2],
+                                error: [f64::NAN; 2],
+                                success: false,
+                                seconds: 0.0,
+                                register_seconds: 0.0,
+                                margin: None,
+                                ambiguous: false,
+                                stages: Vec::new(),
+                                refused: Some(why),
+                            });
+                            continue;
+                        }
+                        Err(e) => return Err(e),
+                    };
                     let best = found
                         .candidates
                         .first()
@@ -243,12 +274,21 @@ pub fn run_init_bench(
                         margin: found.margin,
                         ambiguous: found.ambiguous(),
                         stages: stage_errors(&found, &t, c),
+                        refused: None,
                     });
                 }
             }
             for (mode, starts, mut found_trials) in searched {
+                if starts.is_empty() {
+                    trials.extend(found_trials);
+                    continue;
+                }
                 let job = TrackJob {
-                    bones: bones.clone(),
+                    bones: bones
+                        .iter()
+                        .filter(|b| starts.contains_key(*b))
+                        .cloned()
+                        .collect(),
                     from: frame,
                     to: frame,
                     start_poses: starts,
@@ -256,7 +296,7 @@ pub fn run_init_bench(
                     done: BTreeMap::new(),
                 };
                 let results = track(&tracking, &job, &AtomicBool::new(false), &mut |_| {})?;
-                for t in &mut found_trials {
+                for t in found_trials.iter_mut().filter(|t| t.refused.is_none()) {
                     let r = results
                         .iter()
                         .find(|(b, _)| *b == t.bone)
