@@ -63,6 +63,72 @@ pub fn track(
     cancel: &AtomicBool,
     on_event: &mut dyn FnMut(TrackEvent),
 ) -> Result<Vec<(String, FrameResult)>, TrackError> {
+    let seeds = first_frame_motion(ctx, job, cancel)?;
+    track_from(ctx, job, &seeds, cancel, on_event)
+}
+
+/// For a job whose first frame searches bones in a study whose views are exposed at different
+/// times, each such bone's result in the neighbouring frame (the next one the job tracks, else
+/// the study's next or previous frame), from a silent run over the two frames: the first frame
+/// then knows the bone's motion, so its later views are compensated for their delay as every
+/// other frame's are (ExposureLag::Implied from the neighbour), instead of being read as if
+/// exposed at once. On the full demo (LAT 40 ms late, the forearm turning) the first frame
+/// registered from the truth without it ended 1.3-1.9 deg off (frames 23, 24, 110).
+/// Empty when there is nothing to compensate or no neighbour.
+fn first_frame_motion(
+    ctx: &TrackContext<'_>,
+    job: &TrackJob,
+    cancel: &AtomicBool,
+) -> Result<BTreeMap<String, FrameResult>, TrackError> {
+    let delayed = exposure_fractions(ctx.study).iter().any(|f| f.abs() > 1e-9);
+    let searched: Vec<&String> = job
+        .bones
+        .iter()
+        .filter(|b| {
+            job.known(b, job.from).is_none()
+                && !job
+                    .keyframes
+                    .get(*b)
+                    .is_some_and(|k| k.contains_key(&job.from))
+        })
+        .collect();
+    let n_frames = ctx.study.frame_count();
+    let next = if job.to > job.from {
+        Some(job.from + 1)
+    } else if job.to < job.from {
+        job.from.checked_sub(1)
+    } else if job.from + 1 < n_frames {
+        Some(job.from + 1)
+    } else {
+        job.from.checked_sub(1)
+    };
+    let Some(next) = next.filter(|_| {
+        delayed && !searched.is_empty() && ctx.settings.lag_from == LagSource::Candidate
+    }) else {
+        return Ok(BTreeMap::new());
+    };
+    let pair = TrackJob {
+        to: next,
+        ..job.clone()
+    };
+    let results = track_from(ctx, &pair, &BTreeMap::new(), cancel, &mut |_| {})?;
+    Ok(results
+        .into_iter()
+        .filter(|(b, r)| {
+            r.frame == next && r.status != FrameStatus::Failed && searched.contains(&b)
+        })
+        .collect())
+}
+
+/// [`track`], the first frame of each bone of `seeds` compensated for its views' delays by
+/// the motion from that result (its neighbour, [`first_frame_motion`]; never reported).
+fn track_from(
+    ctx: &TrackContext<'_>,
+    job: &TrackJob,
+    seeds: &BTreeMap<String, FrameResult>,
+    cancel: &AtomicBool,
+    on_event: &mut dyn FnMut(TrackEvent),
+) -> Result<Vec<(String, FrameResult)>, TrackError> {
     let n_frames = ctx.study.frame_count();
     if job.from >= n_frames || job.to >= n_frames {
         return Err(TrackError::Setup(format!(
@@ -154,7 +220,7 @@ pub fn track(
                             best_cost,
                         })
                     };
-                    let others = other_bones(ctx, job, bone, frame, &histories);
+                    let others = other_bones(ctx, job, seeds, bone, frame, &histories);
                     let history = histories.entry(bone.as_str()).or_default();
                     let prior = shapes.get(bone.as_str()).map_or(&[][..], Vec::as_slice);
                     let r = track_one(
@@ -164,6 +230,7 @@ pub fn track(
                         &others,
                         frame,
                         history,
+                        seeds.get(bone),
                         start,
                         prior,
                         cancel,
@@ -192,11 +259,11 @@ pub fn track(
             histories.entry(bone.as_str()).or_default().push(result);
         }
         for bone in early_bones {
-            repolish(ctx, job, bone, frame, &images, &mut histories)?;
+            repolish(ctx, job, seeds, bone, frame, &images, &mut histories)?;
         }
         if ctx.settings.uncertainty {
             for bone in searched_bones {
-                assess(ctx, job, bone, frame, &images, &mut histories)?;
+                assess(ctx, job, seeds, bone, frame, &images, &mut histories)?;
             }
         }
         for bone in job.bones.iter().filter(|b| known(b, frame).is_none()) {
@@ -228,25 +295,35 @@ pub fn track(
 fn repolish(
     ctx: &TrackContext<'_>,
     job: &TrackJob,
+    seeds: &BTreeMap<String, FrameResult>,
     bone: &str,
     frame: usize,
     images: &[Preprocessed],
     histories: &mut BTreeMap<&str, Vec<FrameResult>>,
 ) -> Result<(), TrackError> {
     let model = &ctx.models[bone];
-    at_frame_end(ctx, job, bone, frame, images, histories, |views, result| {
-        match polish_long_axis(model, ctx.renderer, views, result.pose, ctx.settings) {
-            Ok(Some(p)) if !p.unresolved => {
-                // The cost stays the search's, so that the suspect rule compares each frame's
-                // search with the earlier frames' searches alike.
-                result.pose = p.pose;
-                result.evaluations += p.evaluations;
-                Ok(())
+    at_frame_end(
+        ctx,
+        job,
+        seeds,
+        bone,
+        frame,
+        images,
+        histories,
+        |views, result| {
+            match polish_long_axis(model, ctx.renderer, views, result.pose, ctx.settings) {
+                Ok(Some(p)) if !p.unresolved => {
+                    // The cost stays the search's, so that the suspect rule compares each frame's
+                    // search with the earlier frames' searches alike.
+                    result.pose = p.pose;
+                    result.evaluations += p.evaluations;
+                    Ok(())
+                }
+                Ok(_) | Err(TrackError::OutOfView) => Ok(()),
+                Err(e) => Err(e),
             }
-            Ok(_) | Err(TrackError::OutOfView) => Ok(()),
-            Err(e) => Err(e),
-        }
-    })
+        },
+    )
 }
 
 /// Estimates the uncertainty of `bone`'s result in `frame` with every other bone at its
@@ -256,6 +333,7 @@ fn repolish(
 fn assess(
     ctx: &TrackContext<'_>,
     job: &TrackJob,
+    seeds: &BTreeMap<String, FrameResult>,
     bone: &str,
     frame: usize,
     images: &[Preprocessed],
@@ -263,38 +341,49 @@ fn assess(
 ) -> Result<(), TrackError> {
     let model = &ctx.models[bone];
     let settings = ctx.settings;
-    at_frame_end(ctx, job, bone, frame, images, histories, |views, result| {
-        let estimate = match estimate_uncertainty(model, ctx.renderer, views, result.pose, settings)
-        {
-            Ok(u) => u,
-            Err(TrackError::OutOfView) => None,
-            Err(e) => return Err(e),
-        };
-        result.evaluations += usize::from(estimate.is_some()) * STENCIL_POSES;
-        result.uncertainty = estimate.map(|e| e.uncertainty);
-        let doubt = estimate.and_then(|e| {
-            if !e.minimum {
-                return Some(Doubt::NoMinimum);
+    at_frame_end(
+        ctx,
+        job,
+        seeds,
+        bone,
+        frame,
+        images,
+        histories,
+        |views, result| {
+            let estimate =
+                match estimate_uncertainty(model, ctx.renderer, views, result.pose, settings) {
+                    Ok(u) => u,
+                    Err(TrackError::OutOfView) => None,
+                    Err(e) => return Err(e),
+                };
+            result.evaluations += usize::from(estimate.is_some()) * STENCIL_POSES;
+            result.uncertainty = estimate.map(|e| e.uncertainty);
+            let doubt = estimate.and_then(|e| {
+                if !e.minimum {
+                    return Some(Doubt::NoMinimum);
+                }
+                let (dof, sd) = e
+                    .uncertainty
+                    .exceeding(settings.suspect_sd_deg, settings.suspect_sd_mm)?;
+                Some(Doubt::Uncertain { dof, sd })
+            });
+            if let (FrameStatus::Converged, Some(doubt)) = (result.status, doubt) {
+                result.status = FrameStatus::Suspect;
+                result.doubt = Some(doubt);
             }
-            let (dof, sd) = e
-                .uncertainty
-                .exceeding(settings.suspect_sd_deg, settings.suspect_sd_mm)?;
-            Some(Doubt::Uncertain { dof, sd })
-        });
-        if let (FrameStatus::Converged, Some(doubt)) = (result.status, doubt) {
-            result.status = FrameStatus::Suspect;
-            result.doubt = Some(doubt);
-        }
-        Ok(())
-    })
+            Ok(())
+        },
+    )
 }
 
 /// Runs `step` on `bone`'s last result (that of `frame`) with the frame's views as that bone
 /// sees them once every bone has its result in the frame (its exposure lag from its history,
 /// the other bones at their results), adding the time it took to the result's.
+#[allow(clippy::too_many_arguments)]
 fn at_frame_end(
     ctx: &TrackContext<'_>,
     job: &TrackJob,
+    seeds: &BTreeMap<String, FrameResult>,
     bone: &str,
     frame: usize,
     images: &[Preprocessed],
@@ -302,7 +391,7 @@ fn at_frame_end(
     step: impl FnOnce(&[ViewFrame<'_>], &mut FrameResult) -> Result<(), TrackError>,
 ) -> Result<(), TrackError> {
     let started = Instant::now();
-    let others = other_bones(ctx, job, bone, frame, histories);
+    let others = other_bones(ctx, job, seeds, bone, frame, histories);
     let model = &ctx.models[bone];
     let Some(history) = histories.get_mut(bone) else {
         return Ok(());
@@ -311,7 +400,8 @@ fn at_frame_end(
         return Ok(());
     };
     let start = job.start_poses.get(bone).copied();
-    let Some((_, lags)) = expected(ctx, before, start, frame, model.centroid_ct()) else {
+    let seed = seeds.get(bone);
+    let Some((_, lags)) = expected(ctx, before, seed, start, frame, model.centroid_ct()) else {
         return Ok(());
     };
     let views = views_of(ctx, images, lags, &others);
@@ -428,6 +518,7 @@ fn last_good(history: &[FrameResult]) -> Option<&FrameResult> {
 fn other_bones<'m>(
     ctx: &TrackContext<'m>,
     job: &TrackJob,
+    seeds: &BTreeMap<String, FrameResult>,
     bone: &str,
     frame: usize,
     histories: &BTreeMap<&str, Vec<FrameResult>>,
@@ -447,7 +538,7 @@ fn other_bones<'m>(
                 let lags = candidate_lags(
                     ctx.settings,
                     ctx.study,
-                    last_good(before),
+                    last_good(before).or(seeds.get(other)),
                     frame,
                     pivot,
                     || {
@@ -471,7 +562,16 @@ fn other_bones<'m>(
                 else {
                     continue;
                 };
-                (p.pose, p.lags(ctx.study, pivot))
+                // Before its first result, its motion comes from its seed, if any.
+                let lags = match seeds.get(other).filter(|_| history.is_empty()) {
+                    Some(seed) => {
+                        candidate_lags(ctx.settings, ctx.study, Some(seed), frame, pivot, || {
+                            p.lags(ctx.study, pivot)
+                        })
+                    }
+                    None => p.lags(ctx.study, pivot),
+                };
+                (p.pose, lags)
             }
         };
         for (view, lag) in per_view.iter_mut().zip(lags) {
@@ -496,6 +596,7 @@ fn track_one(
     others: &[Vec<(&BoneModel, Pose)>],
     frame: usize,
     history: &[FrameResult],
+    seed: Option<&FrameResult>,
     start: Option<Pose>,
     prior: &[LevelShape],
     cancel: &AtomicBool,
@@ -506,7 +607,7 @@ fn track_one(
         .filter(|r| r.status != FrameStatus::Failed)
         .collect();
     let pivot_ct = model.centroid_ct();
-    let Some((predicted, lags)) = expected(ctx, history, start, frame, pivot_ct) else {
+    let Some((predicted, lags)) = expected(ctx, history, seed, start, frame, pivot_ct) else {
         return Err(TrackError::Setup(format!("no start pose at frame {frame}")));
     };
     let first = predicted.first;
@@ -594,6 +695,7 @@ fn track_one(
 fn expected(
     ctx: &TrackContext<'_>,
     history: &[FrameResult],
+    seed: Option<&FrameResult>,
     start: Option<Pose>,
     frame: usize,
     pivot_ct: DVec3,
@@ -602,7 +704,7 @@ fn expected(
     let lags = candidate_lags(
         ctx.settings,
         ctx.study,
-        last_good(history),
+        last_good(history).or(seed),
         frame,
         pivot_ct,
         || predicted.lags(ctx.study, pivot_ct),
