@@ -4,7 +4,8 @@
 //! pose / keyframe),
 //! later views are compensated for the bone's motion during their exposure delay (by default
 //! the velocity each candidate implies since the bone's last good frame:
-//! `RegistrationSettings::lag_from`), and every result gets a status. A suspect or failed
+//! `RegistrationSettings::lag_from`; in the first frame, since the bone's result in the
+//! neighbouring frame from a silent run over the two), and every result gets a status. A suspect or failed
 //! frame is retried once with a wide search from the last good pose. Bones are searched in
 //! the job's order, each with the others in the background (at their result in this frame
 //! when already registered, else at their prediction); once all have a result, the earlier

@@ -9,6 +9,7 @@
 
 use std::collections::BTreeMap;
 use std::sync::atomic::AtomicBool;
+use std::time::Instant;
 
 use glam::{DVec2, DVec3};
 use rand_chacha::ChaCha8Rng;
@@ -83,7 +84,8 @@ pub struct InitTrial {
     pub success: bool,
     /// Seconds of the search.
     pub seconds: f64,
-    /// Seconds of the bone's registration after it.
+    /// Seconds of the frame's registration after the search (its wall time, the first
+    /// frame's run over its neighbour included), shared equally by the frame's bones.
     pub register_seconds: f64,
     /// Margin between the two best distinct candidates.
     pub margin: Option<f64>,
@@ -295,7 +297,11 @@ pub fn run_init_bench(
                     keyframes: BTreeMap::new(),
                     done: BTreeMap::new(),
                 };
+                let started = Instant::now();
                 let results = track(&tracking, &job, &AtomicBool::new(false), &mut |_| {})?;
+                // The whole registration's wall time (the first frame's silent run over its
+                // neighbour included), shared equally by the frame's bones.
+                let share = started.elapsed().as_secs_f64() / job.bones.len() as f64;
                 for t in found_trials.iter_mut().filter(|t| t.refused.is_none()) {
                     let r = results
                         .iter()
@@ -307,7 +313,7 @@ pub fn run_init_bench(
                     let truth_pose = true_pose(&t.bone, frame)?;
                     t.error = pose_error(&truth_pose, &r.pose, models[&t.bone].centroid_ct());
                     t.success = t.error[0] <= SUCCESS_DEG && t.error[1] <= SUCCESS_MM;
-                    t.register_seconds = r.ms / 1000.0;
+                    t.register_seconds = share;
                     let trace: Vec<String> = t
                         .stages
                         .iter()
