@@ -211,6 +211,124 @@ pub(crate) fn read_capped(path: &Path, what: &str) -> Result<String, LoadError> 
     std::fs::read_to_string(path).map_err(|e| LoadError::read(path, e))
 }
 
+/// The error for line `n` (0-based) of `path`: `line {n + 1}: {what}`.
+pub(crate) fn line_error(path: &Path, n: usize, what: String) -> LoadError {
+    LoadError::format(path, format!("line {}: {what}", n + 1))
+}
+
+/// The cells of line `n` (0-based) of `path`, refused past [`MAX_COLUMNS`].
+fn row_cells<'a>(path: &Path, n: usize, line: &'a str) -> Result<Vec<&'a str>, LoadError> {
+    let row = cells(line);
+    if row.len() > MAX_COLUMNS {
+        return Err(line_error(
+            path,
+            n,
+            format!("{} columns, more than {MAX_COLUMNS}", row.len()),
+        ));
+    }
+    Ok(row)
+}
+
+/// A file's header row (its line number, 0-based, and cells), if it has one, and its value
+/// rows: the non-empty lines of `text` (the text of `path`) as cells, each refused past
+/// [`MAX_COLUMNS`]. A header starts with a name, a value row with a number or NaN
+/// ([`is_value`]).
+pub(crate) fn split_rows<'a>(
+    path: &'a Path,
+    text: &'a str,
+) -> Result<
+    (
+        Option<(usize, Vec<&'a str>)>,
+        impl Iterator<Item = Result<(usize, Vec<&'a str>), LoadError>> + 'a,
+    ),
+    LoadError,
+> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .peekable();
+    let mut header = None;
+    if let Some(&(n, first)) = lines.peek() {
+        let row = row_cells(path, n, first)?;
+        if !is_value(row[0]) {
+            header = Some((n, row));
+            lines.next();
+        }
+    }
+    let rows = lines.map(move |(n, line)| Ok((n, row_cells(path, n, line)?)));
+    Ok((header, rows))
+}
+
+/// Checks that a value row of `len` cells is as wide as the file's first value row (or, when
+/// `header_width` is given, as the header says), fixing `width` on the first row; `by` says
+/// what fixed it (`the file's first row has`, `the header gives`).
+pub(crate) fn check_width(
+    len: usize,
+    width: &mut Option<usize>,
+    header_width: Option<usize>,
+    by: &str,
+) -> Result<(), String> {
+    let expected = *width.get_or_insert(header_width.unwrap_or(len));
+    if len != expected {
+        return Err(format!("{len} columns, {by} {expected}"));
+    }
+    Ok(())
+}
+
+/// The markers in a value row of `len` cells: `skip` leading cells, then `per_marker` cells
+/// per marker; an error (`{len} columns, ` and what `uneven` says) when they are not whole
+/// markers.
+pub(crate) fn whole_markers(
+    len: usize,
+    skip: usize,
+    per_marker: usize,
+    uneven: impl FnOnce() -> String,
+) -> Result<usize, String> {
+    if len <= skip || !(len - skip).is_multiple_of(per_marker) {
+        return Err(format!("{len} columns, {}", uneven()));
+    }
+    Ok((len - skip) / per_marker)
+}
+
+/// The names of a headerless file's `markers` markers: for a lone marker, the name in a file
+/// name of XMALab's one file per marker (`kind` as for [`marker_from_file_name`]), else
+/// `marker001`, `marker002`, ...
+pub(crate) fn default_names(path: &Path, kind: &str, markers: usize) -> Vec<String> {
+    match marker_from_file_name(path, kind) {
+        Some(name) if markers == 1 => vec![name],
+        _ => (1..=markers).map(|m| format!("marker{m:03}")).collect(),
+    }
+}
+
+/// The coordinate in point cell `at` of `values` (a value row after its `skip` leading
+/// cells); an error naming the column by its `header` cell, else by number.
+pub(crate) fn column_coordinate(
+    values: &[&str],
+    at: usize,
+    header: &[&str],
+    skip: usize,
+) -> Result<Option<f64>, String> {
+    coordinate(values[at]).map_err(|e| {
+        let column = header
+            .get(at)
+            .map_or_else(|| format!("column {}", skip + at + 1), |h| h.to_string());
+        format!("{column}: {e}")
+    })
+}
+
+/// The marker names a file gave, refused when there are none.
+pub(crate) fn some_markers(
+    path: &Path,
+    names: Option<Vec<String>>,
+) -> Result<Vec<String>, LoadError> {
+    let markers = names.unwrap_or_default();
+    if markers.is_empty() {
+        return Err(LoadError::format(path, "no marker columns"));
+    }
+    Ok(markers)
+}
+
 /// The cut-off of XMALab's filter suffix `_{frequency}Hz` (what its 3D export appends to
 /// marker names and file names of filtered points), `None` when `s` is not one.
 pub(crate) fn filter_suffix(s: &str) -> Option<f64> {
@@ -313,44 +431,22 @@ pub fn read_xmalab_points(
         return Err(LoadError::format(path, "no cameras to read the points for"));
     }
     let text = read_capped(path, "2D points")?;
-    let bad = |n: usize, what: String| LoadError::format(path, format!("line {}: {what}", n + 1));
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-        .peekable();
+    let bad = |n: usize, what: String| line_error(path, n, what);
+    let (header, rows) = split_rows(path, &text)?;
     let mut names: Option<Vec<String>> = None;
     let mut offsets: Option<usize> = None;
-    let mut header_cells: Vec<String> = Vec::new();
-    if let Some(&(n, first)) = lines.peek() {
-        let row = cells(first);
-        if row.len() > MAX_COLUMNS {
-            return Err(bad(
-                n,
-                format!("{} columns, more than {MAX_COLUMNS}", row.len()),
-            ));
-        }
-        // A header starts with a name (or `cam0_offset`), a value row with a number or NaN.
-        if !is_value(row[0]) {
-            let mut row = row;
-            let (rest, k) = strip_offsets(row[0]);
-            row[0] = rest;
-            names = Some(header_markers(&row, cameras).map_err(|e| bad(n, e))?);
-            offsets = Some(k);
-            header_cells = row.iter().map(|c| c.to_string()).collect();
-            lines.next();
-        }
+    let mut header_cells: Vec<&str> = Vec::new();
+    if let Some((n, mut row)) = header {
+        let (rest, k) = strip_offsets(row[0]);
+        row[0] = rest;
+        names = Some(header_markers(&row, cameras).map_err(|e| bad(n, e))?);
+        offsets = Some(k);
+        header_cells = row;
     }
     let mut points = Vec::new();
     let mut width = None;
-    for (n, line) in lines {
-        let row = cells(line);
-        if row.len() > MAX_COLUMNS {
-            return Err(bad(
-                n,
-                format!("{} columns, more than {MAX_COLUMNS}", row.len()),
-            ));
-        }
+    for row in rows {
+        let (n, row) = row?;
         let skip = *offsets.get_or_insert_with(|| {
             // Without a header, a leading 0 per camera shows as `cameras` extra columns.
             if row.len() % (2 * cameras) == cameras && row.len() > cameras {
@@ -359,45 +455,29 @@ pub fn read_xmalab_points(
                 0
             }
         });
-        let expected = *width.get_or_insert(match &names {
-            Some(names) => skip + 2 * cameras * names.len(),
-            None => row.len(),
-        });
-        if row.len() != expected {
-            return Err(bad(
-                n,
-                format!("{} columns, the file's first row has {expected}", row.len()),
-            ));
-        }
-        if row.len() <= skip || !(row.len() - skip).is_multiple_of(2 * cameras) {
-            return Err(bad(
-                n,
-                format!(
-                    "{} columns, not 2 per camera ({cameras}) per marker",
-                    row.len()
-                ),
-            ));
-        }
-        let markers = (row.len() - skip) / (2 * cameras);
-        names.get_or_insert_with(|| match marker_from_file_name(path, "_points2d") {
-            Some(name) if markers == 1 => vec![name],
-            _ => (1..=markers).map(|m| format!("marker{m:03}")).collect(),
-        });
+        let header_width = names.as_ref().map(|m| skip + 2 * cameras * m.len());
+        check_width(
+            row.len(),
+            &mut width,
+            header_width,
+            "the file's first row has",
+        )
+        .map_err(|e| bad(n, e))?;
+        let markers = whole_markers(row.len(), skip, 2 * cameras, || {
+            format!("not 2 per camera ({cameras}) per marker")
+        })
+        .map_err(|e| bad(n, e))?;
+        names.get_or_insert_with(|| default_names(path, "_points2d", markers));
         let values = &row[skip..];
         let mut frame = Vec::with_capacity(markers);
         for m in 0..markers {
             let mut cams = Vec::with_capacity(cameras);
             for (c, &height) in heights.iter().enumerate() {
                 let at = 2 * (m * cameras + c);
-                let column = |k: usize| {
-                    header_cells
-                        .get(at + k)
-                        .map_or_else(|| format!("column {}", skip + at + k + 1), |h| h.clone())
-                };
                 let x =
-                    coordinate(values[at]).map_err(|e| bad(n, format!("{}: {e}", column(0))))?;
-                let y = coordinate(values[at + 1])
-                    .map_err(|e| bad(n, format!("{}: {e}", column(1))))?;
+                    column_coordinate(values, at, &header_cells, skip).map_err(|e| bad(n, e))?;
+                let y = column_coordinate(values, at + 1, &header_cells, skip)
+                    .map_err(|e| bad(n, e))?;
                 cams.push(match (x, y) {
                     (Some(x), Some(y)) => Some(pixels.to_biplane(x, y, height)),
                     _ => None,
@@ -407,10 +487,7 @@ pub fn read_xmalab_points(
         }
         points.push(frame);
     }
-    let markers = names.unwrap_or_default();
-    if markers.is_empty() {
-        return Err(LoadError::format(path, "no marker columns"));
-    }
+    let markers = some_markers(path, names)?;
     Ok(MarkerTracks {
         markers,
         cameras,
@@ -448,15 +525,37 @@ pub fn read_xmalab_points_files(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     const HEIGHTS: [u32; 2] = [512, 480];
 
-    fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    /// Writes `text` to the file `name` in `dir`; returns its path.
+    pub(crate) fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
         let path = dir.join(name);
         std::fs::write(&path, text).unwrap();
         path
+    }
+
+    /// Writes each `(name, text, wanted)` of `cases` to `dir` and checks that `read` refuses
+    /// it with an error naming the file and holding every text of `wanted`; then the same for
+    /// `wide.csv`, one row of `columns` cells, refused as more than [`MAX_COLUMNS`].
+    pub(crate) fn assert_refused<T: std::fmt::Debug>(
+        dir: &Path,
+        cases: &[(&str, &str, Vec<&str>)],
+        columns: usize,
+        read: impl Fn(&Path) -> Result<T, LoadError>,
+    ) {
+        let wide = format!("{}\n", vec!["1"; columns].join(","));
+        let wide = [("wide.csv", wide.as_str(), vec!["more than"])];
+        for (name, text, wanted) in cases.iter().chain(&wide) {
+            let path = write(dir, name, text);
+            let err = read(&path).unwrap_err().to_string();
+            assert!(err.contains(name), "{err}");
+            for w in wanted {
+                assert!(err.contains(w), "{name}: {err} lacks {w}");
+            }
+        }
     }
 
     #[test]
@@ -536,24 +635,8 @@ mod tests {
             ("odd.csv", "1,2,3\n", vec!["line 1", "not 2 per camera"]),
             ("infinite.csv", "1,2,3,inf\n", vec!["line 1", "\"inf\""]),
         ];
-        for (name, text, wanted) in cases {
-            let path = write(dir.path(), name, text);
-            let err = read_xmalab_points(&path, &HEIGHTS, XmaPixels::default())
-                .unwrap_err()
-                .to_string();
-            assert!(err.contains(name), "{err}");
-            for w in wanted {
-                assert!(err.contains(w), "{name}: {err} lacks {w}");
-            }
-        }
-        let wide = format!("{}\n", vec!["1"; MAX_COLUMNS + 4].join(","));
-        let path = write(dir.path(), "wide.csv", &wide);
-        let err = read_xmalab_points(&path, &HEIGHTS, XmaPixels::default())
-            .unwrap_err()
-            .to_string();
-        assert!(
-            err.contains("wide.csv") && err.contains("more than"),
-            "{err}"
-        );
+        assert_refused(dir.path(), &cases, MAX_COLUMNS + 4, |path| {
+            read_xmalab_points(path, &HEIGHTS, XmaPixels::default())
+        });
     }
 }

@@ -22,8 +22,8 @@ use std::path::{Path, PathBuf};
 use glam::DVec3;
 
 use super::xmalab_points::{
-    MAX_COLUMNS, MarkerTable, cells, coordinate, filter_suffix, is_value, join_marker_files,
-    marker_from_file_name, read_capped,
+    MarkerTable, check_width, column_coordinate, default_names, filter_suffix, join_marker_files,
+    line_error, read_capped, some_markers, split_rows, whole_markers,
 };
 use crate::error::LoadError;
 
@@ -140,69 +140,41 @@ fn strip_filter(names: Vec<String>) -> (Vec<String>, Option<f64>) {
 /// Reads one XMALab 3D points file (any layout of the module notes).
 pub fn read_xmalab_points3d(path: &Path) -> Result<MarkerPoints3d, LoadError> {
     let text = read_capped(path, "3D points")?;
-    let bad = |n: usize, what: String| LoadError::format(path, format!("line {}: {what}", n + 1));
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-        .peekable();
+    let bad = |n: usize, what: String| line_error(path, n, what);
+    let (header, rows) = split_rows(path, &text)?;
     let mut names: Option<Vec<String>> = None;
     let mut frame_column: Option<bool> = None;
-    let mut header_cells: Vec<String> = Vec::new();
-    if let Some(&(n, first)) = lines.peek() {
-        let row = cells(first);
-        if row.len() > MAX_COLUMNS {
-            return Err(bad(
-                n,
-                format!("{} columns, more than {MAX_COLUMNS}", row.len()),
-            ));
-        }
-        // A header starts with `Frame` or a name, a value row with a number or NaN.
-        if !is_value(row[0]) {
-            let framed = row[0].eq_ignore_ascii_case("frame");
-            let points = if framed { &row[1..] } else { &row[..] };
-            names = Some(header_markers(points).map_err(|e| bad(n, e))?);
-            frame_column = Some(framed);
-            header_cells = points.iter().map(|c| c.to_string()).collect();
-            lines.next();
-        }
+    let mut header_cells: Vec<&str> = Vec::new();
+    if let Some((n, row)) = header {
+        // A header starts with `Frame` or a name.
+        let framed = row[0].eq_ignore_ascii_case("frame");
+        let points = if framed { &row[1..] } else { &row[..] };
+        names = Some(header_markers(points).map_err(|e| bad(n, e))?);
+        frame_column = Some(framed);
+        header_cells = points.to_vec();
     }
     let mut points = Vec::new();
     let mut width = None;
     let mut first_frame = None;
-    for (n, line) in lines {
-        let row = cells(line);
-        if row.len() > MAX_COLUMNS {
-            return Err(bad(
-                n,
-                format!("{} columns, more than {MAX_COLUMNS}", row.len()),
-            ));
-        }
+    for row in rows {
+        let (n, row) = row?;
         // Without a header, a frame column shows as one cell more than 3 per marker.
         let framed = *frame_column.get_or_insert(row.len() % 3 == 1);
         let skip = usize::from(framed);
-        let expected = *width.get_or_insert(match &names {
-            Some(names) => skip + 3 * names.len(),
-            None => row.len(),
-        });
-        if row.len() != expected {
-            let by = if header_cells.is_empty() {
-                "the file's first row has"
-            } else {
-                "the header gives"
-            };
-            return Err(bad(n, format!("{} columns, {by} {expected}", row.len())));
-        }
-        if row.len() <= skip || !(row.len() - skip).is_multiple_of(3) {
-            return Err(bad(
-                n,
-                format!(
-                    "{} columns, not 3 (x, y, z) per marker{}",
-                    row.len(),
-                    if framed { " after the frame" } else { "" }
-                ),
-            ));
-        }
+        let by = if header_cells.is_empty() {
+            "the file's first row has"
+        } else {
+            "the header gives"
+        };
+        let header_width = names.as_ref().map(|m| skip + 3 * m.len());
+        check_width(row.len(), &mut width, header_width, by).map_err(|e| bad(n, e))?;
+        let markers = whole_markers(row.len(), skip, 3, || {
+            format!(
+                "not 3 (x, y, z) per marker{}",
+                if framed { " after the frame" } else { "" }
+            )
+        })
+        .map_err(|e| bad(n, e))?;
         if framed {
             let number: usize = row[0].parse().ok().filter(|&f| f >= 1).ok_or_else(|| {
                 bad(
@@ -221,23 +193,14 @@ pub fn read_xmalab_points3d(path: &Path) -> Result<MarkerPoints3d, LoadError> {
                 ));
             }
         }
-        let markers = (row.len() - skip) / 3;
-        names.get_or_insert_with(|| match marker_from_file_name(path, "_points3d") {
-            Some(name) if markers == 1 => vec![name],
-            _ => (1..=markers).map(|m| format!("marker{m:03}")).collect(),
-        });
+        names.get_or_insert_with(|| default_names(path, "_points3d", markers));
         let values = &row[skip..];
         let mut frame = Vec::with_capacity(markers);
         for m in 0..markers {
             let mut xyz = [None; 3];
             for (k, slot) in xyz.iter_mut().enumerate() {
-                let at = 3 * m + k;
-                *slot = coordinate(values[at]).map_err(|e| {
-                    let column = header_cells
-                        .get(at)
-                        .map_or_else(|| format!("column {}", skip + at + 1), |h| h.clone());
-                    bad(n, format!("{column}: {e}"))
-                })?;
+                *slot = column_coordinate(values, 3 * m + k, &header_cells, skip)
+                    .map_err(|e| bad(n, e))?;
             }
             frame.push(match xyz {
                 [Some(x), Some(y), Some(z)] => Some(DVec3::new(x, y, z)),
@@ -246,10 +209,7 @@ pub fn read_xmalab_points3d(path: &Path) -> Result<MarkerPoints3d, LoadError> {
         }
         points.push(frame);
     }
-    let markers = names.unwrap_or_default();
-    if markers.is_empty() {
-        return Err(LoadError::format(path, "no marker columns"));
-    }
+    let markers = some_markers(path, names)?;
     if points.is_empty() {
         return Err(LoadError::format(
             path,
@@ -285,12 +245,8 @@ pub fn read_xmalab_points3d_files(paths: &[PathBuf]) -> Result<MarkerPoints3d, L
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
-        let path = dir.join(name);
-        std::fs::write(&path, text).unwrap();
-        path
-    }
+    use crate::io::xmalab_points::MAX_COLUMNS;
+    use crate::io::xmalab_points::tests::{assert_refused, write};
 
     #[test]
     fn one_file_with_header_and_nan_triples() {
@@ -425,21 +381,7 @@ mod tests {
             ("empty.csv", "\n\n", vec!["no marker columns"]),
             ("header_only.csv", "a_X,a_Y,a_Z\n", vec!["no rows"]),
         ];
-        for (name, text, wanted) in cases {
-            let path = write(dir.path(), name, text);
-            let err = read_xmalab_points3d(&path).unwrap_err().to_string();
-            assert!(err.contains(name), "{err}");
-            for w in wanted {
-                assert!(err.contains(w), "{name}: {err} lacks {w}");
-            }
-        }
-        let wide = format!("{}\n", vec!["1"; MAX_COLUMNS + 2].join(","));
-        let path = write(dir.path(), "wide.csv", &wide);
-        let err = read_xmalab_points3d(&path).unwrap_err().to_string();
-        assert!(
-            err.contains("wide.csv") && err.contains("more than"),
-            "{err}"
-        );
+        assert_refused(dir.path(), &cases, MAX_COLUMNS + 2, read_xmalab_points3d);
         let err = read_xmalab_points3d(&dir.path().join("missing.csv"))
             .unwrap_err()
             .to_string();
