@@ -136,6 +136,24 @@ fn bead_names(bead_marker: &BeadIndices, names: &[String]) -> BeadMarkers {
         .collect()
 }
 
+/// Per bone, per bead of `bead_marker`, per frame of `frames`: `track(marker, frame)`, the
+/// bead's marker index being `None` for a bead without one.
+fn bead_frames<T>(
+    bead_marker: &BeadIndices,
+    frames: Range<usize>,
+    track: impl Fn(Option<usize>, usize) -> T,
+) -> Vec<Vec<Vec<T>>> {
+    bead_marker
+        .iter()
+        .map(|beads| {
+            beads
+                .iter()
+                .map(|&m| frames.clone().map(|f| track(m, f)).collect())
+                .collect()
+        })
+        .collect()
+}
+
 /// The bead tracks of `layouts` over the study frames `frames` from the 2D marker table
 /// `table` (row `f` = study frame `f`; frames past its end have no points), with the views'
 /// exposure times `time_s` (one per frame of `frames`). `marker_bone` assigns markers to
@@ -174,20 +192,9 @@ pub fn tracks_from_markers(
         "2D points",
         settings,
     )?;
-    let pixels = bead_marker
-        .iter()
-        .map(|beads| {
-            beads
-                .iter()
-                .map(|m| {
-                    frames
-                        .clone()
-                        .map(|f| [0, 1].map(|c| m.and_then(|m| table.point(f, m, c))))
-                        .collect()
-                })
-                .collect()
-        })
-        .collect();
+    let pixels = bead_frames(&bead_marker, frames, |m, f| {
+        [0, 1].map(|c| m.and_then(|m| table.point(f, m, c)))
+    });
     let names = bead_names(&bead_marker, &table.markers);
     Ok((BeadTracks { time_s, pixels }, names))
 }
@@ -217,34 +224,22 @@ pub fn lab_tracks_from_markers(
     marker_bone: &BTreeMap<String, String>,
     settings: &RsaSettings,
 ) -> Result<(LabTracks, BeadMarkers), RsaError> {
-    let lab = |f: usize| -> Vec<Option<DVec3>> {
-        (0..table.markers.len())
-            .map(|m| table.point(f, m))
-            .collect()
-    };
     let bead_marker = assign_beads(
         &table.markers,
         frames.clone(),
-        lab,
+        |f| {
+            (0..table.markers.len())
+                .map(|m| table.point(f, m))
+                .collect()
+        },
         layouts,
         marker_bone,
         "3D points",
         settings,
     )?;
-    let lab = bead_marker
-        .iter()
-        .map(|beads| {
-            beads
-                .iter()
-                .map(|m| {
-                    frames
-                        .clone()
-                        .map(|f| m.and_then(|m| table.point(f, m)))
-                        .collect()
-                })
-                .collect()
-        })
-        .collect();
+    let lab = bead_frames(&bead_marker, frames, |m, f| {
+        m.and_then(|m| table.point(f, m))
+    });
     let has_marker = bead_marker
         .iter()
         .map(|beads| beads.iter().map(Option::is_some).collect())

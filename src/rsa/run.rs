@@ -248,6 +248,19 @@ struct MarkerUse {
     unused: Vec<String>,
 }
 
+impl MarkerUse {
+    /// How the markers called `names` were used: `beads`, and the markers of `names` that are
+    /// no bead of `beads`.
+    fn new(names: &[String], beads: BeadMarkers) -> Self {
+        let unused = names
+            .iter()
+            .filter(|m| !beads.iter().flatten().any(|b| b.as_ref() == Some(*m)))
+            .cloned()
+            .collect();
+        Self { beads, unused }
+    }
+}
+
 /// The RSA results over `frames` (numbered from 0 at `frames.start`) from `input`: the beads
 /// found, then fitted; the step of [`run_rsa_from`] between the layouts and the CSV.
 fn solve_input(
@@ -310,10 +323,9 @@ fn solve_input(
                 &points.marker_bone,
                 settings,
             )?;
-            let unused = unused_markers(&table.markers, &beads);
             Ok((
                 fit_tracks(cams, &tracks, layouts, settings),
-                MarkerUse { beads, unused },
+                MarkerUse::new(&table.markers, beads),
             ))
         }
         RsaInput::Points3d(points) => {
@@ -337,22 +349,12 @@ fn solve_input(
                 &points.marker_bone,
                 settings,
             )?;
-            let unused = unused_markers(&table.markers, &beads);
             Ok((
                 fit_lab_tracks(&tracks, layouts, settings),
-                MarkerUse { beads, unused },
+                MarkerUse::new(&table.markers, beads),
             ))
         }
     }
-}
-
-/// The markers of `names` that are no bead of `beads`.
-fn unused_markers(names: &[String], beads: &BeadMarkers) -> Vec<String> {
-    names
-        .iter()
-        .filter(|m| !beads.iter().flatten().any(|b| b.as_ref() == Some(*m)))
-        .cloned()
-        .collect()
 }
 
 /// The summary of `bone` over `results`.
