@@ -137,12 +137,20 @@ mod tests {
     use crate::cli::args::{Cli, Command};
     use clap::Parser;
 
+    /// `biplane rsa study.json` followed by `options`, parsed: the rsa arguments, or clap's
+    /// error.
+    fn parse_rsa(options: &[&str]) -> Result<Rsa, clap::Error> {
+        let words = ["biplane", "rsa", "study.json"].iter().chain(options);
+        let cli = Cli::try_parse_from(words)?;
+        let Some(Command::Rsa(args)) = cli.command else {
+            panic!("not rsa");
+        };
+        Ok(args)
+    }
+
     #[test]
     fn the_points_options_parse() {
-        let cli = Cli::try_parse_from([
-            "biplane",
-            "rsa",
-            "study.json",
+        let args = parse_rsa(&[
             "--points-2d",
             "a.csv",
             "--points-2d",
@@ -154,9 +162,6 @@ mod tests {
             "--points-one-based",
         ])
         .unwrap();
-        let Some(Command::Rsa(args)) = cli.command else {
-            panic!("not rsa");
-        };
         assert_eq!(args.points_2d.len(), 2);
         assert_eq!(args.marker_bone, ["r1=radius", "u1=ulna", "r2=radius"]);
         assert!(args.points_one_based && !args.points_y_up);
@@ -165,10 +170,7 @@ mod tests {
 
     #[test]
     fn the_3d_points_options_parse_and_exclude_the_2d_ones() {
-        let cli = Cli::try_parse_from([
-            "biplane",
-            "rsa",
-            "study.json",
+        let args = parse_rsa(&[
             "--points-3d",
             "a.csv",
             "--points-3d",
@@ -177,33 +179,11 @@ mod tests {
             "r1=radius",
         ])
         .unwrap();
-        let Some(Command::Rsa(args)) = cli.command else {
-            panic!("not rsa");
-        };
         assert_eq!(args.points_3d.len(), 2);
         assert!(args.points_2d.is_empty());
-        let both = Cli::try_parse_from([
-            "biplane",
-            "rsa",
-            "study.json",
-            "--points-3d",
-            "a.csv",
-            "--points-2d",
-            "b.csv",
-        ]);
+        let both = parse_rsa(&["--points-3d", "a.csv", "--points-2d", "b.csv"]);
         assert!(both.is_err());
-        let cli = Cli::try_parse_from([
-            "biplane",
-            "rsa",
-            "study.json",
-            "--points-3d",
-            "a.csv",
-            "--points-y-up",
-        ])
-        .unwrap();
-        let Some(Command::Rsa(args)) = cli.command else {
-            panic!("not rsa");
-        };
+        let args = parse_rsa(&["--points-3d", "a.csv", "--points-y-up"]).unwrap();
         let err = run(args).unwrap_err().to_string();
         assert!(err.contains("--points-2d"), "{err}");
     }
