@@ -229,6 +229,9 @@ fn row_cells<'a>(path: &Path, n: usize, line: &'a str) -> Result<Vec<&'a str>, L
     Ok(row)
 }
 
+/// A row of a file: its line number (0-based) and its cells.
+pub(crate) type Row<'a> = (usize, Vec<&'a str>);
+
 /// A file's header row (its line number, 0-based, and cells), if it has one, and its value
 /// rows: the non-empty lines of `text` (the text of `path`) as cells, each refused past
 /// [`MAX_COLUMNS`]. A header starts with a name, a value row with a number or NaN
@@ -238,8 +241,8 @@ pub(crate) fn split_rows<'a>(
     text: &'a str,
 ) -> Result<
     (
-        Option<(usize, Vec<&'a str>)>,
-        impl Iterator<Item = Result<(usize, Vec<&'a str>), LoadError>> + 'a,
+        Option<Row<'a>>,
+        impl Iterator<Item = Result<Row<'a>, LoadError>> + 'a,
     ),
     LoadError,
 > {
