@@ -203,6 +203,16 @@ impl TrackJob {
         self.done.get(bone).and_then(|d| d.get(&frame))
     }
 
+    /// The keyframe pose of `bone` in `frame` ([`Self::keyframes`]), if any.
+    pub fn keyframe(&self, bone: &str, frame: usize) -> Option<&Pose> {
+        self.keyframes.get(bone).and_then(|k| k.get(&frame))
+    }
+
+    /// Whether `bone` is registered in `frame`: neither known nor a keyframe there.
+    pub fn searches(&self, bone: &str, frame: usize) -> bool {
+        self.known(bone, frame).is_none() && self.keyframe(bone, frame).is_none()
+    }
+
     /// How many bones of `frame` are still to be done (not [`Self::known`]).
     pub fn bones_to_do(&self, frame: usize) -> usize {
         self.bones

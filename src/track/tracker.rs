@@ -28,25 +28,23 @@ use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use crate::drr::BoneModel;
 use glam::DVec3;
 
-use crate::model::{Pose, Study};
+use crate::drr::BoneModel;
+use crate::model::Pose;
+use crate::optim::PoseParameters;
 
 use super::context::{TrackContext, load_frame};
-use super::motion::{
-    exposure_fractions, exposure_lags, fraction_of_motion, motion_between, motion_size,
-    velocity_between,
-};
+use super::first_frame::first_frame_motion;
+use super::motion::{fraction_of_motion, motion_between, motion_size};
 use super::objective::{ExposureLag, Objective};
+use super::prediction::{Prediction, candidate_lags, expected, extrapolates, last_good};
 use super::preprocess::Preprocessed;
 use super::register::{
-    FrameStart, LagSource, LevelShape, Registration, RegistrationSettings, polish_long_axis,
-    register_warm,
+    FrameStart, LevelShape, Registration, RegistrationSettings, polish_long_axis, register_warm,
 };
 use super::uncertainty::{STENCIL_POSES, estimate_uncertainty};
 use super::{Doubt, FrameResult, FrameStatus, TrackError, TrackEvent, TrackJob, ViewFrame};
-use crate::optim::PoseParameters;
 
 /// Cost per view above which a frame counts as failed: similarity below 0.1, i.e. no match at
 /// all. (On the demo phantom a one-bone DRR reaches only 0.3-0.45 gradient correlation at the
@@ -68,62 +66,7 @@ pub fn track(
     track_from(ctx, job, &seeds, cancel, on_event)
 }
 
-/// For a job whose first frame searches bones in a study whose views are exposed at different
-/// times, each such bone's result in the neighbouring frame (the next one the job tracks, else
-/// the study's next or previous frame), from a silent run over the two frames: the first frame
-/// then knows the bone's motion, so its later views are compensated for their delay as every
-/// other frame's are (ExposureLag::Implied from the neighbour), instead of being read as if
-/// exposed at once. On the full demo (LAT 40 ms late, the forearm turning) the first frame
-/// registered from the truth without it ended 1.3-1.9 deg off (frames 23, 24, 110).
-/// Empty when there is nothing to compensate or no neighbour.
-fn first_frame_motion(
-    ctx: &TrackContext<'_>,
-    job: &TrackJob,
-    cancel: &AtomicBool,
-) -> Result<BTreeMap<String, FrameResult>, TrackError> {
-    let delayed = exposure_fractions(ctx.study).iter().any(|f| f.abs() > 1e-9);
-    let searched: Vec<&String> = job
-        .bones
-        .iter()
-        .filter(|b| {
-            job.known(b, job.from).is_none()
-                && !job
-                    .keyframes
-                    .get(*b)
-                    .is_some_and(|k| k.contains_key(&job.from))
-        })
-        .collect();
-    let n_frames = ctx.study.frame_count();
-    let next = if job.to > job.from {
-        Some(job.from + 1)
-    } else if job.to < job.from {
-        job.from.checked_sub(1)
-    } else if job.from + 1 < n_frames {
-        Some(job.from + 1)
-    } else {
-        job.from.checked_sub(1)
-    };
-    let Some(next) = next.filter(|_| {
-        delayed && !searched.is_empty() && ctx.settings.lag_from == LagSource::Candidate
-    }) else {
-        return Ok(BTreeMap::new());
-    };
-    let pair = TrackJob {
-        to: next,
-        ..job.clone()
-    };
-    let results = track_from(ctx, &pair, &BTreeMap::new(), cancel, &mut |_| {})?;
-    Ok(results
-        .into_iter()
-        .filter(|(b, r)| {
-            r.frame == next && r.status != FrameStatus::Failed && searched.contains(&b)
-        })
-        .collect())
-}
-
-/// [`track`], the first frame of each bone of `seeds` compensated for its views' delays by
-/// the motion from that result (its neighbour, [`first_frame_motion`]; never reported).
-fn track_from(
+pub(super) fn track_from(
     ctx: &TrackContext<'_>,
     job: &TrackJob,
     seeds: &BTreeMap<String, FrameResult>,
@@ -142,10 +85,7 @@ fn track_from(
             return Err(TrackError::Setup(format!("no model for bone {bone:?}")));
         }
         let has_start = job.start_poses.contains_key(bone)
-            || job
-                .keyframes
-                .get(bone)
-                .is_some_and(|k| k.contains_key(&job.from))
+            || job.keyframe(bone, job.from).is_some()
             || job
                 .done
                 .get(bone)
@@ -158,6 +98,7 @@ fn track_from(
             )));
         }
     }
+    let run = Run { ctx, job, seeds };
     let frames = job.frames();
     let known = |bone: &str, frame: usize| job.known(bone, frame);
     let to_do = frames.iter().map(|&f| job.bones_to_do(f)).sum();
@@ -176,10 +117,7 @@ fn track_from(
             continue;
         }
         let images = load_frame(ctx, frame)?;
-        let last_searched = job.bones.iter().rposition(|b| {
-            known(b, frame).is_none()
-                && !job.keyframes.get(b).is_some_and(|k| k.contains_key(&frame))
-        });
+        let last_searched = job.bones.iter().rposition(|b| job.searches(b, frame));
         // The bones searched in this frame before the last one, in order: they are polished
         // again once all have their results.
         let mut early_bones = Vec::new();
@@ -200,7 +138,7 @@ fn track_from(
                 histories.entry(bone.as_str()).or_default().push(r);
                 continue;
             }
-            let keyframe = job.keyframes.get(bone).and_then(|k| k.get(&frame));
+            let keyframe = job.keyframe(bone, frame);
             let result = match keyframe {
                 Some(pose) => FrameResult {
                     frame,
@@ -221,7 +159,7 @@ fn track_from(
                             best_cost,
                         })
                     };
-                    let others = other_bones(ctx, job, seeds, bone, frame, &histories);
+                    let others = run.other_bones(bone, frame, &histories);
                     let history = histories.entry(bone.as_str()).or_default();
                     let prior = shapes.get(bone.as_str()).map_or(&[][..], Vec::as_slice);
                     let r = track_one(
@@ -260,11 +198,15 @@ fn track_from(
             histories.entry(bone.as_str()).or_default().push(result);
         }
         for bone in early_bones {
-            repolish(ctx, job, seeds, bone, frame, &images, &mut histories)?;
+            run.at_frame_end(bone, frame, &images, &mut histories, |views, result| {
+                repolish(ctx, bone, views, result)
+            })?;
         }
         if ctx.settings.uncertainty {
             for bone in searched_bones {
-                assess(ctx, job, seeds, bone, frame, &images, &mut histories)?;
+                run.at_frame_end(bone, frame, &images, &mut histories, |views, result| {
+                    assess(ctx, bone, views, result)
+                })?;
             }
         }
         for bone in job.bones.iter().filter(|b| known(b, frame).is_none()) {
@@ -285,8 +227,8 @@ fn track_from(
     Ok(out)
 }
 
-/// Polishes `bone`'s result in `frame` about its long axis again, now that the other bones
-/// have their results in this frame: it was searched while the bones after it were at their
+/// Polishes `bone`'s result about its long axis again in `views`, as they are once every bone
+/// of the frame has its result: it was searched while the bones after it were at their
 /// predictions, and a neighbour's DRR off by its prediction error pulls hardest on the turn
 /// the cost barely sees (full demo, frames 0-24 from the truth: radius 0.33 -> 0.24 deg). The
 /// result is kept when this polish finds no floor or the bone is out of view. Its `cost`
@@ -295,291 +237,170 @@ fn track_from(
 /// 25 radius frames were judged suspect.
 fn repolish(
     ctx: &TrackContext<'_>,
-    job: &TrackJob,
-    seeds: &BTreeMap<String, FrameResult>,
     bone: &str,
-    frame: usize,
-    images: &[Preprocessed],
-    histories: &mut BTreeMap<&str, Vec<FrameResult>>,
+    views: &[ViewFrame<'_>],
+    result: &mut FrameResult,
 ) -> Result<(), TrackError> {
     let model = &ctx.models[bone];
-    at_frame_end(
-        ctx,
-        job,
-        seeds,
-        bone,
-        frame,
-        images,
-        histories,
-        |views, result| {
-            match polish_long_axis(model, ctx.renderer, views, result.pose, ctx.settings) {
-                Ok(Some(p)) if !p.unresolved => {
-                    // The cost stays the search's, so that the suspect rule compares each frame's
-                    // search with the earlier frames' searches alike.
-                    result.pose = p.pose;
-                    result.evaluations += p.evaluations;
-                    Ok(())
-                }
-                Ok(_) | Err(TrackError::OutOfView) => Ok(()),
-                Err(e) => Err(e),
-            }
-        },
-    )
+    match polish_long_axis(model, ctx.renderer, views, result.pose, ctx.settings) {
+        Ok(Some(p)) if !p.unresolved => {
+            // The cost stays the search's, so that the suspect rule compares each frame's
+            // search with the earlier frames' searches alike.
+            result.pose = p.pose;
+            result.evaluations += p.evaluations;
+            Ok(())
+        }
+        Ok(_) | Err(TrackError::OutOfView) => Ok(()),
+        Err(e) => Err(e),
+    }
 }
 
-/// Estimates the uncertainty of `bone`'s result in `frame` with every other bone at its
+/// Estimates the uncertainty of `bone`'s result in `views`, with every other bone at its
 /// result ([`estimate_uncertainty`]), and judges a converged result suspect when the cost
 /// holds no minimum there or a degree of freedom's standard deviation exceeds the settings'
 /// limit.
 fn assess(
     ctx: &TrackContext<'_>,
-    job: &TrackJob,
-    seeds: &BTreeMap<String, FrameResult>,
     bone: &str,
-    frame: usize,
-    images: &[Preprocessed],
-    histories: &mut BTreeMap<&str, Vec<FrameResult>>,
+    views: &[ViewFrame<'_>],
+    result: &mut FrameResult,
 ) -> Result<(), TrackError> {
-    let model = &ctx.models[bone];
     let settings = ctx.settings;
-    at_frame_end(
-        ctx,
-        job,
-        seeds,
-        bone,
-        frame,
-        images,
-        histories,
-        |views, result| {
-            let estimate =
-                match estimate_uncertainty(model, ctx.renderer, views, result.pose, settings) {
-                    Ok(u) => u,
-                    Err(TrackError::OutOfView) => None,
-                    Err(e) => return Err(e),
-                };
-            result.evaluations += usize::from(estimate.is_some()) * STENCIL_POSES;
-            result.uncertainty = estimate.map(|e| e.uncertainty);
-            let doubt = estimate.and_then(|e| {
-                if !e.minimum {
-                    return Some(Doubt::NoMinimum);
-                }
-                let (dof, sd) = e
-                    .uncertainty
-                    .exceeding(settings.suspect_sd_deg, settings.suspect_sd_mm)?;
-                Some(Doubt::Uncertain { dof, sd })
-            });
-            if let (FrameStatus::Converged, Some(doubt)) = (result.status, doubt) {
-                result.status = FrameStatus::Suspect;
-                result.doubt = Some(doubt);
-            }
-            Ok(())
-        },
-    )
-}
-
-/// Runs `step` on `bone`'s last result (that of `frame`) with the frame's views as that bone
-/// sees them once every bone has its result in the frame (its exposure lag from its history,
-/// the other bones at their results), adding the time it took to the result's.
-#[allow(clippy::too_many_arguments)]
-fn at_frame_end(
-    ctx: &TrackContext<'_>,
-    job: &TrackJob,
-    seeds: &BTreeMap<String, FrameResult>,
-    bone: &str,
-    frame: usize,
-    images: &[Preprocessed],
-    histories: &mut BTreeMap<&str, Vec<FrameResult>>,
-    step: impl FnOnce(&[ViewFrame<'_>], &mut FrameResult) -> Result<(), TrackError>,
-) -> Result<(), TrackError> {
-    let started = Instant::now();
-    let others = other_bones(ctx, job, seeds, bone, frame, histories);
     let model = &ctx.models[bone];
-    let Some(history) = histories.get_mut(bone) else {
-        return Ok(());
+    let estimate = match estimate_uncertainty(model, ctx.renderer, views, result.pose, settings) {
+        Ok(u) => u,
+        Err(TrackError::OutOfView) => None,
+        Err(e) => return Err(e),
     };
-    let Some((result, before)) = history.split_last_mut() else {
-        return Ok(());
-    };
-    let start = job.start_poses.get(bone).copied();
-    let seed = seeds.get(bone);
-    let Some((_, lags)) = expected(ctx, before, seed, start, frame, model.centroid_ct()) else {
-        return Ok(());
-    };
-    let views = views_of(ctx, images, lags, &others);
-    step(&views, result)?;
-    result.ms += started.elapsed().as_secs_f64() * 1e3;
+    result.evaluations += usize::from(estimate.is_some()) * STENCIL_POSES;
+    result.uncertainty = estimate.map(|e| e.uncertainty);
+    let doubt = estimate.and_then(|e| {
+        if !e.minimum {
+            return Some(Doubt::NoMinimum);
+        }
+        let (dof, sd) = e
+            .uncertainty
+            .exceeding(settings.suspect_sd_deg, settings.suspect_sd_mm)?;
+        Some(Doubt::Uncertain { dof, sd })
+    });
+    if let (FrameStatus::Converged, Some(doubt)) = (result.status, doubt) {
+        result.status = FrameStatus::Suspect;
+        result.doubt = Some(doubt);
+    }
     Ok(())
 }
 
-/// Where a bone is expected in a frame, from its history (constant velocity) or its start.
-struct Prediction {
-    /// Expected pose at the frame's reference time.
-    pose: Pose,
-    /// Forward-time motion per frame from the last two good results, when known.
-    velocity: Option<Pose>,
-    /// Whether there is no history yet (the first frame of the run).
-    first: bool,
+/// What every step of one tracking run reads: the context, the job, and the first frame's
+/// seeds (each searched bone's result in the neighbouring frame, [`first_frame_motion`]).
+#[derive(Clone, Copy)]
+struct Run<'r, 'm> {
+    ctx: &'r TrackContext<'m>,
+    job: &'r TrackJob,
+    seeds: &'r BTreeMap<String, FrameResult>,
 }
 
-impl Prediction {
-    /// The prediction for `frame` from `history` (its good results) or `start`; `None` when
-    /// there is neither. Without `extrapolate` the pose is the last good one.
-    fn new(
-        history: &[FrameResult],
-        start: Option<Pose>,
+impl<'m> Run<'_, 'm> {
+    /// Runs `step` on `bone`'s last result (that of `frame`) with the frame's views as that
+    /// bone sees them once every bone has its result in the frame (its exposure lag from its
+    /// history, the other bones at their results), adding the time it took to the result's.
+    fn at_frame_end(
+        &self,
+        bone: &str,
         frame: usize,
-        pivot_ct: DVec3,
-        extrapolate: bool,
-    ) -> Option<Self> {
-        let good: Vec<&FrameResult> = history
-            .iter()
-            .filter(|r| r.status != FrameStatus::Failed)
-            .collect();
-        let velocity = match good.as_slice() {
-            [.., a, b] if a.frame != b.frame => Some(velocity_between(
-                &a.pose,
-                &b.pose,
-                b.frame as f64 - a.frame as f64,
-                pivot_ct,
-            )),
-            _ => None,
+        images: &[Preprocessed],
+        histories: &mut BTreeMap<&str, Vec<FrameResult>>,
+        step: impl FnOnce(&[ViewFrame<'_>], &mut FrameResult) -> Result<(), TrackError>,
+    ) -> Result<(), TrackError> {
+        let started = Instant::now();
+        let others = self.other_bones(bone, frame, histories);
+        let model = &self.ctx.models[bone];
+        let Some(history) = histories.get_mut(bone) else {
+            return Ok(());
         };
-        match good.last() {
-            Some(last) => {
-                let steps = frame as f64 - last.frame as f64;
-                let pose = velocity.filter(|_| extrapolate).map_or(last.pose, |v| {
-                    fraction_of_motion(&v, steps, last.pose.apply(pivot_ct)).then_after(&last.pose)
-                });
-                Some(Self {
-                    pose,
-                    velocity,
-                    first: false,
-                })
-            }
-            None => start.map(|pose| Self {
-                pose,
-                velocity: None,
-                first: true,
-            }),
-        }
-    }
-
-    /// Per view of `study`, the bone's motion from the frame's reference time to that view's
-    /// exposure (identity without a known velocity).
-    fn lags(&self, study: &Study, pivot_ct: DVec3) -> Vec<ExposureLag> {
-        match &self.velocity {
-            Some(v) => exposure_lags(study, v, self.pose.apply(pivot_ct))
-                .into_iter()
-                .map(ExposureLag::Fixed)
-                .collect(),
-            None => vec![ExposureLag::Fixed(Pose::IDENTITY); study.views.len()],
-        }
-    }
-}
-
-/// Per view of `study`, the exposure lag of a bone in `frame` that the candidate poses imply
-/// ([`ExposureLag::Implied`]) from its last good result `previous`, when `settings` ask for
-/// it and there is one; else `fallback`'s.
-fn candidate_lags(
-    settings: &RegistrationSettings,
-    study: &Study,
-    previous: Option<&FrameResult>,
-    frame: usize,
-    pivot_ct: DVec3,
-    fallback: impl FnOnce() -> Vec<ExposureLag>,
-) -> Vec<ExposureLag> {
-    match previous {
-        Some(p) if settings.lag_from == LagSource::Candidate && p.frame != frame => {
-            exposure_fractions(study)
-                .into_iter()
-                .map(|fraction| ExposureLag::Implied {
-                    previous: p.pose,
-                    frames: frame as f64 - p.frame as f64,
-                    fraction,
-                    pivot_ct,
-                })
-                .collect()
-        }
-        _ => fallback(),
-    }
-}
-
-/// The last result of `history` that is not a failure.
-fn last_good(history: &[FrameResult]) -> Option<&FrameResult> {
-    history
-        .iter()
-        .rev()
-        .find(|r| r.status != FrameStatus::Failed)
-}
-
-/// The other tracked bones as each view sees them while `bone` is registered in `frame`: at
-/// their result in this frame when already registered, else at their prediction, moved by
-/// their own exposure lag. Their DRRs become the fixed background of the objective, so that
-/// where bones overlap the candidate is judged against both.
-fn other_bones<'m>(
-    ctx: &TrackContext<'m>,
-    job: &TrackJob,
-    seeds: &BTreeMap<String, FrameResult>,
-    bone: &str,
-    frame: usize,
-    histories: &BTreeMap<&str, Vec<FrameResult>>,
-) -> Vec<Vec<(&'m BoneModel, Pose)>> {
-    let mut per_view = vec![Vec::new(); ctx.study.views.len()];
-    for other in job.bones.iter().filter(|o| o.as_str() != bone) {
-        let model = &ctx.models[other];
-        let pivot = model.centroid_ct();
-        let history = histories.get(other.as_str()).map_or(&[][..], Vec::as_slice);
-        let done = history.last().filter(|r| r.frame == frame);
-        let (pose, lags) = match done {
-            Some(r) if r.status == FrameStatus::Failed => continue,
-            Some(r) => {
-                // Its lag comes from its motion since its last good frame, else from the
-                // history before this frame.
-                let before = &history[..history.len() - 1];
-                let lags = candidate_lags(
-                    ctx.settings,
-                    ctx.study,
-                    last_good(before).or(seeds.get(other)),
-                    frame,
-                    pivot,
-                    || {
-                        Prediction::new(before, Some(r.pose), frame, pivot, true).map_or_else(
-                            || vec![ExposureLag::Fixed(Pose::IDENTITY); per_view.len()],
-                            |p| Prediction { pose: r.pose, ..p }.lags(ctx.study, pivot),
-                        )
-                    },
-                );
-                (r.pose, lags)
-            }
-            None => {
-                let start = job
-                    .keyframes
-                    .get(other)
-                    .and_then(|k| k.get(&frame))
-                    .or(job.start_poses.get(other))
-                    .copied();
-                let Some(p) =
-                    Prediction::new(history, start, frame, pivot, extrapolates(ctx.settings))
-                else {
-                    continue;
-                };
-                // Before its first result, its motion comes from its seed, if any.
-                let lags = match seeds.get(other).filter(|_| history.is_empty()) {
-                    Some(seed) => {
-                        candidate_lags(ctx.settings, ctx.study, Some(seed), frame, pivot, || {
-                            p.lags(ctx.study, pivot)
-                        })
-                    }
-                    None => p.lags(ctx.study, pivot),
-                };
-                (p.pose, lags)
-            }
+        let Some((result, before)) = history.split_last_mut() else {
+            return Ok(());
         };
-        for (view, lag) in per_view.iter_mut().zip(lags) {
-            view.push((model, lag.seen(&pose)));
-        }
+        let start = self.job.start_poses.get(bone).copied();
+        let seed = self.seeds.get(bone);
+        let Some((_, lags)) = expected(self.ctx, before, seed, start, frame, model.centroid_ct())
+        else {
+            return Ok(());
+        };
+        let views = views_of(self.ctx, images, lags, &others);
+        step(&views, result)?;
+        result.ms += started.elapsed().as_secs_f64() * 1e3;
+        Ok(())
     }
-    per_view
+
+    /// The other tracked bones as each view sees them while `bone` is registered in `frame`:
+    /// at their result in this frame when already registered, else at their prediction, moved
+    /// by their own exposure lag. Their DRRs become the fixed background of the objective, so
+    /// that where bones overlap the candidate is judged against both.
+    fn other_bones(
+        &self,
+        bone: &str,
+        frame: usize,
+        histories: &BTreeMap<&str, Vec<FrameResult>>,
+    ) -> Vec<Vec<(&'m BoneModel, Pose)>> {
+        let Run { ctx, job, seeds } = *self;
+        let mut per_view = vec![Vec::new(); ctx.study.views.len()];
+        for other in job.bones.iter().filter(|o| o.as_str() != bone) {
+            let model = &ctx.models[other];
+            let pivot = model.centroid_ct();
+            let history = histories.get(other.as_str()).map_or(&[][..], Vec::as_slice);
+            let done = history.last().filter(|r| r.frame == frame);
+            let (pose, lags) = match done {
+                Some(r) if r.status == FrameStatus::Failed => continue,
+                Some(r) => {
+                    // Its lag comes from its motion since its last good frame, else from the
+                    // history before this frame.
+                    let before = &history[..history.len() - 1];
+                    let lags = candidate_lags(
+                        ctx.settings,
+                        ctx.study,
+                        last_good(before).or(seeds.get(other)),
+                        frame,
+                        pivot,
+                        || {
+                            Prediction::new(before, Some(r.pose), frame, pivot, true).map_or_else(
+                                || vec![ExposureLag::Fixed(Pose::IDENTITY); per_view.len()],
+                                |p| Prediction { pose: r.pose, ..p }.lags(ctx.study, pivot),
+                            )
+                        },
+                    );
+                    (r.pose, lags)
+                }
+                None => {
+                    let start = job
+                        .keyframe(other, frame)
+                        .or(job.start_poses.get(other))
+                        .copied();
+                    let Some(p) =
+                        Prediction::new(history, start, frame, pivot, extrapolates(ctx.settings))
+                    else {
+                        continue;
+                    };
+                    // Before its first result, its motion comes from its seed, if any.
+                    let lags = match seeds.get(other).filter(|_| history.is_empty()) {
+                        Some(seed) => candidate_lags(
+                            ctx.settings,
+                            ctx.study,
+                            Some(seed),
+                            frame,
+                            pivot,
+                            || p.lags(ctx.study, pivot),
+                        ),
+                        None => p.lags(ctx.study, pivot),
+                    };
+                    (p.pose, lags)
+                }
+            };
+            for (view, lag) in per_view.iter_mut().zip(lags) {
+                view.push((model, lag.seen(&pose)));
+            }
+        }
+        per_view
+    }
 }
 
 /// The search distribution's shape at each pyramid level ([`Registration::shapes`]).
@@ -690,29 +511,6 @@ fn track_one(
     Ok(Some((result, reg.shapes)))
 }
 
-/// Where a bone whose centroid is `pivot_ct` is expected in `frame`, from `history` (its
-/// results before this frame) or `start`, and per view its exposure lag there; `None` without
-/// either.
-fn expected(
-    ctx: &TrackContext<'_>,
-    history: &[FrameResult],
-    seed: Option<&FrameResult>,
-    start: Option<Pose>,
-    frame: usize,
-    pivot_ct: DVec3,
-) -> Option<(Prediction, Vec<ExposureLag>)> {
-    let predicted = Prediction::new(history, start, frame, pivot_ct, extrapolates(ctx.settings))?;
-    let lags = candidate_lags(
-        ctx.settings,
-        ctx.study,
-        last_good(history).or(seed),
-        frame,
-        pivot_ct,
-        || predicted.lags(ctx.study, pivot_ct),
-    );
-    Some((predicted, lags))
-}
-
 /// The views of a frame as one bone sees them: each camera and pre-processed image with the
 /// bone's exposure lag and the other bones there.
 fn views_of<'a>(
@@ -734,11 +532,6 @@ fn views_of<'a>(
             others,
         })
         .collect()
-}
-
-/// Whether predictions extrapolate the velocity outright.
-fn extrapolates(settings: &RegistrationSettings) -> bool {
-    settings.start == FrameStart::Extrapolate
 }
 
 /// Of `last` and `ahead`, the pose with the lower cost at the coarsest level, both scored on
