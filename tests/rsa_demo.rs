@@ -169,6 +169,10 @@ fn check_demo_rsa(dir: &Path, last: usize, exact_layout: bool, max_deg: f64, max
         bead_errors.len()
     );
     assert!(mean_bead < max_mm);
+    // A bead paired with the wrong detection in one view (a ghost whose rays happen to meet)
+    // lands millimetres off: the small demo's ulna in frame 0 did, 9.9 mm, before the
+    // rigidity-matched frames were tracked again backwards.
+    assert!(max_bead < 1.5, "a triangulated bead {max_bead:.3} mm off");
     let ok = results.iter().filter(|r| r.status == RsaStatus::Ok).count();
     println!(
         "{ok} of {} bone-frames with every bead and a low FRE",
@@ -188,7 +192,7 @@ fn rsa_of_the_small_demo_matches_the_truth() {
         &mut |_, _| {},
     )
     .unwrap();
-    check_demo_rsa(dir.path(), 24, false, 0.6, 0.5);
+    check_demo_rsa(dir.path(), 24, false, 0.4, 0.35);
 }
 
 /// Full size (1024 px, 0.5 mm CT): minutes to generate the first time (cached in the temp

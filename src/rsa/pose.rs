@@ -311,7 +311,11 @@ fn lost_text(lost: [usize; 3], max_ray_mm: f64) -> String {
 /// layout is projected (constant-velocity prediction) into each view and each bead takes the
 /// nearest detection, kept when its two rays pass within the stereo tolerance; with fewer than
 /// three beads kept that way, or in the first frame, the layout is matched to the stereo
-/// candidates by rigidity instead.
+/// candidates by rigidity instead. A frame identified by rigidity alone is then tracked
+/// again backwards, from the pose of the frame(s) after it, and takes that identity when it
+/// keeps at least as many beads: rigidity alone is the weaker evidence (three beads in the
+/// field can fit a ghost pair of rays: the small demo's ulna in frame 0 was 5.5 deg / 7.3 mm
+/// off with an FRE of 0.09 mm), and it is what the first frame of a sequence rests on.
 fn identify(
     cams: [&Camera; 2],
     frames: &[FrameObservation],
@@ -322,14 +326,16 @@ fn identify(
         .iter()
         .map(|l| vec![vec![[None; 2]; frames.len()]; l.beads_ct.len()])
         .collect();
-    // The poses of the last two frames (older first) where each bone was identified.
-    let mut history: Vec<Vec<(usize, Pose)>> = vec![Vec::new(); layouts.len()];
+    // Per bone and frame, the pose its identified beads gave and how they were identified.
+    let mut found: Vec<Vec<Option<(Pose, Identified)>>> =
+        vec![vec![None; frames.len()]; layouts.len()];
     for (f, frame) in frames.iter().enumerate() {
         let mut stereo = None;
         for (b, layout) in layouts.iter().enumerate() {
-            let tracked = predict(&history[b], f)
-                .and_then(|pose| track(cams, frame, layout, &pose, settings));
-            let found = tracked.or_else(|| {
+            let tracked = predict(&found[b], f, Pass::Forward)
+                .and_then(|pose| track(cams, frame, layout, &pose, settings))
+                .map(|t| (t, Identified::Tracked));
+            let got = tracked.or_else(|| {
                 let stereo = stereo.get_or_insert_with(|| {
                     stereo_candidates(
                         cams,
@@ -344,33 +350,74 @@ fn identify(
                     .iter()
                     .map(|a| a.map(|a| stereo[a].detections))
                     .collect();
-                Some((pairs, m.fit.pose))
+                Some(((pairs, m.fit.pose), Identified::Rigidity))
             });
-            if let Some((pairs, pose)) = found {
-                for (bead, pair) in pairs.into_iter().enumerate() {
-                    ids[b][bead][f] = pair.map_or([None; 2], |p: [usize; 2]| p.map(Some));
-                }
-                history[b].push((f, pose));
-                if history[b].len() > 2 {
-                    history[b].remove(0);
-                }
+            if let Some(((pairs, pose), how)) = got {
+                set_pairs(&mut ids[b], f, pairs);
+                found[b][f] = Some((pose, how));
+            }
+        }
+    }
+    for f in (0..frames.len()).rev() {
+        for (b, layout) in layouts.iter().enumerate() {
+            if !matches!(found[b][f], Some((_, Identified::Rigidity))) {
+                continue;
+            }
+            let Some((pairs, pose)) = predict(&found[b], f, Pass::Backward)
+                .and_then(|pose| track(cams, &frames[f], layout, &pose, settings))
+            else {
+                continue;
+            };
+            let kept = ids[b].iter().filter(|bead| bead[f][0].is_some()).count();
+            if pairs.iter().flatten().count() >= kept {
+                set_pairs(&mut ids[b], f, pairs);
+                found[b][f] = Some((pose, Identified::Tracked));
             }
         }
     }
     ids
 }
 
-/// The pose expected in frame `f` from the last identified poses: constant velocity from the
-/// last two when they are the two frames before `f`, else the last one.
-fn predict(history: &[(usize, Pose)], f: usize) -> Option<Pose> {
-    match history {
-        [(f1, p1), (f2, p2)] if *f2 + 1 == f && *f1 + 2 == f => {
-            let step = p2.then_after(&p1.inverse());
-            Some(step.then_after(p2))
-        }
-        [.., (_, p)] => Some(*p),
-        [] => None,
+/// How a bone's beads in one frame were identified.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Identified {
+    /// From the pose predicted by a neighbouring frame.
+    Tracked,
+    /// By matching the layout's rigid shape to the stereo candidates.
+    Rigidity,
+}
+
+/// The direction in which [`identify`] goes through the frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Pass {
+    Forward,
+    Backward,
+}
+
+/// Each bead's detection pair in frame `f` (`None`: not identified there).
+fn set_pairs(bone: &mut [Vec<[Option<usize>; 2]>], f: usize, pairs: Vec<Option<[usize; 2]>>) {
+    for (bead, pair) in bone.iter_mut().zip(pairs) {
+        bead[f] = pair.map_or([None; 2], |p: [usize; 2]| p.map(Some));
     }
+}
+
+/// The pose expected in frame `f` from the bone's identified poses in the frames before it
+/// (forward) or after it (backward): constant velocity from the two nearest when they are
+/// the two frames next to `f`, else the nearest one.
+fn predict(found: &[Option<(Pose, Identified)>], f: usize, pass: Pass) -> Option<Pose> {
+    let pose = |g: Option<usize>| g.and_then(|g| found.get(g)?.map(|(p, _)| p));
+    let (step1, step2) = match pass {
+        Pass::Forward => (f.checked_sub(1), f.checked_sub(2)),
+        Pass::Backward => (Some(f + 1), Some(f + 2)),
+    };
+    if let (Some(p1), Some(p2)) = (pose(step1), pose(step2)) {
+        return Some(p1.then_after(&p2.inverse()).then_after(&p1));
+    }
+    let nearest = match pass {
+        Pass::Forward => found[..f].iter().rev().flatten().next(),
+        Pass::Backward => found.get(f + 1..)?.iter().flatten().next(),
+    };
+    nearest.map(|(p, _)| *p)
 }
 
 /// Per layout bead, the detection pair in `frame` nearest to the projection of `pose`, for the
