@@ -628,4 +628,37 @@ pub(crate) mod tests {
             assert!(r.max_ray_distance_mm < 0.05 && err < 0.05);
         }
     }
+
+    #[test]
+    fn the_prediction_extrapolates_both_ways_from_the_two_nearest_frames() {
+        // A screw motion about lab z: the same rigid step from each frame to the next.
+        let at = |f: usize| {
+            let turn = DMat3::from_rotation_z(0.05 * f as f64);
+            let t = turn * DVec3::new(5.0, -3.0, 4.0) + DVec3::new(0.0, 0.0, 2.0 * f as f64);
+            Pose::new(turn * DMat3::from_rotation_x(0.3), t).unwrap()
+        };
+        let mut found: Vec<Option<(Pose, Identified)>> = vec![None; 6];
+        for f in [1, 2, 4, 5] {
+            found[f] = Some((at(f), Identified::Tracked));
+        }
+        // Frame 3 from 1 and 2 forwards, from 4 and 5 backwards: constant velocity in the
+        // pose, exact for this steady screw motion.
+        for pass in [Pass::Forward, Pass::Backward] {
+            let p = predict(&found, 3, pass).unwrap();
+            assert!(p.rotation_angle_to_deg(&at(3)) < 1e-9, "{pass:?}");
+            assert!((p.apply(DVec3::ZERO) - at(3).apply(DVec3::ZERO)).length() < 1e-9);
+        }
+        // Frame 0 backwards from 1 and 2; forwards it has nothing before it.
+        assert!(
+            predict(&found, 0, Pass::Backward)
+                .unwrap()
+                .rotation_angle_to_deg(&at(0))
+                < 1e-9
+        );
+        assert!(predict(&found, 0, Pass::Forward).is_none());
+        // With one neighbour missing, the nearest pose is taken as it is.
+        found[2] = None;
+        assert_eq!(predict(&found, 3, Pass::Forward).unwrap(), at(1));
+        assert_eq!(predict(&found, 5, Pass::Backward), None);
+    }
 }
