@@ -311,9 +311,9 @@ fn lost_text(lost: [usize; 3], max_ray_mm: f64) -> String {
 /// layout is projected (constant-velocity prediction) into each view and each bead takes the
 /// nearest detection, kept when its two rays pass within the stereo tolerance; with fewer than
 /// three beads kept that way, or in the first frame, the layout is matched to the stereo
-/// candidates by rigidity instead. A frame identified by rigidity alone is then tracked
-/// again backwards, from the pose of the frame(s) after it, and takes that identity when it
-/// keeps at least as many beads: rigidity alone is the weaker evidence (three beads in the
+/// candidates by rigidity instead. A frame identified by rigidity alone, or not at all, is
+/// then tracked again backwards, from the pose of the frame(s) after it, and takes that
+/// identity when it keeps at least as many beads: rigidity alone is the weaker evidence (three beads in the
 /// field can fit a ghost pair of rays: the small demo's ulna in frame 0 was 5.5 deg / 7.3 mm
 /// off with an FRE of 0.09 mm), and it is what the first frame of a sequence rests on.
 fn identify(
@@ -360,7 +360,7 @@ fn identify(
     }
     for f in (0..frames.len()).rev() {
         for (b, layout) in layouts.iter().enumerate() {
-            if !matches!(found[b][f], Some((_, Identified::Rigidity))) {
+            if matches!(found[b][f], Some((_, Identified::Tracked))) {
                 continue;
             }
             let Some((pairs, pose)) = predict(&found[b], f, Pass::Backward)
