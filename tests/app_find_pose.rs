@@ -151,6 +151,12 @@ fn find_pose_from_clicks_lists_candidates_previews_and_takes_the_best_as_one_edi
         list.bones[0].found.ambiguous()
     );
     assert_eq!(pose_of(&h, ulna), start, "the search alone changes nothing");
+    // Found beside the radius at its pose, the ulna is not turned end to end against it.
+    assert!(
+        list.bones[0].warnings.is_empty(),
+        "{:?}",
+        list.bones[0].warnings
+    );
 
     // Hovering the best row previews it in the overlays.
     let best = candidates[0].pose;
@@ -176,6 +182,12 @@ fn find_pose_from_clicks_lists_candidates_previews_and_takes_the_best_as_one_edi
     h.step();
     assert!(app(&h).find_pose_panel().unwrap().list.is_none());
     assert_eq!(pose_of(&h, ulna), start);
+    // A warning the worker attaches to a bone's candidates is shown under its name.
+    let mut warned = list.clone();
+    warned.bones[0].warnings = vec!["radius and ulna lie side by side: turned end to end?".into()];
+    app_mut(&mut h).find_pose_panel_mut().unwrap().list = Some(warned);
+    h.step();
+    h.get_by_label_contains("turned end to end?");
     app_mut(&mut h).find_pose_panel_mut().unwrap().list = Some(list.clone());
     h.step();
 

@@ -40,6 +40,9 @@ pub struct FoundBone {
     pub found: Found,
     /// The candidate taken as the bone's pose, once one is.
     pub taken: Option<usize>,
+    /// Warnings on the best candidate against the bones placed before it (one of two
+    /// side-by-side bones turned end to end).
+    pub warnings: Vec<String>,
 }
 
 /// The candidates of a search, until dismissed.
@@ -160,7 +163,14 @@ impl FindPosePanel {
     }
 
     /// The worker found the candidates of `bone` in `frame`.
-    pub(super) fn found(&mut self, state: &AppState, bone: &str, frame: usize, found: Found) {
+    pub(super) fn found(
+        &mut self,
+        state: &AppState,
+        bone: &str,
+        frame: usize,
+        found: Found,
+        warnings: Vec<String>,
+    ) {
         let Some(index) = state.bone_index(bone) else {
             return;
         };
@@ -173,6 +183,7 @@ impl FindPosePanel {
             name: bone.to_string(),
             found,
             taken: None,
+            warnings,
         });
     }
 
@@ -457,6 +468,9 @@ impl Session {
                         "the two best poses are closer in cost than two registrations of one \
                          pose can differ: look at both",
                     );
+            }
+            for warning in &entry.warnings {
+                ui.colored_label(WARNING, warning);
             }
             for (k, c) in found.candidates.iter().enumerate() {
                 let taken = entry.taken == Some(k);

@@ -115,9 +115,14 @@ impl Session {
                     self.find.searching(bone, stage, fraction);
                     continue;
                 }
-                WorkerEvent::Found { bone, frame, found } => {
+                WorkerEvent::Found {
+                    bone,
+                    frame,
+                    found,
+                    warnings,
+                } => {
                     run.done += 1;
-                    self.find.found(&self.state, &bone, frame, found);
+                    self.find.found(&self.state, &bone, frame, found, warnings);
                     continue;
                 }
             };

@@ -17,6 +17,7 @@ use crate::drr::{BoneModel, DrrRenderer};
 use crate::model::{Pose, Study};
 use crate::track::context::load_frame;
 use crate::track::init::run::{FrameSearch, largest_first, load_search_frame};
+use crate::track::init::side_by_side::end_to_end_pairs;
 use crate::track::init::{Clicks, Found, InitOptions};
 use crate::track::preprocess::PreprocessOptions;
 use crate::track::tracker::FAIL_COST_PER_VIEW;
@@ -84,6 +85,9 @@ pub enum WorkerEvent {
         frame: usize,
         /// Its distinct candidates, best first.
         found: Found,
+        /// Warnings on its best pose against the other bones' (fixed or found before it):
+        /// side-by-side bones whose long axes it puts far apart ([`end_to_end_pairs`]).
+        warnings: Vec<String>,
     },
 }
 
@@ -335,11 +339,13 @@ fn find_poses(
         .iter()
         .map(|b| Ok((b.as_str(), model(b)?)))
         .collect::<Result<Vec<_>, TrackError>>()?;
-    let fixed = job
+    // The bones placed so far in the frame, named: those fixed, then those found.
+    let mut placed = job
         .fixed
         .iter()
-        .map(|(b, pose)| Ok((model(b)?, *pose)))
+        .map(|(b, pose)| Ok((b.as_str(), model(b)?, *pose)))
         .collect::<Result<Vec<_>, TrackError>>()?;
+    let fixed: Vec<(&BoneModel, Pose)> = placed.iter().map(|&(_, m, p)| (m, p)).collect();
     send(WorkerEvent::Track(TrackEvent::Started {
         total: job.bones.len(),
     }));
@@ -370,11 +376,23 @@ fn find_poses(
                 fraction,
             })
         },
-        &mut |bone, _, found| {
+        &mut |bone, model, found| {
+            let best = found.candidates[0].pose;
+            let warnings = placed
+                .iter()
+                .flat_map(|(name, other, pose)| {
+                    end_to_end_pairs(&[(name, other, *pose), (bone, model, best)])
+                })
+                .map(|pair| pair.warning())
+                .collect();
+            if let Some((name, model)) = inputs.models.get_key_value(bone) {
+                placed.push((name, model, best));
+            }
             send(WorkerEvent::Found {
                 bone: bone.to_string(),
                 frame: job.frame,
                 found: found.clone(),
+                warnings,
             })
         },
     )?;

@@ -244,6 +244,9 @@ fn print_report(report: &InitReport) {
             );
         }
     }
+    for pair in &report.end_to_end {
+        println!("WARNING: {}", pair.warning());
+    }
 }
 
 #[cfg(test)]

@@ -17,6 +17,7 @@ use rand_chacha::rand_core::SeedableRng;
 use rand_distr::{Distribution, Uniform};
 use serde::Serialize;
 
+use crate::drr::BoneModel;
 use crate::io::open::open_study;
 use crate::io::pose_csv::read_pose_csv;
 use crate::io::study_file::truth_path;
@@ -25,6 +26,7 @@ use crate::phantom::cache::cached_demo;
 use crate::phantom::{DemoOptions, DemoSize, Trial};
 use crate::track::context::load_frame;
 use crate::track::init::run::frame_loading;
+use crate::track::init::side_by_side::end_to_end_pairs;
 use crate::track::init::{Clicks, InitOptions, StageError, find_pose, stage_errors};
 use crate::track::preprocess::PreprocessOptions;
 use crate::track::run::settings_for_study;
@@ -91,6 +93,9 @@ pub struct InitTrial {
     pub margin: Option<f64>,
     /// Whether it was reported ambiguous.
     pub ambiguous: bool,
+    /// Whether its best pose and that of a bone beside it in the CT put their long axes far
+    /// apart, reported as likely turned end to end ([`end_to_end_pairs`]).
+    pub end_to_end: bool,
     /// How near each stage of the search came to the truth ([`stage_errors`]).
     pub stages: Vec<StageError>,
     /// Why the search refused to start, when it did (the errors are then NaN).
@@ -117,7 +122,7 @@ pub struct InitRow {
     pub median_search_error: [f64; 2],
     /// Median seconds of the search and the bone's registration after it.
     pub median_seconds: f64,
-    /// Failed searches reported ambiguous, of the failed.
+    /// Failed searches reported ambiguous or end to end beside another bone, of the failed.
     pub failed_flagged: [usize; 2],
 }
 
@@ -250,6 +255,7 @@ pub fn run_init_bench(
                                 register_seconds: 0.0,
                                 margin: None,
                                 ambiguous: false,
+                                end_to_end: false,
                                 stages: Vec::new(),
                                 refused: Some(why),
                             });
@@ -275,6 +281,7 @@ pub fn run_init_bench(
                         register_seconds: 0.0,
                         margin: found.margin,
                         ambiguous: found.ambiguous(),
+                        end_to_end: false,
                         stages: stage_errors(&found, &t, c),
                         refused: None,
                     });
@@ -284,6 +291,18 @@ pub fn run_init_bench(
                 if starts.is_empty() {
                     trials.extend(found_trials);
                     continue;
+                }
+                let found: Vec<(&str, &BoneModel, Pose)> = starts
+                    .iter()
+                    .map(|(b, p)| (b.as_str(), &models[b], *p))
+                    .collect();
+                for pair in end_to_end_pairs(&found) {
+                    for t in found_trials
+                        .iter_mut()
+                        .filter(|t| pair.bones.contains(&t.bone))
+                    {
+                        t.end_to_end = true;
+                    }
                 }
                 let job = TrackJob {
                     bones: bones
@@ -332,7 +351,12 @@ pub fn run_init_bench(
                         t.search_error[0],
                         t.search_error[1],
                         t.seconds,
-                        if t.ambiguous { ", ambiguous" } else { "" },
+                        match (t.ambiguous, t.end_to_end) {
+                            (true, true) => ", ambiguous, end to end beside another bone?",
+                            (true, false) => ", ambiguous",
+                            (false, true) => ", end to end beside another bone?",
+                            (false, false) => "",
+                        },
                         t.error[0],
                         t.error[1],
                         t.register_seconds,
@@ -408,7 +432,13 @@ fn summarise(trials: &[InitTrial]) -> Vec<InitRow> {
                     column(&|t| t.search_error[1]),
                 ],
                 median_seconds: column(&|t| t.seconds + t.register_seconds),
-                failed_flagged: [failed.iter().filter(|t| t.ambiguous).count(), failed.len()],
+                failed_flagged: [
+                    failed
+                        .iter()
+                        .filter(|t| t.ambiguous || t.end_to_end)
+                        .count(),
+                    failed.len(),
+                ],
                 trial,
                 bone,
                 mode,

@@ -23,6 +23,7 @@
 pub mod orientations;
 pub mod region;
 pub mod run;
+pub mod side_by_side;
 pub mod template_match;
 
 use std::sync::atomic::{AtomicBool, Ordering};

@@ -13,6 +13,7 @@ use std::sync::atomic::AtomicBool;
 use glam::DVec2;
 use serde::Serialize;
 
+use super::side_by_side::{EndToEnd, end_to_end_pairs};
 use super::{
     Clicks, Found, InitOptions, MIN_SEARCH_PX, StageError, find_pose, search_level, stage_errors,
 };
@@ -74,6 +75,9 @@ pub struct InitReport {
     pub bones: Vec<BoneReport>,
     /// Whether a cancel request ended it (the bones searched so far are reported).
     pub cancelled: bool,
+    /// Side-by-side bones whose best poses put their long axes far apart: one is likely
+    /// turned end to end ([`end_to_end_pairs`]).
+    pub end_to_end: Vec<EndToEnd>,
     /// The best pose of each bone, with its cost: what `out` gets (empty when cancelled).
     #[serde(skip)]
     pub poses: PoseTable,
@@ -237,9 +241,15 @@ pub fn run_init(
             frame: job.frame,
             bones: reports,
             cancelled: true,
+            end_to_end: Vec::new(),
             poses: PoseTable::default(),
         });
     }
+    let found: Vec<(&str, &BoneModel, Pose)> = rows
+        .iter()
+        .map(|r| (r.bone.as_str(), &models[&r.bone], r.pose))
+        .collect();
+    let end_to_end = end_to_end_pairs(&found);
     let poses = PoseTable {
         extra_columns: vec!["cost".into()],
         rows,
@@ -251,6 +261,7 @@ pub fn run_init(
         frame: job.frame,
         bones: reports,
         cancelled: false,
+        end_to_end,
         poses,
     })
 }
@@ -300,6 +311,9 @@ pub fn default_start(
             b.bone,
             b.margin.unwrap_or(0.0)
         ));
+    }
+    for pair in &report.end_to_end {
+        notes(&format!("warning: {}", pair.warning()));
     }
     Ok(Some(match start {
         Some(path) => Init::Csv(path),
