@@ -59,3 +59,31 @@ fn neighbour(job: &TrackJob, n_frames: usize) -> Option<usize> {
         Some(job.from + 1)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn job(from: usize, to: usize) -> TrackJob {
+        TrackJob {
+            bones: vec!["radius".into()],
+            from,
+            to,
+            start_poses: BTreeMap::new(),
+            keyframes: BTreeMap::new(),
+            done: BTreeMap::new(),
+        }
+    }
+
+    #[test]
+    fn the_neighbour_is_the_next_frame_tracked_else_the_studys_next_or_previous() {
+        // Forwards and backwards: the next frame the job tracks.
+        assert_eq!(neighbour(&job(3, 9), 10), Some(4));
+        assert_eq!(neighbour(&job(3, 0), 10), Some(2));
+        // One frame: the study's next, else (at its last frame) its previous one.
+        assert_eq!(neighbour(&job(3, 3), 10), Some(4));
+        assert_eq!(neighbour(&job(9, 9), 10), Some(8));
+        // A one-frame study has none.
+        assert_eq!(neighbour(&job(0, 0), 1), None);
+    }
+}
