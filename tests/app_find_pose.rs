@@ -5,7 +5,8 @@
 //! one undoable edit that lands closer to the demo truth than the start; Find all bones
 //! searches the unlocked bones largest first, each taken on its own; and a search cancelled
 //! mid-way leaves the pose as it was. Writes `screenshots/app-find-pose.png` (the
-//! list open, the best candidate previewed) when wgpu can render.
+//! list open, the best candidate previewed) and `screenshots/app-find-pose-warning.png` (a
+//! warning under the bone's candidates) when wgpu can render.
 
 use std::time::{Duration, Instant};
 
@@ -188,6 +189,7 @@ fn find_pose_from_clicks_lists_candidates_previews_and_takes_the_best_as_one_edi
     app_mut(&mut h).find_pose_panel_mut().unwrap().list = Some(warned);
     h.step();
     h.get_by_label_contains("turned end to end?");
+    screenshot(&mut h, "app-find-pose-warning.png");
     app_mut(&mut h).find_pose_panel_mut().unwrap().list = Some(list.clone());
     h.step();
 
