@@ -416,6 +416,101 @@ fn track_the_moving_bone(
     }
 }
 
+/// A bone still over frames 0-3 that jumps 8 mm and 6 deg at frame 4, beyond the reach of a
+/// narrow search (a 3 deg / 3 mm box): the frame is suspect, its wide retry from the last good
+/// pose finds the jump and is kept, though it ends at full resolution and the tracking's polish
+/// runs one level coarser (the two costs are compared, and the kept one stored, at the
+/// latter), and frame 5 follows.
+#[test]
+fn a_jump_beyond_the_search_is_found_by_the_wide_retry_and_flagged() {
+    use std::collections::BTreeMap;
+
+    let model = bone();
+    let c = model.centroid_ct();
+    let still = truth();
+    let turn = Pose::rotation_about(DVec3::new(0.2, 1.0, 0.3), 6f64.to_radians(), still.apply(c));
+    let jumped = Pose::from_translation(DVec3::new(5.0, -4.0, 4.8))
+        .then_after(&turn)
+        .then_after(&still);
+    let pose_at = |f: usize| if f < 4 { still } else { jumped };
+    let views = cameras()
+        .into_iter()
+        .enumerate()
+        .map(|(i, camera)| crate::model::View {
+            name: format!("view{i}"),
+            camera,
+            time_offset_s: 0.0,
+            images: crate::model::XraySequence::new(
+                Box::new(crate::model::xray::InMemoryFrames(
+                    (0..6)
+                        .map(|f| xray_frame(&model, &pose_at(f), &camera))
+                        .collect(),
+                )),
+                6,
+            ),
+        })
+        .collect();
+    let study = study_of("jump", views);
+    let models = BTreeMap::from([("bone".to_string(), model.clone())]);
+    let settings = RegistrationSettings {
+        levels: vec![2, 1],
+        axis_polish_level: Some(1),
+        sigma: 1.0,
+        bound: 3.0,
+        ..Default::default()
+    };
+    let wide = settings.wide();
+    assert!(wide.polish_level() < settings.polish_level() && wide.bound > 8.0);
+    let renderer = CpuRenderer::new();
+    let ctx = TrackContext::new(
+        &study,
+        &models,
+        &renderer,
+        &settings,
+        PreprocessOptions::default(),
+    );
+    let job = TrackJob {
+        bones: vec!["bone".into()],
+        from: 0,
+        to: 5,
+        start_poses: BTreeMap::from([("bone".to_string(), still)]),
+        keyframes: BTreeMap::from([("bone".to_string(), BTreeMap::from([(0, still)]))]),
+        done: BTreeMap::new(),
+    };
+    let results = track_to_the_end(&ctx, &job, &mut Vec::new());
+    for (_, r) in &results[1..] {
+        let want = pose_at(r.frame);
+        let (deg, mm) = (
+            want.rotation_angle_to_deg(&r.pose),
+            (want.apply(c) - r.pose.apply(c)).length(),
+        );
+        println!(
+            "frame {}: {deg:.3} deg, {mm:.3} mm, cost {:.4}, {:?} {:?}",
+            r.frame, r.cost, r.status, r.doubt
+        );
+        assert!(
+            deg < 0.5 && mm < 0.5,
+            "frame {}: {deg:.3} deg, {mm:.3} mm",
+            r.frame
+        );
+        let jump = r.frame == 4;
+        assert_eq!(r.status == FrameStatus::Suspect, jump, "{r:?}");
+        if jump {
+            assert!(matches!(r.doubt, Some(Doubt::MotionJump { .. })), "{r:?}");
+        }
+    }
+    // The retry's cost is kept on the scale of the other frames (the tracking's polish
+    // level): full resolution scores this scene's jumped pose three times higher.
+    let cost = |f: usize| results.iter().find(|(_, r)| r.frame == f).unwrap().1.cost;
+    assert!(
+        cost(4) < 2.0 * cost(3).max(cost(5)),
+        "frame 4 cost {} against {} and {}",
+        cost(4),
+        cost(3),
+        cost(5)
+    );
+}
+
 /// The lag a candidate implies: the bone keeps the velocity from its earlier pose to the
 /// candidate, forwards or backwards in time, and the first view sees the candidate itself.
 #[test]

@@ -6,7 +6,8 @@
 //! the velocity each candidate implies since the bone's last good frame:
 //! `RegistrationSettings::lag_from`; in the first frame, since the bone's result in the
 //! neighbouring frame from a silent run over the two), and every result gets a status. A suspect or failed
-//! frame is retried once with a wide search from the last good pose. Bones are searched in
+//! frame is retried once with a wide search from the last good pose, kept when it scores
+//! lower than the first result at the tracking's polish level. Bones are searched in
 //! the job's order, each with the others in the background (at their result in this frame
 //! when already registered, else at their prediction); once all have a result, the earlier
 //! ones are polished about their long axis again with the later ones at their results, and
@@ -490,11 +491,25 @@ fn track_one(
             if retry.cancelled {
                 return Ok(None);
             }
-            if retry.cost < reg.cost {
-                (status, doubt) = judge(&retry, &prediction, good.as_slice(), pivot_ct);
-                let evaluations = reg.evaluations + retry.evaluations;
-                reg = retry;
-                reg.evaluations = evaluations;
+            // The wide search ends at full resolution, where costs run higher than at the
+            // tracking's own polish level: both results are scored at the latter, and the
+            // retry's cost is kept on that scale, the one of the bone's other frames.
+            let level = ctx.settings.polish_level();
+            let scored = match costs_at(model, ctx, &views, &[reg.pose, retry.pose], level) {
+                Ok(c) => Some(c),
+                Err(TrackError::OutOfView) => None,
+                Err(e) => return Err(e),
+            };
+            if let Some([first_cost, retry_cost]) = scored.as_deref().map(|c| [c[0], c[1]])
+                && retry_cost < first_cost
+            {
+                let evaluations = reg.evaluations + retry.evaluations + 2;
+                reg = Registration {
+                    cost: retry_cost,
+                    evaluations,
+                    ..retry
+                };
+                (status, doubt) = judge(&reg, &prediction, good.as_slice(), pivot_ct);
             }
         }
     }
@@ -534,8 +549,34 @@ fn views_of<'a>(
         .collect()
 }
 
-/// Of `last` and `ahead`, the pose with the lower cost at the coarsest level, both scored on
-/// the ROI at `last`.
+/// The cost (sum over views of `1 - similarity`) of each of `poses` at pyramid `level`, all
+/// scored on the ROI at the first: costs of searches that ended at different levels or from
+/// different starts are compared only so.
+fn costs_at(
+    model: &BoneModel,
+    ctx: &TrackContext<'_>,
+    views: &[ViewFrame<'_>],
+    poses: &[Pose],
+    level: u32,
+) -> Result<Vec<f64>, TrackError> {
+    let settings = ctx.settings;
+    let mut objective = Objective::new(
+        model,
+        ctx.renderer,
+        views,
+        PoseParameters::new(poses[0], model.centroid_ct()),
+        level,
+        settings.similarity,
+        settings.roi_margin_px,
+    )?;
+    let n = objective.view_count();
+    let s = objective.similarities(poses)?;
+    Ok(s.chunks(n)
+        .map(|c| c.iter().map(|v| 1.0 - v).sum())
+        .collect())
+}
+
+/// Of `last` and `ahead`, the pose with the lower cost at the coarsest level ([`costs_at`]).
 fn better_start(
     model: &BoneModel,
     ctx: &TrackContext<'_>,
@@ -543,21 +584,9 @@ fn better_start(
     last: Pose,
     ahead: Pose,
 ) -> Result<Pose, TrackError> {
-    let settings = ctx.settings;
-    let level = settings.levels.first().copied().unwrap_or(0);
-    let mut objective = Objective::new(
-        model,
-        ctx.renderer,
-        views,
-        PoseParameters::new(last, model.centroid_ct()),
-        level,
-        settings.similarity,
-        settings.roi_margin_px,
-    )?;
-    let n = objective.view_count();
-    let s = objective.similarities(&[last, ahead])?;
-    let cost = |k: usize| s[k * n..(k + 1) * n].iter().map(|v| 1.0 - v).sum::<f64>();
-    Ok(if cost(1) < cost(0) { ahead } else { last })
+    let level = ctx.settings.levels.first().copied().unwrap_or(0);
+    let c = costs_at(model, ctx, views, &[last, ahead], level)?;
+    Ok(if c[1] < c[0] { ahead } else { last })
 }
 
 fn failed(frame: usize, pose: Pose) -> FrameResult {
