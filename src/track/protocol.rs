@@ -136,7 +136,8 @@ pub struct FrameResult {
     /// Final cost of the frame's search: sum over views of `1 - similarity` (0 is a perfect
     /// match), the other bones of the run at their results or, for those searched later in
     /// the frame, their predictions (the second long-axis polish of the earlier bones leaves
-    /// it, so that frames compare alike).
+    /// it, so that frames compare alike), at the tracking's polish level (a first frame's or
+    /// a retry's wide search, which ends at full resolution, is scored again there).
     pub cost: f64,
     /// Objective evaluations (DRR pairs rendered).
     pub evaluations: usize,

@@ -484,6 +484,16 @@ fn track_one(
     if reg.cancelled {
         return Ok(None);
     }
+    let level = ctx.settings.polish_level();
+    if first && settings.polish_level() != level {
+        // The first frame's wide search ends at full resolution: its cost is stored on the
+        // scale of the frames after it, which the suspect rule compares it with.
+        match costs_at(model, ctx, &views, &[reg.pose], level) {
+            Ok(c) => reg.cost = c[0],
+            Err(TrackError::OutOfView) => {}
+            Err(e) => return Err(e),
+        }
+    }
     let (mut status, mut doubt) = judge(&reg, &prediction, good.as_slice(), pivot_ct);
     if matches!(status, FrameStatus::Suspect | FrameStatus::Failed) && !first {
         let from = good.last().map_or(prediction, |r| r.pose);
@@ -494,7 +504,6 @@ fn track_one(
             // The wide search ends at full resolution, where costs run higher than at the
             // tracking's own polish level: both results are scored at the latter, and the
             // retry's cost is kept on that scale, the one of the bone's other frames.
-            let level = ctx.settings.polish_level();
             let scored = match costs_at(model, ctx, &views, &[reg.pose, retry.pose], level) {
                 Ok(c) => Some(c),
                 Err(TrackError::OutOfView) => None,
