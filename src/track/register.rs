@@ -74,6 +74,11 @@ pub struct RegistrationSettings {
     /// tracking defaults ([`Self::for_image_width`]) use 10, the first-frame settings
     /// ([`Self::wide`]) 25.
     pub settle_generations: usize,
+    /// Tracking only: how many frames after a bone's first result are polished and settled
+    /// at full resolution, as the first frame is (the rest of their search as in any frame):
+    /// the frames before a motion history exists, whose errors the velocity prediction
+    /// carries on. 0 (the default) treats them as every later frame.
+    pub early_full_resolution_frames: usize,
     /// Tracking and `register`: estimate each result's standard deviation per degree of
     /// freedom ([`super::uncertainty`]; 43 evaluations at the polish's level).
     pub uncertainty: bool,
@@ -134,6 +139,7 @@ impl Default for RegistrationSettings {
             axis_polish_level: None,
             warm_start: true,
             settle_generations: 0,
+            early_full_resolution_frames: 0,
             uncertainty: true,
             suspect_sd_deg: 1.0,
             suspect_sd_mm: 1.0,
@@ -249,6 +255,22 @@ impl RegistrationSettings {
     pub fn polish_level(&self) -> u32 {
         self.axis_polish_level
             .unwrap_or_else(|| self.levels.last().map_or(0, |l| l.saturating_sub(1)))
+    }
+
+    /// The settings of a tracked frame after `results` good results of the bone: [`Self::wide`]
+    /// for the first (none yet), the polish and settle at full resolution for the next
+    /// [`Self::early_full_resolution_frames`], these settings for the rest.
+    pub fn for_frame(&self, results: usize) -> Self {
+        if results == 0 {
+            self.wide()
+        } else if results <= self.early_full_resolution_frames {
+            Self {
+                axis_polish_level: Some(0),
+                ..self.clone()
+            }
+        } else {
+            self.clone()
+        }
     }
 
     /// Settings for a first frame or a lost track: a wide initial step, eight restarts, and

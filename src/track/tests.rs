@@ -836,6 +836,31 @@ fn the_defaults_search_two_levels_the_finer_at_least_256_px_across() {
 }
 
 #[test]
+fn the_first_frames_after_a_start_can_be_polished_at_full_resolution() {
+    let settings = RegistrationSettings {
+        early_full_resolution_frames: 2,
+        ..RegistrationSettings::for_image_width(1024)
+    };
+    assert_eq!(settings.polish_level(), 1);
+    assert_eq!(settings.for_frame(0), settings.wide());
+    for results in [1, 2] {
+        let early = settings.for_frame(results);
+        assert_eq!(early.polish_level(), 0, "{results}");
+        assert_eq!(
+            RegistrationSettings {
+                axis_polish_level: settings.axis_polish_level,
+                ..early
+            },
+            settings,
+            "only the polish level changes"
+        );
+    }
+    assert_eq!(settings.for_frame(3), settings);
+    let default = RegistrationSettings::for_image_width(1024);
+    assert_eq!(default.for_frame(1), default, "off by default");
+}
+
+#[test]
 fn settings_problems_are_named() {
     let ok = RegistrationSettings::for_image_width(1024);
     assert_eq!(ok.problem(1024, 1024), None);

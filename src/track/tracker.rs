@@ -435,11 +435,7 @@ fn track_one(
     };
     let first = predicted.first;
     let views = views_of(ctx, images, lags, others);
-    let settings = if first {
-        ctx.settings.wide()
-    } else {
-        ctx.settings.clone()
-    };
+    let settings = ctx.settings.for_frame(good.len());
     let prediction = match (ctx.settings.start, predicted.velocity) {
         (FrameStart::BetterOfBoth, Some(velocity)) if !first => {
             let last = predicted.pose;
@@ -485,9 +481,9 @@ fn track_one(
         return Ok(None);
     }
     let level = ctx.settings.polish_level();
-    if first && settings.polish_level() != level {
-        // The first frame's wide search ends at full resolution: its cost is stored on the
-        // scale of the frames after it, which the suspect rule compares it with.
+    if settings.polish_level() != level {
+        // A first (or early) frame's search ends at full resolution: its cost is stored on
+        // the scale of the other frames, which the suspect rule compares it with.
         match costs_at(model, ctx, &views, &[reg.pose], level) {
             Ok(c) => reg.cost = c[0],
             Err(TrackError::OutOfView) => {}
