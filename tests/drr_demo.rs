@@ -346,7 +346,7 @@ fn the_capture_bench_runs_the_first_pose_search_from_clicks_at_each_offset() {
 #[test]
 fn other_bones_registered_from_the_truth_explain_the_frame_about_as_well_and_stay_near_it() {
     use biplane::track::RegistrationSettings;
-    use biplane::validation::truth_frame::{DemoFrame, OtherBones, TruthFrame};
+    use biplane::validation::truth_frame::{DemoFrame, OtherBones, Pyramid, TruthFrame};
     // Variant 2 writes cameras off by its calibration error (compensated at the isocentre, as
     // a calibration fit leaves it): the other bones registered from their truth move to where
     // those cameras see them, a little, and explain the radius's frame about as well as at
@@ -368,7 +368,14 @@ fn other_bones_registered_from_the_truth_explain_the_frame_about_as_well_and_sta
             others,
             preprocess: PreprocessOptions::default(),
         };
-        let setup = TruthFrame::load(&summary.study_file, &demo, &settings, &renderer).unwrap();
+        let setup = TruthFrame::load(
+            &summary.study_file,
+            &demo,
+            &settings,
+            &renderer,
+            Pyramid::Registration,
+        )
+        .unwrap();
         let placed = setup.others();
         assert_eq!(placed.len(), 2);
         assert!(

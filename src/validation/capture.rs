@@ -32,7 +32,7 @@ use crate::track::tracker::median;
 use crate::track::{RegistrationSettings, TrackError, register};
 
 use super::init_bench::clicks_near;
-use super::truth_frame::{DemoFrame, TruthFrame};
+use super::truth_frame::{DemoFrame, Pyramid, TruthFrame};
 
 /// Error below which a trial counts as captured (deg and mm alike).
 pub const CAPTURE_TOLERANCE: f64 = 0.5;
@@ -111,10 +111,11 @@ pub fn run_capture(
     renderer: &dyn DrrRenderer,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Vec<CaptureRow>, TrackError> {
-    let setup = match config.start {
-        CaptureStart::Perturb => TruthFrame::load(study_path, &config.demo, settings, renderer)?,
-        _ => TruthFrame::load_for_search(study_path, &config.demo, settings, renderer)?,
+    let pyramid = match config.start {
+        CaptureStart::Perturb => Pyramid::Registration,
+        _ => Pyramid::Search,
     };
+    let setup = TruthFrame::load(study_path, &config.demo, settings, renderer, pyramid)?;
     let (model, truth_pose, pivot) = (setup.model(), setup.truth, setup.pivot_ct);
     let others = setup.others();
     let views = setup.views(&others);

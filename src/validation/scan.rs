@@ -18,7 +18,7 @@ use crate::track::motion::{motion_between, motion_size};
 use crate::track::{Objective, RegistrationSettings, TrackError, register};
 
 use super::study::voxel_axes_frame;
-use super::truth_frame::{DemoFrame, TruthFrame};
+use super::truth_frame::{DemoFrame, Pyramid, TruthFrame};
 
 /// Steps on each side of the truth along every cut.
 const STEPS: i32 = 3;
@@ -90,7 +90,13 @@ pub fn run_scan(
     settings: &RegistrationSettings,
     renderer: &dyn DrrRenderer,
 ) -> Result<Scan, TrackError> {
-    let setup = TruthFrame::load(study_path, &config.demo, settings, renderer)?;
+    let setup = TruthFrame::load(
+        study_path,
+        &config.demo,
+        settings,
+        renderer,
+        Pyramid::Registration,
+    )?;
     let model = setup.model();
     let frame = voxel_axes_frame(&config.demo.bone, model, Vec::new())?;
     // Principal axes by decreasing variance (see `principal_axes_frame`), in the lab.

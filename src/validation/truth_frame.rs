@@ -48,6 +48,15 @@ pub enum OtherBones {
     Registered,
 }
 
+/// How deep a single-frame experiment's pyramid of the frame goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pyramid {
+    /// The registration settings' levels.
+    Registration,
+    /// Also as coarse as the first-pose search needs ([`frame_loading`]).
+    Search,
+}
+
 /// Which demo frame a single-frame experiment runs on, and how it is modelled.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DemoFrame {
@@ -82,37 +91,17 @@ pub struct TruthFrame {
 
 impl TruthFrame {
     /// Loads `demo`'s frame of its bone of the demo study at `study_path` with `truth.csv`
-    /// beside it, pre-processed for `settings`' pyramid levels; unless `demo.others` leaves
-    /// them out, the study's other bones that the truth poses are modelled in every view
-    /// (registered with `settings` for [`OtherBones::Registered`]); `demo.preprocess` as
-    /// tracking takes it (its `inpaint_beads` applies to the CT too).
+    /// beside it, pre-processed for `settings`' pyramid levels, and as deep as the first-pose
+    /// search needs for [`Pyramid::Search`]; unless `demo.others` leaves them out, the
+    /// study's other bones that the truth poses are modelled in every view (registered with
+    /// `settings` for [`OtherBones::Registered`]); `demo.preprocess` as tracking takes it (its
+    /// `inpaint_beads` applies to the CT too).
     pub fn load(
         study_path: &Path,
         demo: &DemoFrame,
         settings: &RegistrationSettings,
         renderer: &dyn DrrRenderer,
-    ) -> Result<Self, TrackError> {
-        Self::load_levels(study_path, demo, settings, renderer, false)
-    }
-
-    /// As [`TruthFrame::load`], with the frame's pyramid also as deep as the first-pose
-    /// search needs ([`frame_loading`]).
-    pub fn load_for_search(
-        study_path: &Path,
-        demo: &DemoFrame,
-        settings: &RegistrationSettings,
-        renderer: &dyn DrrRenderer,
-    ) -> Result<Self, TrackError> {
-        Self::load_levels(study_path, demo, settings, renderer, true)
-    }
-
-    /// [`TruthFrame::load`], the pyramid deep enough for the search when `for_search`.
-    fn load_levels(
-        study_path: &Path,
-        demo: &DemoFrame,
-        settings: &RegistrationSettings,
-        renderer: &dyn DrrRenderer,
-        for_search: bool,
+        pyramid: Pyramid,
     ) -> Result<Self, TrackError> {
         let (bone, frame, preprocess) = (demo.bone.as_str(), demo.frame, demo.preprocess);
         let study = load_study(study_path)?;
@@ -131,10 +120,9 @@ impl TruthFrame {
         let models = bone_models(&study, &names, &preprocess.bone_model_options())?;
         let (truth, velocity) = truth_and_velocity(&table, &truth_file, bone, frame)?;
         let images = {
-            let loading = if for_search {
-                frame_loading(&study, settings)
-            } else {
-                settings.clone()
+            let loading = match pyramid {
+                Pyramid::Search => frame_loading(&study, settings),
+                Pyramid::Registration => settings.clone(),
             };
             let ctx = TrackContext::new(&study, &models, renderer, &loading, preprocess);
             load_frame(&ctx, frame)?
