@@ -77,7 +77,13 @@ pub struct RegistrationSettings {
     /// Tracking only: how many frames after a bone's first result are polished and settled
     /// at full resolution, as the first frame is (the rest of their search as in any frame):
     /// the frames before a motion history exists, whose errors the velocity prediction
-    /// carries on. 0 (the default) treats them as every later frame.
+    /// carries on. 0 treats them as every later frame ([`Default`]); the tracking defaults
+    /// ([`Self::for_image_width`]) use 3: on the tuning variants 1-5 of both demo trials
+    /// (full size, frames 0-9; `docs/MEASUREMENTS.md`, session 31) it removed every frame
+    /// error of 1 deg or more (nine, all in frames 1-4, up to 2.4 deg; now none above 0.97)
+    /// and moved the radius's median rotation MAE from 0.457 to 0.395 deg (phantom-rotation)
+    /// and 0.515 to 0.454 (plri-dislocation), the ulna's from 0.362 to 0.378 and 0.325 to
+    /// 0.296. Views narrower than 1024 px polish at full resolution anyway and are unchanged.
     pub early_full_resolution_frames: usize,
     /// Tracking and `register`: estimate each result's standard deviation per degree of
     /// freedom ([`super::uncertainty`]; 43 evaluations at the polish's level).
@@ -180,6 +186,7 @@ impl RegistrationSettings {
             max_generations: 15,
             tol_fun: 2e-4,
             settle_generations: 10,
+            early_full_resolution_frames: 3,
             ..Self::default()
         }
     }

@@ -857,7 +857,10 @@ fn the_first_frames_after_a_start_can_be_polished_at_full_resolution() {
     }
     assert_eq!(settings.for_frame(3), settings);
     let default = RegistrationSettings::for_image_width(1024);
-    assert_eq!(default.for_frame(1), default, "off by default");
+    assert_eq!(default.for_frame(3).polish_level(), 0, "three by default");
+    assert_eq!(default.for_frame(4), default);
+    let off = RegistrationSettings::default();
+    assert_eq!(off.for_frame(1), off, "off in the plain defaults");
 }
 
 #[test]
