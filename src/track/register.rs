@@ -80,7 +80,7 @@ pub struct RegistrationSettings {
     /// carries on. 0 treats them as every later frame ([`Default`]); the tracking defaults
     /// ([`Self::for_image_width`]) use 3: on the tuning variants 1-5 of both demo trials
     /// (full size, frames 0-9; `docs/MEASUREMENTS.md`, session 31) it removed every frame
-    /// error of 1 deg or more (nine, all in frames 1-4, up to 2.4 deg; now none above 0.97)
+    /// error of 1 deg or more (eight, all in frames 1-4, up to 2.4 deg; now none above 0.97)
     /// and moved the radius's median rotation MAE from 0.457 to 0.395 deg (phantom-rotation)
     /// and 0.515 to 0.454 (plri-dislocation), the ulna's from 0.362 to 0.378 and 0.325 to
     /// 0.296. Views narrower than 1024 px polish at full resolution anyway and are unchanged.
