@@ -92,6 +92,25 @@ pub fn simultaneous_views<'a>(
         .collect()
 }
 
+/// The cost of each of `poses` at pyramid `level`, all scored on the region of interest at
+/// the first: costs of searches that ended at different levels or from different starts are
+/// compared only so.
+pub fn costs_on_first_roi(
+    model: &BoneModel,
+    renderer: &dyn DrrRenderer,
+    views: &[ViewFrame<'_>],
+    poses: &[Pose],
+    level: u32,
+    similarity: Similarity,
+    margin_px: f64,
+) -> Result<Vec<f64>, TrackError> {
+    let Some(first) = poses.first() else {
+        return Ok(Vec::new());
+    };
+    let params = PoseParameters::new(*first, model.centroid_ct());
+    Objective::new(model, renderer, views, params, level, similarity, margin_px)?.pose_costs(poses)
+}
+
 /// A view as the objective uses it: camera, ROI, the X-ray crop prepared for scoring and the
 /// model its DRRs are rendered from.
 struct ScoredView<'a> {
@@ -211,7 +230,12 @@ impl<'a> Objective<'a> {
     /// Costs of a population of parameter vectors, rendered as one batch.
     pub fn costs(&mut self, population: &[Vec<f64>]) -> Result<Vec<f64>, TrackError> {
         let poses: Vec<Pose> = population.iter().map(|p| self.params.pose(p)).collect();
-        let similarities = self.similarities(&poses)?;
+        self.pose_costs(&poses)
+    }
+
+    /// Costs of poses (sum over views of `1 - similarity`), rendered as one batch.
+    pub fn pose_costs(&mut self, poses: &[Pose]) -> Result<Vec<f64>, TrackError> {
+        let similarities = self.similarities(poses)?;
         Ok(similarities
             .chunks(self.views.len())
             .map(|s| s.iter().map(|v| 1.0 - v).sum())

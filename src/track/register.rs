@@ -446,13 +446,12 @@ pub fn register_warm(
         let mut judge =
             search.objective(PoseParameters::new(start, model.centroid_ct()), finest)?;
         let poses: Vec<Pose> = finals.iter().map(|f| f.pose).collect();
-        let n = judge.view_count();
-        let similarities = judge.similarities(&poses)?;
+        let costs = judge.pose_costs(&poses)?;
         search.evaluations += poses.len();
-        for (f, s) in finals.iter_mut().zip(similarities.chunks(n)) {
-            f.cost = s.iter().map(|v| 1.0 - v).sum();
+        for (f, cost) in finals.iter_mut().zip(costs) {
+            f.cost = cost;
         }
-        view_count = n;
+        view_count = judge.view_count();
     }
     let Some(best) = finals.into_iter().min_by(|a, b| a.cost.total_cmp(&b.cost)) else {
         return search.polish(start, f64::INFINITY, view_count);

@@ -33,12 +33,11 @@ use glam::DVec3;
 
 use crate::drr::BoneModel;
 use crate::model::Pose;
-use crate::optim::PoseParameters;
 
 use super::context::{TrackContext, load_frame};
 use super::first_frame::first_frame_motion;
 use super::motion::{fraction_of_motion, motion_between, motion_size};
-use super::objective::{ExposureLag, Objective};
+use super::objective::{ExposureLag, costs_on_first_roi};
 use super::prediction::{Prediction, candidate_lags, expected, extrapolates, last_good};
 use super::preprocess::Preprocessed;
 use super::register::{
@@ -501,11 +500,11 @@ fn track_one(
             // tracking's own polish level: both results are scored at the latter, and the
             // retry's cost is kept on that scale, the one of the bone's other frames.
             let scored = match costs_at(model, ctx, &views, &[reg.pose, retry.pose], level) {
-                Ok(c) => Some(c),
+                Ok(c) => Some((c[0], c[1])),
                 Err(TrackError::OutOfView) => None,
                 Err(e) => return Err(e),
             };
-            if let Some([first_cost, retry_cost]) = scored.as_deref().map(|c| [c[0], c[1]])
+            if let Some((first_cost, retry_cost)) = scored
                 && retry_cost < first_cost
             {
                 let evaluations = reg.evaluations + retry.evaluations + 2;
@@ -554,9 +553,8 @@ fn views_of<'a>(
         .collect()
 }
 
-/// The cost (sum over views of `1 - similarity`) of each of `poses` at pyramid `level`, all
-/// scored on the ROI at the first: costs of searches that ended at different levels or from
-/// different starts are compared only so.
+/// The cost of each of `poses` at pyramid `level` with the tracking's similarity, all scored
+/// on the ROI at the first ([`costs_on_first_roi`]).
 fn costs_at(
     model: &BoneModel,
     ctx: &TrackContext<'_>,
@@ -565,20 +563,15 @@ fn costs_at(
     level: u32,
 ) -> Result<Vec<f64>, TrackError> {
     let settings = ctx.settings;
-    let mut objective = Objective::new(
+    costs_on_first_roi(
         model,
         ctx.renderer,
         views,
-        PoseParameters::new(poses[0], model.centroid_ct()),
+        poses,
         level,
         settings.similarity,
         settings.roi_margin_px,
-    )?;
-    let n = objective.view_count();
-    let s = objective.similarities(poses)?;
-    Ok(s.chunks(n)
-        .map(|c| c.iter().map(|v| 1.0 - v).sum())
-        .collect())
+    )
 }
 
 /// Of `last` and `ahead`, the pose with the lower cost at the coarsest level ([`costs_at`]).

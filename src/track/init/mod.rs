@@ -36,11 +36,10 @@ use serde::{Deserialize, Serialize};
 use self::orientations::{directions_for_cone, orientations, sphere_directions, within_cone};
 use self::region::{Lattice, SeenBy, isocentre, lattice, pixel_mm_at, shared_radius_mm};
 use self::template_match::SearchImage;
-use super::objective::Objective;
+use super::objective::costs_on_first_roi;
 use super::{RegistrationSettings, TrackError, ViewFrame, register};
 use crate::drr::{BoneModel, DrrBatch, DrrRenderer, DrrRequest, MAX_LEVEL, default_roi};
 use crate::model::Pose;
-use crate::optim::PoseParameters;
 use crate::rsa::triangulate;
 
 /// How the search is run (angles deg, lengths mm).
@@ -397,8 +396,16 @@ pub fn find_pose(
     // both poses are scored at the study's polish level on one region of interest, and the
     // new pose is taken only when it is no worse there, its cost moved by the difference (so
     // that the candidates' costs and the margin stay comparable).
-    let [before, after] =
-        costs_at_polish_level(model, renderer, views, settings, [best.pose, reg.pose])?;
+    let costs = costs_on_first_roi(
+        model,
+        renderer,
+        views,
+        &[best.pose, reg.pose],
+        settings.polish_level(),
+        settings.similarity,
+        settings.roi_margin_px,
+    )?;
+    let (before, after) = (costs[0], costs[1]);
     if constraint.holds(&reg.pose, c) && after <= before {
         best.pose = reg.pose;
         best.cost += after - before;
@@ -682,30 +689,6 @@ fn distinct(
         }
     }
     kept
-}
-
-/// The costs of `poses` at the study's polish level ([`RegistrationSettings::polish_level`]),
-/// scored on the region of interest of the first.
-fn costs_at_polish_level(
-    model: &BoneModel,
-    renderer: &dyn DrrRenderer,
-    views: &[ViewFrame<'_>],
-    settings: &RegistrationSettings,
-    poses: [Pose; 2],
-) -> Result<[f64; 2], TrackError> {
-    let mut objective = Objective::new(
-        model,
-        renderer,
-        views,
-        PoseParameters::new(poses[0], model.centroid_ct()),
-        settings.polish_level(),
-        settings.similarity,
-        settings.roi_margin_px,
-    )?;
-    let n = objective.view_count();
-    let s = objective.similarities(&poses)?;
-    let cost = |k: usize| s[k * n..(k + 1) * n].iter().map(|v| 1.0 - v).sum::<f64>();
-    Ok([cost(0), cost(1)])
 }
 
 /// Whether `a` and `b` are more than `deg` apart in rotation or `mm` at the centroid `c`.
