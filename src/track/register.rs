@@ -3,6 +3,7 @@
 
 use std::sync::atomic::AtomicBool;
 
+use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
 
 use crate::drr::{BoneModel, DrrRenderer};
@@ -85,6 +86,15 @@ pub struct RegistrationSettings {
     /// and 0.515 to 0.454 (plri-dislocation), the ulna's from 0.362 to 0.378 and 0.325 to
     /// 0.296. Views narrower than 1024 px polish at full resolution anyway and are unchanged.
     pub early_full_resolution_frames: usize,
+    /// Tracking only: the first (coarsest) level's search leaves the turn about the bone's
+    /// long axis where its start has it, and the finer levels and the polish find it. A
+    /// coarse image barely sees that turn: a search free in it drifts along the flat valley
+    /// and carries the other five parameters along (`docs/MEASUREMENTS.md`, session 32).
+    /// First frames and retries ([`Self::wide`]) search it freely. Off by default: on the
+    /// tuning variants it took the radius's mean rotation MAE from 0.43 to 0.39 deg
+    /// (phantom-rotation) and 0.48 to 0.42 (plri-dislocation), but the ulna's stayed at 0.37
+    /// and rose from 0.37 to 0.40, and one dislocation frame's radius from 0.80 to 0.94 deg.
+    pub lock_long_axis_first_level: bool,
     /// Tracking and `register`: estimate each result's standard deviation per degree of
     /// freedom ([`super::uncertainty`]; 43 evaluations at the polish's level).
     pub uncertainty: bool,
@@ -146,6 +156,7 @@ impl Default for RegistrationSettings {
             warm_start: true,
             settle_generations: 0,
             early_full_resolution_frames: 0,
+            lock_long_axis_first_level: false,
             uncertainty: true,
             suspect_sd_deg: 1.0,
             suspect_sd_mm: 1.0,
@@ -298,6 +309,7 @@ impl RegistrationSettings {
             axis_polish_level: Some(0),
             max_generations: self.max_generations.max(100),
             settle_generations: self.settle_generations.max(25),
+            lock_long_axis_first_level: false,
             ..self.clone()
         }
     }
@@ -504,6 +516,46 @@ struct Stage {
     bound: f64,
     /// When it stops.
     stop: StopCriteria,
+    /// Whether the turn about the bone's long axis stays at its start's
+    /// ([`RegistrationSettings::lock_long_axis_first_level`]).
+    lock_long_axis: bool,
+}
+
+/// The turn about the bone's long axis a search leaves out ([`Stage::lock_long_axis`]): each
+/// parameter vector's rotation loses its component about that axis.
+struct LongAxisLock {
+    /// The long axis (unit, lab) and the parameters' rotation basis with its inverse;
+    /// `None` when nothing is locked.
+    axis: Option<(DVec3, DMat3, DMat3)>,
+}
+
+impl LongAxisLock {
+    /// The lock of the turn about `axis_lab` (unit, lab; `None`: nothing locked) for a
+    /// search with parameters `params`.
+    fn new(axis_lab: Option<DVec3>, params: &PoseParameters) -> Self {
+        let basis = params.rotation_basis;
+        Self {
+            axis: axis_lab.map(|axis| (axis, basis, basis.inverse())),
+        }
+    }
+
+    /// `p` without its turn about the locked axis.
+    fn apply(&self, p: &[f64]) -> Vec<f64> {
+        let mut out = p.to_vec();
+        if let Some((axis, basis, inverse)) = self.axis
+            && out.len() >= 3
+        {
+            let turn = basis * DVec3::new(out[0], out[1], out[2]);
+            let kept = inverse * (turn - axis * turn.dot(axis));
+            out[..3].copy_from_slice(&kept.to_array());
+        }
+        out
+    }
+
+    /// [`Self::apply`] to every vector of `population`.
+    fn apply_all(&self, population: &[Vec<f64>]) -> Vec<Vec<f64>> {
+        population.iter().map(|p| self.apply(p)).collect()
+    }
 }
 
 /// What one level of the search left: its runs' results, best first.
@@ -550,6 +602,7 @@ impl<'a> Search<'a, '_> {
                 tol_x: settings.tol_x * 2f64.powi(coarser),
                 tol_fun: settings.tol_fun,
             },
+            lock_long_axis: li == 0 && settings.lock_long_axis_first_level,
         }
     }
 
@@ -571,6 +624,7 @@ impl<'a> Search<'a, '_> {
                 tol_x: settings.tol_x,
                 tol_fun: settings.tol_fun,
             },
+            lock_long_axis: false,
         })
     }
 
@@ -590,6 +644,11 @@ impl<'a> Search<'a, '_> {
             _ => PoseParameters::new(pose, self.model.centroid_ct()),
         };
         let (level, bound, sigma, stop) = (stage.level, stage.bound, stage.sigma, &stage.stop);
+        let long_axis = self.model.principal_axes().filter(|_| stage.lock_long_axis);
+        let lock = LongAxisLock::new(
+            long_axis.map(|axes| params.start.rotation * axes.axes[0]),
+            &params,
+        );
         let mut objective = self.objective(params, level)?;
         let mut candidates = Vec::new();
         let mut cancelled = false;
@@ -609,7 +668,7 @@ impl<'a> Search<'a, '_> {
             let mut best_so_far = f64::INFINITY;
             let on_generation = &mut *self.on_generation;
             let result = minimize(
-                |population| match objective.costs(population) {
+                |population| match objective.costs(&lock.apply_all(population)) {
                     Ok(costs) => {
                         best_so_far = costs.iter().copied().fold(best_so_far, f64::min);
                         on_generation(best_so_far);
@@ -631,7 +690,7 @@ impl<'a> Search<'a, '_> {
             }
             self.evaluations += result.evaluations;
             candidates.push(Candidate {
-                pose: objective.params().pose(&result.point),
+                pose: objective.params().pose(&lock.apply(&result.point)),
                 cost: result.value,
                 shapes: vec![LevelShape {
                     level,
@@ -713,5 +772,47 @@ impl<'a> Search<'a, '_> {
             axis_unresolved: false,
             shapes: self.shapes.clone(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_locked_turn_loses_only_its_part_about_the_axis() {
+        let axis = DVec3::new(0.3, 0.9, 0.1).normalize();
+        let start = Pose::new(DMat3::from_rotation_y(0.4), DVec3::new(1.0, 2.0, 3.0)).unwrap();
+        let mut params = PoseParameters::new(start, DVec3::new(5.0, -1.0, 2.0));
+        let p = [2.0, -1.0, 3.0, 0.5, 0.2, -0.4];
+        // Degrees about lab axes, and a skewed basis such as bone-scaled units give.
+        for basis in [
+            DMat3::IDENTITY,
+            DMat3::from_cols(
+                DVec3::new(4.0, 0.5, 0.0),
+                DVec3::new(0.0, 0.3, 0.1),
+                DVec3::new(0.2, 0.0, 0.25),
+            ),
+        ] {
+            params.rotation_basis = basis;
+            let q = LongAxisLock::new(Some(axis), &params).apply(&p);
+            let turn = |v: &[f64]| basis * DVec3::new(v[0], v[1], v[2]);
+            assert!(turn(&q).dot(axis).abs() < 1e-12, "{q:?}");
+            let removed = turn(&p) - turn(&q);
+            assert!(removed.cross(axis).length() < 1e-12, "{removed:?}");
+            assert_eq!(q[3..], p[3..]);
+            assert_eq!(LongAxisLock::new(None, &params).apply(&p), p.to_vec());
+        }
+    }
+
+    #[test]
+    fn first_frames_and_retries_search_the_long_axis_freely() {
+        let locked = RegistrationSettings {
+            lock_long_axis_first_level: true,
+            ..RegistrationSettings::default()
+        };
+        assert!(!locked.wide().lock_long_axis_first_level);
+        assert!(!locked.for_frame(0).lock_long_axis_first_level);
+        assert!(locked.for_frame(1).lock_long_axis_first_level);
     }
 }
