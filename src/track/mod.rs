@@ -11,6 +11,7 @@ pub mod drr_export;
 pub mod filters;
 mod first_frame;
 pub mod init;
+mod long_axis_lock;
 pub mod motion;
 pub mod objective;
 mod prediction;
