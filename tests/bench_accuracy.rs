@@ -1,7 +1,9 @@
 //! `biplane bench accuracy` run as a user would, on the small demo's variants 0 and 1 (three
 //! frames of the radius, the demos generated into a cache folder of its own): the JSON holds
 //! a row per variant with finite, small errors and its true factors, and a summary whose
-//! median and worst are those of the rows; a bad `--variants` is refused by name.
+//! median and worst are those of the rows; with `--smooth --keep-poses` each row also has
+//! the smoothed poses' errors, the summary their spread, and both pose CSVs are kept; a bad
+//! `--variants` is refused by name.
 
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] fns panic on purpose
 
@@ -20,9 +22,13 @@ fn bench(cache: &std::path::Path, args: &[&str]) -> Output {
 #[test]
 fn accuracy_on_two_small_variants_gives_rows_and_their_summary() {
     let cache = tempfile::tempdir().unwrap();
+    let kept = cache.path().join("kept");
     let out = bench(
         cache.path(),
         &[
+            "--smooth",
+            "--keep-poses",
+            kept.to_str().unwrap(),
             "--size",
             "small",
             "--trial",
@@ -53,6 +59,7 @@ fn accuracy_on_two_small_variants_gives_rows_and_their_summary() {
     let rows = report["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 2, "{report:#}");
     let mut deg = Vec::new();
+    let mut smoothed_deg = Vec::new();
     for (row, variant) in rows.iter().zip([0, 1]) {
         assert_eq!(row["variant"], variant);
         assert_eq!(row["bone"], "radius");
@@ -69,7 +76,21 @@ fn accuracy_on_two_small_variants_gives_rows_and_their_summary() {
         assert!(worst >= r, "worst {worst} below the MAE {r}");
         assert!(row["worst_rotation"]["frame"].as_u64().unwrap() <= 2);
         assert!(row["seconds_per_bone_frame"].as_f64().unwrap() > 0.0);
+        let smoothed = row["smoothed"]["rotation_mae_deg"].as_f64().unwrap();
+        assert!(
+            smoothed.is_finite() && smoothed < 2.0,
+            "smoothed rotation MAE {smoothed} deg: {row:#}"
+        );
+        smoothed_deg.push(smoothed);
         deg.push(r);
+        // Both pose CSVs are kept, with a row per frame; the smoothed poses differ from the
+        // tracked ones.
+        let name = format!("phantom-rotation-variant{variant}");
+        let raw = std::fs::read_to_string(kept.join(format!("{name}.csv"))).unwrap();
+        let smooth = std::fs::read_to_string(kept.join(format!("{name}.smoothed.csv"))).unwrap();
+        assert_eq!(raw.lines().count(), 4, "{raw}");
+        assert_eq!(smooth.lines().count(), 4, "{smooth}");
+        assert_ne!(raw, smooth);
     }
     // Variant 1's factors are not the standard demo's.
     assert_ne!(rows[1]["factors"]["anatomy"], rows[0]["factors"]["anatomy"]);
@@ -82,6 +103,10 @@ fn accuracy_on_two_small_variants_gives_rows_and_their_summary() {
     let worst_variant = if deg[1] > deg[0] { 1 } else { 0 };
     assert_eq!(spread["worst_variant"], worst_variant);
     assert_eq!(summary[0]["variants"], 2);
+    assert_eq!(
+        summary[0]["smoothed"][0]["median"].as_f64().unwrap(),
+        smoothed_deg[0].max(smoothed_deg[1])
+    );
     assert_eq!(report["options"]["variants"], serde_json::json!([0, 1]));
     assert_eq!(report["options"]["size"], "small");
 }

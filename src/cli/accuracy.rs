@@ -107,24 +107,32 @@ pub fn format_accuracy(report: &AccuracyReport) -> String {
         "z68"
     );
     for r in &report.rows {
+        let e = &r.errors;
         let _ = writeln!(
             out,
-            "{:<17} {:>7} {:<7} {:>6} {:>8.3} {:>7.3} {:>16} {:>16} {:>7} {:>6} {:>8.2} {}",
+            "{:<17} {:>7} {:<7} {:>6} {:>8.3} {:>7.3} {:>16} {:>16} {:>7} {:>6} {:>8.2} {}{}",
             r.trial,
             r.variant,
             r.bone,
             r.frames,
-            r.rotation_mae_deg,
-            r.translation_mae_mm,
-            format!("{:.3} ({})", r.worst_rotation.error, r.worst_rotation.frame),
+            e.rotation_mae_deg,
+            e.translation_mae_mm,
+            format!("{:.3} ({})", e.worst_rotation.error, e.worst_rotation.frame),
             format!(
                 "{:.3} ({})",
-                r.worst_translation.error, r.worst_translation.frame
+                e.worst_translation.error, e.worst_translation.frame
             ),
             r.suspect,
             r.failed,
             r.seconds_per_bone_frame,
-            uncertainty_cells(r.uncertainty.as_ref())
+            uncertainty_cells(r.uncertainty.as_ref()),
+            r.smoothed.map_or_else(String::new, |s| format!(
+                "  smoothed {:.3} deg {:.3} mm, worst {:.3} ({})",
+                s.rotation_mae_deg,
+                s.translation_mae_mm,
+                s.worst_rotation.error,
+                s.worst_rotation.frame
+            ))
         );
     }
     let _ = writeln!(
@@ -156,6 +164,19 @@ pub fn format_accuracy(report: &AccuracyReport) -> String {
             s.suspect,
             s.failed
         );
+        if let Some([r, t]) = &s.smoothed {
+            let _ = writeln!(
+                out,
+                "{:<17} {:<7} {:>8} {:>10.3} {:>14} {:>9.3} {:>14}",
+                "  smoothed",
+                "",
+                "",
+                r.median,
+                format!("{:.3} ({})", r.worst, r.worst_variant),
+                t.median,
+                format!("{:.3} ({})", t.worst, t.worst_variant),
+            );
+        }
     }
     let _ = writeln!(
         out,
@@ -177,8 +198,14 @@ fn variant_line(done: usize, total: usize, rows: &[AccuracyRow]) -> String {
         .iter()
         .map(|r| {
             format!(
-                "{} {:.3} deg {:.3} mm",
-                r.bone, r.rotation_mae_deg, r.translation_mae_mm
+                "{} {:.3} deg {:.3} mm{}",
+                r.bone,
+                r.errors.rotation_mae_deg,
+                r.errors.translation_mae_mm,
+                r.smoothed.map_or_else(String::new, |s| format!(
+                    " (smoothed {:.3} deg {:.3} mm)",
+                    s.rotation_mae_deg, s.translation_mae_mm
+                ))
             )
         })
         .collect();
@@ -226,6 +253,8 @@ pub fn run(args: BenchAccuracy) -> anyhow::Result<()> {
         seed: args.seed,
         settings,
         preprocess: preprocess_options(args.engine.preprocess.as_deref())?,
+        smooth: args.smooth,
+        keep_poses: args.keep_poses,
     };
     let renderer = create_renderer(args.engine.backend)?;
     let cancel = AtomicBool::new(false);

@@ -225,6 +225,15 @@ pub struct BenchAccuracy {
     /// How registration runs (the same for every variant).
     #[command(flatten)]
     pub engine: EngineArgs,
+    /// Also smooth each variant's tracked poses (`biplane smooth` with its defaults) and
+    /// report the smoothed poses' errors beside the tracked ones.
+    #[arg(long)]
+    pub smooth: bool,
+    /// Keep each variant's pose CSVs in this folder (`TRIAL-variantN.csv`, and
+    /// `TRIAL-variantN.smoothed.csv` with --smooth), for `biplane validate` or `smooth`
+    /// later.
+    #[arg(long, value_name = "DIR")]
+    pub keep_poses: Option<PathBuf>,
     /// Print JSON: the rows (each with its variant's true factors), the summary and the
     /// options used.
     #[arg(long)]

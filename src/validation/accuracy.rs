@@ -5,14 +5,17 @@
 //! judged against `truth.csv` by [`super::ct_axes::validate`] (the errors of `biplane
 //! validate`: per frame the rotation angle of `R_a^T R_b` and the distance between the bone
 //! centroids placed by each pose). Then per trial and bone, the median and the worst over the
-//! variants. Degrees and millimetres; the tracking time excludes the demo's generation.
+//! variants. With `smooth`, each variant's poses also go through the trajectory smoother
+//! (`biplane smooth`'s defaults) and are judged again. Degrees and millimetres; the tracking
+//! time excludes the demo's generation.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde::{Serialize, Serializer};
 
 use crate::drr::DrrRenderer;
+use crate::io::atomic::write_atomic;
 use crate::io::open::open_study;
 use crate::io::study_file::truth_path;
 use crate::phantom::cache::cached_demo;
@@ -20,10 +23,12 @@ use crate::phantom::variant::Factor;
 use crate::phantom::{DemoOptions, DemoSize, Trial, Variant};
 use crate::track::preprocess::PreprocessOptions;
 use crate::track::run::{Init, TrackArgs, run_track, settings_for_study};
+use crate::track::smooth::SmoothOptions;
+use crate::track::smooth::file::smooth_file;
 use crate::track::tracker::median;
 use crate::track::{FrameStatus, RegistrationSettings, TrackError, TrackEvent};
 
-use super::ct_axes::validate;
+use super::ct_axes::{CtAxesAccuracy, validate};
 use super::uncertainty::UncertaintyCheck;
 
 /// Rotation of the start pose away from the truth at the first frame (deg).
@@ -59,6 +64,12 @@ pub struct AccuracyConfig {
     pub settings: Option<String>,
     /// X-ray pre-processing.
     pub preprocess: PreprocessOptions,
+    /// Also smooth each variant's tracked poses (`biplane smooth`'s defaults) and judge
+    /// the smoothed ones.
+    pub smooth: bool,
+    /// A folder to keep each variant's pose CSVs in (`{trial}-variant{N}.csv`, and
+    /// `{trial}-variant{N}.smoothed.csv` with `smooth`); `None` keeps none.
+    pub keep_poses: Option<PathBuf>,
 }
 
 /// Serialises trials by their names.
@@ -80,6 +91,32 @@ pub struct FrameError {
     pub error: f64,
 }
 
+/// A bone's errors against the truth over the frames.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PoseErrors {
+    /// Mean rotation error (deg).
+    pub rotation_mae_deg: f64,
+    /// Mean translation error of the centroid (mm).
+    pub translation_mae_mm: f64,
+    /// The frame of the largest rotation error (deg).
+    pub worst_rotation: FrameError,
+    /// The frame of the largest translation error (mm).
+    pub worst_translation: FrameError,
+}
+
+impl PoseErrors {
+    /// The errors `validate` found for a bone.
+    fn of(a: &CtAxesAccuracy) -> Self {
+        let frame_error = |(error, frame)| FrameError { frame, error };
+        Self {
+            rotation_mae_deg: a.rotation_mae_deg,
+            translation_mae_mm: a.translation_mae_mm,
+            worst_rotation: frame_error(a.worst_rotation),
+            worst_translation: frame_error(a.worst_translation),
+        }
+    }
+}
+
 /// The accuracy of one bone tracked on one variant of one trial.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AccuracyRow {
@@ -91,14 +128,11 @@ pub struct AccuracyRow {
     pub bone: String,
     /// Frames compared with the truth.
     pub frames: usize,
-    /// Mean rotation error (deg).
-    pub rotation_mae_deg: f64,
-    /// Mean translation error of the centroid (mm).
-    pub translation_mae_mm: f64,
-    /// The frame of the largest rotation error (deg).
-    pub worst_rotation: FrameError,
-    /// The frame of the largest translation error (mm).
-    pub worst_translation: FrameError,
+    /// The tracked poses' errors.
+    #[serde(flatten)]
+    pub errors: PoseErrors,
+    /// The smoothed poses' errors, when the benchmark smoothed them.
+    pub smoothed: Option<PoseErrors>,
     /// Frames the tracker marked suspect.
     pub suspect: usize,
     /// Frames the tracker marked failed.
@@ -153,6 +187,9 @@ pub struct AccuracySummary {
     pub rotation_mae_deg: Spread,
     /// Translation MAE (mm) over the variants.
     pub translation_mae_mm: Spread,
+    /// The smoothed poses' rotation and translation MAE over the variants, when every row
+    /// has them.
+    pub smoothed: Option<[Spread; 2]>,
     /// Suspect frames, all variants together.
     pub suspect: usize,
     /// Failed frames, all variants together.
@@ -242,6 +279,11 @@ pub fn run_accuracy(
         return Err(TrackError::Setup(
             "give at least one trial, one variant and one bone".into(),
         ));
+    }
+    if let Some(keep) = &config.keep_poses {
+        std::fs::create_dir_all(keep).map_err(|e| {
+            TrackError::Setup(format!("cannot make the folder {}: {e}", keep.display()))
+        })?;
     }
     let ranges = config
         .trials
@@ -357,25 +399,37 @@ fn run_variant(
     if summary.cancelled {
         return Ok(None);
     }
-    let report = validate(&args.out, &truth_path(study), Some(study))?;
+    let truth = truth_path(study);
+    let report = validate(&args.out, &truth, Some(study))?;
+    let smoothed = if config.smooth {
+        let out = dir.path().join("poses.smoothed.csv");
+        smooth_file(study, &args.out, &out, None, &SmoothOptions::default())?;
+        Some((validate(&out, &truth, Some(study))?, out))
+    } else {
+        None
+    };
+    if let Some(keep) = &config.keep_poses {
+        let name = format!("{}-variant{}", trial.name(), factors.number);
+        keep_copy(&args.out, &keep.join(format!("{name}.csv")))?;
+        if let Some((_, out)) = &smoothed {
+            keep_copy(out, &keep.join(format!("{name}.smoothed.csv")))?;
+        }
+    }
     let mut rows = Vec::new();
     for (bone, &(suspect, failed)) in config.bones.iter().zip(&statuses) {
-        let a = report.bones.get(bone).ok_or_else(|| {
-            TrackError::Setup(format!(
-                "{} has no truth of {bone}",
-                truth_path(study).display()
-            ))
-        })?;
-        let frame_error = |(error, frame)| FrameError { frame, error };
+        let no_truth = || TrackError::Setup(format!("{} has no truth of {bone}", truth.display()));
+        let a = report.bones.get(bone).ok_or_else(no_truth)?;
+        let smoothed = smoothed
+            .as_ref()
+            .map(|(r, _)| r.bones.get(bone).map(PoseErrors::of).ok_or_else(no_truth))
+            .transpose()?;
         rows.push(AccuracyRow {
             trial: trial.name().into(),
             variant: factors.number,
             bone: bone.clone(),
             frames: a.frames,
-            rotation_mae_deg: a.rotation_mae_deg,
-            translation_mae_mm: a.translation_mae_mm,
-            worst_rotation: frame_error(a.worst_rotation),
-            worst_translation: frame_error(a.worst_translation),
+            errors: PoseErrors::of(a),
+            smoothed,
             suspect,
             failed,
             seconds_per_bone_frame: summary.seconds_per_bone_frame,
@@ -384,6 +438,14 @@ fn run_variant(
         });
     }
     Ok(Some(rows))
+}
+
+/// Copies the pose CSV `from` to `to` (atomically), the error naming both.
+fn keep_copy(from: &Path, to: &Path) -> Result<(), TrackError> {
+    let bytes = std::fs::read(from).map_err(|e| {
+        TrackError::Setup(format!("cannot read {} to keep it: {e}", from.display()))
+    })?;
+    Ok(write_atomic(to, &bytes)?)
 }
 
 /// Per trial and bone (in the order they first appear in `rows`), the spread over the
@@ -401,15 +463,23 @@ pub fn summarise(rows: &[AccuracyRow]) -> Vec<AccuracySummary> {
                 .iter()
                 .filter(|r| r.trial == trial && r.bone == bone)
                 .collect();
-            let spread = |f: fn(&AccuracyRow) -> f64| {
-                Spread::of(&of.iter().map(|r| (r.variant, f(r))).collect::<Vec<_>>())
+            let spread = |f: &dyn Fn(&AccuracyRow) -> Option<f64>| {
+                let values = of
+                    .iter()
+                    .map(|r| f(r).map(|v| (r.variant, v)))
+                    .collect::<Option<Vec<_>>>()?;
+                Spread::of(&values)
             };
+            let smoothed = spread(&|r| r.smoothed.map(|e| e.rotation_mae_deg))
+                .zip(spread(&|r| r.smoothed.map(|e| e.translation_mae_mm)))
+                .map(|(r, t)| [r, t]);
             Some(AccuracySummary {
                 trial: trial.into(),
                 bone: bone.into(),
                 variants: of.len(),
-                rotation_mae_deg: spread(|r| r.rotation_mae_deg)?,
-                translation_mae_mm: spread(|r| r.translation_mae_mm)?,
+                rotation_mae_deg: spread(&|r| Some(r.errors.rotation_mae_deg))?,
+                translation_mae_mm: spread(&|r| Some(r.errors.translation_mae_mm))?,
+                smoothed,
                 suspect: of.iter().map(|r| r.suspect).sum(),
                 failed: of.iter().map(|r| r.failed).sum(),
             })
@@ -431,10 +501,13 @@ mod tests {
             variant,
             bone: bone.into(),
             frames: 3,
-            rotation_mae_deg: deg,
-            translation_mae_mm: mm,
-            worst_rotation: worst,
-            worst_translation: worst,
+            errors: PoseErrors {
+                rotation_mae_deg: deg,
+                translation_mae_mm: mm,
+                worst_rotation: worst,
+                worst_translation: worst,
+            },
+            smoothed: None,
             suspect: 1,
             failed: usize::from(variant == 2),
             seconds_per_bone_frame: 0.5,
@@ -488,6 +561,28 @@ mod tests {
         );
         assert_eq!(radius.translation_mae_mm.worst_variant, 3);
         assert_eq!((radius.suspect, radius.failed), (3, 1));
+        assert_eq!(radius.smoothed, None);
+    }
+
+    #[test]
+    fn the_smoothed_spread_needs_every_row_smoothed() {
+        let smoothed = |mut r: AccuracyRow, deg: f64| {
+            r.smoothed = Some(PoseErrors {
+                rotation_mae_deg: deg,
+                ..r.errors
+            });
+            r
+        };
+        let mut rows = vec![
+            smoothed(row("phantom-rotation", 1, "radius", 0.5, 0.1), 0.2),
+            smoothed(row("phantom-rotation", 2, "radius", 0.6, 0.3), 0.4),
+            smoothed(row("phantom-rotation", 3, "radius", 0.7, 0.2), 0.3),
+        ];
+        let [r, t] = summarise(&rows)[0].smoothed.unwrap();
+        assert_eq!((r.median, r.worst, r.worst_variant), (0.3, 0.4, 2));
+        assert_eq!((t.median, t.worst_variant), (0.2, 2));
+        rows[1].smoothed = None;
+        assert_eq!(summarise(&rows)[0].smoothed, None);
     }
 
     #[test]
@@ -502,6 +597,8 @@ mod tests {
             seed: 1,
             settings: None,
             preprocess: PreprocessOptions::default(),
+            smooth: false,
+            keep_poses: None,
         };
         let e = frame_range(&config, Trial::PhantomRotation).unwrap_err();
         assert!(e.to_string().contains("frames 0..24"), "{e}");
