@@ -366,6 +366,11 @@ pub struct Smooth {
     /// third).
     #[arg(long, value_enum, default_value_t)]
     pub motion: crate::track::smooth::MotionModel,
+    /// The measured standard deviations: given (as the tracker wrote them) or fitted (each
+    /// principal axis's times a factor chosen from the trajectory's own scatter, by REML
+    /// with the motion's variance; the factors are in the summary).
+    #[arg(long, value_enum, default_value_t)]
+    pub noise: crate::track::smooth::NoiseScale,
     /// Standard deviations DEG,MM of the measured rows that give none (default: such a row
     /// is an error).
     #[arg(long, value_name = "DEG,MM")]

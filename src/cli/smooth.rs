@@ -43,6 +43,7 @@ pub fn parse_sd(text: &str) -> Result<(f64, f64), String> {
 pub fn run(args: Smooth) -> anyhow::Result<()> {
     let options = SmoothOptions {
         model: args.motion,
+        noise: args.noise,
         fallback_sd: args
             .sd
             .as_deref()

@@ -10,6 +10,7 @@
 pub mod banded;
 pub mod file;
 pub mod process;
+pub mod reml;
 pub mod solve;
 pub mod trajectory;
 
@@ -17,7 +18,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-pub use solve::{BoneSummary, MotionModel, SmoothedBone, SmoothedFrame, smooth_bone};
+pub use solve::{BoneSummary, MotionModel, NoiseScale, SmoothedBone, SmoothedFrame, smooth_bone};
 pub use trajectory::{BoneGeometry, Observation};
 
 use super::FrameStatus;
@@ -29,6 +30,8 @@ use crate::io::pose_csv::{PoseRecord, PoseTable};
 pub struct SmoothOptions {
     /// The motion model.
     pub model: MotionModel,
+    /// Whether the measured standard deviations are rescaled from the data.
+    pub noise: NoiseScale,
     /// The standard deviations (deg for the three turns, mm for the three shifts) of the
     /// measured frames whose row has none; `None`: such a row is an error.
     pub fallback_sd: Option<(f64, f64)>,
@@ -103,11 +106,12 @@ pub fn smooth_table(
         for (&frame, record) in &rows {
             frames.insert(frame, observation(table, record, options)?);
         }
-        let result =
-            smooth_bone(&frames, g, options.model).map_err(|source| SmoothError::Solve {
+        let result = smooth_bone(&frames, g, options.model, options.noise).map_err(|source| {
+            SmoothError::Solve {
                 bone: bone.clone(),
                 source,
-            })?;
+            }
+        })?;
         bones.insert(bone.clone(), result.summary);
         smoothed.insert(bone.clone(), result.frames);
     }

@@ -13,6 +13,7 @@ use serde::Serialize;
 
 use super::banded::{BandedMatrix, NotPositiveDefinite};
 use super::process::first_variances;
+use super::reml::reml_variances;
 use super::trajectory::{
     BoneGeometry, Observation, Segment, difference_coefficients, differences, initial_poses,
     segments,
@@ -39,9 +40,6 @@ const WEIGHT_TOLERANCE: f64 = 1e-5;
 /// re-estimated by REML at that trajectory and its weights.
 const VARIANCE_ROUNDS: usize = 4;
 
-/// Golden-section steps on the logarithm of each process variance.
-const GOLDEN_STEPS: usize = 40;
-
 /// The REML search reaches this many times above the larger of the robust first guess and
 /// the floor.
 const SEARCH_CEILING: f64 = 1e4;
@@ -65,6 +63,19 @@ impl MotionModel {
             Self::Acceleration => 3,
         }
     }
+}
+
+/// Whether the measured standard deviations are taken as they are or rescaled from the data.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum NoiseScale {
+    /// As given: the tracker's standard deviations are the measurement noise.
+    #[default]
+    Given,
+    /// Each principal axis's standard deviations times a factor of the bone's own, chosen
+    /// with the process variances by REML: the given ones set how sure each frame is
+    /// against the others, the trajectory's scatter how sure they all are.
+    Fitted,
 }
 
 /// A frame of the smoothed trajectory.
@@ -96,6 +107,9 @@ pub struct BoneSummary {
     /// axis): where the smoother let the images have a fast event. The frame named is the
     /// middle one of the difference.
     pub relaxed_frames: Vec<usize>,
+    /// The factors the measured standard deviations were multiplied by, along the principal
+    /// axes: turns then shifts (all 1 with [`NoiseScale::Given`]).
+    pub noise_sd_factor: [f64; 6],
     /// Measurement consistency of rotations and translations: the measured poses' residuals
     /// against the smoothed ones weighted by their inverse covariances, over what the model
     /// expects of them (1 when the standard deviations and the process variance are right;
@@ -117,11 +131,13 @@ pub struct SmoothedBone {
     pub summary: BoneSummary,
 }
 
-/// Smooths the trajectory `frames` of a bone with `geometry` under `model`.
+/// Smooths the trajectory `frames` of a bone with `geometry` under `model`, its measured
+/// standard deviations taken as `noise` says.
 pub fn smooth_bone(
     frames: &BTreeMap<usize, Observation>,
     geometry: &BoneGeometry,
     model: MotionModel,
+    noise_scale: NoiseScale,
 ) -> Result<SmoothedBone, NotPositiveDefinite> {
     let order = model.order();
     // The motion terms leave polynomials of degree order - 1 free: a segment with fewer
@@ -140,6 +156,7 @@ pub fn smooth_bone(
         filled: 0,
         fixed: count(|o| matches!(o, Observation::Fixed(_))),
         process_sd: None,
+        noise_sd_factor: [1.0; 6],
         relaxed_frames: Vec::new(),
         consistency: [f64::NAN; 2],
         largest_change: [0.0; 2],
@@ -157,20 +174,31 @@ pub fn smooth_bone(
         .iter()
         .map(|s| SegmentState::new(geometry, s, order))
         .collect();
+    let mut noise = [[1.0; 3]; 2];
     for round in 0..=VARIANCE_ROUNDS {
         for (state, segment) in states.iter_mut().zip(&pieces) {
-            state.converge(geometry, segment, order, &q)?;
+            state.converge(geometry, segment, order, &q, &noise)?;
         }
         if round < VARIANCE_ROUNDS {
-            q = reml_variances(geometry, &pieces, &states, order, q, floor, ceiling);
+            let fit_noise = noise_scale == NoiseScale::Fitted;
+            (q, noise) = reml_variances(
+                geometry,
+                &pieces,
+                &states,
+                (order, fit_noise),
+                (q, noise),
+                floor,
+                ceiling,
+            );
         }
     }
     summary.process_sd = Some(std::array::from_fn(|i| q[i / 3][i % 3].sqrt()));
+    summary.noise_sd_factor = std::array::from_fn(|i| noise[i / 3][i % 3].sqrt());
     let mut out = BTreeMap::new();
     let mut chi2 = [0.0; 2];
     let mut expected = [0.0; 2];
     for (state, segment) in states.iter().zip(&pieces) {
-        let fit = state.finish(geometry, segment, order, &q)?;
+        let fit = state.finish(geometry, segment, order, &q, &noise)?;
         summary.iterations = summary.iterations.max(state.iterations);
         for (k, frame) in fit.frames.iter().enumerate() {
             let f = segment.first + k;
@@ -201,63 +229,8 @@ pub fn smooth_bone(
     })
 }
 
-/// The process variances that maximise the restricted likelihood of the measured poses at
-/// the segments' current trajectories and weights, each searched in turn (two sweeps) by
-/// golden section on its logarithm between `floor` and `ceiling`.
-fn reml_variances(
-    geometry: &BoneGeometry,
-    pieces: &[Segment],
-    states: &[SegmentState],
-    order: usize,
-    mut q: [[f64; 3]; 2],
-    floor: [[f64; 3]; 2],
-    ceiling: [[f64; 3]; 2],
-) -> [[f64; 3]; 2] {
-    for g in 0..2 {
-        for _sweep in 0..2 {
-            for i in 0..3 {
-                let objective = |log_q: f64| {
-                    let mut trial = q;
-                    trial[g][i] = log_q.exp();
-                    states
-                        .iter()
-                        .zip(pieces)
-                        .map(|(s, seg)| s.restricted_deviance(geometry, seg, order, &trial, g))
-                        .sum::<f64>()
-                };
-                q[g][i] = golden_minimum(objective, floor[g][i].ln(), ceiling[g][i].ln()).exp();
-            }
-        }
-    }
-    q
-}
-
-/// The minimum of `f` on `[lo, hi]` by golden section ([`GOLDEN_STEPS`] steps).
-fn golden_minimum(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
-    let r = (5f64.sqrt() - 1.0) / 2.0;
-    let mut a = hi - r * (hi - lo);
-    let mut b = lo + r * (hi - lo);
-    let (mut fa, mut fb) = (f(a), f(b));
-    for _ in 0..GOLDEN_STEPS {
-        if fa <= fb {
-            hi = b;
-            b = a;
-            fb = fa;
-            a = hi - r * (hi - lo);
-            fa = f(a);
-        } else {
-            lo = a;
-            a = b;
-            fa = fb;
-            b = lo + r * (hi - lo);
-            fb = f(b);
-        }
-    }
-    0.5 * (lo + hi)
-}
-
 /// A segment's trajectory and motion weights as the passes leave them.
-struct SegmentState {
+pub(super) struct SegmentState {
     poses: Vec<Pose>,
     /// Per motion term, group and axis, its Cauchy weight.
     weights: Vec<[[f64; 3]; 2]>,
@@ -290,12 +263,22 @@ impl SegmentState {
         segment: &Segment,
         order: usize,
         q: &[[f64; 3]; 2],
+        noise: &[[f64; 3]; 2],
     ) -> Result<(), NotPositiveDefinite> {
         for _ in 0..MAX_ITERATIONS {
             self.iterations += 1;
             let mut corrections = [Vec::new(), Vec::new()];
             for (g, x) in corrections.iter_mut().enumerate() {
-                let system = assemble(geometry, segment, &self.poses, &self.weights, order, q, g);
+                let system = assemble(
+                    geometry,
+                    segment,
+                    &self.poses,
+                    &self.weights,
+                    order,
+                    q,
+                    noise,
+                    g,
+                );
                 *x = system.rhs;
                 system.matrix.cholesky()?.solve(x);
             }
@@ -329,19 +312,30 @@ impl SegmentState {
         Ok(())
     }
 
-    /// `-2 ln` of the restricted likelihood of group `g`'s measurements under `q` (up to a
-    /// constant), the trajectory re-optimised in the linearisation at the current one: the
-    /// penalised residual sum at its minimum, `+ ln det` of the normal matrix, `- ln det` of
-    /// the motion terms' precisions.
-    fn restricted_deviance(
+    /// `-2 ln` of the restricted likelihood of group `g`'s measurements under `q` and the
+    /// factors `noise` on the measured variances (up to a constant), the trajectory
+    /// re-optimised in the linearisation at the current one: the penalised residual sum at
+    /// its minimum, `+ ln det` of the normal matrix, `- ln det` of the motion terms' and the
+    /// measurements' precisions (of the latter only the factors' part, the rest is constant).
+    pub(super) fn restricted_deviance(
         &self,
         geometry: &BoneGeometry,
         segment: &Segment,
         order: usize,
         q: &[[f64; 3]; 2],
+        noise: &[[f64; 3]; 2],
         g: usize,
     ) -> f64 {
-        let system = assemble(geometry, segment, &self.poses, &self.weights, order, q, g);
+        let system = assemble(
+            geometry,
+            segment,
+            &self.poses,
+            &self.weights,
+            order,
+            q,
+            noise,
+            g,
+        );
         let Ok(factor) = system.matrix.cholesky() else {
             return f64::INFINITY;
         };
@@ -353,7 +347,13 @@ impl SegmentState {
             .iter()
             .map(|w| (0..3).map(|i| (q[g][i] / w[g][i]).ln()).sum::<f64>())
             .sum();
-        system.residual - explained + factor.log_det() + prior
+        let measured = segment
+            .observations
+            .iter()
+            .filter(|o| matches!(o, Observation::Measured { .. }))
+            .count() as f64;
+        let noise_det = measured * noise[g].iter().map(|s| s.ln()).sum::<f64>();
+        system.residual - explained + factor.log_det() + prior + noise_det
     }
 
     /// The posterior at the converged trajectory: standard deviations, consistency and the
@@ -364,10 +364,20 @@ impl SegmentState {
         segment: &Segment,
         order: usize,
         q: &[[f64; 3]; 2],
+        noise: &[[f64; 3]; 2],
     ) -> Result<SegmentFit, NotPositiveDefinite> {
         let mut covariances = [Vec::new(), Vec::new()];
         for (g, c) in covariances.iter_mut().enumerate() {
-            let system = assemble(geometry, segment, &self.poses, &self.weights, order, q, g);
+            let system = assemble(
+                geometry,
+                segment,
+                &self.poses,
+                &self.weights,
+                order,
+                q,
+                noise,
+                g,
+            );
             *c = system.matrix.cholesky()?.inverse_diagonal_blocks();
         }
         let mut chi2 = [0.0; 2];
@@ -377,7 +387,7 @@ impl SegmentState {
                 let residual = geometry.step(pose, &self.poses[k]);
                 let axes = geometry.lab_axes(pose);
                 for g in 0..2 {
-                    let w = information(axes, sd, g);
+                    let w = information(axes, sd, &noise[g], g);
                     chi2[g] += residual[g].dot(w * residual[g]);
                     let wp = w * covariances[g][k];
                     expected_chi2[g] += 3.0 - (wp.x_axis.x + wp.y_axis.y + wp.z_axis.z);
@@ -419,12 +429,13 @@ impl SegmentState {
 }
 
 /// The inverse covariance (lab) of a measurement with standard deviations `sd` (of group
-/// `g`: 0 rotations, 1 translations) along the lab axes `axes`.
-fn information(axes: DMat3, sd: &[f64; 6], g: usize) -> DMat3 {
+/// `g`: 0 rotations, 1 translations), their variances times `noise`, along the lab axes
+/// `axes`.
+fn information(axes: DMat3, sd: &[f64; 6], noise: &[f64; 3], g: usize) -> DMat3 {
     let d = DVec3::new(
-        sd[3 * g].powi(-2),
-        sd[3 * g + 1].powi(-2),
-        sd[3 * g + 2].powi(-2),
+        1.0 / (noise[0] * sd[3 * g].powi(2)),
+        1.0 / (noise[1] * sd[3 * g + 1].powi(2)),
+        1.0 / (noise[2] * sd[3 * g + 2].powi(2)),
     );
     axes * DMat3::from_diagonal(d) * axes.transpose()
 }
@@ -471,6 +482,7 @@ fn assemble(
     weights: &[[[f64; 3]; 2]],
     order: usize,
     q: &[[f64; 3]; 2],
+    noise: &[[f64; 3]; 2],
     g: usize,
 ) -> NormalEquations {
     let n = poses.len();
@@ -493,7 +505,7 @@ fn assemble(
             Observation::Measured { pose, sd } => {
                 // The measurement's residual is the pose's offset from it.
                 let offset = geometry.step(pose, &poses[k])[g];
-                let w = information(geometry.lab_axes(pose), sd, g);
+                let w = information(geometry.lab_axes(pose), sd, &noise[g], g);
                 matrix.add_block(k, k, w);
                 subtract(k, w * offset);
                 residual += offset.dot(w * offset);
@@ -592,7 +604,7 @@ mod tests {
             })
             .collect();
         for model in [MotionModel::Velocity, MotionModel::Acceleration] {
-            let out = smooth_bone(&frames, &geometry(), model).unwrap();
+            let out = smooth_bone(&frames, &geometry(), model, NoiseScale::Given).unwrap();
             assert_eq!(out.summary.smoothed, 200);
             let raw =
                 mean((0..200).map(|k| errors(&frames[&k].pose().unwrap(), &truth(k, None)).0));
@@ -630,6 +642,61 @@ mod tests {
     }
 
     #[test]
+    fn fitted_noise_finds_standard_deviations_given_four_times_too_wide() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let sd = [0.6, 0.1, 0.1, 0.1, 0.3, 0.1];
+        let given: [f64; 6] = std::array::from_fn(|i| 4.0 * sd[i]);
+        let frames: BTreeMap<usize, Observation> = (0..200)
+            .map(|k| {
+                let pose = measured(&truth(k, None), sd, &mut rng);
+                (k, Observation::Measured { pose, sd: given })
+            })
+            .collect();
+        let rotation_mae = |out: &SmoothedBone| {
+            mean((0..200).map(|k| errors(&out.frames[&k].pose, &truth(k, None)).0))
+        };
+        let model = MotionModel::Velocity;
+        let as_given = smooth_bone(&frames, &geometry(), model, NoiseScale::Given).unwrap();
+        assert_eq!(as_given.summary.noise_sd_factor, [1.0; 6]);
+        let fitted = smooth_bone(&frames, &geometry(), model, NoiseScale::Fitted).unwrap();
+        // Each axis's factor near the true 1/4 (within 30%), the consistency then near 1.
+        for (i, f) in fitted.summary.noise_sd_factor.iter().enumerate() {
+            assert!((f * 4.0 - 1.0).abs() < 0.3, "axis {i}: factor {f}");
+        }
+        let c = fitted.summary.consistency;
+        assert!(c.iter().all(|c| *c > 0.7 && *c < 1.4), "{c:?}");
+        assert!(
+            as_given.summary.consistency[0] < 0.3,
+            "{:?}",
+            as_given.summary
+        );
+        // Too wide SDs over-smooth the swing a little; the fitted ones do not.
+        let (given_mae, fitted_mae) = (rotation_mae(&as_given), rotation_mae(&fitted));
+        assert!(
+            fitted_mae < given_mae,
+            "rotation MAE given {given_mae}, fitted {fitted_mae}"
+        );
+        // The posterior SD of the long-axis turn matches its error (RMS, within 30%) with the
+        // fitted factors; with the given SDs it is more than twice too wide.
+        let long_axis_rms = |out: &SmoothedBone| {
+            let squares = (0..200).map(|k| {
+                let p = out.frames[&k].pose;
+                let [r, _] = geometry().step(&truth(k, None), &p);
+                geometry().lab_axes(&p).col(0).dot(r).powi(2)
+            });
+            mean(squares).sqrt()
+        };
+        let posterior = |out: &SmoothedBone| mean(out.frames.values().map(|f| f.sd[0]));
+        let ratio = posterior(&fitted) / long_axis_rms(&fitted);
+        assert!(
+            (ratio - 1.0).abs() < 0.3,
+            "fitted: posterior / error {ratio}"
+        );
+        let ratio = posterior(&as_given) / long_axis_rms(&as_given);
+        assert!(ratio > 2.0, "given: posterior / error {ratio}");
+    }
+
+    #[test]
     fn a_sure_fast_jump_is_kept_and_an_unsure_frame_follows_the_motion() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let sd = [0.3, 0.1, 0.1, 0.1, 0.1, 0.1];
@@ -651,7 +718,13 @@ mod tests {
                 sd: unsure,
             },
         );
-        let out = smooth_bone(&frames, &geometry(), MotionModel::Velocity).unwrap();
+        let out = smooth_bone(
+            &frames,
+            &geometry(),
+            MotionModel::Velocity,
+            NoiseScale::Given,
+        )
+        .unwrap();
         // Around the jump the smoothed poses are as close to the truth as the measured ones
         // (the mean over the frames, within 0.05 mm), none more than 3 SDs off, and the
         // jump keeps its full height: nothing is rounded off.
@@ -710,7 +783,7 @@ mod tests {
         let key = measured(&truth(20, None), [1.0; 6], &mut rng);
         frames.insert(20, Observation::Fixed(key));
         for model in [MotionModel::Velocity, MotionModel::Acceleration] {
-            let out = smooth_bone(&frames, &geometry(), model).unwrap();
+            let out = smooth_bone(&frames, &geometry(), model, NoiseScale::Given).unwrap();
             assert_eq!(out.frames[&20].pose, key, "the keyframe is kept as it is");
             assert_eq!(out.frames[&20].sd, [0.0; 6]);
             assert_eq!((out.summary.filled, out.summary.fixed), (2, 1));
@@ -741,7 +814,13 @@ mod tests {
                 )
             })
             .collect();
-        let out = smooth_bone(&frames, &geometry(), MotionModel::Velocity).unwrap();
+        let out = smooth_bone(
+            &frames,
+            &geometry(),
+            MotionModel::Velocity,
+            NoiseScale::Given,
+        )
+        .unwrap();
         assert!(out.frames.is_empty() && out.summary.process_sd.is_none());
     }
 }
