@@ -275,8 +275,7 @@ impl SegmentState {
                     &self.poses,
                     &self.weights,
                     order,
-                    q,
-                    noise,
+                    (q, noise),
                     g,
                 );
                 *x = system.rhs;
@@ -332,8 +331,7 @@ impl SegmentState {
             &self.poses,
             &self.weights,
             order,
-            q,
-            noise,
+            (q, noise),
             g,
         );
         let Ok(factor) = system.matrix.cholesky() else {
@@ -374,8 +372,7 @@ impl SegmentState {
                 &self.poses,
                 &self.weights,
                 order,
-                q,
-                noise,
+                (q, noise),
                 g,
             );
             *c = system.matrix.cholesky()?.inverse_diagonal_blocks();
@@ -481,8 +478,7 @@ fn assemble(
     poses: &[Pose],
     weights: &[[[f64; 3]; 2]],
     order: usize,
-    q: &[[f64; 3]; 2],
-    noise: &[[f64; 3]; 2],
+    (q, noise): (&[[f64; 3]; 2], &[[f64; 3]; 2]),
     g: usize,
 ) -> NormalEquations {
     let n = poses.len();
