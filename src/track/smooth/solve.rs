@@ -49,9 +49,11 @@ const SEARCH_CEILING: f64 = 1e4;
 #[serde(rename_all = "snake_case")]
 pub enum MotionModel {
     /// Constant velocity: the second differences are small.
-    #[default]
     Velocity,
-    /// Constant acceleration: the third differences are small.
+    /// Constant acceleration: the third differences are small (the default since session
+    /// 33: with fitted noise it was better than velocity on the tuning variants and the
+    /// standard demo, `docs/SMOOTHING.md` § Measured (session 33)).
+    #[default]
     Acceleration,
 }
 
@@ -70,11 +72,11 @@ impl MotionModel {
 #[serde(rename_all = "snake_case")]
 pub enum NoiseScale {
     /// As given: the tracker's standard deviations are the measurement noise.
-    #[default]
     Given,
     /// Each principal axis's standard deviations times a factor of the bone's own, chosen
     /// with the process variances by REML: the given ones set how sure each frame is
-    /// against the others, the trajectory's scatter how sure they all are.
+    /// against the others, the trajectory's scatter how sure they all are (the default).
+    #[default]
     Fitted,
 }
 
