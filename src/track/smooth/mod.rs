@@ -14,6 +14,9 @@ pub mod reml;
 pub mod solve;
 pub mod trajectory;
 
+#[cfg(test)]
+mod tests;
+
 use std::collections::BTreeMap;
 
 use serde::Serialize;
