@@ -85,11 +85,15 @@ pub fn run(args: Smooth) -> anyhow::Result<()> {
     })
 }
 
-/// One block per bone: frames, the process SDs, the relaxed frames, the consistency and the
-/// largest change.
+/// One block per bone: frames, the process SDs, the factors on the measured SDs, the relaxed
+/// frames, the consistency and the largest change.
 pub fn format_smooth(report: &SmoothReport) -> String {
     let mut out = String::new();
-    let _ = writeln!(out, "motion model: {:?}", report.model);
+    let _ = writeln!(
+        out,
+        "motion model: {:?}; measured SDs: {:?}",
+        report.model, report.noise
+    );
     for (bone, s) in &report.bones {
         let _ = writeln!(
             out,
@@ -104,6 +108,12 @@ pub fn format_smooth(report: &SmoothReport) -> String {
             out,
             "  process SD per frame^n: turns {:.4} {:.4} {:.4} deg, shifts {:.4} {:.4} {:.4} mm",
             q[0], q[1], q[2], q[3], q[4], q[5]
+        );
+        let f = s.noise_sd_factor;
+        let _ = writeln!(
+            out,
+            "  measured SDs times: turns {:.3} {:.3} {:.3}, shifts {:.3} {:.3} {:.3}",
+            f[0], f[1], f[2], f[3], f[4], f[5]
         );
         let _ = writeln!(
             out,

@@ -82,6 +82,8 @@ pub enum SmoothError {
 pub struct SmoothReport {
     /// The motion model.
     pub model: MotionModel,
+    /// How the measured standard deviations were taken.
+    pub noise: NoiseScale,
     /// Per bone.
     pub bones: BTreeMap<String, BoneSummary>,
 }
@@ -147,6 +149,7 @@ pub fn smooth_table(
         .collect();
     let report = SmoothReport {
         model: options.model,
+        noise: options.noise,
         bones,
     };
     Ok((
