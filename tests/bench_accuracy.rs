@@ -1,4 +1,4 @@
-//! `biplane bench accuracy` run as a user would, on the small demo's variants 0 and 1 (three
+//! `biplane bench accuracy` run as a user would, on the small demo's variants 0 and 1 (four
 //! frames of the radius, the demos generated into a cache folder of its own): the JSON holds
 //! a row per variant with finite, small errors and its true factors, and a summary whose
 //! median and worst are those of the rows; with `--smooth --keep-poses` each row also has
@@ -36,7 +36,7 @@ fn accuracy_on_two_small_variants_gives_rows_and_their_summary() {
             "--variants",
             "0,1",
             "--frames",
-            "0..2",
+            "0..3",
             "--bones",
             "radius",
             "--backend",
@@ -64,7 +64,7 @@ fn accuracy_on_two_small_variants_gives_rows_and_their_summary() {
         assert_eq!(row["variant"], variant);
         assert_eq!(row["bone"], "radius");
         assert_eq!(row["trial"], "phantom-rotation");
-        assert_eq!(row["frames"], 3);
+        assert_eq!(row["frames"], 4);
         assert_eq!(row["factors"]["number"], variant);
         let (r, t) = (
             row["rotation_mae_deg"].as_f64().unwrap(),
@@ -74,7 +74,7 @@ fn accuracy_on_two_small_variants_gives_rows_and_their_summary() {
         assert!(t.is_finite() && t < 2.0, "translation MAE {t} mm: {row:#}");
         let worst = row["worst_rotation"]["error"].as_f64().unwrap();
         assert!(worst >= r, "worst {worst} below the MAE {r}");
-        assert!(row["worst_rotation"]["frame"].as_u64().unwrap() <= 2);
+        assert!(row["worst_rotation"]["frame"].as_u64().unwrap() <= 3);
         assert!(row["seconds_per_bone_frame"].as_f64().unwrap() > 0.0);
         let smoothed = row["smoothed"]["rotation_mae_deg"].as_f64().unwrap();
         assert!(
@@ -88,8 +88,8 @@ fn accuracy_on_two_small_variants_gives_rows_and_their_summary() {
         let name = format!("phantom-rotation-variant{variant}");
         let raw = std::fs::read_to_string(kept.join(format!("{name}.csv"))).unwrap();
         let smooth = std::fs::read_to_string(kept.join(format!("{name}.smoothed.csv"))).unwrap();
-        assert_eq!(raw.lines().count(), 4, "{raw}");
-        assert_eq!(smooth.lines().count(), 4, "{smooth}");
+        assert_eq!(raw.lines().count(), 5, "{raw}");
+        assert_eq!(smooth.lines().count(), 5, "{smooth}");
         assert_ne!(raw, smooth);
     }
     // Variant 1's factors are not the standard demo's.
