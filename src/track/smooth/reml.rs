@@ -3,10 +3,10 @@
 //! restricted likelihood (REML) of a bone's measured poses at its current trajectory,
 //! searched one at a time by golden section on their logarithms (`docs/SMOOTHING.md`).
 
-use super::solve::SegmentState;
+use super::solve::{SegmentState, Variances};
 use super::trajectory::{BoneGeometry, Segment};
 
-/// Golden-section steps on the logarithm of each process variance.
+/// Golden-section steps on the logarithm of each variance or factor searched.
 const GOLDEN_STEPS: usize = 40;
 
 /// The factors [`super::NoiseScale::Fitted`] may put on a measured variance.
@@ -14,47 +14,47 @@ const NOISE_FACTOR_RANGE: (f64, f64) = (1e-3, 1e2);
 
 /// The process variances (and with `fit_noise` the factors on the measured variances) that
 /// maximise the restricted likelihood of the measured poses at the segments' current
-/// trajectories and weights, each searched in turn (two sweeps) by golden section on its
-/// logarithm, the process variances between `floor` and `ceiling`, the factors within
-/// [`NOISE_FACTOR_RANGE`].
+/// trajectories and weights, starting from `v`, each searched in turn (two sweeps) by golden
+/// section on its logarithm, the process variances between `floor` and `ceiling`, the
+/// factors within [`NOISE_FACTOR_RANGE`].
 pub(super) fn reml_variances(
     geometry: &BoneGeometry,
     pieces: &[Segment],
     states: &[SegmentState],
     (order, fit_noise): (usize, bool),
-    (mut q, mut noise): ([[f64; 3]; 2], [[f64; 3]; 2]),
-    floor: [[f64; 3]; 2],
-    ceiling: [[f64; 3]; 2],
-) -> ([[f64; 3]; 2], [[f64; 3]; 2]) {
+    mut v: Variances,
+    (floor, ceiling): ([[f64; 3]; 2], [[f64; 3]; 2]),
+) -> Variances {
     let (low, high) = NOISE_FACTOR_RANGE;
     for g in 0..2 {
+        let deviance = |trial: &Variances| {
+            states
+                .iter()
+                .zip(pieces)
+                .map(|(s, seg)| s.restricted_deviance(geometry, seg, order, trial, g))
+                .sum::<f64>()
+        };
         for _sweep in 0..2 {
             for i in 0..3 {
-                let deviance = |q: &[[f64; 3]; 2], noise: &[[f64; 3]; 2]| {
-                    states
-                        .iter()
-                        .zip(pieces)
-                        .map(|(s, seg)| s.restricted_deviance(geometry, seg, order, q, noise, g))
-                        .sum::<f64>()
+                let process = |log_q: f64| {
+                    let mut trial = v;
+                    trial.process[g][i] = log_q.exp();
+                    deviance(&trial)
                 };
-                let objective = |log_q: f64| {
-                    let mut trial = q;
-                    trial[g][i] = log_q.exp();
-                    deviance(&trial, &noise)
-                };
-                q[g][i] = golden_minimum(objective, floor[g][i].ln(), ceiling[g][i].ln()).exp();
+                v.process[g][i] =
+                    golden_minimum(process, floor[g][i].ln(), ceiling[g][i].ln()).exp();
                 if fit_noise {
-                    let objective = |log_s: f64| {
-                        let mut trial = noise;
-                        trial[g][i] = log_s.exp();
-                        deviance(&q, &trial)
+                    let noise = |log_s: f64| {
+                        let mut trial = v;
+                        trial.noise[g][i] = log_s.exp();
+                        deviance(&trial)
                     };
-                    noise[g][i] = golden_minimum(objective, low.ln(), high.ln()).exp();
+                    v.noise[g][i] = golden_minimum(noise, low.ln(), high.ln()).exp();
                 }
             }
         }
     }
-    (q, noise)
+    v
 }
 
 /// The minimum of `f` on `[lo, hi]` by golden section ([`GOLDEN_STEPS`] steps).

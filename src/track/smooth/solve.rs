@@ -80,6 +80,16 @@ pub enum NoiseScale {
     Fitted,
 }
 
+/// The variances a smoothing round works with, per group (rotations, translations) and
+/// principal axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Variances {
+    /// The motion model's process variances (per frame^order).
+    pub process: [[f64; 3]; 2],
+    /// The factors on the measured variances (1: the standard deviations as given).
+    pub noise: [[f64; 3]; 2],
+}
+
 /// A frame of the smoothed trajectory.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SmoothedFrame {
@@ -164,7 +174,7 @@ pub fn smooth_bone(
         largest_change: [0.0; 2],
         iterations: 0,
     };
-    let Some((mut q, floor)) = first_variances(geometry, &pieces, order) else {
+    let Some((q, floor)) = first_variances(geometry, &pieces, order) else {
         return Ok(SmoothedBone {
             frames: BTreeMap::new(),
             summary,
@@ -176,31 +186,34 @@ pub fn smooth_bone(
         .iter()
         .map(|s| SegmentState::new(geometry, s, order))
         .collect();
-    let mut noise = [[1.0; 3]; 2];
+    let mut v = Variances {
+        process: q,
+        noise: [[1.0; 3]; 2],
+    };
+    let fit_noise = noise_scale == NoiseScale::Fitted;
     for round in 0..=VARIANCE_ROUNDS {
         for (state, segment) in states.iter_mut().zip(&pieces) {
-            state.converge(geometry, segment, order, &q, &noise)?;
+            state.converge(geometry, segment, order, &v)?;
         }
         if round < VARIANCE_ROUNDS {
-            let fit_noise = noise_scale == NoiseScale::Fitted;
-            (q, noise) = reml_variances(
+            v = reml_variances(
                 geometry,
                 &pieces,
                 &states,
                 (order, fit_noise),
-                (q, noise),
-                floor,
-                ceiling,
+                v,
+                (floor, ceiling),
             );
         }
     }
-    summary.process_sd = Some(std::array::from_fn(|i| q[i / 3][i % 3].sqrt()));
-    summary.noise_sd_factor = std::array::from_fn(|i| noise[i / 3][i % 3].sqrt());
+    let sd_of = |x: [[f64; 3]; 2]| std::array::from_fn(|i| x[i / 3][i % 3].sqrt());
+    summary.process_sd = Some(sd_of(v.process));
+    summary.noise_sd_factor = sd_of(v.noise);
     let mut out = BTreeMap::new();
     let mut chi2 = [0.0; 2];
     let mut expected = [0.0; 2];
     for (state, segment) in states.iter().zip(&pieces) {
-        let fit = state.finish(geometry, segment, order, &q, &noise)?;
+        let fit = state.finish(geometry, segment, order, &v)?;
         summary.iterations = summary.iterations.max(state.iterations);
         for (k, frame) in fit.frames.iter().enumerate() {
             let f = segment.first + k;
@@ -264,18 +277,10 @@ impl SegmentState {
         geometry: &BoneGeometry,
         segment: &Segment,
         order: usize,
-        variances: (&[[f64; 3]; 2], &[[f64; 3]; 2]),
+        v: &Variances,
         g: usize,
     ) -> NormalEquations {
-        assemble(
-            geometry,
-            segment,
-            &self.poses,
-            &self.weights,
-            order,
-            variances,
-            g,
-        )
+        assemble(geometry, segment, &self.poses, &self.weights, order, v, g)
     }
 
     /// Gauss-Newton passes, the motion weights reweighted after each, until both settle.
@@ -284,14 +289,13 @@ impl SegmentState {
         geometry: &BoneGeometry,
         segment: &Segment,
         order: usize,
-        q: &[[f64; 3]; 2],
-        noise: &[[f64; 3]; 2],
+        v: &Variances,
     ) -> Result<(), NotPositiveDefinite> {
         for _ in 0..MAX_ITERATIONS {
             self.iterations += 1;
             let mut corrections = [Vec::new(), Vec::new()];
             for (g, x) in corrections.iter_mut().enumerate() {
-                let system = self.system(geometry, segment, order, (q, noise), g);
+                let system = self.system(geometry, segment, order, v, g);
                 *x = system.rhs;
                 system.matrix.cholesky()?.solve(x);
             }
@@ -309,7 +313,7 @@ impl SegmentState {
                 };
                 *pose = geometry.moved(pose, at(0), at(1));
             }
-            let weights = cauchy_weights(geometry, &self.poses, order, q);
+            let weights = cauchy_weights(geometry, &self.poses, order, &v.process);
             let moved = self
                 .weights
                 .iter()
@@ -335,11 +339,10 @@ impl SegmentState {
         geometry: &BoneGeometry,
         segment: &Segment,
         order: usize,
-        q: &[[f64; 3]; 2],
-        noise: &[[f64; 3]; 2],
+        v: &Variances,
         g: usize,
     ) -> f64 {
-        let system = self.system(geometry, segment, order, (q, noise), g);
+        let system = self.system(geometry, segment, order, v, g);
         let Ok(factor) = system.matrix.cholesky() else {
             return f64::INFINITY;
         };
@@ -349,14 +352,18 @@ impl SegmentState {
         let prior: f64 = self
             .weights
             .iter()
-            .map(|w| (0..3).map(|i| (q[g][i] / w[g][i]).ln()).sum::<f64>())
+            .map(|w| {
+                (0..3)
+                    .map(|i| (v.process[g][i] / w[g][i]).ln())
+                    .sum::<f64>()
+            })
             .sum();
         let measured = segment
             .observations
             .iter()
             .filter(|o| matches!(o, Observation::Measured { .. }))
             .count() as f64;
-        let noise_det = measured * noise[g].iter().map(|s| s.ln()).sum::<f64>();
+        let noise_det = measured * v.noise[g].iter().map(|s| s.ln()).sum::<f64>();
         system.residual - explained + factor.log_det() + prior + noise_det
     }
 
@@ -367,12 +374,11 @@ impl SegmentState {
         geometry: &BoneGeometry,
         segment: &Segment,
         order: usize,
-        q: &[[f64; 3]; 2],
-        noise: &[[f64; 3]; 2],
+        v: &Variances,
     ) -> Result<SegmentFit, NotPositiveDefinite> {
         let mut covariances = [Vec::new(), Vec::new()];
         for (g, c) in covariances.iter_mut().enumerate() {
-            let system = self.system(geometry, segment, order, (q, noise), g);
+            let system = self.system(geometry, segment, order, v, g);
             *c = system.matrix.cholesky()?.inverse_diagonal_blocks();
         }
         let mut chi2 = [0.0; 2];
@@ -382,7 +388,7 @@ impl SegmentState {
                 let residual = geometry.step(pose, &self.poses[k]);
                 let axes = geometry.lab_axes(pose);
                 for g in 0..2 {
-                    let w = information(axes, sd, &noise[g], g);
+                    let w = information(axes, sd, &v.noise[g], g);
                     chi2[g] += residual[g].dot(w * residual[g]);
                     let wp = w * covariances[g][k];
                     expected_chi2[g] += 3.0 - (wp.x_axis.x + wp.y_axis.y + wp.z_axis.z);
@@ -476,7 +482,7 @@ fn assemble(
     poses: &[Pose],
     weights: &[[[f64; 3]; 2]],
     order: usize,
-    (q, noise): (&[[f64; 3]; 2], &[[f64; 3]; 2]),
+    v: &Variances,
     g: usize,
 ) -> NormalEquations {
     let n = poses.len();
@@ -499,7 +505,7 @@ fn assemble(
             Observation::Measured { pose, sd } => {
                 // The measurement's residual is the pose's offset from it.
                 let offset = geometry.step(pose, &poses[k])[g];
-                let w = information(geometry.lab_axes(pose), sd, &noise[g], g);
+                let w = information(geometry.lab_axes(pose), sd, &v.noise[g], g);
                 matrix.add_block(k, k, w);
                 subtract(k, w * offset);
                 residual += offset.dot(w * offset);
@@ -510,17 +516,17 @@ fn assemble(
     }
     for (k, d) in differences(geometry, poses, order).iter().enumerate() {
         let axes = geometry.lab_axes(&poses[k + order / 2]);
-        let diag = DVec3::from_array(std::array::from_fn(|i| weights[k][g][i] / q[g][i]));
-        let v = axes * DMat3::from_diagonal(diag) * axes.transpose();
-        residual += d[g].dot(v * d[g]);
+        let diag = DVec3::from_array(std::array::from_fn(|i| weights[k][g][i] / v.process[g][i]));
+        let motion = axes * DMat3::from_diagonal(diag) * axes.transpose();
+        residual += d[g].dot(motion * d[g]);
         for i in 0..=order {
             if !free[k + i] {
                 continue;
             }
-            subtract(k + i, v * d[g] * c[i]);
+            subtract(k + i, motion * d[g] * c[i]);
             for j in 0..=i {
                 if free[k + j] {
-                    matrix.add_block(k + i, k + j, v * (c[i] * c[j]));
+                    matrix.add_block(k + i, k + j, motion * (c[i] * c[j]));
                 }
             }
         }
