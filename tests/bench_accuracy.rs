@@ -2,8 +2,8 @@
 //! frames of the radius, the demos generated into a cache folder of its own): the JSON holds
 //! a row per variant with finite, small errors and its true factors, and a summary whose
 //! median and worst are those of the rows; with `--smooth --keep-poses` each row also has
-//! the smoothed poses' errors, the summary their spread, and both pose CSVs are kept; a bad
-//! `--variants` is refused by name.
+//! the smoothed poses' errors and their SDs' coverage, the summary their spread, and both
+//! pose CSVs are kept; a bad `--variants` is refused by name.
 
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] fns panic on purpose
 
@@ -82,6 +82,11 @@ fn accuracy_on_two_small_variants_gives_rows_and_their_summary() {
             "smoothed rotation MAE {smoothed} deg: {row:#}"
         );
         smoothed_deg.push(smoothed);
+        // The smoothed rows' SDs are checked against the truth like the tracked ones.
+        let covered = &row["smoothed_uncertainty"];
+        assert_eq!(covered["frames"], 4, "{row:#}");
+        let within = covered["coverage_2sd"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&within), "{row:#}");
         deg.push(r);
         // Both pose CSVs are kept, with a row per frame; the smoothed poses differ from the
         // tracked ones.

@@ -127,11 +127,17 @@ pub fn format_accuracy(report: &AccuracyReport) -> String {
             r.seconds_per_bone_frame,
             uncertainty_cells(r.uncertainty.as_ref()),
             r.smoothed.map_or_else(String::new, |s| format!(
-                "  smoothed {:.3} deg {:.3} mm, worst {:.3} ({})",
+                "  smoothed {:.3} deg {:.3} mm, worst {:.3} ({}){}",
                 s.rotation_mae_deg,
                 s.translation_mae_mm,
                 s.worst_rotation.error,
-                s.worst_rotation.frame
+                s.worst_rotation.frame,
+                r.smoothed_uncertainty
+                    .as_ref()
+                    .map_or_else(String::new, |u| format!(
+                        ", in1sd {:.2} in2sd {:.2}",
+                        u.coverage_1sd, u.coverage_2sd
+                    ))
             ))
         );
     }

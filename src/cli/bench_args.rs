@@ -226,7 +226,8 @@ pub struct BenchAccuracy {
     #[command(flatten)]
     pub engine: EngineArgs,
     /// Also smooth each variant's tracked poses (`biplane smooth` with its defaults) and
-    /// report the smoothed poses' errors beside the tracked ones.
+    /// report the smoothed poses' errors, and how well their SDs cover them, beside the
+    /// tracked ones.
     #[arg(long)]
     pub smooth: bool,
     /// Keep each variant's pose CSVs in this folder (`TRIAL-variantN.csv`, and

@@ -133,6 +133,8 @@ pub struct AccuracyRow {
     pub errors: PoseErrors,
     /// The smoothed poses' errors, when the benchmark smoothed them.
     pub smoothed: Option<PoseErrors>,
+    /// How well the smoothed rows' standard deviations cover their errors, when smoothed.
+    pub smoothed_uncertainty: Option<UncertaintyCheck>,
     /// Frames the tracker marked suspect.
     pub suspect: usize,
     /// Frames the tracker marked failed.
@@ -401,27 +403,28 @@ fn run_variant(
     }
     let truth = truth_path(study);
     let report = validate(&args.out, &truth, Some(study))?;
+    let kept = |suffix: &str| {
+        let name = format!("{}-variant{}{suffix}", trial.name(), factors.number);
+        config.keep_poses.as_ref().map(|keep| keep.join(name))
+    };
     let smoothed = if config.smooth {
-        let out = dir.path().join("poses.smoothed.csv");
+        // Smoothing writes its file whole (atomically), so it goes where it is kept.
+        let out = kept(".smoothed.csv").unwrap_or_else(|| dir.path().join("poses.smoothed.csv"));
         smooth_file(study, &args.out, &out, None, &SmoothOptions::default())?;
-        Some((validate(&out, &truth, Some(study))?, out))
+        Some(validate(&out, &truth, Some(study))?)
     } else {
         None
     };
-    if let Some(keep) = &config.keep_poses {
-        let name = format!("{}-variant{}", trial.name(), factors.number);
-        keep_copy(&args.out, &keep.join(format!("{name}.csv")))?;
-        if let Some((_, out)) = &smoothed {
-            keep_copy(out, &keep.join(format!("{name}.smoothed.csv")))?;
-        }
+    if let Some(to) = kept(".csv") {
+        keep_copy(&args.out, &to)?;
     }
     let mut rows = Vec::new();
     for (bone, &(suspect, failed)) in config.bones.iter().zip(&statuses) {
         let no_truth = || TrackError::Setup(format!("{} has no truth of {bone}", truth.display()));
         let a = report.bones.get(bone).ok_or_else(no_truth)?;
-        let smoothed = smoothed
+        let smoothed_bone = smoothed
             .as_ref()
-            .map(|(r, _)| r.bones.get(bone).map(PoseErrors::of).ok_or_else(no_truth))
+            .map(|r| r.bones.get(bone).ok_or_else(no_truth))
             .transpose()?;
         rows.push(AccuracyRow {
             trial: trial.name().into(),
@@ -429,7 +432,8 @@ fn run_variant(
             bone: bone.clone(),
             frames: a.frames,
             errors: PoseErrors::of(a),
-            smoothed,
+            smoothed: smoothed_bone.map(PoseErrors::of),
+            smoothed_uncertainty: smoothed_bone.and_then(|b| b.uncertainty.clone()),
             suspect,
             failed,
             seconds_per_bone_frame: summary.seconds_per_bone_frame,
@@ -508,6 +512,7 @@ mod tests {
                 worst_translation: worst,
             },
             smoothed: None,
+            smoothed_uncertainty: None,
             suspect: 1,
             failed: usize::from(variant == 2),
             seconds_per_bone_frame: 0.5,
