@@ -3,9 +3,10 @@
 //! the standard deviations tracking wrote beside them ([`crate::track::uncertainty`]), are
 //! pulled towards a constant-velocity (or constant-acceleration) motion where the images are
 //! unsure and left where they are sure; a fast event the images agree on is kept. This file
-//! reads a pose table into trajectories and writes the smoothed poses and their posterior
-//! standard deviations back in the same layout; [`solve`] does the smoothing, [`file`] the
-//! study and the files around it.
+//! reads a pose table into trajectories and writes the smoothed poses and their standard
+//! deviations (the posterior's, with the error neighbouring frames share added back:
+//! [`written_sd`]) in the same layout; [`solve`] does the smoothing, [`file`] the study and
+//! the files around it.
 
 pub mod banded;
 pub mod file;
@@ -25,7 +26,7 @@ pub use solve::{BoneSummary, MotionModel, NoiseScale, SmoothedBone, SmoothedFram
 pub use trajectory::{BoneGeometry, Observation};
 
 use super::FrameStatus;
-use super::uncertainty::{SD_COLUMNS, Uncertainty};
+use super::uncertainty::{MODEL_FLOOR_DEG, MODEL_FLOOR_MM, SD_COLUMNS, Uncertainty};
 use crate::io::pose_csv::{PoseRecord, PoseTable};
 
 /// How to smooth.
@@ -94,7 +95,7 @@ pub struct SmoothReport {
 /// are held as they are, every other row is a measurement with the standard deviations of
 /// its [`SD_COLUMNS`] (or `options.fallback_sd`). The result has the same rows and columns
 /// (the [`SD_COLUMNS`] added at the end when missing) with the smoothed poses and their
-/// posterior standard deviations; keyframes and rows left out keep theirs.
+/// standard deviations ([`written_sd`]); keyframes and rows left out keep theirs.
 pub fn smooth_table(
     table: &PoseTable,
     geometry: &BTreeMap<String, BoneGeometry>,
@@ -118,7 +119,15 @@ pub fn smooth_table(
             }
         })?;
         bones.insert(bone.clone(), result.summary);
-        smoothed.insert(bone.clone(), result.frames);
+        let written = result.frames.into_iter().map(|(frame, mut s)| {
+            let measured = match frames.get(&frame) {
+                Some(Observation::Measured { sd, .. }) => Some(sd),
+                _ => None,
+            };
+            s.sd = written_sd(&s.sd, measured);
+            (frame, s)
+        });
+        smoothed.insert(bone.clone(), written.collect::<BTreeMap<_, _>>());
     }
     let mut extra_columns = table.extra_columns.clone();
     for c in SD_COLUMNS {
@@ -159,6 +168,24 @@ pub fn smooth_table(
         },
         report,
     ))
+}
+
+/// The standard deviations written for a smoothed frame: the smoother's `posterior` and, in
+/// quadrature, the part of the error that neighbouring frames share and so no smoothing
+/// removes: the tracker's model floor ([`MODEL_FLOOR_DEG`] per turn, [`MODEL_FLOOR_MM`] per
+/// shift; calibration, the other bones, the CT), at most the frame's `measured` SD. The
+/// posterior alone assumes independent errors from frame to frame and is too narrow
+/// (`docs/SMOOTHING.md` § The written standard deviations).
+fn written_sd(posterior: &[f64; 6], measured: Option<&[f64; 6]>) -> [f64; 6] {
+    std::array::from_fn(|i| {
+        let floor = if i < 3 {
+            MODEL_FLOOR_DEG
+        } else {
+            MODEL_FLOOR_MM
+        };
+        let shared = measured.map_or(floor, |m| floor.min(m[i]));
+        posterior[i].hypot(shared)
+    })
 }
 
 /// What a row says of its bone in its frame.

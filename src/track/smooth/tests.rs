@@ -1,7 +1,8 @@
 //! Tests of the smoother of one bone ([`super::solve`]): noise reduced with posterior SDs
 //! that match the errors, standard deviations given too wide found by the fitted noise, a
 //! sure jump kept while an unsure frame follows the motion, failed frames filled and
-//! keyframes held, too few poses left alone.
+//! keyframes held, too few poses left alone; the standard deviations the table gets
+//! ([`super::written_sd`]).
 
 use std::collections::BTreeMap;
 
@@ -282,4 +283,31 @@ fn too_few_poses_leave_the_bone_as_it_is() {
         .collect();
     let out = smoothed(&frames, MotionModel::Velocity, NoiseScale::Given);
     assert!(out.frames.is_empty() && out.summary.process_sd.is_none());
+}
+
+#[test]
+fn the_written_sd_keeps_the_error_frames_share() {
+    use super::written_sd;
+    use crate::track::uncertainty::{MODEL_FLOOR_DEG, MODEL_FLOOR_MM};
+    let posterior = [0.15, 0.0, 0.05, 0.2, 0.0, 0.1];
+    // A frame measured with SDs wider than the floor: the floor comes back in quadrature.
+    let wide = written_sd(&posterior, Some(&[1.0; 6]));
+    for i in 0..6 {
+        let floor = if i < 3 {
+            MODEL_FLOOR_DEG
+        } else {
+            MODEL_FLOOR_MM
+        };
+        let expected = (posterior[i] * posterior[i] + floor * floor).sqrt();
+        assert!((wide[i] - expected).abs() < 1e-12, "{i}: {wide:?}");
+    }
+    // Measured more narrowly than the floor: no more than the measured SD is shared.
+    let narrow = written_sd(&posterior, Some(&[0.05; 6]));
+    assert!((narrow[1] - 0.05).abs() < 1e-12, "{narrow:?}");
+    assert!(
+        (narrow[0] - 0.15f64.hypot(0.05)).abs() < 1e-12,
+        "{narrow:?}"
+    );
+    // A filled frame (nothing measured) shares the floor.
+    assert_eq!(written_sd(&[0.0; 6], None)[4], MODEL_FLOOR_MM);
 }
