@@ -249,7 +249,7 @@ impl BiplaneApp {
     }
 
     /// Writes the smoothed trajectory shown ([`super::smoothed`]: every bone's own entries,
-    /// the tracked bones' smoothed with their posterior standard deviations) to `path` as a
+    /// the tracked bones' smoothed with their standard deviations) to `path` as a
     /// pose CSV; errors (the toggle off, the copy not made) are also shown in the window.
     pub fn export_smoothed_pose_csv(&mut self, path: &Path) -> bool {
         let Some(table) = self.smoothed_trajectory().map(|s| s.table.clone()) else {

@@ -169,7 +169,7 @@ impl BiplaneApp {
                 egui::Button::new("Export smoothed pose CSV..."),
             )
             .on_hover_text(
-                "the smoothed trajectory (Tracking: trajectory smoothed) with its posterior \
+                "the smoothed trajectory (Tracking: trajectory smoothed) with its \
                  standard deviations; Export pose CSV writes the raw poses",
             )
             .clicked()

@@ -495,7 +495,7 @@ impl Plots {
     /// from; `comparison` adds dashed curves and `difference` the per-frame readout; the
     /// standard deviations are plotted against `limits`. With `smoothed` (the smoothed
     /// trajectory shown) its curves are drawn with the raw ones faint behind them, and its
-    /// posterior standard deviations in place of the tracked ones.
+    /// standard deviations in place of the tracked ones.
     #[allow(clippy::too_many_arguments)]
     pub fn show(
         &mut self,

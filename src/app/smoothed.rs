@@ -33,7 +33,7 @@ pub struct Smoothed {
     /// The bones smoothed, in study order.
     pub bones: Vec<String>,
     /// Per bone (study order), per frame: the raw entry with the smoothed pose and the
-    /// posterior standard deviations (the raw entry itself for a bone not smoothed).
+    /// smoothed standard deviations (the raw entry itself for a bone not smoothed).
     poses: Vec<Vec<Option<FramePose>>>,
 }
 

@@ -355,8 +355,8 @@ pub struct Smooth {
     /// Tracked poses with their standard deviations (`biplane track`'s CSV).
     #[arg(long)]
     pub poses: PathBuf,
-    /// Output pose CSV: the same rows and columns, smoothed poses and their posterior
-    /// standard deviations.
+    /// Output pose CSV: the same rows and columns, smoothed poses and their standard
+    /// deviations (the posterior's with the error frames share added back).
     #[arg(long)]
     pub out: PathBuf,
     /// Bones to smooth, comma separated (default: all of --poses; the others are copied).
