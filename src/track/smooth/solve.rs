@@ -329,11 +329,12 @@ impl SegmentState {
         Ok(())
     }
 
-    /// `-2 ln` of the restricted likelihood of group `g`'s measurements under `q` and the
-    /// factors `noise` on the measured variances (up to a constant), the trajectory
-    /// re-optimised in the linearisation at the current one: the penalised residual sum at
-    /// its minimum, `+ ln det` of the normal matrix, `- ln det` of the motion terms' and the
-    /// measurements' precisions (of the latter only the factors' part, the rest is constant).
+    /// `-2 ln` of the restricted likelihood of group `g`'s measurements under `v` (the
+    /// process variances and the factors on the measured variances; up to a constant), the
+    /// trajectory re-optimised in the linearisation at the current one: the penalised
+    /// residual sum at its minimum, `+ ln det` of the normal matrix, `- ln det` of the motion
+    /// terms' and the measurements' precisions (of the latter only the factors' part, the
+    /// rest is constant).
     pub(super) fn restricted_deviance(
         &self,
         geometry: &BoneGeometry,
