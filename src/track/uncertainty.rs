@@ -60,6 +60,16 @@ pub const MODEL_FLOOR_DEG: f64 = 0.2;
 /// The same for each translation (mm).
 pub const MODEL_FLOOR_MM: f64 = 0.25;
 
+/// The model floor of degree of freedom `i` ([`SD_COLUMNS`] order): [`MODEL_FLOOR_DEG`] for
+/// the three rotations, [`MODEL_FLOOR_MM`] for the three translations.
+pub fn model_floor(i: usize) -> f64 {
+    if i < 3 {
+        MODEL_FLOOR_DEG
+    } else {
+        MODEL_FLOOR_MM
+    }
+}
+
 /// The cost at the pose below which it is taken as this floor (a perfect match would
 /// otherwise claim infinite certainty).
 const MIN_COST: f64 = 1e-3;
@@ -166,12 +176,7 @@ pub fn estimate_uncertainty(
     let max_steps = settings.bound.max(STEP_MM) / STEP_MM;
     let (covariance, minimum) = inverse_within(&information, max_steps);
     let sd = std::array::from_fn(|i| {
-        let floor = if i < 3 {
-            MODEL_FLOOR_DEG
-        } else {
-            MODEL_FLOOR_MM
-        };
-        (covariance[(i, i)].max(0.0) * frame.steps[i].powi(2) + floor * floor).sqrt()
+        (covariance[(i, i)].max(0.0) * frame.steps[i].powi(2) + model_floor(i).powi(2)).sqrt()
     });
     Ok(Some(Estimate {
         uncertainty: Uncertainty { sd },

@@ -26,7 +26,7 @@ pub use solve::{BoneSummary, MotionModel, NoiseScale, SmoothedBone, SmoothedFram
 pub use trajectory::{BoneGeometry, Observation};
 
 use super::FrameStatus;
-use super::uncertainty::{MODEL_FLOOR_DEG, MODEL_FLOOR_MM, SD_COLUMNS, Uncertainty};
+use super::uncertainty::{SD_COLUMNS, Uncertainty, model_floor};
 use crate::io::pose_csv::{PoseRecord, PoseTable};
 
 /// How to smooth.
@@ -172,17 +172,13 @@ pub fn smooth_table(
 
 /// The standard deviations written for a smoothed frame: the smoother's `posterior` and, in
 /// quadrature, the part of the error that neighbouring frames share and so no smoothing
-/// removes: the tracker's model floor ([`MODEL_FLOOR_DEG`] per turn, [`MODEL_FLOOR_MM`] per
-/// shift; calibration, the other bones, the CT), at most the frame's `measured` SD. The
+/// removes: the tracker's model floor ([`model_floor`]: 0.2 deg per turn, 0.25 mm per shift;
+/// calibration, the other bones, the CT), at most the frame's `measured` SD. The
 /// posterior alone assumes independent errors from frame to frame and is too narrow
 /// (`docs/SMOOTHING.md` § The written standard deviations).
 fn written_sd(posterior: &[f64; 6], measured: Option<&[f64; 6]>) -> [f64; 6] {
     std::array::from_fn(|i| {
-        let floor = if i < 3 {
-            MODEL_FLOOR_DEG
-        } else {
-            MODEL_FLOOR_MM
-        };
+        let floor = model_floor(i);
         let shared = measured.map_or(floor, |m| floor.min(m[i]));
         posterior[i].hypot(shared)
     })
